@@ -1,0 +1,107 @@
+"""Micro-benchmarks behind ``make bench``: prints a table and writes ``reports/metrics/bench.json``.
+
+Every number is the median over repeats of the mean time of a batch of calls, in microseconds, on one
+core (torch and BLAS limited to one thread) so that numbers compare across machines with more cores.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import os
+import platform
+import time
+from collections.abc import Callable
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("MKL_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
+
+from gptd3 import data, gp  # noqa: E402
+from gptd3.config import Config, load_config  # noqa: E402
+from gptd3.io import write_json  # noqa: E402
+from gptd3.paths import Paths  # noqa: E402
+from gptd3.plant import TruePlant  # noqa: E402
+
+log = logging.getLogger(__name__)
+FOLLOWERS = ("follower_1", "follower_2", "follower_3", "follower_4")
+
+
+def median_us(fn: Callable[[], object], number: int, repeat: int) -> float:
+    """Median over ``repeat`` runs of the mean wall time of ``number`` calls, in microseconds."""
+    fn()  # warm caches
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        for _ in range(number):
+            fn()
+        times.append((time.perf_counter() - t0) / number)
+    return float(np.median(times) * 1e6)
+
+
+def _gp_models(cfg: Config, paths: Paths) -> dict[str, gp.FittedGP]:
+    if paths.gp_models.is_file():
+        return gp.load_models(paths.gp_models)
+    log.warning("%s missing: fitting GPs from freshly synthesised data for the benchmark", paths.gp_models)
+    models, _ = gp.fit_all(data.synthesize_samples(cfg), cfg.gp, FOLLOWERS)
+    return models
+
+
+def bench_foundation(cfg: Config, paths: Paths, quick: bool = False) -> dict[str, float]:
+    """GP prediction (fast vs GPyTorch) and one true-plant physics step, 4 robots x 1 query each."""
+    n, rep = (50, 5) if quick else (500, 30)
+    models = _gp_models(cfg, paths)
+    fast = gp.FastGPPredictor(models, FOLLOWERS)
+    idx = fast.index(FOLLOWERS)
+    rng = np.random.default_rng(0)
+    u = rng.uniform(-50, 50, (len(FOLLOWERS), 2))
+    out = {"gp_predict_us_fast": median_us(lambda: fast.mean(u, idx), n, rep)}
+
+    for m in models.values():  # eval mode once, so the timed calls reuse GPyTorch's prediction cache
+        m.model.eval()
+        m.likelihood.eval()
+
+    def gpytorch_predict():  # the same work as fast.mean: posterior means, variances skipped
+        for j, name in enumerate(FOLLOWERS):
+            models[name].predict_mean(u[j : j + 1])
+
+    out["gp_predict_us_gpytorch"] = median_us(gpytorch_predict, max(n // 20, 5), rep)
+    plant = TruePlant(cfg, FOLLOWERS)
+    pose = np.zeros((len(FOLLOWERS), 3))
+    out["plant_step_us"] = median_us(lambda: plant.step(pose, u, 1, cfg.scenario.dt_s, rng), n, rep)
+    return out
+
+
+def main(argv: list[str] | None = None) -> dict[str, float]:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--params", default="params.yaml")
+    ap.add_argument("--root", default=".")
+    ap.add_argument("--quick", action="store_true", help="few repeats (a smoke check, not a measurement)")
+    ap.add_argument("--out", default=None, help="JSON path (default reports/metrics/bench.json)")
+    args = ap.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
+    torch.set_num_threads(1)
+    cfg = load_config(args.params, "default")
+    paths = Paths(args.root)
+    results = bench_foundation(cfg, paths, args.quick)
+    width = max(map(len, results))
+    print(f"{'benchmark':<{width}}  {'median':>12}")
+    for k, v in results.items():
+        unit = "steps/s" if k.endswith("per_s") else "us"
+        print(f"{k:<{width}}  {v:>12.1f} {unit}")
+    payload = dict(results)
+    payload["machine"] = {
+        "cpu": platform.processor() or platform.machine(),
+        "python": platform.python_version(),
+        "torch": torch.__version__,
+        "threads": 1,
+    }
+    write_json(args.out or paths.metric("bench"), payload)
+    return results
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,356 @@
+"""Stage 02: one batch-independent two-output GP per robot (paper eqs. 8-13), and a fast predictor.
+
+Model: inputs ``u = (u_l, u_r)`` and outputs ``(v, omega)`` are standardised per robot; each output has
+its own constant mean, RBF kernel (one length scale per input when ``gp.ard``) with an output scale,
+and its own Gaussian noise. The outputs are independent (block-diagonal covariance, eq. 9), built as
+a GPyTorch batch of two GPs turned into a multitask distribution (GPyTorch's "batch independent
+multioutput GP"). Hyperparameters maximise the exact marginal log-likelihood (eqs. 10-11).
+
+The environments call the GP millions of times, so :class:`FastGPPredictor` evaluates the posterior
+mean and variance (eq. 13) in closed form with NumPy from precomputed ``alpha = (K + s^2 I)^-1 y`` and
+the Cholesky factor of ``K + s^2 I``, batched over robots and query points.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import gpytorch
+import numpy as np
+import pandas as pd
+import torch
+
+from gptd3.config import GPConfig
+from gptd3.io import atomic_path
+
+log = logging.getLogger(__name__)
+
+OUTPUTS = ("v", "omega")
+DTYPE = torch.float64
+
+
+class BatchIndependentGP(gpytorch.models.ExactGP):
+    """Two independent GPs (v, omega) over the 2-D wheel-command input, as one batched ExactGP."""
+
+    def __init__(self, train_x: torch.Tensor, train_y: torch.Tensor, likelihood, ard: bool = True) -> None:
+        super().__init__(train_x, train_y, likelihood)
+        batch = torch.Size([len(OUTPUTS)])
+        self.mean_module = gpytorch.means.ConstantMean(batch_shape=batch)
+        self.covar_module = gpytorch.kernels.ScaleKernel(
+            gpytorch.kernels.RBFKernel(batch_shape=batch, ard_num_dims=2 if ard else None), batch_shape=batch
+        )
+
+    def forward(self, x: torch.Tensor):
+        mean = self.mean_module(x)
+        covar = self.covar_module(x)
+        return gpytorch.distributions.MultitaskMultivariateNormal.from_batch_mvn(
+            gpytorch.distributions.MultivariateNormal(mean, covar)
+        )
+
+
+def make_likelihood(noise_floor: float) -> gpytorch.likelihoods.MultitaskGaussianLikelihood:
+    """Per-output Gaussian noise, no shared global noise term."""
+    return gpytorch.likelihoods.MultitaskGaussianLikelihood(
+        num_tasks=len(OUTPUTS),
+        has_global_noise=False,
+        noise_constraint=gpytorch.constraints.GreaterThan(noise_floor),
+    )
+
+
+@dataclass
+class FittedGP:
+    """A fitted GP of one robot: the GPyTorch objects plus the standardisation constants."""
+
+    model: BatchIndependentGP
+    likelihood: gpytorch.likelihoods.MultitaskGaussianLikelihood
+    x_mean: torch.Tensor  # (2,)
+    x_std: torch.Tensor  # (2,)
+    y_mean: torch.Tensor  # (2,)
+    y_std: torch.Tensor  # (2,)
+    ard: bool
+    noise_floor: float
+    final_mll: float = float("nan")
+
+    def predict(self, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """GPyTorch's own posterior of the latent (v, omega) at commands ``u`` ``(Q, 2)``.
+
+        Returns:
+            ``(mean, var)``, each ``(Q, 2)`` in physical units (m/s, rad/s and their squares).
+        """
+        self.model.eval()
+        self.likelihood.eval()
+        x = (torch.tensor(np.asarray(u), dtype=DTYPE) - self.x_mean) / self.x_std
+        with torch.no_grad():
+            post = self.model(x)
+            mean = post.mean * self.y_std + self.y_mean
+            var = post.variance * self.y_std**2
+        return mean.numpy(), var.numpy()
+
+    def predict_mean(self, u: np.ndarray) -> np.ndarray:
+        """GPyTorch's posterior mean only (variances skipped), ``(Q, 2)`` in m/s and rad/s."""
+        x = (torch.tensor(np.asarray(u), dtype=DTYPE) - self.x_mean) / self.x_std
+        with torch.no_grad(), gpytorch.settings.skip_posterior_variances():
+            return (self.model(x).mean * self.y_std + self.y_mean).numpy()
+
+    def state(self) -> dict[str, torch.Tensor]:
+        """Everything needed to rebuild the model, as plain tensors (``weights_only`` loadable)."""
+        s = {f"model.{k}": v.detach().clone() for k, v in self.model.state_dict().items()}
+        s.update({f"likelihood.{k}": v.detach().clone() for k, v in self.likelihood.state_dict().items()})
+        s.update(
+            train_x=self.model.train_inputs[0].detach().clone(),
+            train_y=self.model.train_targets.detach().clone(),
+            x_mean=self.x_mean,
+            x_std=self.x_std,
+            y_mean=self.y_mean,
+            y_std=self.y_std,
+            ard=torch.tensor(self.ard),
+            noise_floor=torch.tensor(self.noise_floor, dtype=DTYPE),
+        )
+        return s
+
+    @classmethod
+    def from_state(cls, s: dict[str, torch.Tensor]) -> FittedGP:
+        """Rebuild from :meth:`state`."""
+        noise_floor = float(s["noise_floor"])
+        lik = make_likelihood(noise_floor).to(DTYPE)
+        model = BatchIndependentGP(s["train_x"], s["train_y"], lik, ard=bool(s["ard"])).to(DTYPE)
+        model.load_state_dict({k[6:]: v for k, v in s.items() if k.startswith("model.")})
+        lik.load_state_dict({k[11:]: v for k, v in s.items() if k.startswith("likelihood.")})
+        model.eval()
+        lik.eval()
+        return cls(model, lik, s["x_mean"], s["x_std"], s["y_mean"], s["y_std"], bool(s["ard"]), noise_floor)
+
+    def hyperparameters(self) -> dict[str, dict[str, float | list[float]]]:
+        """Hyperparameters per output in physical units (length scales in rad/s, variances in output^2)."""
+        ls = self.model.covar_module.base_kernel.lengthscale.detach().reshape(len(OUTPUTS), -1)
+        out = {}
+        for j, name in enumerate(OUTPUTS):
+            ys2 = float(self.y_std[j] ** 2)
+            out[name] = {
+                "lengthscale_rad_s": (ls[j] * self.x_std[: ls.shape[1]]).tolist(),
+                "signal_var": float(self.model.covar_module.outputscale.detach()[j]) * ys2,
+                "noise_var": float(self.likelihood.task_noises.detach()[j]) * ys2,
+            }
+        return out
+
+
+def fit_one(u: np.ndarray, y: np.ndarray, gcfg: GPConfig) -> FittedGP:
+    """Fit one robot's GP by maximising the exact marginal log-likelihood with Adam.
+
+    Args:
+        u: ``(N, 2)`` wheel commands (rad/s).
+        y: ``(N, 2)`` measured ``(v, omega)``.
+        gcfg: Fitting settings.
+    """
+    torch.manual_seed(gcfg.seed)
+    x = torch.tensor(u, dtype=DTYPE)
+    t = torch.tensor(y, dtype=DTYPE)
+    x_mean, x_std = x.mean(0), x.std(0)
+    y_mean, y_std = t.mean(0), t.std(0)
+    xs, ys = (x - x_mean) / x_std, (t - y_mean) / y_std
+    lik = make_likelihood(gcfg.noise_floor).to(DTYPE)
+    model = BatchIndependentGP(xs, ys, lik, ard=gcfg.ard).to(DTYPE)
+    model.train()
+    lik.train()
+    opt = torch.optim.Adam(model.parameters(), lr=gcfg.learning_rate)  # includes the likelihood's noise
+    mll = gpytorch.mlls.ExactMarginalLogLikelihood(lik, model)
+    loss = torch.tensor(float("nan"))
+    for _ in range(gcfg.iterations):
+        opt.zero_grad()
+        loss = -mll(model(xs), ys)
+        loss.backward()
+        opt.step()
+    model.eval()
+    lik.eval()
+    return FittedGP(model, lik, x_mean, x_std, y_mean, y_std, gcfg.ard, gcfg.noise_floor, -float(loss.detach()))
+
+
+def fit_all(samples: pd.DataFrame, gcfg: GPConfig, robots: Sequence[str]) -> tuple[dict[str, FittedGP], float]:
+    """Fit every robot's GP from the stage-01 samples. Returns the models and the wall time (s)."""
+    t0 = time.perf_counter()
+    models = {}
+    for name in robots:
+        df = samples[samples["robot"] == name]
+        if df.empty:
+            raise ValueError(f"samples: no rows for robot {name!r} (rerun the synthesize stage)")
+        models[name] = fit_one(df[["u_l", "u_r"]].to_numpy(), df[["v_meas", "omega_meas"]].to_numpy(), gcfg)
+        log.info("fitted GP %s: %s", name, models[name].hyperparameters())
+    return models, time.perf_counter() - t0
+
+
+def save_models(models: dict[str, FittedGP], path: str | Path) -> None:
+    """Save every robot's GP to one ``torch.save`` file of plain tensors (atomic)."""
+    state = {name: m.state() for name, m in models.items()}
+    with atomic_path(path) as tmp:
+        torch.save(state, tmp)
+
+
+def load_models(path: str | Path) -> dict[str, FittedGP]:
+    """Load :func:`save_models` output with ``weights_only=True``."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: GP models not found (run the fit_gp stage: `dvc repro fit_gp`)")
+    state = torch.load(path, weights_only=True)
+    return {name: FittedGP.from_state(s) for name, s in state.items()}
+
+
+class FastGPPredictor:
+    """Closed-form GP posterior for a batch of robots, in NumPy (float64).
+
+    For robot r and output o, with standardised training inputs X (N x 2), length scales l, output
+    scale s_f^2, constant mean m and noise s_n^2 (paper eq. 13)::
+
+        k(a, b) = s_f^2 exp(-|(a - b) / l|^2 / 2)
+        mean(u) = m + k(u, X) alpha,               alpha = (K + s_n^2 I)^-1 (y - m)
+        var(u)  = s_f^2 - |L^-1 k(X, u)|^2,        L L^T = K + s_n^2 I
+
+    Args:
+        models: Robot name -> fitted GP; the predictor's robot index follows ``names``.
+        names: Robots in batch order (default: the dict's order).
+    """
+
+    def __init__(self, models: dict[str, FittedGP], names: Sequence[str] | None = None) -> None:
+        self.names = tuple(names or models)
+        xs, alphas, chols, ls, sf2, mean, xm, xsd, ym, ysd = [], [], [], [], [], [], [], [], [], []
+        for name in self.names:
+            fg = models[name]
+            x = fg.model.train_inputs[0].detach()  # (N, 2) standardised
+            y = fg.model.train_targets.detach()  # (N, 2) standardised
+            cov = fg.model.covar_module
+            lscale = cov.base_kernel.lengthscale.detach().reshape(len(OUTPUTS), -1).expand(len(OUTPUTS), 2)  # (2, D)
+            outscale = cov.outputscale.detach()  # (2,)
+            m = fg.model.mean_module.constant.detach().reshape(len(OUTPUTS))  # (2,)
+            noise = fg.likelihood.task_noises.detach().reshape(len(OUTPUTS))  # (2,)
+            with torch.no_grad():
+                k = cov(x).to_dense()  # (2, N, N)
+            eye = torch.eye(x.shape[0], dtype=DTYPE)
+            chol = torch.linalg.cholesky(k + noise[:, None, None] * eye)
+            resid = (y.T - m[:, None]).unsqueeze(-1)  # (2, N, 1)
+            alpha = torch.cholesky_solve(resid, chol).squeeze(-1)  # (2, N)
+            xs.append(x.numpy())
+            alphas.append(alpha.numpy())
+            chols.append(chol.numpy())
+            ls.append(lscale.numpy())
+            sf2.append(outscale.numpy())
+            mean.append(m.numpy())
+            xm.append(fg.x_mean.numpy())
+            xsd.append(fg.x_std.numpy())
+            ym.append(fg.y_mean.numpy())
+            ysd.append(fg.y_std.numpy())
+        ls_arr = np.stack(ls)  # (R, 2 outputs, 2 dims)
+        self._xl = np.stack(xs)[:, None, :, :] / ls_arr[:, :, None, :]  # (R, O, N, D): X scaled per output
+        self._xl_sq = np.sum(self._xl**2, axis=-1)  # (R, O, N)
+        self._inv_ls = 1.0 / ls_arr  # (R, O, D)
+        self._alpha_sf2 = np.stack(alphas) * np.stack(sf2)[:, :, None]  # (R, O, N)
+        self._chol = np.stack(chols)  # (R, O, N, N)
+        self._sf2 = np.stack(sf2)  # (R, O)
+        self._m = np.stack(mean)
+        self._xm, self._xs = np.stack(xm), np.stack(xsd)  # (R, D)
+        self._ym, self._ys = np.stack(ym), np.stack(ysd)  # (R, O)
+        self._cache: dict[bytes, tuple[np.ndarray, ...]] = {}
+
+    def __len__(self) -> int:
+        return len(self.names)
+
+    def index(self, names: Sequence[str]) -> np.ndarray:
+        """Batch indices of robots by name."""
+        try:
+            return np.array([self.names.index(n) for n in names], dtype=int)
+        except ValueError as exc:
+            raise KeyError(f"no GP for robot in {list(names)}; fitted: {list(self.names)}") from exc
+
+    def _kernel(self, u: np.ndarray, idx: np.ndarray) -> np.ndarray:
+        """Scaled kernel rows exp(-d^2/2) of shape (B, O, Q, N) for commands u (B, Q, 2)."""
+        z = (u - self._xm[idx][:, None, :]) / self._xs[idx][:, None, :]  # (B, Q, D)
+        zl = z[:, None, :, :] * self._inv_ls[idx][:, :, None, :]  # (B, O, Q, D)
+        xl = self._xl[idx]  # (B, O, N, D)
+        d2 = np.sum(zl**2, -1)[..., None] + self._xl_sq[idx][:, :, None, :] - 2.0 * zl @ np.swapaxes(xl, -1, -2)
+        return np.exp(-0.5 * np.maximum(d2, 0.0))
+
+    def _gathered(self, idx: np.ndarray) -> tuple[np.ndarray, ...]:
+        """Per-batch constants for one query per robot, cached by robot index tuple (the env hot path).
+
+        Standardisation, length scales, the 1/2 of the exponent, the output scale and the output
+        de-standardisation are folded in, so a call is a handful of small array operations.
+        """
+        key = idx.tobytes()
+        c = self._cache.get(key)
+        if c is None:
+            h = np.sqrt(0.5)
+            xl = self._xl[idx] * h  # (B, O, N, D)
+            a = h * self._inv_ls[idx] / self._xs[idx][:, None, :]  # (B, O, D)
+            b = -self._xm[idx][:, None, :] * a
+            w = self._alpha_sf2[idx] * self._ys[idx][:, :, None]  # (B, O, N)
+            const = self._m[idx] * self._ys[idx] + self._ym[idx]  # (B, O)
+            c = (np.ascontiguousarray(xl[..., 0]), np.ascontiguousarray(xl[..., 1]), a, b, w, const)
+            self._cache[key] = c
+        return c
+
+    def mean(self, u: np.ndarray, idx: np.ndarray) -> np.ndarray:
+        """Posterior mean of (v, omega).
+
+        Args:
+            u: ``(B, 2)`` commands, one for each of B robots, or ``(B, Q, 2)``: Q query points each.
+            idx: ``(B,)`` robot indices (see :meth:`index`).
+
+        Returns:
+            ``(B, 2)`` (or ``(B, Q, 2)``) means in m/s and rad/s.
+        """
+        idx = np.asarray(idx, dtype=int)
+        u = np.asarray(u, dtype=float)
+        if u.ndim == 3:
+            k = self._kernel(u, idx)  # (B, O, Q, N)
+            mu = np.einsum("boqn,bon->bqo", k, self._alpha_sf2[idx]) + self._m[idx][:, None, :]
+            return mu * self._ys[idx][:, None, :] + self._ym[idx][:, None, :]
+        x0, x1, a, b, w, const = self._gathered(idx)
+        z = u[:, None, :] * a + b  # (B, O, D) scaled query
+        d0 = x0 - z[:, :, 0:1]
+        d1 = x1 - z[:, :, 1:2]
+        k = np.exp(-(d0 * d0 + d1 * d1))  # (B, O, N)
+        return np.einsum("bon,bon->bo", k, w) + const
+
+    def mean_var(self, u: np.ndarray, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Posterior mean and latent variance, both ``(B, Q, 2)`` in physical units (see :meth:`mean`)."""
+        u3 = np.asarray(u, dtype=float)
+        k = self._kernel(u3, idx)  # (B, O, Q, N)
+        mu = np.einsum("boqn,bon->bqo", k, self._alpha_sf2[idx]) + self._m[idx][:, None, :]
+        ks = k * self._sf2[idx][:, :, None, None]  # (B, O, Q, N)
+        from scipy.linalg import solve_triangular
+
+        var = np.empty(mu.shape)
+        for b, r in enumerate(idx):
+            for o in range(len(OUTPUTS)):
+                w = solve_triangular(self._chol[r, o], ks[b, o].T, lower=True)  # (N, Q)
+                var[b, :, o] = self._sf2[r, o] - np.sum(w**2, axis=0)
+        ys = self._ys[idx][:, None, :]
+        return mu * ys + self._ym[idx][:, None, :], np.maximum(var, 0.0) * ys**2
+
+
+def accuracy_metrics(models: dict[str, FittedGP], test: pd.DataFrame) -> dict:
+    """GP accuracy on the noise-free held-out set, in the shape of ``reports/metrics/gp.json``.
+
+    Per robot: MSE (physical units), NMSE = MSE / var(truth), the mean sensor-noise variance on the same
+    inputs, and the fraction of test points whose truth lies within 2 posterior (latent) std.
+    Top level: the means over robots.
+    """
+    per = {}
+    for name, fg in models.items():
+        df = test[test["robot"] == name]
+        mean, var = fg.predict(df[["u_l", "u_r"]].to_numpy())
+        row = {}
+        for j, o in enumerate(OUTPUTS):
+            truth = df[f"{o}_true"].to_numpy()
+            err = mean[:, j] - truth
+            row[f"mse_{o}"] = float(np.mean(err**2))
+            row[f"nmse_{o}"] = float(np.mean(err**2) / np.var(truth))
+            row[f"noise_var_{o}"] = float(df[f"noise_var_{o}"].mean())
+            row[f"coverage_2sigma_{o}"] = float(np.mean(np.abs(err) <= 2.0 * np.sqrt(var[:, j])))
+        per[name] = row
+    keys = [f"{m}_{o}" for m in ("mse", "nmse", "noise_var") for o in OUTPUTS]
+    out: dict = {"per_robot": per}
+    out.update({k: float(np.mean([per[n][k] for n in per])) for k in keys})
+    return out

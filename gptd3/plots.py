@@ -1,0 +1,131 @@
+"""Matplotlib figures of every stage. Each function returns a Figure; :func:`save_figure` writes it."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg", force=False)  # headless by default; notebooks still display inline
+
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+from scipy.stats import norm  # noqa: E402
+
+from gptd3.io import atomic_path  # noqa: E402
+
+ROBOT_COLORS = {
+    "leader": "tab:blue",
+    "follower_1": "tab:orange",
+    "follower_2": "tab:green",
+    "follower_3": "tab:red",
+    "follower_4": "tab:purple",
+}
+
+
+def save_figure(fig: plt.Figure, path: str | Path, dpi: int = 110) -> Path:
+    """Write a PNG atomically, with no timestamp or version metadata so reruns give the same bytes."""
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=dpi, format="png", metadata={"Software": None}, bbox_inches="tight")
+    return path
+
+
+def _grid(n: int, ncols: int, size: tuple[float, float] = (3.2, 2.8), **kw):
+    nrows = math.ceil(n / ncols)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(size[0] * ncols, size[1] * nrows), squeeze=False, **kw)
+    for ax in axes.ravel()[n:]:
+        ax.set_visible(False)
+    return fig, axes.ravel()
+
+
+def plot_samples(samples: pd.DataFrame) -> plt.Figure:
+    """Stage 01: the noisy samples over the command square, coloured by measured v and omega."""
+    robots = list(dict.fromkeys(samples["robot"]))
+    fig, axes = plt.subplots(2, len(robots), figsize=(2.9 * len(robots), 5.6), squeeze=False, sharex=True, sharey=True)
+    for j, name in enumerate(robots):
+        df = samples[samples["robot"] == name]
+        for i, (col, label, cmap) in enumerate(
+            [("v_meas", "v (m/s)", "viridis"), ("omega_meas", "omega (rad/s)", "coolwarm")]
+        ):
+            ax = axes[i, j]
+            sc = ax.scatter(df["u_l"], df["u_r"], c=df[col], s=10, cmap=cmap)
+            fig.colorbar(sc, ax=ax, label=label, shrink=0.85)
+            ax.set_title(f"{name}" if i == 0 else "")
+            ax.set_aspect("equal")
+            if i == 1:
+                ax.set_xlabel("u_l (rad/s)")
+            if j == 0:
+                ax.set_ylabel("u_r (rad/s)")
+    fig.suptitle(f"Stage 01: {len(samples) // len(robots)} noisy samples per robot (measured speeds)")
+    fig.tight_layout()
+    return fig
+
+
+def plot_gp_surface(test: pd.DataFrame, pred_v: np.ndarray, samples: pd.DataFrame, robot: str) -> plt.Figure:
+    """Paper Fig. 6 analogue for one robot: true v surface, GP prediction and noisy observations.
+
+    Args:
+        test: The robot's rows of the noise-free grid test set.
+        pred_v: GP mean of v on those rows (m/s).
+        samples: The robot's training samples.
+        robot: Its name (title).
+    """
+    n = int(round(math.sqrt(len(test))))
+    ul = test["u_l"].to_numpy().reshape(n, n)
+    ur = test["u_r"].to_numpy().reshape(n, n)
+    vt = test["v_true"].to_numpy().reshape(n, n)
+    vp = np.asarray(pred_v).reshape(n, n)
+    fig = plt.figure(figsize=(13, 4.6))
+    for k, (elev, azim) in enumerate([(-82, 14), (-5, -35.4)]):  # the paper's two view points
+        ax = fig.add_subplot(1, 3, k + 1, projection="3d")
+        ax.plot_wireframe(ul, ur, vt, rstride=4, cstride=4, color="0.4", linewidth=0.5, label="true v")
+        ax.scatter(ul[::2, ::2], ur[::2, ::2], vp[::2, ::2], s=2, color="tab:green", label="GP mean")
+        ax.scatter(samples["u_l"], samples["u_r"], samples["v_meas"], s=6, color="tab:red", label="observed")
+        ax.view_init(elev=elev, azim=azim)
+        ax.set_xlabel("u_l")
+        ax.set_ylabel("u_r")
+        ax.set_zlabel("v (m/s)")
+        if k == 0:
+            ax.legend(loc="upper left", fontsize=7)
+    ax = fig.add_subplot(1, 3, 3)
+    lim = np.max(np.abs(vp - vt)) or 1.0
+    im = ax.pcolormesh(ul, ur, (vp - vt) * 1000, cmap="RdBu_r", vmin=-lim * 1000, vmax=lim * 1000, shading="auto")
+    ax.scatter(samples["u_l"], samples["u_r"], s=3, color="k", alpha=0.5)
+    fig.colorbar(im, ax=ax, label="GP mean - true v (mm/s)")
+    ax.set_aspect("equal")
+    ax.set_xlabel("u_l (rad/s)")
+    ax.set_ylabel("u_r (rad/s)")
+    ax.set_title("error over the command plane")
+    fig.suptitle(f"GP of {robot}: predicted vs true linear speed (paper Fig. 6 analogue)")
+    fig.tight_layout()
+    return fig
+
+
+def plot_calibration(errors: dict[str, dict[str, tuple[np.ndarray, np.ndarray]]]) -> plt.Figure:
+    """Coverage of the truth by the GP's k-sigma bands vs the Gaussian nominal, per robot and output.
+
+    Args:
+        errors: robot -> output -> (errors, posterior std), arrays of equal length.
+    """
+    outputs = list(next(iter(errors.values())))
+    z = np.linspace(0.0, 4.0, 81)
+    fig, axes = plt.subplots(1, len(outputs), figsize=(5.0 * len(outputs), 4.2), squeeze=False)
+    for ax, out in zip(axes[0], outputs, strict=False):
+        ax.plot(2 * norm.cdf(z) - 1, 2 * norm.cdf(z) - 1, "k--", lw=1, label="calibrated")
+        for name, per in errors.items():
+            err, std = per[out]
+            ratio = np.abs(err) / np.maximum(std, 1e-300)
+            observed = [(ratio <= zi).mean() for zi in z]
+            ax.plot(2 * norm.cdf(z) - 1, observed, color=ROBOT_COLORS.get(name), label=name)
+        ax.axvline(2 * norm.cdf(2) - 1, color="0.7", lw=0.8)
+        ax.set_xlabel("nominal coverage of the +-z sigma band")
+        ax.set_ylabel("fraction of noise-free test truth inside")
+        ax.set_title(f"{out}: calibration of the latent posterior")
+        ax.legend(fontsize=8)
+        ax.set_xlim(0, 1)
+        ax.set_ylim(0, 1)
+    fig.tight_layout()
+    return fig

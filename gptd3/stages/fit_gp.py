@@ -1,0 +1,56 @@
+"""Stage 02 ``fit_gp``: one batch-independent two-output GP per robot, scored on the held-out set."""
+
+from __future__ import annotations
+
+import time
+
+import pandas as pd
+
+from gptd3 import gp as gp_mod
+from gptd3 import plots
+from gptd3.config import Config, save_resolved
+from gptd3.io import write_json
+from gptd3.paths import Paths
+from gptd3.stages.common import StageResult, read_csv
+
+
+def run(cfg: Config, paths: Paths, figure_robot: str = "follower_1") -> StageResult:
+    """Stage 02: fit each robot's GP, save it, score it on the held-out set, plot Fig. 6 and calibration."""
+    t0 = time.perf_counter()
+    samples = read_csv(paths.samples, "synthesize")
+    test = read_csv(paths.test_set, "synthesize")
+    models, fit_seconds = gp_mod.fit_all(samples, cfg.gp, cfg.robot_names)
+    gp_mod.save_models(models, paths.gp_models)
+    write_json(
+        paths.gp_meta,
+        {
+            "robots": list(models),
+            "outputs": list(gp_mod.OUTPUTS),
+            "inputs": ["u_l", "u_r"],
+            "hyperparameters": {n: m.hyperparameters() for n, m in models.items()},
+            "final_mll": {n: m.final_mll for n, m in models.items()},
+        },
+    )
+    save_resolved(cfg, paths.gp_dir / "config.json")
+    metrics = gp_mod.accuracy_metrics(models, test)
+    metrics["fit_seconds"] = round(fit_seconds, 3)
+    metrics["profile"] = cfg.profile
+    write_json(paths.metric("gp"), metrics)
+
+    figures = {}
+    robot = figure_robot if figure_robot in models else next(iter(models))
+    rows = test[test["robot"] == robot]
+    mean, _ = models[robot].predict(rows[["u_l", "u_r"]].to_numpy())
+    figures["gp_fig6"] = plots.plot_gp_surface(rows, mean[:, 0], samples[samples["robot"] == robot], robot)
+    errors = {}
+    for name, fg in models.items():
+        df = test[test["robot"] == name]
+        mu, var = fg.predict(df[["u_l", "u_r"]].to_numpy())
+        errors[name] = {
+            o: (mu[:, j] - df[f"{o}_true"].to_numpy(), var[:, j] ** 0.5) for j, o in enumerate(gp_mod.OUTPUTS)
+        }
+    figures["gp_calibration"] = plots.plot_calibration(errors)
+    for name, fig in figures.items():
+        plots.save_figure(fig, paths.figure(name))
+    table = pd.DataFrame(metrics["per_robot"]).T
+    return StageResult(metrics, {"accuracy": table}, figures, time.perf_counter() - t0)

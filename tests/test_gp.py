@@ -1,0 +1,69 @@
+"""GP models: the fast predictor equals GPyTorch, accuracy filters the noise, save/load round trips."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from gptd3 import gp
+
+
+def test_fast_predictor_matches_gpytorch(fitted_gps):
+    fast = gp.FastGPPredictor(fitted_gps)
+    rng = np.random.default_rng(3)
+    u = rng.uniform(-55, 55, size=(len(fast), 64, 2))  # includes a little extrapolation
+    idx = np.arange(len(fast))
+    mu, var = fast.mean_var(u, idx)
+    mu_batched = fast.mean(u, idx)
+    for b, name in enumerate(fast.names):
+        ref_mu, ref_var = fitted_gps[name].predict(u[b])
+        assert np.max(np.abs(mu[b] - ref_mu) / np.abs(ref_mu)) < 1e-5
+        assert np.max(np.abs(var[b] - ref_var) / np.abs(ref_var)) < 1e-5
+        assert np.max(np.abs(mu_batched[b] - ref_mu) / np.abs(ref_mu)) < 1e-5
+        np.testing.assert_allclose(fitted_gps[name].predict_mean(u[b]), ref_mu, rtol=1e-9)
+    # the one-query-per-robot hot path, robots in any order and repeated
+    order = np.array([1, 0, 1])
+    one = fast.mean(u[order, 0], order)
+    for j, r in enumerate(order):
+        ref_mu, _ = fitted_gps[fast.names[r]].predict(u[r, :1])
+        assert np.max(np.abs(one[j] - ref_mu[0]) / np.abs(ref_mu[0])) < 1e-5
+
+
+def test_gp_filters_the_noise(fitted_gps, samples_and_test):
+    """Seeded accuracy: the posterior mean is closer to the truth than the measurements were."""
+    _, test = samples_and_test
+    m = gp.accuracy_metrics(fitted_gps, test[test.robot.isin(list(fitted_gps))])
+    for name, row in m["per_robot"].items():
+        assert row["mse_v"] < 0.8 * row["noise_var_v"], name
+        assert row["mse_omega"] < 0.8 * row["noise_var_omega"], name
+        assert row["nmse_v"] < 2e-3 and row["nmse_omega"] < 2e-3
+        assert 0.0 < row["coverage_2sigma_v"] <= 1.0
+
+
+def test_hyperparameters_physical(fitted_gps):
+    hp = fitted_gps["follower_1"].hyperparameters()
+    # the learned noise is about the 3 % sensor noise (v up to 0.375 m/s)
+    assert 1e-6 < hp["v"]["noise_var"] < 1e-4
+    assert len(hp["v"]["lengthscale_rad_s"]) == 2
+
+
+def test_save_load_round_trip(fitted_gps, tmp_path):
+    path = tmp_path / "gp.pt"
+    gp.save_models(fitted_gps, path)
+    raw = torch.load(path, weights_only=True)  # plain tensors only
+    assert set(raw) == set(fitted_gps)
+    loaded = gp.load_models(path)
+    u = np.random.default_rng(0).uniform(-50, 50, (10, 2))
+    for name in fitted_gps:
+        a = fitted_gps[name].predict(u)
+        b = loaded[name].predict(u)
+        np.testing.assert_allclose(a[0], b[0], rtol=1e-12)
+        np.testing.assert_allclose(a[1], b[1], rtol=1e-12)
+    with pytest.raises(FileNotFoundError, match="fit_gp stage"):
+        gp.load_models(tmp_path / "missing.pt")
+
+
+def test_predictor_unknown_robot(fitted_gps):
+    with pytest.raises(KeyError, match="no GP for robot"):
+        gp.FastGPPredictor(fitted_gps).index(["leader"])
