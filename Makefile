@@ -6,7 +6,7 @@ export PATH := $(abspath $(VENV))/bin:$(PATH)
 export DVC_NO_ANALYTICS := 1
 export MPLBACKEND := Agg
 
-.PHONY: setup test lint reproduce bench lab lock clean-smoke
+.PHONY: setup test lint reproduce bench lab lock readme
 
 $(STAMP): environment/requirements.txt environment/constraints.txt pyproject.toml
 	test -x $(PY) || python3 -m venv $(VENV)
@@ -25,6 +25,10 @@ test: lint  ## the test suite (what CI runs)
 
 reproduce: setup  ## run the whole DVC pipeline on the default profile
 	dvc repro
+	$(PY) -m gptd3.report
+
+readme: setup  ## copy the generated results (reports/results.md) into README.md
+	$(PY) -m gptd3.report
 
 bench: setup  ## micro-benchmarks -> reports/metrics/bench.json
 	$(PY) -m gptd3.bench

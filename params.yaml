@@ -45,7 +45,134 @@ scenario:
     origin: [0.0, 0.0, 0.0]
     untrained: [2.2, 0.1, 0.0]
 
+stage1:                      # stage 03 train_stage1: TD3_1 in the GP virtual environment
+  seeds: [0, 1, 2, 3, 4, 5]  # 6 seeds take the same wall time as 5 on 2 cores
+  total_steps: 40000         # learning steps (5 Hz control steps) per seed = 267 episodes
+  checkpoint_every: 6000
+  workers: 2
+  train_robots: [follower_1, follower_2, follower_3, follower_4]   # one GP sampled per episode
+  eval_robot: follower_1
+  eval_plant_episodes: 3
+  validation_episodes: 8     # model selection on training-distribution starts (never the test starts)
+  action_range: 40.0         # paper 4.3: TD3_1 range 40
+  observation: {error_scale_m: 0.5, sum_scale_m: 10.0, delta_scale_m: 0.05, clip: 10.0}
+  train_starts:
+    x_range_m: [-0.6, 2.6]
+    y_range_m: [-0.6, 2.2]
+    exclude_center_m: [2.2, 0.1]   # the untrained test start and a 0.3 m neighbourhood stay out
+    exclude_radius_m: 0.3
+  reward:                    # paper 5.3 constants; variant: see gptd3/rewards.py
+    variant: dense
+    p_threshold_m: 0.35
+    k_d: 5.0
+    r1: 0.2
+    u_min_rad_s: 10.0
+    action_penalty: -2.0
+    k_p: 5.0
+    k_dx: 20.0
+    k_dy: 20.0
+    k_e: 2.0                 # ours: the added dense term (variant dense)
+  td3:
+    learning_rate: 0.001
+    buffer_size: 100000
+    batch_size: 128
+    gamma: 0.99
+    tau: 0.005
+    learning_starts: 1500
+    action_noise_std: 0.1
+    policy_delay: 2
+    target_noise: 0.2
+    target_noise_clip: 0.5
+    actor_hidden: [64, 64]
+    critic_hidden: [64, 64]
+    train_freq: 1
+    gradient_steps: 1
+
+baselines:
+  pid: {kp: [20.0, 8.0], ki: [2.0, 5.0], kd: [0.1, 0.05]}   # paper 5.3 (x / y)
+  kanayama: {k_x: 4.0, k_y: 100.0, k_theta: 20.0}           # ours, Khepera scale (see gptd3/control.py)
+
+formation:                   # paper 5.4 starts; V formation behind the leader (ours)
+  slots_m:
+    follower_1: [-0.15, 0.10]
+    follower_2: [-0.15, -0.10]
+    follower_3: [-0.30, 0.20]
+    follower_4: [-0.30, -0.20]
+  starts:
+    follower_1: [0.0, 0.0, 0.0]
+    follower_2: [-0.5, -0.2, 0.0]
+    follower_3: [0.1, 0.3, 0.0]
+    follower_4: [0.25, -0.25, 1.0]
+  neighbour_scale_m: 0.5
+
+stage2:                      # stage 04 train_stage2
+  seeds: [0, 1, 2, 3, 4, 5]  # TD3_2 seed s is trained on top of TD3_1 seed s
+  baseline_seeds: [0, 1, 2]  # DDPG and TD3 from scratch
+  total_steps: 30000         # formation steps per run (x 4 follower transitions) = 200 episodes
+  checkpoint_every: 3000
+  workers: 2
+  action_range: 2.5          # paper 4.3
+  k_d2: 50.0                 # paper 5.4
+  k_c: 1.0
+  train_start_jitter_m: 0.1
+  train_start_jitter_rad: 0.3
+  eval_plant_episodes: 2
+  consensus_gain: 0.5
+  td3:
+    learning_rate: 0.001
+    buffer_size: 120000
+    batch_size: 128
+    gamma: 0.99
+    tau: 0.005
+    learning_starts: 1500
+    action_noise_std: 0.1
+    policy_delay: 2
+    target_noise: 0.2
+    target_noise_clip: 0.5
+    actor_hidden: [64, 64]
+    critic_hidden: [64, 64]
+    train_freq: 1
+    gradient_steps: 1
+
+evaluate:                    # stage 05
+  workers: 2
+  paths: [circle, line, figure_eight]
+  grid:                      # 5 x 5 positions x 2 headings = 50 starts around the leader paths
+    x_m: [-0.4, 2.0]
+    y_m: [-0.4, 2.0]
+    n: 5
+    headings_rad: [0.0, 3.14159]
+  robustness:
+    noise_fracs: [0.0, 0.03, 0.06, 0.1]
+    gain_scales: [1.0, 0.9, 0.8, 0.7]
+    mismatch: {follower_1: follower_4, follower_2: follower_3, follower_3: follower_2, follower_4: follower_1}
+    hardest_noise_frac: 0.1
+    hardest_gain_scale: 0.7
+  ablations:
+    nominal_seeds: [0, 1]
+    literal_seeds: [0, 1]
+    no_action_seeds: [0, 1, 2]
+
 profiles:
   smoke:                     # CI: the same code path with small budgets
     gp:
       iterations: 80
+    stage1:
+      seeds: [0, 1]
+      total_steps: 600
+      checkpoint_every: 300
+      eval_plant_episodes: 1
+      validation_episodes: 2
+      td3: {learning_starts: 150, buffer_size: 2000}
+    stage2:
+      seeds: [0, 1]
+      baseline_seeds: [0]
+      total_steps: 300
+      checkpoint_every: 150
+      eval_plant_episodes: 1
+      td3: {learning_starts: 150, buffer_size: 2000}
+    evaluate:
+      paths: [circle, figure_eight]
+      grid: {n: 2, headings_rad: [0.0]}
+      robustness: {noise_fracs: [0.0, 0.1], gain_scales: [1.0, 0.7]}
+      ablations: {nominal_seeds: [0], literal_seeds: [0], no_action_seeds: [0]}

@@ -75,6 +75,53 @@ def bench_foundation(cfg: Config, paths: Paths, quick: bool = False) -> dict[str
     return out
 
 
+def bench_stage1(cfg: Config, paths: Paths, quick: bool = False) -> dict[str, float]:
+    """One control step of TrackingEnv on each backend, and SB3 TD3_1 learning steps per second."""
+    from gptd3.envs.dynamics import make_dynamics
+    from gptd3.envs.tracking import TrackingEnv
+    from gptd3.rl.train import TrainJob, build_model
+
+    n, rep = (30, 3) if quick else (300, 20)
+    models = _gp_models(cfg, paths)
+    robots = list(cfg.stage1.train_robots)
+    predictor = gp.FastGPPredictor(models, robots)
+    out = {}
+    action = np.array([0.4, 0.1], dtype=np.float32)
+    for backend in ("gp", "plant"):
+        env = TrackingEnv(cfg, make_dynamics(backend, cfg, robots, predictor), robots)
+        env.reset(seed=0)
+
+        def step(env=env):
+            _, _, _, truncated, _ = env.step(action)
+            if truncated:
+                env.reset()
+
+        out[f"env_step_us_{backend}"] = median_us(step, n, rep)
+    env = TrackingEnv(cfg, make_dynamics("gp", cfg, robots, predictor), robots)
+    from gptd3.rl.policies import DualPathTD3Policy
+
+    hp = cfg.stage1.td3
+    job = TrainJob(
+        name="bench",
+        algo="td3",
+        seed=0,
+        total_steps=0,
+        checkpoint_every=1,
+        env_factory=None,
+        policy=DualPathTD3Policy,
+        hp=hp,
+        out_dir=paths.root,
+        ckpt_dir=paths.root,
+    )
+    model = build_model(job, env)
+    model.learn(hp.learning_starts + 200)  # past the random-action warm-up: every step now trains
+    steps = 300 if quick else 3000
+    t0 = time.perf_counter()
+    model.learn(steps, reset_num_timesteps=False)
+    out["train_steps_per_s"] = steps / (time.perf_counter() - t0)
+    return out
+
+
 def main(argv: list[str] | None = None) -> dict[str, float]:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--params", default="params.yaml")
@@ -87,6 +134,7 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
     cfg = load_config(args.params, "default")
     paths = Paths(args.root)
     results = bench_foundation(cfg, paths, args.quick)
+    results.update(bench_stage1(cfg, paths, args.quick))
     width = max(map(len, results))
     print(f"{'benchmark':<{width}}  {'median':>12}")
     for k, v in results.items():

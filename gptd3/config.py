@@ -171,6 +171,270 @@ class ScenarioConfig:
 
 
 @dataclass(frozen=True)
+class ObservationConfig:
+    """Normalisation of the six TD3_1 inputs (robot-frame errors, their running sums and changes)."""
+
+    error_scale_m: float = _c(gt=0)
+    """e_x, e_y are divided by this (m)."""
+    sum_scale_m: float = _c(gt=0)
+    """The running sums of e_x, e_y over control steps are divided by this (m)."""
+    delta_scale_m: float = _c(gt=0)
+    """The one-control-step changes of e_x, e_y are divided by this (m)."""
+    clip: float = _c(gt=0)
+    """Normalised inputs are clipped to +- this."""
+
+
+@dataclass(frozen=True)
+class StartDistribution:
+    """Random training start poses: uniform in a box, uniform heading, with a disc kept out."""
+
+    x_range_m: tuple[float, float] = _c()
+    """Range of start x (m)."""
+    y_range_m: tuple[float, float] = _c()
+    """Range of start y (m)."""
+    exclude_center_m: tuple[float, float] = _c()
+    """Centre of the disc no training episode starts in: the untrained test start (m)."""
+    exclude_radius_m: float = _c(ge=0)
+    """Radius of that disc (m)."""
+
+    def __post_init__(self) -> None:
+        for name in ("x_range_m", "y_range_m"):
+            lo, hi = getattr(self, name)
+            if not lo < hi:
+                raise ValueError(f"{name}: expected [low, high] with low < high, got [{lo:g}, {hi:g}]")
+
+
+@dataclass(frozen=True)
+class RewardConfig:
+    """Stage-1 dual-layer reward (paper eqs. 14-20) and our variants (see :mod:`gptd3.rewards`)."""
+
+    variant: Literal["literal", "dense", "distance"] = _c()
+    """literal: R1/R2 as read from the paper; dense: literal + -k_e e_d every step; distance: -k_e e_d."""
+    p_threshold_m: float = _c(gt=0)
+    """Error that switches R1 (far) to R2 (near) (m); paper 0.35."""
+    k_d: float = _c(ge=0)
+    """Coefficient of the distance-potential change in R1; paper 5."""
+    r1: float = _c()
+    """Action reward when the wheel-command norm reaches u_min; paper 0.2."""
+    u_min_rad_s: float = _c(ge=0)
+    """Minimum wheel-command norm for the action reward (rad/s); paper 10."""
+    action_penalty: float = _c(le=0)
+    """Action reward below u_min; paper -2."""
+    k_p: float = _c(ge=0)
+    """Coefficient of the moved-distance difference in R1; paper 5."""
+    k_dx: float = _c(ge=0)
+    """Coefficient of the |e_x| potential change in R2; paper 20."""
+    k_dy: float = _c(ge=0)
+    """Coefficient of the |e_y| potential change in R2; paper 20."""
+    k_e: float = _c(ge=0)
+    """Coefficient of the added dense term -k_e e_d (variants dense and distance), per metre and step."""
+
+
+@dataclass(frozen=True)
+class TD3Config:
+    """stable-baselines3 TD3 (or DDPG) hyperparameters."""
+
+    learning_rate: float = _c(gt=0)
+    """Adam learning rate of actor and critics."""
+    buffer_size: int = _c(gt=0)
+    """Replay buffer capacity (transitions)."""
+    batch_size: int = _c(gt=0)
+    """Minibatch size."""
+    gamma: float = _c(gt=0, le=1)
+    """Discount factor per control step."""
+    tau: float = _c(gt=0, le=1)
+    """Polyak factor of the target networks."""
+    learning_starts: int = _c(ge=0)
+    """Transitions collected with random actions before learning."""
+    action_noise_std: float = _c(ge=0)
+    """Std of the Gaussian exploration noise, in normalised action units."""
+    policy_delay: int = _c(gt=0)
+    """Critic updates per actor update."""
+    target_noise: float = _c(ge=0)
+    """Target policy smoothing noise std."""
+    target_noise_clip: float = _c(ge=0)
+    """Target policy smoothing noise clip."""
+    actor_hidden: tuple[int, ...] = _c(gt=0)
+    """Hidden layer sizes of the actor (of each path, for the dual-path TD3_1 actor)."""
+    critic_hidden: tuple[int, ...] = _c(gt=0)
+    """Hidden layer sizes of each critic."""
+    train_freq: int = _c(gt=0)
+    """Environment steps between updates."""
+    gradient_steps: int = _c(gt=0)
+    """Gradient steps per update."""
+
+
+@dataclass(frozen=True)
+class Stage1Config:
+    """Stage 03: TD3_1 single-robot tracking, trained in the GP virtual environment."""
+
+    seeds: tuple[int, ...] = _c(ge=0)
+    """One TD3_1 per seed."""
+    total_steps: int = _c(gt=0)
+    """Learning steps (control steps) per seed."""
+    checkpoint_every: int = _c(gt=0)
+    """Save a resumable checkpoint (model + replay buffer) every this many steps."""
+    workers: int = _c(gt=0)
+    """Parallel training processes (seeds), at most the number of cores used."""
+    train_robots: tuple[str, ...] = _c()
+    """GP models sampled per training episode (one robot each)."""
+    eval_robot: str = _c()
+    """The robot every stage-1 controller is evaluated on."""
+    eval_plant_episodes: int = _c(gt=0)
+    """Noise seeds per (controller, start) on the plant backend."""
+    validation_episodes: int = _c(ge=0)
+    """Model selection: at every checkpoint the policy runs this many fixed episodes from random training
+    starts; the best-scoring policy is kept (0 = keep the last)."""
+    action_range: float = _c(gt=0)
+    """TD3_1 action range per channel (u_x, u_y), paper 40 (rad/s)."""
+    observation: ObservationConfig = _c()
+    """Input normalisation (shared by TD3_1 wherever it runs)."""
+    train_starts: StartDistribution = _c()
+    """Training start poses."""
+    reward: RewardConfig = _c()
+    """The stage-1 reward."""
+    td3: TD3Config = _c()
+    """Learner settings."""
+
+
+@dataclass(frozen=True)
+class FormationConfig:
+    """The four-follower formation (paper 5.4) and the V slots of DESIGN section 2."""
+
+    slots_m: dict[str, tuple[float, float]] = _c()
+    """Follower name -> its slot in the leader frame (x forward, y left), m. The names are robots."""
+    starts: dict[str, tuple[float, float, float]] = _c()
+    """Follower name -> start pose (x m, y m, theta rad), paper 5.4."""
+    neighbour_scale_m: float = _c(gt=0)
+    """Neighbour positions in the follower's frame are divided by this in observations (m)."""
+
+
+@dataclass(frozen=True)
+class Stage2Config:
+    """Stage 04: TD3_2 compensation shared by the followers, and the joint-training baselines."""
+
+    seeds: tuple[int, ...] = _c(ge=0)
+    """One TD3_2 per seed; TD3_2 seed s is trained on top of TD3_1 seed s (so these are stage-1 seeds)."""
+    baseline_seeds: tuple[int, ...] = _c(ge=0)
+    """Seeds of the DDPG and TD3 trained from scratch on the formation task."""
+    total_steps: int = _c(gt=0)
+    """Formation-environment control steps per training run (each gives one transition per follower)."""
+    checkpoint_every: int = _c(gt=0)
+    """Steps between resumable checkpoints (a multiple of the episode length)."""
+    workers: int = _c(gt=0)
+    """Parallel training processes."""
+    action_range: float = _c(gt=0)
+    """TD3_2 correction range per channel (paper 4.3: 2.5 rad/s), added to TD3_1's action."""
+    k_d2: float = _c(ge=0)
+    """Weight of the leader-centric error change in the reward (paper 5.4: 50)."""
+    k_c: float = _c(ge=0)
+    """Weight of the follower-centric (consensus) error change (paper 5.4: 1)."""
+    train_start_jitter_m: float = _c(ge=0)
+    """Training starts are the paper's, each moved uniformly by up to this in x and y (m)."""
+    train_start_jitter_rad: float = _c(ge=0)
+    """... and turned by up to this (rad). Evaluation uses the exact starts."""
+    eval_plant_episodes: int = _c(gt=0)
+    """Noise realisations per run on the plant backend (the same ones for every method: paired)."""
+    consensus_gain: float = _c(ge=0)
+    """Classical formation law: weight of the consensus correction on e_c (dimensionless)."""
+    td3: TD3Config = _c()
+    """Learner settings for TD3_2 and the from-scratch TD3/DDPG baselines. As in SB3, buffer_size and
+    learning_starts count transitions (one per follower per step); train_freq counts formation steps."""
+
+
+@dataclass(frozen=True)
+class PIDConfig:
+    """The paper's PID on robot-frame errors (paper 5.3); sums and changes per control step."""
+
+    kp: tuple[float, float] = _c()
+    """Proportional gains (x, y)."""
+    ki: tuple[float, float] = _c()
+    """Gains on the running sums (x, y)."""
+    kd: tuple[float, float] = _c()
+    """Gains on the one-step changes (x, y)."""
+
+
+@dataclass(frozen=True)
+class KanayamaConfig:
+    """Kanayama et al. (1990) tracking law: v = v_r cos e_th + K_x e_x, w = w_r + v_r (K_y e_y + K_th sin e_th)."""
+
+    k_x: float = _c(gt=0)
+    """Forward gain (1/s)."""
+    k_y: float = _c(gt=0)
+    """Lateral gain (1/m^2)."""
+    k_theta: float = _c(gt=0)
+    """Heading gain (1/m)."""
+
+
+@dataclass(frozen=True)
+class BaselinesConfig:
+    """Classical controllers, with the same observation-to-wheel path and limits as the policies."""
+
+    pid: PIDConfig = _c()
+    """Paper PID."""
+    kanayama: KanayamaConfig = _c()
+    """Kanayama tracking law."""
+
+
+@dataclass(frozen=True)
+class GridConfig:
+    """Start poses for the generalisation test: an n x n grid of positions, each with every heading."""
+
+    x_m: tuple[float, float] = _c()
+    """Range of start x (m)."""
+    y_m: tuple[float, float] = _c()
+    """Range of start y (m)."""
+    n: int = _c(ge=2)
+    """Positions per axis."""
+    headings_rad: tuple[float, ...] = _c()
+    """Start headings tried at every position (rad)."""
+
+
+@dataclass(frozen=True)
+class RobustnessConfig:
+    """Perturbations of the true plant for the robustness sweeps (stage 05)."""
+
+    noise_fracs: tuple[float, ...] = _c(ge=0)
+    """Speed-noise std levels, as fractions of the value (0.03 is the nominal 3 %)."""
+    gain_scales: tuple[float, ...] = _c(gt=0, le=1)
+    """Wheel-gain factors (0.7 = 30 % actuator gain loss)."""
+    mismatch: dict[str, str] = _c()
+    """Robot -> the robot whose actuator map it really has (its GP was fitted to its own)."""
+    hardest_noise_frac: float = _c(ge=0)
+    """Noise level of the hardest case (combined with the largest gain loss and the mismatch)."""
+    hardest_gain_scale: float = _c(gt=0, le=1)
+    """Gain factor of the hardest case."""
+
+
+@dataclass(frozen=True)
+class AblationConfig:
+    """Seeds of the ablation trainings of stage 05 (each a subset of the stage-1 seeds)."""
+
+    nominal_seeds: tuple[int, ...] = _c(ge=0)
+    """TD3_1 trained in the nominal kinematic model (ideal actuators, no GP)."""
+    literal_seeds: tuple[int, ...] = _c(ge=0)
+    """TD3_1 trained with the literal reading of the dual-layer reward."""
+    no_action_seeds: tuple[int, ...] = _c(ge=0)
+    """TD3_2 without the TD3_1 action in its input (on TD3_1 of the same seed)."""
+
+
+@dataclass(frozen=True)
+class EvaluateConfig:
+    """Stage 05: generalisation, robustness and ablations."""
+
+    workers: int = _c(gt=0)
+    """Parallel processes for ablation training and the start-grid evaluation."""
+    paths: tuple[str, ...] = _c()
+    """Leader paths of the generalisation test (keys of scenario.paths)."""
+    grid: GridConfig = _c()
+    """Start-pose grid."""
+    robustness: RobustnessConfig = _c()
+    """Plant perturbations."""
+    ablations: AblationConfig = _c()
+    """Ablation seeds."""
+
+
+@dataclass(frozen=True)
 class Config:
     """The whole of ``params.yaml`` for one profile."""
 
@@ -179,6 +443,11 @@ class Config:
     data: DataConfig
     gp: GPConfig
     scenario: ScenarioConfig
+    stage1: Stage1Config
+    baselines: BaselinesConfig
+    formation: FormationConfig
+    stage2: Stage2Config
+    evaluate: EvaluateConfig
     profile: str = "default"
     """Name of the profile these values were resolved for (not a key of params.yaml)."""
     source: str = "params.yaml"
@@ -440,6 +709,55 @@ def _cross_validate(cfg: Config, fname: str) -> None:
             raise ConfigError(f"{fname}: scenario.paths.{name}.radius_m: expected > 0 for a {p.kind}, got {p.radius_m}")
         if p.kind == "line" and p.speed_m_s <= 0:
             raise ConfigError(f"{fname}: scenario.paths.{name}.speed_m_s: expected > 0 for a line, got {p.speed_m_s}")
+    s1 = cfg.stage1
+    for i, name in enumerate(s1.train_robots):
+        _check_name(cfg, name, f"stage1.train_robots[{i}]", fname)
+    _check_name(cfg, s1.eval_robot, "stage1.eval_robot", fname)
+    if len(set(s1.seeds)) != len(s1.seeds):
+        raise ConfigError(f"{fname}: stage1.seeds: expected distinct seeds, got {list(s1.seeds)}")
+    fm = cfg.formation
+    for name in fm.slots_m:
+        _check_name(cfg, name, f"formation.slots_m.{name}", fname)
+    if set(fm.starts) != set(fm.slots_m):
+        raise ConfigError(
+            f"{fname}: formation.starts: expected the same followers as formation.slots_m "
+            f"({', '.join(fm.slots_m)}), got {', '.join(fm.starts)}"
+        )
+    if len(fm.slots_m) < 2:
+        raise ConfigError(f"{fname}: formation.slots_m: expected at least two followers, got {len(fm.slots_m)}")
+    missing = sorted(set(cfg.stage2.seeds) - set(s1.seeds))
+    if missing:
+        raise ConfigError(
+            f"{fname}: stage2.seeds: expected stage-1 seeds (TD3_2 seed s builds on TD3_1 seed s), "
+            f"got {missing} not in stage1.seeds"
+        )
+    for sec in ("stage1", "stage2"):
+        every, control = getattr(cfg, sec).checkpoint_every, sc.control_steps
+        if every % control:
+            raise ConfigError(
+                f"{fname}: {sec}.checkpoint_every: expected a multiple of the episode length ({control} control "
+                f"steps), got {every}"
+            )
+    ev = cfg.evaluate
+    for i, p in enumerate(ev.paths):
+        if p not in sc.paths:
+            raise ConfigError(
+                f"{fname}: evaluate.paths[{i}]: expected one of {', '.join(sc.paths)}, got {json.dumps(p)}"
+            )
+    for a, b in ev.robustness.mismatch.items():
+        _check_name(cfg, a, f"evaluate.robustness.mismatch.{a}", fname)
+        _check_name(cfg, b, f"evaluate.robustness.mismatch.{a}", fname)
+    for need in (s1.eval_robot, *fm.slots_m):
+        if need not in ev.robustness.mismatch:
+            raise ConfigError(
+                f"{fname}: evaluate.robustness.mismatch.{need}: missing key (every evaluated robot needs one)"
+            )
+    for key in ("nominal_seeds", "literal_seeds", "no_action_seeds"):
+        extra = sorted(set(getattr(ev.ablations, key)) - set(s1.seeds))
+        if extra:
+            raise ConfigError(
+                f"{fname}: evaluate.ablations.{key}: expected stage-1 seeds, got {extra} not in stage1.seeds"
+            )
     for name, act in cfg.plant.robots.items():
         for d in act.dead_zone_rad_s:
             if d >= cfg.robot.wheel_limit_rad_s:
@@ -447,6 +765,13 @@ def _cross_validate(cfg: Config, fname: str) -> None:
                     f"{fname}: plant.robots.{name}.dead_zone_rad_s: expected < wheel_limit_rad_s "
                     f"({cfg.robot.wheel_limit_rad_s:g}), got {d:g}"
                 )
+
+
+def _check_name(cfg: Config, name: str, key: str, fname: str) -> None:
+    if name not in cfg.plant.robots:
+        raise ConfigError(
+            f"{fname}: {key}: expected {ROBOT_NAMES_HINT} ({', '.join(cfg.robot_names)}), got {json.dumps(name)}"
+        )
 
 
 def check_robot_name(cfg: Config, name: str, key: str) -> str:

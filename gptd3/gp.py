@@ -147,6 +147,7 @@ def fit_one(u: np.ndarray, y: np.ndarray, gcfg: GPConfig) -> FittedGP:
         gcfg: Fitting settings.
     """
     torch.manual_seed(gcfg.seed)
+    torch.set_num_threads(1)  # same result on any machine, and no oversubscription beside other stages
     x = torch.tensor(u, dtype=DTYPE)
     t = torch.tensor(y, dtype=DTYPE)
     x_mean, x_std = x.mean(0), x.std(0)

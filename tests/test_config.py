@@ -117,3 +117,25 @@ def test_to_dict_round_trips(cfg):
     d = cfg.to_dict()
     again = parse_config({k: d[k] for k in d if k not in ("profile", "source")})
     assert again == dataclasses.replace(cfg, profile="default", source="params.yaml")
+
+
+def test_stage_sections_are_checked(raw):
+    msg = _err(raw, lambda d: d["stage1"].update(eval_robot="follower_9"))
+    assert "stage1.eval_robot: expected a robot listed under plant.robots" in msg and "follower_9" in msg
+    msg = _err(raw, lambda d: d["stage1"].update(train_robots=["follower_1", "robot_x"]))
+    assert "stage1.train_robots[1]: expected a robot listed under plant.robots" in msg
+    assert "stage2.seeds: expected stage-1 seeds" in _err(raw, lambda d: d["stage2"].update(seeds=[0, 9]))
+    assert "stage1.checkpoint_every: expected a multiple of the episode length" in _err(
+        raw, lambda d: d["stage1"].update(checkpoint_every=1000)
+    )
+    assert "evaluate.paths[1]: expected one of" in _err(raw, lambda d: d["evaluate"].update(paths=["circle", "spiral"]))
+    assert "stage1.reward.variant: expected one of literal, dense, distance" in _err(
+        raw, lambda d: d["stage1"]["reward"].update(variant="shaped")
+    )
+    assert "stage1.td3.gamma: expected a number > 0 and <= 1, got 1.5" in _err(
+        raw, lambda d: d["stage1"]["td3"].update(gamma=1.5)
+    )
+    msg = _err(raw, lambda d: d["formation"]["starts"].pop("follower_4"))
+    assert "formation.starts: expected the same followers as formation.slots_m" in msg
+    msg = _err(raw, lambda d: d["stage1"]["train_starts"].update(x_range_m=[2.0, 1.0]))
+    assert "stage1.train_starts: x_range_m: expected [low, high] with low < high" in msg

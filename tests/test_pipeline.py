@@ -15,7 +15,7 @@ import yaml
 
 from gptd3.config import load_config
 
-NOTEBOOKS = ["01_synthesize_data", "02_fit_gp"]
+NOTEBOOKS = ["01_synthesize_data", "02_fit_gp", "03_train_stage1", "04_train_stage2", "05_evaluate"]
 
 
 @pytest.fixture(scope="session")
@@ -65,6 +65,96 @@ def test_stage02_outputs(smoke_run):
     import torch
 
     assert torch.load(smoke_run / "models" / "gp" / "gp_models.pt", weights_only=True)
+
+
+def test_stage03_outputs(smoke_run, smoke_cfg):
+    m = json.loads((smoke_run / "reports" / "metrics" / "stage1.json").read_text())
+    assert set(m["bound_steps"]) == {"origin", "untrained"}
+    keys = {"settling_step_median", "settled_fraction", "settling_steps", "iae_median", "rmse_median", "reward_median"}
+    for ctrl in ("pid", "kanayama", "td3_1"):
+        for start in ("origin", "untrained"):
+            for backend in ("gp", "plant"):
+                assert keys <= set(m[ctrl][start][backend]), (ctrl, start, backend)
+    n_seeds = len(smoke_cfg.stage1.seeds)
+    assert len(m["td3_1"]["origin"]["gp"]["settling_steps"]) == n_seeds  # one run per seed
+    assert len(m["pid"]["origin"]["gp"]["settling_steps"]) == 1  # deterministic: one run
+    assert m["profile"] == "smoke"
+    for seed in smoke_cfg.stage1.seeds:
+        assert (smoke_run / "models" / "stage1" / f"td3_1_s{seed}.zip").is_file()
+    for fig in ("stage1_fig7", "stage1_fig7_plant", "stage1_learning_curves"):
+        assert (smoke_run / "reports" / "figures" / f"{fig}.png").stat().st_size > 0
+
+
+def test_stage03_recording_reads_back(smoke_run, smoke_cfg):
+    from gptd3.recording import RECORD_STRIDE_DEFAULT, read_back
+
+    rows = read_back(smoke_run / "reports" / "recordings" / "stage1.rrd")
+    n = smoke_cfg.scenario.episode_steps // RECORD_STRIDE_DEFAULT + 1
+    assert rows["/world/leader"] == n
+    robot = smoke_cfg.stage1.eval_robot
+    for ctrl in ("pid", "kanayama", "td3_1_s0"):
+        for run in ("origin/gp", "untrained/plant"):
+            assert rows[f"/world/{run}/{ctrl}/{robot}"] == n
+            assert rows[f"/world/{run}/{ctrl}/{robot}/heading"] == n
+            assert rows[f"/metrics/error/{run}/{ctrl}"] == n
+            assert rows[f"/metrics/reward/{run}/{ctrl}"] == smoke_cfg.scenario.control_steps
+    assert rows["/world/origin/gp/target"] == n
+
+
+def test_stage04_outputs(smoke_run, smoke_cfg):
+    m = json.loads((smoke_run / "reports" / "metrics" / "stage2.json").read_text())
+    for method in ("td3_1", "gptd3", "ddpg", "td3", "classical"):
+        for backend in ("gp", "plant"):
+            d = m[method][backend]
+            assert {
+                "total_reward_median",
+                "total_reward",
+                "mean_e_d",
+                "mean_e_c",
+                "mean_e_c_k960",
+                "per_follower",
+            } <= set(d)
+            assert set(d["per_follower"]) == set(smoke_cfg.formation.slots_m)
+    assert len(m["gptd3"]["gp"]["total_reward"]) == len(smoke_cfg.stage2.seeds)
+    assert len(m["ddpg"]["gp"]["total_reward"]) == len(smoke_cfg.stage2.baseline_seeds)
+    for backend in ("gp", "plant"):
+        imp = m["improvement"][backend]
+        assert {
+            "total_reward_delta_median",
+            "total_reward_delta_ci95",
+            "e_c_reduction_pct_median",
+            "e_c_reduction_pct_ci95",
+        } <= set(imp)
+        lo, hi = imp["e_c_reduction_pct_ci95"]
+        assert lo <= imp["e_c_reduction_pct_median"] <= hi
+    from gptd3.recording import read_back
+
+    rows = read_back(smoke_run / "reports" / "recordings" / "stage2.rrd")
+    assert "/world/gp/gptd3/follower_1" in rows and "/world/plant/classical/links" in rows
+    assert "/metrics/e_c/gp/td3_1/follower_4" in rows
+
+
+def test_stage05_outputs(smoke_run, smoke_cfg):
+    ev = json.loads((smoke_run / "reports" / "metrics" / "evaluate.json").read_text())
+    ids = {c["id"] for c in ev["claims"]}
+    assert {
+        "gp_mse",
+        "td3_1_origin",
+        "pid_origin",
+        "td3_1_untrained",
+        "pid_untrained",
+        "gptd3_reward",
+        "gptd3_k960",
+        "joint_training",
+        "reward_literal",
+    } <= ids
+    for path in smoke_cfg.evaluate.paths:
+        assert set(ev["generalisation"]["paths"][path]) == {"pid", "kanayama", "td3_1"}
+    t = json.loads((smoke_run / "reports" / "metrics" / "timings.json").read_text())
+    assert set(t) >= {"synthesize", "fit_gp", "train_stage1", "train_stage2", "evaluate", "total"}
+    report = (smoke_run / "reports" / "REPORT.md").read_text()
+    assert "GP fit MSE (Table 3)" in report and "figures/stage1_fig7.png" in report
+    assert (smoke_run / "reports" / "recordings" / "evaluate.rrd").stat().st_size > 0
 
 
 def _dvc(repo):

@@ -63,7 +63,7 @@ def test_step_noise_and_overrides(cfg):
     assert 0 < np.abs(obs - clean[:, -1])[:, :2].max() < 0.02
 
 
-HIDDEN = {"gain", "dead_zone_rad_s", "sag", "robots", "_gain", "_dead_zone", "_sag"}
+HIDDEN = {"gain", "dead_zone_rad_s", "sag", "_gain", "_dead_zone", "_sag"}
 ALLOWED = {"plant.py", "config.py"}
 
 
@@ -74,7 +74,10 @@ def test_hidden_parameters_stay_in_the_plant(repo):
         if path.name in ALLOWED:
             continue
         for node in ast.walk(ast.parse(path.read_text())):
-            if isinstance(node, ast.Attribute) and node.attr in HIDDEN:
-                # `cfg.plant.robots` is the one forbidden chain; other `.robots` attributes don't exist
+            if not isinstance(node, ast.Attribute):
+                continue
+            value = node.value
+            plant_robots = node.attr == "robots" and isinstance(value, ast.Attribute) and value.attr == "plant"
+            if node.attr in HIDDEN or plant_robots:  # the actuator fields, or the `cfg.plant.robots` table
                 offenders.append(f"{Path(path).relative_to(repo)}:{node.lineno} .{node.attr}")
     assert offenders == []

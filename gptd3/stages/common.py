@@ -36,6 +36,17 @@ def read_csv(path: Path, stage: str) -> pd.DataFrame:
     return pd.read_csv(path)
 
 
+def write_curves_csv(curves: dict[str, dict], path: Path) -> None:
+    """Learning curves side by side (one column per run, one row per episode) for ``dvc plots``.
+
+    Runs of one stage have fixed-length episodes, so episode i ends at the same learning step in every run.
+    """
+    n = min(len(c["episode_return"]) for c in curves.values())
+    first = next(iter(curves.values()))
+    df = pd.DataFrame({"step": first["steps"][:n], **{name: c["episode_return"][:n] for name, c in curves.items()}})
+    write_csv(df, path)
+
+
 def read_metrics(paths: Paths, name: str) -> dict[str, Any]:
     """A committed metrics file, e.g. ``read_metrics(paths, "gp")``."""
     return read_json(paths.metric(name))

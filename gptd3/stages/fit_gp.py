@@ -7,8 +7,9 @@ import time
 import pandas as pd
 
 from gptd3 import gp as gp_mod
-from gptd3 import plots
 from gptd3.config import Config, save_resolved
+from gptd3.figures.common import save_figure
+from gptd3.figures.models import plot_calibration, plot_gp_surface
 from gptd3.io import write_json
 from gptd3.paths import Paths
 from gptd3.stages.common import StageResult, read_csv
@@ -35,13 +36,12 @@ def run(cfg: Config, paths: Paths, figure_robot: str = "follower_1") -> StageRes
     metrics = gp_mod.accuracy_metrics(models, test)
     metrics["fit_seconds"] = round(fit_seconds, 3)
     metrics["profile"] = cfg.profile
-    write_json(paths.metric("gp"), metrics)
 
     figures = {}
     robot = figure_robot if figure_robot in models else next(iter(models))
     rows = test[test["robot"] == robot]
     mean, _ = models[robot].predict(rows[["u_l", "u_r"]].to_numpy())
-    figures["gp_fig6"] = plots.plot_gp_surface(rows, mean[:, 0], samples[samples["robot"] == robot], robot)
+    figures["gp_fig6"] = plot_gp_surface(rows, mean[:, 0], samples[samples["robot"] == robot], robot)
     errors = {}
     for name, fg in models.items():
         df = test[test["robot"] == name]
@@ -49,8 +49,10 @@ def run(cfg: Config, paths: Paths, figure_robot: str = "follower_1") -> StageRes
         errors[name] = {
             o: (mu[:, j] - df[f"{o}_true"].to_numpy(), var[:, j] ** 0.5) for j, o in enumerate(gp_mod.OUTPUTS)
         }
-    figures["gp_calibration"] = plots.plot_calibration(errors)
+    figures["gp_calibration"] = plot_calibration(errors)
     for name, fig in figures.items():
-        plots.save_figure(fig, paths.figure(name))
+        save_figure(fig, paths.figure(name))
+    metrics["wall_seconds"] = round(time.perf_counter() - t0, 2)
+    write_json(paths.metric("gp"), metrics)
     table = pd.DataFrame(metrics["per_robot"]).T
-    return StageResult(metrics, {"accuracy": table}, figures, time.perf_counter() - t0)
+    return StageResult(metrics, {"accuracy": table}, figures, metrics["wall_seconds"])

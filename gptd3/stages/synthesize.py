@@ -5,8 +5,10 @@ from __future__ import annotations
 import time
 
 from gptd3 import data as data_mod
-from gptd3 import plots
 from gptd3.config import Config, save_resolved
+from gptd3.figures.common import save_figure
+from gptd3.figures.models import plot_samples
+from gptd3.io import write_json
 from gptd3.paths import Paths
 from gptd3.stages.common import StageResult, write_csv
 
@@ -19,12 +21,15 @@ def run(cfg: Config, paths: Paths) -> StageResult:
     write_csv(samples, paths.samples)
     write_csv(test, paths.test_set)
     save_resolved(cfg, paths.data / "config.json")
-    fig = plots.plot_samples(samples)
-    plots.save_figure(fig, paths.figure("data_samples"))
+    fig = plot_samples(samples)
+    save_figure(fig, paths.figure("data_samples"))
     summary = samples.groupby("robot", sort=False)[["v_meas", "omega_meas"]].agg(["min", "max", "std"])
-    return StageResult(
-        metrics={"n_samples": len(samples), "n_test": len(test), "robots": list(cfg.robot_names)},
-        tables={"summary": summary},
-        figures={"data_samples": fig},
-        wall_seconds=time.perf_counter() - t0,
-    )
+    metrics = {
+        "profile": cfg.profile,
+        "robots": list(cfg.robot_names),
+        "n_samples_per_robot": cfg.data.n_samples,
+        "n_test_per_robot": cfg.data.test_grid_n**2,
+        "wall_seconds": round(time.perf_counter() - t0, 2),
+    }
+    write_json(paths.metric("data"), metrics)
+    return StageResult(metrics, {"summary": summary}, {"data_samples": fig}, metrics["wall_seconds"])

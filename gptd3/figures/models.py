@@ -1,44 +1,15 @@
-"""Matplotlib figures of every stage. Each function returns a Figure; :func:`save_figure` writes it."""
+"""Figures of stages 01-02: the samples, the GP fit (paper Fig. 6) and its calibration."""
 
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
-import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+from scipy.stats import norm
 
-matplotlib.use("Agg", force=False)  # headless by default; notebooks still display inline
-
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
-from scipy.stats import norm  # noqa: E402
-
-from gptd3.io import atomic_path  # noqa: E402
-
-ROBOT_COLORS = {
-    "leader": "tab:blue",
-    "follower_1": "tab:orange",
-    "follower_2": "tab:green",
-    "follower_3": "tab:red",
-    "follower_4": "tab:purple",
-}
-
-
-def save_figure(fig: plt.Figure, path: str | Path, dpi: int = 110) -> Path:
-    """Write a PNG atomically, with no timestamp or version metadata so reruns give the same bytes."""
-    path = Path(path)
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=dpi, format="png", metadata={"Software": None}, bbox_inches="tight")
-    return path
-
-
-def _grid(n: int, ncols: int, size: tuple[float, float] = (3.2, 2.8), **kw):
-    nrows = math.ceil(n / ncols)
-    fig, axes = plt.subplots(nrows, ncols, figsize=(size[0] * ncols, size[1] * nrows), squeeze=False, **kw)
-    for ax in axes.ravel()[n:]:
-        ax.set_visible(False)
-    return fig, axes.ravel()
+from gptd3.figures.common import ROBOT_COLORS
 
 
 def plot_samples(samples: pd.DataFrame) -> plt.Figure:

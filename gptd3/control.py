@@ -1,0 +1,106 @@
+"""Classical controllers and a common controller interface.
+
+Every controller maps what the environment shows it (the observation and the step ``info``) to a
+normalised action in ``[-1, 1]^2``, i.e. ``(u_x, u_y) / action_range``, so that all of them share the
+environment's scaling, mixing and wheel limits (the paper: "the control input signal's processing
+remained consistent across both methods").
+"""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+import numpy as np
+
+from gptd3.config import KanayamaConfig, PIDConfig, RobotConfig
+
+
+class Controller(Protocol):
+    """A deterministic feedback law."""
+
+    name: str
+
+    def reset(self) -> None: ...
+
+    def act(self, obs: np.ndarray, info: dict) -> np.ndarray:
+        """Normalised action ``(2,)``."""
+        ...
+
+
+class PID:
+    """The paper's PID on robot-frame errors (paper 5.3), x and y channels independent.
+
+    ``u_x = Kp_x e_x + Ki_x int(e_x) dt + Kd_x d(e_x)/dt`` and the same for y, computed from the raw
+    TD3_1 inputs (the same numbers TD3_1 sees, before normalisation): the integral is the running sum
+    times the control period, the derivative the one-step change over it. Gains are in continuous-time
+    units (our reading: with per-step sums the paper gains wind up and the loop oscillates). Outputs are
+    clipped to the TD3_1 action range.
+    """
+
+    name = "pid"
+
+    def __init__(self, gains: PIDConfig, action_range: float, control_dt_s: float) -> None:
+        dt = control_dt_s
+        self.k = np.array(
+            [gains.kp[0], gains.ki[0] * dt, gains.kd[0] / dt, gains.kp[1], gains.ki[1] * dt, gains.kd[1] / dt]
+        )
+        self.action_range = action_range
+
+    def reset(self) -> None:  # the integral lives in the environment's running sums
+        pass
+
+    def act(self, obs: np.ndarray, info: dict) -> np.ndarray:
+        raw = np.asarray(info["raw_obs"], dtype=float)
+        terms = self.k * raw
+        u = np.array([terms[:3].sum(), terms[3:].sum()])
+        return np.clip(u / self.action_range, -1.0, 1.0)
+
+
+class Kanayama:
+    """Kanayama et al. (1990) trajectory-tracking law, converted to the (u_x, u_y) channels.
+
+    ``v = v_r cos(e_th) + K_x e_x`` and ``omega = omega_r + v_r (K_y e_y + K_th sin(e_th))`` with
+    (e_x, e_y) the reference in the robot frame, e_th the reference heading minus the robot heading and
+    (v_r, omega_r) the reference's speed and turn rate. Then ``u_x = v / r`` and
+    ``u_y = omega L / (2 r)`` (so that ``u_r - u_l = omega L / r``).
+
+    Gains (``baselines.kanayama``) are ours, for Khepera scale, picked from a small grid (K_x in 1..8,
+    K_y in 10..300, K_th in 5..50) by median settling step over the four followers' GP models and both
+    test starts: K_y = 100 /m^2 gives a lateral natural frequency v_r sqrt(K_y) = 1.7 rad/s at the path
+    speed v_r = 0.168 m/s, K_th = 2 sqrt(K_y) = 20 /m critical damping, K_x = 4 /s a forward time
+    constant of 0.25 s.
+    """
+
+    name = "kanayama"
+
+    def __init__(self, gains: KanayamaConfig, robot: RobotConfig, action_range: float) -> None:
+        self.g = gains
+        self.r = robot.wheel_radius_m
+        self.half_axle = robot.axle_length_m / 2.0
+        self.action_range = action_range
+
+    def reset(self) -> None:
+        pass
+
+    def act(self, obs: np.ndarray, info: dict) -> np.ndarray:
+        ex, ey, eth = info["ref_e_x"], info["ref_e_y"], info["ref_e_theta"]
+        vr, wr = info["ref_v"], info["ref_omega"]
+        v = vr * np.cos(eth) + self.g.k_x * ex
+        w = wr + vr * (self.g.k_y * ey + self.g.k_theta * np.sin(eth))
+        u = np.array([v / self.r, w * self.half_axle / self.r])
+        return np.clip(u / self.action_range, -1.0, 1.0)
+
+
+class PolicyController:
+    """A trained stable-baselines3 policy (deterministic) behind the controller interface."""
+
+    def __init__(self, model, name: str) -> None:
+        self.model = model
+        self.name = name
+
+    def reset(self) -> None:
+        pass
+
+    def act(self, obs: np.ndarray, info: dict) -> np.ndarray:
+        action, _ = self.model.predict(obs, deterministic=True)
+        return action

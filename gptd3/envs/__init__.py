@@ -1,0 +1,1 @@
+"""Environments: single-robot tracking (Gymnasium) and the four-follower formation (PettingZoo)."""

@@ -1,0 +1,254 @@
+"""``TrackingEnv``: one follower tracking a moving target (stage 1), as a Gymnasium environment.
+
+One ``step`` is one control step: the action is held for ``control_every`` physics steps (5 Hz at
+dt = 0.01 s). Action ``a in [-1, 1]^2`` is scaled to ``(u_x, u_y) = action_range * a`` and mixed to wheel
+commands ``u_l = u_x - u_y``, ``u_r = u_x + u_y``, clipped to the wheel limit (DESIGN section 2).
+
+Observation (the six TD3_1 inputs of DESIGN section 3), normalised by ``stage1.observation``::
+
+    [e_x, sum e_x, delta e_x, e_y, sum e_y, delta e_y]
+
+with ``(e_x, e_y)`` the target in the robot frame of the *measured* pose, sums over control steps and
+one-control-step changes. Rewards and metrics use the true pose.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import gymnasium as gym
+import numpy as np
+
+from gptd3.config import Config, ObservationConfig, RewardConfig, StartDistribution
+from gptd3.envs.dynamics import Dynamics
+from gptd3.kinematics import mix, to_robot_frame, wrap_angle
+from gptd3.rewards import StepErrors, dual_layer_reward
+from gptd3.scenario import Trajectory, slot_trajectory, stage1_target
+
+OBS_LABELS = ("e_x", "sum_e_x", "delta_e_x", "e_y", "sum_e_y", "delta_e_y")
+
+
+class ErrorTracker:
+    """Running robot-frame errors, their sums and changes for B robots (the TD3_1 and PID inputs)."""
+
+    def __init__(self, ocfg: ObservationConfig, batch: int = 1) -> None:
+        self.scale = np.array(
+            [ocfg.error_scale_m, ocfg.sum_scale_m, ocfg.delta_scale_m] * 2, dtype=float
+        )  # layout of OBS_LABELS
+        self.clip = ocfg.clip
+        self.batch = batch
+        self.reset()
+
+    def reset(self) -> None:
+        self.prev = None
+        self.sums = np.zeros((self.batch, 2))
+
+    def update(self, measured_pose: np.ndarray, target_pos: np.ndarray) -> np.ndarray:
+        """Advance one control step. Returns the raw (unnormalised) inputs ``(B, 6)``."""
+        e = to_robot_frame(measured_pose, target_pos)  # (B, 2)
+        delta = np.zeros_like(e) if self.prev is None else e - self.prev
+        self.prev = e
+        self.sums = self.sums + e
+        return np.stack([e[:, 0], self.sums[:, 0], delta[:, 0], e[:, 1], self.sums[:, 1], delta[:, 1]], axis=-1)
+
+    def normalise(self, raw: np.ndarray) -> np.ndarray:
+        """Raw inputs -> the policy's observation, float32, clipped."""
+        return np.clip(raw / self.scale, -self.clip, self.clip).astype(np.float32)
+
+
+def sample_start(dist: StartDistribution, rng: np.random.Generator) -> np.ndarray:
+    """A random start pose, rejecting the excluded disc around the untrained test start."""
+    cx, cy = dist.exclude_center_m
+    for _ in range(10_000):
+        x = rng.uniform(*dist.x_range_m)
+        y = rng.uniform(*dist.y_range_m)
+        if np.hypot(x - cx, y - cy) > dist.exclude_radius_m:
+            return np.array([x, y, rng.uniform(-np.pi, np.pi)])
+    raise ValueError("stage1.train_starts: the excluded disc covers the whole start box")
+
+
+@dataclass
+class Trace:
+    """Everything an evaluated episode did, for metrics and recordings.
+
+    Attributes:
+        pose: ``(K+1, 3)`` true poses at every physics step.
+        target: ``(K+1, 2)`` target positions.
+        e_d: ``(K+1,)`` true distance to the target (m).
+        reward: ``(C,)`` reward of each control step.
+        wheels: ``(C, 2)`` wheel commands of each control step.
+        measured: ``(C+1, 3)`` measured poses at the control instants.
+    """
+
+    pose: list = field(default_factory=list)
+    target: np.ndarray | None = None
+    reward: list = field(default_factory=list)
+    wheels: list = field(default_factory=list)
+    measured: list = field(default_factory=list)
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        pose = np.concatenate(self.pose, axis=0)
+        return {
+            "pose": pose,
+            "target": self.target,
+            "e_d": np.linalg.norm(pose[:, :2] - self.target[: len(pose)], axis=1),
+            "reward": np.asarray(self.reward),
+            "wheels": np.asarray(self.wheels).reshape(-1, 2),
+            "measured": np.asarray(self.measured),
+        }
+
+
+class TrackingEnv(gym.Env):
+    """One robot tracking a target trajectory.
+
+    Args:
+        cfg: Configuration.
+        dynamics: Backend (:mod:`gptd3.envs.dynamics`) holding at least ``robots``.
+        robots: Robots to sample one of per episode (names in ``dynamics.names``).
+        path: Leader path name (default ``scenario.path``).
+        start: Fixed start pose ``(x, y, theta)``; None = random from ``stage1.train_starts``.
+        slot: Target offset in the leader frame (zero for stage 1).
+        reward: Reward settings (default ``stage1.reward``).
+        record: Keep a :class:`Trace` of the episode in ``self.trace``.
+    """
+
+    metadata = {"render_modes": []}
+
+    def __init__(
+        self,
+        cfg: Config,
+        dynamics: Dynamics,
+        robots: Sequence[str] | None = None,
+        *,
+        path: str | None = None,
+        start: Sequence[float] | None = None,
+        slot: tuple[float, float] = (0.0, 0.0),
+        reward: RewardConfig | None = None,
+        record: bool = False,
+    ) -> None:
+        super().__init__()
+        self.cfg = cfg
+        self.dyn = dynamics
+        self.robots = tuple(robots or cfg.stage1.train_robots)
+        missing = [r for r in self.robots if r not in dynamics.names]
+        if missing:
+            raise ValueError(f"robots {missing} are not in the dynamics backend ({list(dynamics.names)})")
+        self._robot_idx = np.array([dynamics.names.index(r) for r in self.robots])
+        self.fixed_start = None if start is None else np.asarray(start, dtype=float)
+        self.reward_cfg = reward or cfg.stage1.reward
+        self.record = record
+        sc = cfg.scenario
+        leader = stage1_target(cfg, path)
+        self.target: Trajectory = slot_trajectory(leader, slot, sc.dt_s)
+        self.n_sub = sc.control_every
+        self.dt = sc.dt_s
+        self.max_k = sc.episode_steps
+        self.action_range = cfg.stage1.action_range
+        self.limit = cfg.robot.wheel_limit_rad_s
+        # cumulative path length of the target, for the moved-distance reward term
+        seg = np.linalg.norm(np.diff(self.target.pos, axis=0), axis=1)
+        self._target_arc = np.concatenate([[0.0], np.cumsum(seg)])
+        self.tracker = ErrorTracker(cfg.stage1.observation)
+        clip = cfg.stage1.observation.clip
+        self.observation_space = gym.spaces.Box(-clip, clip, shape=(6,), dtype=np.float32)
+        self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
+        self.pose = np.zeros(3)
+        self.k = 0
+        self.robot = self.robots[0]
+        self.trace: Trace | None = None
+
+    # ------------------------------------------------------------------ helpers
+    def _info(self, raw: np.ndarray, measured: np.ndarray) -> dict:
+        k = self.k
+        tgt = self.target.pos[k]
+        e_true = to_robot_frame(self.pose, tgt)
+        e_ref = to_robot_frame(measured, tgt)
+        return {
+            "k": k,
+            "robot": self.robot,
+            "e_d": float(np.hypot(*(tgt - self.pose[:2]))),
+            "e_x": float(e_true[0]),
+            "e_y": float(e_true[1]),
+            "raw_obs": raw,
+            # what a model-based tracking law needs: the reference's heading and velocities at k
+            "ref_e_x": float(e_ref[0]),
+            "ref_e_y": float(e_ref[1]),
+            "ref_e_theta": float(wrap_angle(self.target.heading[k] - measured[2])),
+            "ref_v": float(self.target.speed[k]),
+            "ref_omega": float(self.target.omega[k]),
+            "heading_error": float(wrap_angle(self.target.leader_heading[k] - self.pose[2])),
+        }
+
+    def _observe(self) -> tuple[np.ndarray, dict]:
+        measured = self.dyn.observe(self.pose[None], self.np_random)[0]
+        raw = self.tracker.update(measured[None], self.target.pos[self.k][None])[0]
+        if self.trace is not None:
+            self.trace.measured.append(measured)
+        return self.tracker.normalise(raw[None])[0], self._info(raw, measured)
+
+    # ------------------------------------------------------------------ Gymnasium API
+    def rng_at_last_reset(self) -> np.random.Generator:
+        """The environment's generator as it was when the last episode began (checkpointing)."""
+        gen = np.random.Generator(np.random.PCG64())
+        gen.bit_generator.state = self._rng_state_at_reset
+        return gen
+
+    def set_rng(self, gen: np.random.Generator) -> None:
+        """Replace the generator (resuming from a checkpoint)."""
+        self._np_random = gen
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        self._rng_state_at_reset = self.np_random.bit_generator.state
+        options = options or {}
+        self.robot = options.get("robot") or self.robots[int(self.np_random.integers(len(self.robots)))]
+        self._idx = np.array([self.dyn.names.index(self.robot)])
+        start = options.get("start", self.fixed_start)
+        self.pose = (
+            np.asarray(start, dtype=float).copy()
+            if start is not None
+            else sample_start(self.cfg.stage1.train_starts, self.np_random)
+        )
+        self.k = 0
+        self.tracker.reset()
+        if self.record:
+            self.trace = Trace(pose=[self.pose[None].copy()], target=self.target.pos)
+        obs, info = self._observe()
+        return obs, info
+
+    def step(self, action):
+        a = np.clip(np.asarray(action, dtype=float).reshape(2), -1.0, 1.0) * self.action_range
+        u = mix(a[0], a[1], self.limit)  # (2,) wheel commands
+        k0 = self.k
+        prev_pose = self.pose
+        e_prev = to_robot_frame(prev_pose, self.target.pos[k0])
+        poses = self.dyn.rollout(prev_pose[None], u[None], self._idx, self.n_sub, self.dt, self.np_random)[0]
+        self.pose = poses[-1]
+        self.k = k0 + self.n_sub
+        k1 = self.k
+        tgt = self.target.pos[k1]
+        e_now = to_robot_frame(self.pose, tgt)
+        path_xy = np.vstack([prev_pose[None, :2], poses[:, :2]])
+        errs = StepErrors(
+            e_d_prev=float(np.hypot(*e_prev)),
+            e_d=float(np.hypot(*e_now)),
+            e_x_prev=float(e_prev[0]),
+            e_y_prev=float(e_prev[1]),
+            e_x=float(e_now[0]),
+            e_y=float(e_now[1]),
+            dp_follower=float(np.sum(np.linalg.norm(np.diff(path_xy, axis=0), axis=1))),
+            dp_target=float(self._target_arc[k1] - self._target_arc[k0]),
+            theta=float(wrap_angle(self.target.leader_heading[k1] - self.pose[2])),
+            u_norm=float(np.hypot(*u)),
+        )
+        reward, terms = dual_layer_reward(errs, self.reward_cfg)
+        if self.trace is not None:
+            self.trace.pose.append(poses)
+            self.trace.reward.append(reward)
+            self.trace.wheels.append(u)
+        obs, info = self._observe()
+        info.update(terms)
+        info["u_l"], info["u_r"] = float(u[0]), float(u[1])
+        truncated = self.k >= self.max_k
+        return obs, reward, False, truncated, info

@@ -1,0 +1,1 @@
+"""Reinforcement learning with stable-baselines3: policies, training with checkpoints, adapters."""

@@ -1,0 +1,151 @@
+"""Parameter sharing for stable-baselines3: each follower of a ``FormationEnv`` as one sub-environment.
+
+:class:`FollowerVecEnv` is an SB3 ``VecEnv`` over a single PettingZoo ``FormationEnv``: ``num_envs`` is
+the number of followers, so one SB3 model (one policy, one replay buffer) collects one transition per
+follower at every step. Modes:
+
+* ``compensation`` (TD3_2, paper 4.3): observation = the other followers' positions in the follower's
+  frame + the frozen TD3_1 action; action = a correction ``a2 in [-1, 1]^2`` scaled to
+  ``stage2.action_range`` and added to TD3_1's ``stage1.action_range * a1``.
+* ``compensation_no_action`` (ablation): as above without the TD3_1 action in the observation.
+* ``direct`` (DDPG/TD3 from scratch): observation = the TD3_1 inputs + the neighbour positions; action
+  scaled to the full TD3_1 range.
+
+TD3_1 is frozen: its actor runs under ``torch.no_grad`` with ``requires_grad`` off, outside any optimiser.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import torch
+from stable_baselines3.common.vec_env import VecEnv
+
+from gptd3.envs.formation import FormationEnv
+
+MODES = ("compensation", "compensation_no_action", "direct")
+
+
+class FrozenActor:
+    """A TD3_1 actor for inference only: ``(B, 6)`` observations -> ``(B, 2)`` actions in [-1, 1]."""
+
+    def __init__(self, model) -> None:
+        self.actor = model.policy.actor
+        self.actor.eval()
+        for p in self.actor.parameters():
+            p.requires_grad_(False)
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        with torch.no_grad():
+            return self.actor(torch.as_tensor(obs, dtype=torch.float32)).numpy().astype(np.float64)
+
+
+class FollowerVecEnv(VecEnv):
+    """The followers of one formation as an SB3 ``VecEnv`` (see the module docstring).
+
+    Args:
+        env: The formation environment.
+        mode: One of :data:`MODES`.
+        td3_1: The frozen stage-1 policy (an SB3 model or a :class:`FrozenActor`); needed by the
+            compensation modes.
+    """
+
+    def __init__(self, env: FormationEnv, mode: str = "compensation", td3_1: Any = None) -> None:
+        if mode not in MODES:
+            raise ValueError(f"mode: expected one of {', '.join(MODES)}, got {mode!r}")
+        if mode != "direct" and td3_1 is None:
+            raise ValueError(f"mode {mode!r} needs the frozen TD3_1 policy")
+        self.env = env
+        self.mode = mode
+        self.td3_1 = td3_1 if td3_1 is None or isinstance(td3_1, FrozenActor) else FrozenActor(td3_1)
+        cfg = env.cfg
+        self.range_1 = cfg.stage1.action_range
+        self.range_2 = cfg.stage2.action_range
+        n_neigh = 2 * (env.n - 1)
+        dim = {"compensation": n_neigh + 2, "compensation_no_action": n_neigh, "direct": 6 + n_neigh}[mode]
+        clip = cfg.stage1.observation.clip
+        obs_space = gym.spaces.Box(-clip, clip, shape=(dim,), dtype=np.float32)
+        act_space = gym.spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
+        self.render_mode = None
+        super().__init__(env.n, obs_space, act_space)
+        self.agents = list(env.possible_agents)
+        self._a1 = np.zeros((env.n, 2))
+        self._actions = np.zeros((env.n, 2))
+
+    # ------------------------------------------------------------------ conversions
+    def _convert(self, obs: dict[str, np.ndarray]) -> np.ndarray:
+        full = np.stack([obs[a] for a in self.agents])  # (N, 12)
+        if self.mode == "direct":
+            return full.astype(np.float32)
+        self._a1 = self.td3_1(full[:, :6])
+        neigh = full[:, 6:]
+        if self.mode == "compensation_no_action":
+            return neigh.astype(np.float32)
+        return np.concatenate([neigh, self._a1], axis=1).astype(np.float32)
+
+    def env_actions(self, actions: np.ndarray) -> np.ndarray:
+        """This adapter's actions ``(N, 2)`` -> the formation env's normalised actions."""
+        a = np.clip(np.asarray(actions, dtype=float), -1.0, 1.0)
+        if self.mode == "direct":
+            u = self.range_1 * a
+        else:
+            u = self.range_1 * self._a1 + self.range_2 * a
+        return u / self.env.action_range
+
+    @property
+    def td3_1_action(self) -> np.ndarray:
+        """TD3_1's actions ``(N, 2)`` for the current observation (compensation modes)."""
+        return self._a1.copy()
+
+    # ------------------------------------------------------------------ VecEnv API
+    def reset(self) -> np.ndarray:
+        seed = self._seeds[0] if self._seeds else None
+        obs, infos = self.env.reset(seed=seed)
+        self._reset_seeds()
+        self.reset_infos = [infos[a] for a in self.agents]
+        return self._convert(obs)
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self._actions = np.asarray(actions)
+
+    def step_wait(self):
+        act = self.env_actions(self._actions)
+        obs, rew, term, trunc, infos = self.env.step({a: act[i] for i, a in enumerate(self.agents)})
+        rewards = np.array([rew[a] for a in self.agents], dtype=np.float32)
+        terminated = np.array([term[a] for a in self.agents])
+        truncated = np.array([trunc[a] for a in self.agents])
+        dones = terminated | truncated
+        info_list = [dict(infos[a]) for a in self.agents]
+        vec_obs = self._convert(obs)
+        if dones.any():  # every follower ends together: reset the formation
+            for i, info in enumerate(info_list):
+                info["terminal_observation"] = vec_obs[i]
+                info["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
+            vec_obs = self.reset()
+        return vec_obs, rewards, dones, info_list
+
+    def close(self) -> None:
+        self.env.close()
+
+    def _indices(self, indices) -> Sequence[int]:
+        if indices is None:
+            return range(self.num_envs)
+        return [indices] if isinstance(indices, int) else indices
+
+    def get_attr(self, attr_name: str, indices=None) -> list:
+        return [getattr(self.env, attr_name) for _ in self._indices(indices)]
+
+    def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
+        setattr(self.env, attr_name, value)
+
+    def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs) -> list:
+        # one formation behind every sub-environment: call it once, answer for each index
+        idx = list(self._indices(indices))
+        result = getattr(self.env, method_name)(*method_args, **method_kwargs)
+        return [result] * len(idx)
+
+    def env_is_wrapped(self, wrapper_class, indices=None) -> list[bool]:
+        return [False] * len(self._indices(indices))

@@ -1,0 +1,499 @@
+"""Training jobs for stable-baselines3 TD3/DDPG with checkpoints, resume, parallel seeds and progress.
+
+A :class:`TrainJob` is a picklable recipe (an environment factory plus hyperparameters). :func:`run_jobs`
+runs jobs in parallel worker processes (one per core) behind one progress bar.
+
+Checkpoints. Every ``checkpoint_every`` learning steps (a multiple of the episode length, so a
+checkpoint falls on an episode boundary) a job saves, atomically, under ``checkpoints/<name>-<fp>/``:
+the SB3 model, its replay buffer, the random-number states (Python, NumPy, torch and the
+environment's) and the learning curve so far. ``<fp>`` is a fingerprint of everything that determines
+the result: the job's settings, the GP model file and the source of the modules that training runs. A
+rerun after an interruption resumes from the last checkpoint instead of starting over, and a job whose
+fingerprint already has a finished checkpoint is not trained again. Because the random states are
+restored at an episode boundary, a resumed run reproduces the uninterrupted one (a test checks this).
+
+Model selection. A job may carry a ``validate`` function (e.g. the mean return of a few fixed episodes
+from training-distribution starts, never the test starts). It runs at every checkpoint boundary and at
+the end; the model with the best score is the one exported, as SB3's ``EvalCallback`` does with its
+best model. The scores and the selected step are saved with the learning curve.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import json
+import logging
+import multiprocessing as mp
+import os
+import pickle
+import random
+import shutil
+import sys
+import time
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from stable_baselines3 import DDPG, TD3
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.noise import NormalActionNoise
+from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
+from tqdm import tqdm
+
+from gptd3.config import Config, TD3Config
+from gptd3.io import atomic_path, write_json
+from gptd3.rl import policies  # noqa: F401  (saved TD3_1 models name DualPathTD3Policy: loading imports it)
+
+log = logging.getLogger(__name__)
+ALGOS: dict[str, type[BaseAlgorithm]] = {"td3": TD3, "ddpg": DDPG}
+PACKAGE = Path(__file__).resolve().parents[1]
+# modules whose code decides what a training run produces (part of the checkpoint fingerprint)
+TRAINING_SOURCES = (
+    "kinematics.py",
+    "plant.py",
+    "gp.py",
+    "scenario.py",
+    "rewards.py",
+    "envs/dynamics.py",
+    "envs/tracking.py",
+    "envs/formation.py",
+    "rl/policies.py",
+    "rl/train.py",
+    "rl/adapters.py",
+)
+
+
+@dataclass(frozen=True)
+class TrainJob:
+    """One training run.
+
+    Attributes:
+        name: Unique name, e.g. ``td3_1_s0``; the model is saved as ``out_dir/<name>.zip``.
+        algo: ``td3`` or ``ddpg``.
+        seed: Seed of SB3, NumPy, torch and the environment.
+        total_steps: Learning steps (vectorised env steps).
+        checkpoint_every: Steps between checkpoints.
+        env_factory: Picklable zero-argument callable returning a Gymnasium env or an SB3 ``VecEnv``.
+        policy: SB3 policy (class or name).
+        hp: Hyperparameters.
+        out_dir: Where the final model and its learning curve go.
+        ckpt_dir: Root of the checkpoints.
+        policy_kwargs: Extra SB3 policy keyword arguments (merged with the net sizes from ``hp``).
+        fingerprint_extra: Anything else that determines the result (e.g. the GP file's hash).
+    """
+
+    name: str
+    algo: str
+    seed: int
+    total_steps: int
+    checkpoint_every: int
+    env_factory: Callable[[], Any]
+    policy: Any
+    hp: TD3Config
+    out_dir: Path
+    ckpt_dir: Path
+    policy_kwargs: dict = field(default_factory=dict)
+    fingerprint_extra: str = ""
+    validate: Callable[[BaseAlgorithm], float] | None = None
+
+    @functools.cached_property
+    def fingerprint(self) -> str:
+        """Hash of the job's settings, ``fingerprint_extra`` and the training source code.
+
+        Computed once per job (and carried to the worker with it), so editing the source while a job runs
+        cannot move its checkpoints.
+        """
+        h = hashlib.sha256()
+        policy = self.policy if isinstance(self.policy, str) else f"{self.policy.__module__}.{self.policy.__name__}"
+        desc = {
+            "name": self.name,
+            "algo": self.algo,
+            "seed": self.seed,
+            "total_steps": self.total_steps,
+            "policy": policy,
+            "hp": asdict(self.hp),
+            "policy_kwargs": repr(sorted(self.policy_kwargs.items())),
+            "env": _describe(self.env_factory),
+            "validate": _describe(self.validate) if self.validate is not None else None,
+            "extra": self.fingerprint_extra,
+        }
+        h.update(json.dumps(desc, sort_keys=True, default=str).encode())
+        for rel in TRAINING_SOURCES:
+            p = PACKAGE / rel
+            if p.is_file():
+                h.update(p.read_bytes())
+        return h.hexdigest()[:12]
+
+    @property
+    def model_path(self) -> Path:
+        return self.out_dir / f"{self.name}.zip"
+
+    @property
+    def curve_path(self) -> Path:
+        return self.out_dir / f"{self.name}.curve.json"
+
+    @property
+    def checkpoint_path(self) -> Path:
+        return self.ckpt_dir / f"{self.name}-{self.fingerprint}"
+
+
+def _describe(factory: Callable) -> str:
+    """The factory's function and arguments; a Config argument is left out (see :func:`config_digest`)."""
+    func = getattr(factory, "func", factory)
+    args = tuple("<Config>" if isinstance(a, Config) else a for a in getattr(factory, "args", ()))
+    kwargs = getattr(factory, "keywords", {})
+    return f"{func.__module__}.{func.__qualname__}{args!r}{sorted(kwargs.items())!r}"
+
+
+def config_digest(cfg: Config, keys: Sequence[str]) -> str:
+    """JSON of the config values (dotted keys) that decide what a training run produces.
+
+    Jobs put this in ``fingerprint_extra`` instead of the whole config, so that a change of, say, an
+    evaluation setting does not invalidate finished training runs.
+    """
+    plain = cfg.to_dict()
+    picked = {}
+    for key in keys:
+        node = plain
+        for part in key.split("."):
+            node = node[part]
+        picked[key] = node
+    return json.dumps(picked, sort_keys=True)
+
+
+def content_digest(path: str | Path) -> str:
+    """sha256 of the tensors a model file holds (part of the fingerprints of jobs that depend on it).
+
+    File bytes will not do: ``torch.save`` writes a random serialisation id and SB3's zip files carry
+    time stamps, so two saves of the same weights differ. Handles GP files (``torch.save`` of tensor
+    dicts) and SB3 model zips (their ``policy.pth``).
+    """
+    import io
+    import zipfile
+
+    path = Path(path)
+    if zipfile.is_zipfile(path) and "policy.pth" in zipfile.ZipFile(path).namelist():
+        state = torch.load(io.BytesIO(zipfile.ZipFile(path).read("policy.pth")), weights_only=True)
+    else:
+        state = torch.load(path, weights_only=True)
+    h = hashlib.sha256()
+
+    def visit(prefix: str, obj: Any) -> None:
+        if isinstance(obj, dict):
+            for k in sorted(obj):
+                visit(f"{prefix}/{k}", obj[k])
+        elif isinstance(obj, torch.Tensor):
+            h.update(prefix.encode())
+            h.update(obj.detach().cpu().contiguous().numpy().tobytes())
+        else:
+            h.update(f"{prefix}={obj!r}".encode())
+
+    visit("", state)
+    return h.hexdigest()
+
+
+# --------------------------------------------------------------------------------------------------
+# Random states, checkpoints
+# --------------------------------------------------------------------------------------------------
+
+
+def _env_rng_states(venv: VecEnv) -> list:
+    return [g.bit_generator.state for g in venv.env_method("rng_at_last_reset")]
+
+
+def _set_env_rng_states(venv: VecEnv, states: list) -> None:
+    for i, s in enumerate(states):
+        gen = np.random.Generator(np.random.PCG64())
+        gen.bit_generator.state = s
+        venv.env_method("set_rng", gen, indices=[i])
+
+
+def _rng_snapshot(model: BaseAlgorithm) -> dict:
+    return {
+        "python": random.getstate(),
+        "numpy": np.random.get_state(),  # noqa: NPY002
+        "torch": torch.get_rng_state(),
+        "env": _env_rng_states(model.get_env()),
+        "action_space": model.action_space.np_random.bit_generator.state,
+    }
+
+
+def _restore_rng(snap: dict, model: BaseAlgorithm) -> None:
+    """Put every random state back after ``load`` (which reseeds everything from the model's seed)."""
+    random.setstate(snap["python"])
+    np.random.set_state(snap["numpy"])  # noqa: NPY002 (SB3 draws action noise from the legacy global state)
+    torch.set_rng_state(snap["torch"])
+    venv = model.get_env()
+    _set_env_rng_states(venv, snap["env"])
+    # load() also queued the seed for the next env.reset(), which would overwrite the restored states
+    venv._reset_seeds()
+    model.action_space.np_random.bit_generator.state = snap["action_space"]
+
+
+class _JobCallback(BaseCallback):
+    """Learning curve (sum of the sub-environments' returns per episode), checkpoints, progress."""
+
+    def __init__(self, job: TrainJob, curve: list, selection: dict, progress: Any, report_every: int = 500) -> None:
+        super().__init__()
+        self.job = job
+        self.curve = curve
+        self.selection = selection
+        self.progress = progress
+        self.report_every = report_every
+        self._ret = None
+        self._reported = 0
+        self._episode_end = -1
+
+    def _on_rollout_start(self) -> None:
+        # Called after the previous step's gradient updates and before the next environment step: the one
+        # point where model, buffer and random states are exactly what a resumed run starts from.
+        n = self.num_timesteps
+        if n == self._episode_end and n % self.job.checkpoint_every == 0 and 0 < n < self.job.total_steps:
+            validate(self.job, self.model, self.selection)
+            save_checkpoint(self.job, self.model, self.curve, self.selection)
+
+    def _on_step(self) -> bool:
+        rewards = np.asarray(self.locals["rewards"], dtype=float)
+        dones = np.asarray(self.locals["dones"], dtype=bool)
+        self._ret = rewards.copy() if self._ret is None else self._ret + rewards
+        if dones.all():
+            self.curve.append([int(self.num_timesteps), float(self._ret.sum())])
+            self._ret = None
+            self._episode_end = self.num_timesteps
+        if self.progress is not None and self.num_timesteps - self._reported >= self.report_every:
+            self.progress.put((self.job.name, self.num_timesteps - self._reported))
+            self._reported = self.num_timesteps
+        return True
+
+    def _on_training_end(self) -> None:
+        if self.progress is not None and self.num_timesteps > self._reported:
+            self.progress.put((self.job.name, self.num_timesteps - self._reported))
+            self._reported = self.num_timesteps
+
+
+def validate(job: TrainJob, model: BaseAlgorithm, selection: dict) -> None:
+    """Score the current policy (if the job validates) and keep it in the checkpoint if it is the best."""
+    if job.validate is None:
+        return
+    score = float(job.validate(model))
+    n = int(model.num_timesteps)
+    selection.setdefault("scores", []).append([n, score])
+    if selection.get("best_score") is None or score > selection["best_score"]:
+        selection.update(best_score=score, best_step=n)
+        job.checkpoint_path.mkdir(parents=True, exist_ok=True)
+        with atomic_path(job.checkpoint_path / "best_model.zip") as tmp:
+            model.save(tmp)
+
+
+def save_checkpoint(
+    job: TrainJob, model: BaseAlgorithm, curve: list, selection: dict | None = None, final: bool = False
+) -> Path:
+    """Write model, replay buffer, random states, curve and selection state into the checkpoint directory."""
+    d = job.checkpoint_path
+    d.mkdir(parents=True, exist_ok=True)
+    with atomic_path(d / "model.zip") as tmp:
+        model.save(tmp)
+    with atomic_path(d / "replay_buffer.pkl") as tmp:
+        model.save_replay_buffer(tmp)
+    with atomic_path(d / "rng.pkl") as tmp:
+        tmp.write_bytes(pickle.dumps(_rng_snapshot(model)))
+    # the state file is written last: a checkpoint exists only once everything above is in place
+    state = {"num_timesteps": int(model.num_timesteps), "final": final, "curve": curve, "selection": selection or {}}
+    write_json(d / "state.json", state)
+    return d
+
+
+def _load_state(job: TrainJob) -> dict | None:
+    p = job.checkpoint_path / "state.json"
+    return json.loads(p.read_text()) if p.is_file() else None
+
+
+# --------------------------------------------------------------------------------------------------
+# One job
+# --------------------------------------------------------------------------------------------------
+
+
+def _as_vec(env: Any) -> VecEnv:
+    return env if isinstance(env, VecEnv) else DummyVecEnv([lambda: env])
+
+
+def build_model(job: TrainJob, venv: VecEnv) -> BaseAlgorithm:
+    """A fresh SB3 model for ``job`` on ``venv``."""
+    hp = job.hp
+    n_act = venv.action_space.shape[0]
+    kwargs = dict(
+        learning_rate=hp.learning_rate,
+        buffer_size=hp.buffer_size,
+        batch_size=hp.batch_size,
+        gamma=hp.gamma,
+        tau=hp.tau,
+        learning_starts=hp.learning_starts,
+        train_freq=hp.train_freq,
+        gradient_steps=hp.gradient_steps,
+        action_noise=NormalActionNoise(np.zeros(n_act), hp.action_noise_std * np.ones(n_act)),
+        policy_kwargs={
+            "net_arch": {"pi": list(hp.actor_hidden), "qf": list(hp.critic_hidden)},
+            "optimizer_kwargs": {"foreach": True},
+            **job.policy_kwargs,
+        },
+        seed=job.seed,
+        device="cpu",
+        verbose=0,
+    )
+    if job.algo == "td3":
+        kwargs.update(
+            policy_delay=hp.policy_delay, target_policy_noise=hp.target_noise, target_noise_clip=hp.target_noise_clip
+        )
+    return ALGOS[job.algo](job.policy, venv, **kwargs)
+
+
+def train_job(job: TrainJob, progress: Any = None, stop_after: int | None = None) -> dict:
+    """Train (or resume, or reuse) one job; returns its summary.
+
+    Args:
+        job: The recipe.
+        progress: Optional queue receiving ``(name, steps)`` increments.
+        stop_after: Stop (as if interrupted) once this many steps are done; for tests of resuming.
+    """
+    torch.set_num_threads(1)
+    t0 = time.perf_counter()
+    state = _load_state(job)
+    if state and state.get("final"):
+        log.info("%s: finished checkpoint %s reused", job.name, job.checkpoint_path.name)
+        _export(job, state["curve"], state.get("selection", {}))
+        if progress is not None:
+            progress.put((job.name, job.total_steps))
+        return {
+            "name": job.name,
+            "seed": job.seed,
+            "resumed_from": job.total_steps,
+            "reused": True,
+            "wall_seconds": 0.0,
+            "steps_per_s": None,
+        }
+    venv = _as_vec(job.env_factory())
+    curve: list = []
+    selection: dict = {}
+    resumed_from = 0
+    if state:
+        model = ALGOS[job.algo].load(job.checkpoint_path / "model.zip", env=venv, device="cpu")
+        model.load_replay_buffer(job.checkpoint_path / "replay_buffer.pkl")
+        _restore_rng(pickle.loads((job.checkpoint_path / "rng.pkl").read_bytes()), model)
+        curve = state["curve"]
+        selection = state.get("selection", {})
+        resumed_from = model.num_timesteps
+        log.info("%s: resuming from step %d", job.name, resumed_from)
+        if progress is not None:
+            progress.put((job.name, resumed_from))
+    else:
+        model = build_model(job, venv)
+    target = job.total_steps if stop_after is None else min(job.total_steps, stop_after)
+    remaining = target - model.num_timesteps
+    if remaining > 0:
+        model.learn(remaining, callback=_JobCallback(job, curve, selection, progress), reset_num_timesteps=False)
+    if model.num_timesteps < job.total_steps:
+        if model.num_timesteps % job.checkpoint_every == 0:  # the boundary an uninterrupted run validates at
+            validate(job, model, selection)
+        save_checkpoint(job, model, curve, selection)
+        return {"name": job.name, "interrupted_at": int(model.num_timesteps)}
+    validate(job, model, selection)
+    save_checkpoint(job, model, curve, selection, final=True)
+    _export(job, curve, selection)
+    wall = time.perf_counter() - t0
+    done = job.total_steps - resumed_from
+    return {
+        "name": job.name,
+        "seed": job.seed,
+        "resumed_from": int(resumed_from),
+        "reused": False,
+        "wall_seconds": round(wall, 2),
+        "steps_per_s": round(done / wall, 1) if wall > 0 else None,
+    }
+
+
+def _export(job: TrainJob, curve: list, selection: dict) -> None:
+    """Copy the finished (or, with validation, the best) model into ``out_dir``, atomically."""
+    job.out_dir.mkdir(parents=True, exist_ok=True)
+    src = job.checkpoint_path / ("best_model.zip" if job.validate is not None else "model.zip")
+    with atomic_path(job.model_path) as tmp:
+        shutil.copyfile(src, tmp)
+    write_json(
+        job.curve_path,
+        {
+            "name": job.name,
+            "seed": job.seed,
+            "fingerprint": job.fingerprint,
+            "steps": [c[0] for c in curve],
+            "episode_return": [c[1] for c in curve],
+            "validation": selection,
+        },
+    )
+
+
+# --------------------------------------------------------------------------------------------------
+# Many jobs
+# --------------------------------------------------------------------------------------------------
+
+
+def run_jobs(jobs: Sequence[TrainJob], workers: int, desc: str = "training") -> list[dict]:
+    """Run jobs on ``workers`` processes (capped by the cores available) with one progress bar.
+
+    A failed job raises in the caller after the others finish; finished models stay valid.
+    """
+    names = [j.name for j in jobs]
+    if len(set(names)) != len(names):
+        raise ValueError(f"job names must be unique, got {names}")
+    workers = max(1, min(workers, len(jobs), os.cpu_count() or 1))
+    for j in jobs:
+        _ = j.fingerprint  # fix it now, before the job is pickled to a worker
+    total = sum(j.total_steps for j in jobs)
+    bar = tqdm(total=total, desc=desc, unit="step", file=sys.stderr, mininterval=5.0, smoothing=0.05)
+    try:
+        if workers == 1:
+            q = _LocalQueue(bar)
+            return [train_job(j, q) for j in jobs]
+        ctx = mp.get_context("spawn")
+        with ctx.Manager() as manager:
+            q = manager.Queue()
+            with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+                futures = [pool.submit(train_job, j, q) for j in jobs]
+                while not all(f.done() for f in futures):
+                    _drain(q, bar, timeout=1.0)
+                _drain(q, bar, timeout=0.0)
+                return [f.result() for f in futures]
+    finally:
+        bar.close()
+
+
+class _LocalQueue:
+    def __init__(self, bar: tqdm) -> None:
+        self.bar = bar
+
+    def put(self, item: tuple[str, int]) -> None:
+        self.bar.update(item[1])
+
+
+def _drain(q, bar: tqdm, timeout: float) -> None:
+    import queue
+
+    try:
+        item = q.get(timeout=timeout) if timeout > 0 else q.get_nowait()
+        bar.update(item[1])
+        while True:
+            bar.update(q.get_nowait()[1])
+    except queue.Empty:
+        pass
+
+
+def load_model(path: str | Path, algo: str = "td3") -> BaseAlgorithm:
+    """Load a saved model for inference (no environment needed)."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: model not found (run the training stage first)")
+    return ALGOS[algo].load(path, device="cpu")

@@ -1,0 +1,108 @@
+"""Leader paths, formation-slot targets and the physical lower bound on settling.
+
+A :class:`Trajectory` holds a reference sampled at every physics step ``k = 0..K`` (K = episode steps):
+position, heading, speed and turn rate. Positions are analytic; velocities are central differences on
+the physics grid (second order), so any path and any slot offset is handled the same way.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from gptd3.config import Config, PathConfig, ScenarioConfig
+
+
+def path_positions(path: PathConfig, t: np.ndarray) -> np.ndarray:
+    """Leader position ``(T, 2)`` at times ``t`` (s) on ``path``."""
+    t = np.asarray(t, dtype=float)
+    cx, cy = path.center_m
+    if path.kind == "circle":
+        phi = -np.pi / 2 + 2 * np.pi * t / path.period_s  # start at the bottom, counter-clockwise
+        return np.stack([cx + path.radius_m * np.cos(phi), cy + path.radius_m * np.sin(phi)], -1)
+    if path.kind == "line":
+        d = path.speed_m_s * t
+        return np.stack([cx + d * np.cos(path.heading_rad), cy + d * np.sin(path.heading_rad)], -1)
+    if path.kind == "figure_eight":
+        phi = 2 * np.pi * t / path.period_s
+        return np.stack([cx + path.radius_m * np.sin(phi), cy + 0.5 * path.radius_m * np.sin(2 * phi)], -1)
+    raise ValueError(f"unknown path kind {path.kind!r}")  # the config loader rejects this earlier
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """A reference sampled on the physics grid.
+
+    Attributes:
+        t: ``(K+1,)`` times (s).
+        pos: ``(K+1, 2)`` positions (m).
+        heading: ``(K+1,)`` direction of motion (rad, unwrapped).
+        speed: ``(K+1,)`` speed (m/s).
+        omega: ``(K+1,)`` turn rate (rad/s).
+        leader_heading: ``(K+1,)`` the leader's heading (equals ``heading`` for the leader itself).
+    """
+
+    t: np.ndarray
+    pos: np.ndarray
+    heading: np.ndarray
+    speed: np.ndarray
+    omega: np.ndarray
+    leader_heading: np.ndarray
+
+    @property
+    def steps(self) -> int:
+        """K, the number of physics steps."""
+        return len(self.t) - 1
+
+    @property
+    def pose(self) -> np.ndarray:
+        """``(K+1, 3)`` positions with the direction of motion."""
+        return np.column_stack([self.pos, self.heading])
+
+
+def _differentiate(pos: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    vel = np.gradient(pos, dt, axis=0, edge_order=2)
+    heading = np.unwrap(np.arctan2(vel[:, 1], vel[:, 0]))
+    speed = np.hypot(vel[:, 0], vel[:, 1])
+    omega = np.gradient(heading, dt, edge_order=2)
+    return heading, speed, omega
+
+
+def leader_trajectory(sc: ScenarioConfig, path_name: str | None = None, steps: int | None = None) -> Trajectory:
+    """The leader's reference on ``scenario.paths[path_name]`` (default ``scenario.path``)."""
+    path = sc.paths[path_name or sc.path]
+    k = np.arange((steps or sc.episode_steps) + 1)
+    t = k * sc.dt_s
+    pos = path_positions(path, t)
+    heading, speed, omega = _differentiate(pos, sc.dt_s)
+    return Trajectory(t, pos, heading, speed, omega, heading)
+
+
+def slot_trajectory(leader: Trajectory, slot: tuple[float, float], dt: float) -> Trajectory:
+    """Where a follower should be: ``p_leader + R(theta_leader) @ slot`` (slot in the leader frame)."""
+    sx, sy = slot
+    c, s = np.cos(leader.leader_heading), np.sin(leader.leader_heading)
+    pos = leader.pos + np.stack([c * sx - s * sy, s * sx + c * sy], -1)
+    if sx == 0.0 and sy == 0.0:
+        return leader
+    heading, speed, omega = _differentiate(pos, dt)
+    return Trajectory(leader.t, pos, heading, speed, omega, leader.leader_heading)
+
+
+def settling_bound_steps(target: Trajectory, start: tuple[float, float, float] | np.ndarray, v_max: float) -> int:
+    """Physical lower bound on the settling step from a start pose.
+
+    The first physics step k at which the target is within reach of a robot driving straight at top
+    speed from the start: ``min k with |p_target(k) - p0| <= v_max * k * dt``. No controller can settle
+    earlier (it ignores turning time, so the bound is optimistic). Returns K + 1 if never reachable.
+    """
+    p0 = np.asarray(start, dtype=float)[:2]
+    dist = np.linalg.norm(target.pos - p0, axis=1)
+    ok = np.nonzero(dist <= v_max * target.t)[0]
+    return int(ok[0]) if len(ok) else target.steps + 1
+
+
+def stage1_target(cfg: Config, path_name: str | None = None) -> Trajectory:
+    """Stage 1 tracks the leader itself (zero slot offset)."""
+    return leader_trajectory(cfg.scenario, path_name)

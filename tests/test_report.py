@@ -1,0 +1,60 @@
+"""The committed report says exactly what the committed metrics say."""
+
+from __future__ import annotations
+
+import json
+import re
+
+import pytest
+
+from gptd3 import report
+
+
+def _load(repo, name):
+    return json.loads((repo / "reports" / "metrics" / f"{name}.json").read_text())
+
+
+@pytest.fixture(scope="module")
+def committed(repo):
+    if not (repo / "reports" / "metrics" / "evaluate.json").is_file():
+        pytest.fail("reports/metrics/evaluate.json is missing: run the default pipeline (dvc repro) and commit")
+    return {n: _load(repo, n) for n in ("evaluate", "gp", "stage1", "stage2")}
+
+
+def test_report_matches_metrics(repo, committed):
+    ev, gp, s1, s2 = (committed[n] for n in ("evaluate", "gp", "stage1", "stage2"))
+    assert (repo / "reports" / "REPORT.md").read_text() == report.render_report(ev, gp, s1, s2)
+    assert (repo / "reports" / "results.md").read_text() == report.render_results(ev)
+
+
+def test_claims_are_recomputed_from_stage_metrics(repo, committed):
+    """Every claim row is what the stage metrics give (no number in evaluate.json was edited by hand)."""
+    from gptd3.config import load_config
+
+    ev = committed["evaluate"]
+    cfg = load_config(repo / "params.yaml", ev["profile"])
+    again = report.claims(committed["gp"], committed["stage1"], committed["stage2"], ev, cfg)
+    assert again == ev["claims"]
+
+
+def test_readme_shows_the_generated_results(repo, committed):
+    readme = (repo / "README.md").read_text()
+    m = re.search(r"<!-- results:start -->\n(.*?)<!-- results:end -->", readme, re.S)
+    assert m, "README.md needs the generated results between <!-- results:start --> and <!-- results:end -->"
+    assert m.group(1) == (repo / "reports" / "results.md").read_text()
+
+
+def test_every_paper_claim_has_a_row(committed):
+    ids = [c["id"] for c in committed["evaluate"]["claims"]]
+    for need in (
+        "gp_mse",
+        "td3_1_origin",
+        "pid_origin",
+        "td3_1_untrained",
+        "pid_untrained",
+        "gptd3_reward",
+        "gptd3_k960",
+        "joint_training",
+    ):
+        assert need in ids
+    assert committed["evaluate"]["profile"] == "default"

@@ -1,0 +1,115 @@
+"""TrackingEnv: Gymnasium contract, action path, episode length, starts and backends."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+from gptd3.envs.dynamics import make_dynamics
+from gptd3.envs.tracking import ErrorTracker, TrackingEnv, sample_start
+from gptd3.gp import FastGPPredictor
+from gptd3.kinematics import to_robot_frame
+
+
+@pytest.fixture(scope="module")
+def predictor(all_gps):
+    return FastGPPredictor(all_gps)
+
+
+@pytest.fixture()
+def env(cfg, predictor):
+    robots = list(cfg.stage1.train_robots)
+    return TrackingEnv(cfg, make_dynamics("gp", cfg, robots, predictor), robots, record=True)
+
+
+def test_check_env(cfg, predictor):
+    for backend in ("gp", "plant", "nominal"):
+        e = TrackingEnv(cfg, make_dynamics(backend, cfg, ["follower_1"], predictor), ["follower_1"])
+        check_env(e, skip_render_check=True)
+
+
+def test_action_scaling_and_mixing(env):
+    env.reset(seed=0)
+    _, _, terminated, truncated, info = env.step(np.array([0.5, 0.25]))
+    # (u_x, u_y) = 40 * a = (20, 10) -> u_l = 10, u_r = 30
+    assert (info["u_l"], info["u_r"]) == (pytest.approx(10.0), pytest.approx(30.0))
+    _, _, _, _, info = env.step(np.array([1.0, 1.0]))  # (40, 40) -> (0, 80) clipped to 50
+    assert (info["u_l"], info["u_r"]) == (pytest.approx(0.0), pytest.approx(50.0))
+    assert info["k"] == 40 and not terminated and not truncated
+
+
+def test_episode_is_truncated_not_terminated(cfg, env):
+    env.reset(seed=1)
+    n, done = 0, False
+    while not done:
+        _, _, terminated, truncated, _ = env.step(env.action_space.sample())
+        assert not terminated
+        n += 1
+        done = truncated
+    assert n == cfg.scenario.control_steps == 150
+    arr = env.trace.arrays()
+    assert arr["pose"].shape == (cfg.scenario.episode_steps + 1, 3)
+    assert arr["reward"].shape == (150,)
+
+
+def test_observation_is_normalised_errors(cfg, env):
+    obs, info = env.reset(seed=2, options={"start": (0.0, 0.0, 0.0), "robot": "follower_2"})
+    assert info["robot"] == "follower_2"
+    e = to_robot_frame(np.zeros(3), env.target.pos[0])
+    sc = cfg.stage1.observation
+    assert obs == pytest.approx(
+        np.array(
+            [e[0] / sc.error_scale_m, e[0] / sc.sum_scale_m, 0.0, e[1] / sc.error_scale_m, e[1] / sc.sum_scale_m, 0.0]
+        ),
+        rel=1e-5,
+    )
+    obs2, _, _, _, info2 = env.step(np.zeros(2))  # standing still: the target moves away
+    raw = info2["raw_obs"]
+    assert raw[1] == pytest.approx(e[0] + raw[0])  # running sum
+    assert raw[2] == pytest.approx(raw[0] - e[0])  # one-step change
+
+
+def test_tracker_batch(cfg):
+    t = ErrorTracker(cfg.stage1.observation, batch=3)
+    poses = np.zeros((3, 3))
+    raw = t.update(poses, np.array([[1.0, 0.0], [0.0, 1.0], [1.0, 1.0]]))
+    assert raw[:, 0].tolist() == [1.0, 0.0, 1.0] and raw[:, 3].tolist() == [0.0, 1.0, 1.0]
+    assert t.normalise(raw * 1e6).max() == cfg.stage1.observation.clip
+
+
+def test_training_starts_avoid_the_untrained_start(cfg):
+    rng = np.random.default_rng(0)
+    d = cfg.stage1.train_starts
+    starts = np.array([sample_start(d, rng) for _ in range(3000)])
+    dist = np.hypot(starts[:, 0] - 2.2, starts[:, 1] - 0.1)
+    assert dist.min() > 0.3
+    assert starts[:, 0].min() >= d.x_range_m[0] and starts[:, 1].max() <= d.y_range_m[1]
+
+
+def test_gp_backend_is_deterministic_plant_is_noisy(cfg, predictor):
+    def run(backend, seed):
+        e = TrackingEnv(
+            cfg,
+            make_dynamics(backend, cfg, ["follower_1"], predictor),
+            ["follower_1"],
+            start=(0.0, 0.0, 0.0),
+            record=True,
+        )
+        e.reset(seed=seed)
+        for _ in range(10):
+            e.step(np.array([0.6, 0.1]))
+        return e.trace.arrays()["pose"]
+
+    assert np.array_equal(run("gp", 0), run("gp", 1))
+    a, b = run("plant", 0), run("plant", 1)
+    assert not np.array_equal(a, b) and np.abs(a - b).max() < 0.05
+    # GP and plant agree to within what the GP and the noise allow
+    assert np.abs(run("gp", 0)[-1, :2] - a[-1, :2]).max() < 0.05
+
+
+def test_unknown_robot_or_backend(cfg, predictor):
+    with pytest.raises(ValueError, match="not in the dynamics backend"):
+        TrackingEnv(cfg, make_dynamics("gp", cfg, ["follower_1"], predictor), ["follower_2"])
+    with pytest.raises(ValueError, match="backend: expected one of gp, plant, nominal"):
+        make_dynamics("mujoco", cfg, ["follower_1"])

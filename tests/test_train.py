@@ -1,0 +1,96 @@
+"""Training jobs: checkpoints, an interrupted run resumes to the same result, finished runs are reused."""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from gptd3.rl.policies import DualPathTD3Policy
+from gptd3.rl.train import TrainJob, load_model, run_jobs, train_job
+from gptd3.stages.train_stage1 import make_tracking_env, validation_return
+
+
+def _job(cfg, tmp, gp_path, name="t", validate=False):
+    hp = dataclasses.replace(
+        cfg.stage1.td3,
+        learning_starts=150,
+        batch_size=32,
+        buffer_size=1000,
+        actor_hidden=(8, 8),
+        critic_hidden=(16, 16),
+    )
+    robots = ("follower_1", "follower_2")
+    factory = functools.partial(make_tracking_env, cfg, str(gp_path), "gp", robots)
+    small = dataclasses.replace(cfg, stage1=dataclasses.replace(cfg.stage1, validation_episodes=2))
+    val = functools.partial(validation_return, small, str(gp_path), "gp", robots, None) if validate else None
+    return TrainJob(
+        name=name,
+        algo="td3",
+        seed=3,
+        total_steps=600,
+        checkpoint_every=300,
+        env_factory=factory,
+        policy=DualPathTD3Policy,
+        hp=hp,
+        out_dir=tmp / "models",
+        ckpt_dir=tmp / "ckpt",
+        validate=val,
+    )
+
+
+def _weights(path):
+    m = load_model(path)
+    return torch.cat([p.detach().flatten() for p in m.policy.parameters()])
+
+
+@pytest.mark.parametrize("validate", [False, True], ids=["last-model", "best-model"])
+def test_resume_reproduces_uninterrupted_run(cfg, all_gps, tmp_path, validate):
+    from gptd3.gp import save_models
+
+    gp_path = tmp_path / "gp.pt"
+    save_models(all_gps, gp_path)
+    a = _job(cfg, tmp_path / "a", gp_path, validate=validate)
+    summary = train_job(a)
+    assert summary["resumed_from"] == 0 and a.model_path.is_file()
+
+    b = _job(cfg, tmp_path / "b", gp_path, validate=validate)
+    part = train_job(b, stop_after=300)  # "interrupted" after the first checkpoint
+    assert part == {"name": "t", "interrupted_at": 300}
+    assert not b.model_path.exists()  # no final model from an interrupted run
+    resumed = train_job(b)
+    assert resumed["resumed_from"] == 300
+    torch.testing.assert_close(_weights(a.model_path), _weights(b.model_path), rtol=0, atol=0)
+    ca, cb = (json.loads(j.curve_path.read_text()) for j in (a, b))
+    assert ca["episode_return"] == cb["episode_return"]
+    assert ca["validation"] == cb["validation"]
+    if validate:  # scored at the checkpoint (300) and at the end (600); the best one was exported
+        steps = [s for s, _ in ca["validation"]["scores"]]
+        assert steps == [300, 600] and ca["validation"]["best_step"] in steps
+
+    again = train_job(b)  # finished: reused, not retrained
+    assert again["reused"] is True
+
+
+def test_fingerprint_tracks_settings(cfg, tmp_path):
+    a = _job(cfg, tmp_path, tmp_path / "gp.pt")
+    b = dataclasses.replace(a, seed=4)
+    c = dataclasses.replace(a, hp=dataclasses.replace(a.hp, learning_rate=0.01))
+    assert len({a.fingerprint, b.fingerprint, c.fingerprint}) == 3
+    assert a.fingerprint == _job(cfg, tmp_path, tmp_path / "gp.pt").fingerprint
+
+
+def test_parallel_jobs(cfg, all_gps, tmp_path):
+    from gptd3.gp import save_models
+
+    gp_path = tmp_path / "gp.pt"
+    save_models(all_gps, gp_path)
+    jobs = [dataclasses.replace(_job(cfg, tmp_path, gp_path, name=f"p{i}"), seed=i, total_steps=300) for i in (0, 1)]
+    out = run_jobs(jobs, workers=2)
+    assert [o["name"] for o in out] == ["p0", "p1"]
+    assert all(j.model_path.is_file() for j in jobs)
+    assert not np.array_equal(_weights(jobs[0].model_path), _weights(jobs[1].model_path))
