@@ -14,6 +14,10 @@ import pandas as pd
 from gptd3.evaluation import bootstrap_ci
 
 
+def _median(vals: list[float]) -> float:
+    return float(pd.Series(vals, dtype=float).median())
+
+
 def fmt(x: Any, nd: int = 0) -> str:
     """A number as the report prints it (``never`` for a missing settling step)."""
     if x is None:
@@ -606,6 +610,42 @@ def render_report(ev: dict, gp: dict, s1: dict, s2: dict, k_e: float | None = No
     return "\n".join(parts)
 
 
+def _slower(gp_trained: dict, nominal: dict) -> str:
+    """' The nominal-model policy settles N× later ...' when both settle in every run from both starts."""
+    ratios = []
+    for s_ in ("origin", "untrained"):
+        a, b = gp_trained[s_]["plant"], nominal[s_]["plant"]
+        if a["settled_fraction"] < 1 or b["settled_fraction"] < 1:
+            return ""
+        ratios.append(b["settling_step_median"] / a["settling_step_median"])
+    return (
+        f" Both always settle, but the nominal-model policy needs {ratios[0]:.1f}× / {ratios[1]:.1f}× as many "
+        "steps: what the GP models learned about the hidden actuators is what the plant rewards."
+    )
+
+
+def residual_finding(w: dict, wo: dict) -> str:
+    """TD3_2 with vs without the TD3_1 action in its input, paired on the seeds both were trained with."""
+    # Compare on the seeds both variants were trained with (TD3_2 seed s runs on TD3_1 seed s), so the
+    # difference is paired and not a 6-seed median against a 3-seed one.
+    common = [s_ for s_ in wo["seeds"] if s_ in w["seeds"]]
+    w_c = [w["e_c_reduction_pct"][w["seeds"].index(s_)] for s_ in common]
+    wo_c = [wo["e_c_reduction_pct"][wo["seeds"].index(s_)] for s_ in common]
+    diffs = [a - b for a, b in zip(w_c, wo_c, strict=True)]
+    if all(d > 0 for d in diffs):
+        verdict_ = ": with the action input TD3_2 does better on every seed."
+    elif all(d < 0 for d in diffs):
+        verdict_ = ": without the action input TD3_2 does better on every seed."
+    else:
+        verdict_ = f": the sign changes between seeds, so {len(common)} seeds do not settle the question."
+    return (
+        "* **Does TD3_2 need the TD3_1 action?** On the seeds both variants were trained with "
+        f"({', '.join(str(s_) for s_ in common)}), TD3_2 lowers e_c in the GP models by a median "
+        f"{_median(w_c):.1f} % with the TD3_1 action in its input and {_median(wo_c):.1f} % without it "
+        f"(paired differences {', '.join(f'{d:+.1f}' for d in diffs)} percentage points)" + verdict_
+    )
+
+
 def findings(ev: dict, s1: dict, s2: dict) -> str:
     """What our extra experiments show, in sentences built from the metrics."""
     out = []
@@ -639,22 +679,26 @@ def findings(ev: dict, s1: dict, s2: dict) -> str:
             "settles in "
             f"{n['origin']['plant']['settled_fraction']:.0%} / {n['untrained']['plant']['settled_fraction']:.0%} "
             f"(median {steps(n['origin']['plant']['settling_step_median'])} / "
-            f"{steps(n['untrained']['plant']['settling_step_median'])}), from (0, 0) / (2.2, 0.1)."
+            f"{steps(n['untrained']['plant']['settling_step_median'])}), from (0, 0) / (2.2, 0.1)." + _slower(g, n)
         )
     res = ev["residual"]
     w, wo = res["with_action"].get("gp"), res["without_action"].get("gp")
     if w and wo:
-        out.append(
-            "* **Does TD3_2 need the TD3_1 action?** In the GP models TD3_2 lowers e_c by "
-            f"{w['e_c_reduction_pct_median']:.1f} % with the TD3_1 action in its input and by "
-            f"{wo['e_c_reduction_pct_median']:.1f} % without it ({len(wo['seeds'])} seeds)"
-            + (
-                ": the neighbours' positions carry what the compensation needs; the action input adds nothing we "
-                "can measure."
-                if wo["e_c_reduction_pct_median"] >= 0.8 * w["e_c_reduction_pct_median"]
-                else ": the TD3_1 action in the input matters."
-            )
+        out.append(residual_finding(w, wo))
+    c, g, t3 = (s2[m_]["gp"] for m_ in ("classical", "gptd3", "td3"))
+    out.append(
+        "* **A classical formation law (ours: Kanayama on each slot, slot targets nudged by a consensus term).** "
+        f"In the GP models it earns a total reward of {c['total_reward_median']:.2f} against GPTD3's "
+        f"{g['total_reward_median']:.2f} (TD3 from scratch {t3['total_reward_median']:.2f}), ends "
+        f"{c['final_e_d']:.3f} m from its slots (GPTD3 {g['final_e_d']:.3f} m) and keeps a mean formation error "
+        f"e_c of {c['mean_e_c']:.3f} m (GPTD3 {g['mean_e_c']:.3f} m)."
+        + (
+            " On the paper's own reward a hand-written law does at least as well as the learned compensation; "
+            "GPTD3's advantage is the shape of the formation on the way to the slots."
+            if c["total_reward_median"] >= g["total_reward_median"] and c["mean_e_c"] > g["mean_e_c"]
+            else ""
         )
+    )
     gen = ev["generalisation"]["paths"]
     parts = [
         f"{p}: TD3_1 {d['td3_1']['settled_fraction']:.0%}, Kanayama {d['kanayama']['settled_fraction']:.0%}, "

@@ -58,3 +58,17 @@ def test_every_paper_claim_has_a_row(committed):
     ):
         assert need in ids
     assert committed["evaluate"]["profile"] == "default"
+
+
+def test_residual_finding_pairs_seeds_and_only_concludes_on_agreement():
+    with_action = {"seeds": [0, 1, 2, 3], "e_c_reduction_pct": [13.0, 21.0, 1.5, 99.0]}
+    mixed = {"seeds": [0, 1, 2], "e_c_reduction_pct": [10.0, 17.0, 2.5]}
+    text = report.residual_finding(with_action, mixed)
+    # seed 3 has no counterpart, so it must not enter the median (13.0, not 17.0)
+    assert "median 13.0 % with" in text and "10.0 % without" in text
+    assert "+3.0, +4.0, -1.0 percentage points" in text
+    assert "3 seeds do not settle the question" in text
+    worse = {"seeds": [0, 1, 2], "e_c_reduction_pct": [10.0, 17.0, 0.5]}
+    assert "with the action input TD3_2 does better on every seed" in report.residual_finding(with_action, worse)
+    better = {"seeds": [0, 1], "e_c_reduction_pct": [14.0, 22.0]}
+    assert "without the action input TD3_2 does better on every seed" in report.residual_finding(with_action, better)
