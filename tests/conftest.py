@@ -23,6 +23,22 @@ def repo() -> Path:
 
 
 @pytest.fixture(scope="session")
+def paper_claim_ids() -> set[str]:
+    """The claims of DESIGN section 4 that every evaluate.json must have a row for."""
+    return {
+        "gp_mse",
+        "td3_1_origin",
+        "pid_origin",
+        "td3_1_untrained",
+        "pid_untrained",
+        "gptd3_reward",
+        "gptd3_k960",
+        "joint_training",
+        "reward_literal",
+    }
+
+
+@pytest.fixture(scope="session")
 def cfg() -> Config:
     """The default profile of the committed params.yaml."""
     return load_config(PARAMS, "default")

@@ -134,20 +134,10 @@ def test_stage04_outputs(smoke_run, smoke_cfg):
     assert "/metrics/e_c/gp/td3_1/follower_4" in rows
 
 
-def test_stage05_outputs(smoke_run, smoke_cfg):
+def test_stage05_outputs(smoke_run, smoke_cfg, paper_claim_ids):
     ev = json.loads((smoke_run / "reports" / "metrics" / "evaluate.json").read_text())
     ids = {c["id"] for c in ev["claims"]}
-    assert {
-        "gp_mse",
-        "td3_1_origin",
-        "pid_origin",
-        "td3_1_untrained",
-        "pid_untrained",
-        "gptd3_reward",
-        "gptd3_k960",
-        "joint_training",
-        "reward_literal",
-    } <= ids
+    assert paper_claim_ids <= ids
     for path in smoke_cfg.evaluate.paths:
         assert set(ev["generalisation"]["paths"][path]) == {"pid", "kanayama", "td3_1"}
     t = json.loads((smoke_run / "reports" / "metrics" / "timings.json").read_text())

@@ -44,19 +44,9 @@ def test_readme_shows_the_generated_results(repo, committed):
     assert m.group(1) == (repo / "reports" / "results.md").read_text()
 
 
-def test_every_paper_claim_has_a_row(committed):
-    ids = [c["id"] for c in committed["evaluate"]["claims"]]
-    for need in (
-        "gp_mse",
-        "td3_1_origin",
-        "pid_origin",
-        "td3_1_untrained",
-        "pid_untrained",
-        "gptd3_reward",
-        "gptd3_k960",
-        "joint_training",
-    ):
-        assert need in ids
+def test_every_paper_claim_has_a_row(committed, paper_claim_ids):
+    ids = {c["id"] for c in committed["evaluate"]["claims"]}
+    assert paper_claim_ids <= ids, f"missing claim rows: {sorted(paper_claim_ids - ids)}"
     assert committed["evaluate"]["profile"] == "default"
 
 
