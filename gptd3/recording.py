@@ -22,6 +22,7 @@ saved in the file.
 from __future__ import annotations
 
 import uuid
+import zlib
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -54,9 +55,9 @@ PALETTE = {
 def color_of(name: str) -> tuple[int, int, int]:
     """Stable colour for a controller or robot name (prefix match, e.g. ``td3_1_s3`` -> td3_1)."""
     for key in sorted(PALETTE, key=len, reverse=True):
-        if name == key or name.startswith(key + "_") or name.startswith(key):
+        if name.startswith(key):
             return PALETTE[key]
-    rng = np.random.default_rng(abs(hash(name)) % 2**32)
+    rng = np.random.default_rng(zlib.crc32(name.encode()))  # str hash() changes between processes
     return tuple(int(c) for c in rng.integers(40, 220, 3))
 
 

@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 import torch
 
+from gptd3.envs.tracking import make_tracking_env, validation_return
 from gptd3.rl.policies import DualPathTD3Policy
 from gptd3.rl.train import TrainJob, load_model, run_jobs, train_job
-from gptd3.stages.train_stage1 import make_tracking_env, validation_return
 
 
 def _job(cfg, tmp, gp_path, name="t", validate=False):

@@ -201,7 +201,7 @@ class FormationEnv(ParallelEnv):
         sw = self.slots_world[self.k]
         want = measured[self._others][..., :2] + (sw[:, None, :] - sw[self._others])  # (N, N-1, 2)
         cons = want.mean(axis=1) - measured[:, :2]
-        e_ref = to_robot_frame(measured, tgt)
+        e_ref = raw[:, [0, 3]]  # the tracker's robot-frame errors to the slot target
         cons_ref = to_robot_frame(measured, measured[:, :2] + cons)
         obs, infos = {}, {}
         for i, ag in enumerate(self.possible_agents):

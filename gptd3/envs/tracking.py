@@ -20,13 +20,15 @@ from dataclasses import dataclass, field
 import gymnasium as gym
 import numpy as np
 
+from gptd3 import gp as gp_mod
 from gptd3.config import Config, ObservationConfig, RewardConfig, StartDistribution
-from gptd3.envs.dynamics import Dynamics
+from gptd3.envs.dynamics import Dynamics, make_dynamics
 from gptd3.kinematics import mix, to_robot_frame, wrap_angle
 from gptd3.rewards import StepErrors, dual_layer_reward
 from gptd3.scenario import Trajectory, slot_trajectory, stage1_target
 
 OBS_LABELS = ("e_x", "sum_e_x", "delta_e_x", "e_y", "sum_e_y", "delta_e_y")
+VALIDATION_SEED = 10_000  # validation episodes use seeds 10000, 10001, ...
 
 
 class ErrorTracker:
@@ -155,6 +157,7 @@ class TrackingEnv(gym.Env):
         self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
         self.pose = np.zeros(3)
         self.k = 0
+        self._e_true = np.zeros(2)
         self.robot = self.robots[0]
         self.trace: Trace | None = None
 
@@ -162,7 +165,7 @@ class TrackingEnv(gym.Env):
     def _info(self, raw: np.ndarray, measured: np.ndarray) -> dict:
         k = self.k
         tgt = self.target.pos[k]
-        e_true = to_robot_frame(self.pose, tgt)
+        e_true = self._e_true
         e_ref = to_robot_frame(measured, tgt)
         return {
             "k": k,
@@ -211,6 +214,7 @@ class TrackingEnv(gym.Env):
             else sample_start(self.cfg.stage1.train_starts, self.np_random)
         )
         self.k = 0
+        self._e_true = to_robot_frame(self.pose, self.target.pos[0])  # true robot-frame error at step k
         self.tracker.reset()
         if self.record:
             self.trace = Trace(pose=[self.pose[None].copy()], target=self.target.pos)
@@ -222,13 +226,12 @@ class TrackingEnv(gym.Env):
         u = mix(a[0], a[1], self.limit)  # (2,) wheel commands
         k0 = self.k
         prev_pose = self.pose
-        e_prev = to_robot_frame(prev_pose, self.target.pos[k0])
+        e_prev = self._e_true
         poses = self.dyn.rollout(prev_pose[None], u[None], self._idx, self.n_sub, self.dt, self.np_random)[0]
         self.pose = poses[-1]
         self.k = k0 + self.n_sub
         k1 = self.k
-        tgt = self.target.pos[k1]
-        e_now = to_robot_frame(self.pose, tgt)
+        e_now = self._e_true = to_robot_frame(self.pose, self.target.pos[k1])
         path_xy = np.vstack([prev_pose[None, :2], poses[:, :2]])
         errs = StepErrors(
             e_d_prev=float(np.hypot(*e_prev)),
@@ -252,3 +255,38 @@ class TrackingEnv(gym.Env):
         info["u_l"], info["u_r"] = float(u[0]), float(u[1])
         truncated = self.k >= self.max_k
         return obs, reward, False, truncated, info
+
+
+# Training factories: they live in this module (one of gptd3.rl.train.TRAINING_SOURCES) because what they
+# build decides what training produces, so editing them moves the checkpoint fingerprints.
+
+
+def make_tracking_env(
+    cfg: Config,
+    gp_path: str | None,
+    backend: str,
+    robots: tuple[str, ...],
+    reward: RewardConfig | None = None,
+    **kw,
+) -> TrackingEnv:
+    """A tracking environment from picklable arguments (what a training job's ``functools.partial`` holds)."""
+    predictor = gp_mod.FastGPPredictor(gp_mod.load_models(gp_path), robots) if backend == "gp" else None
+    return TrackingEnv(cfg, make_dynamics(backend, cfg, robots, predictor), robots, reward=reward, **kw)
+
+
+def validation_return(
+    cfg: Config, gp_path: str | None, backend: str, robots: tuple[str, ...], reward: RewardConfig | None, model
+) -> float:
+    """Model selection score: mean return of ``stage1.validation_episodes`` fixed episodes from random
+    training-distribution starts (so never the untrained test start) on the training backend."""
+    env = make_tracking_env(cfg, gp_path, backend, robots, reward)
+    total = 0.0
+    for i in range(cfg.stage1.validation_episodes):
+        obs, _ = env.reset(seed=VALIDATION_SEED + i)
+        done = False
+        while not done:
+            action, _ = model.predict(obs, deterministic=True)
+            obs, r, terminated, truncated, _ = env.step(action)
+            total += float(r)
+            done = terminated or truncated
+    return total / cfg.stage1.validation_episodes

@@ -24,7 +24,11 @@ import numpy as np
 import torch
 from stable_baselines3.common.vec_env import VecEnv
 
+from gptd3 import gp as gp_mod
+from gptd3.config import Config
+from gptd3.envs.dynamics import Dynamics, make_dynamics
 from gptd3.envs.formation import FormationEnv
+from gptd3.rl.train import load_model
 
 MODES = ("compensation", "compensation_no_action", "direct")
 
@@ -149,3 +153,38 @@ class FollowerVecEnv(VecEnv):
 
     def env_is_wrapped(self, wrapper_class, indices=None) -> list[bool]:
         return [False] * len(self._indices(indices))
+
+
+# Factories (this module is one of gptd3.rl.train.TRAINING_SOURCES: editing them moves the fingerprints).
+
+
+def formation_dynamics(
+    cfg: Config, backend: str, predictor: gp_mod.FastGPPredictor | None = None, plant_kw: dict | None = None
+) -> Dynamics:
+    """The backend of every follower of the formation (``predictor`` is needed for ``gp``)."""
+    return make_dynamics(backend, cfg, list(cfg.formation.slots_m), predictor, **(plant_kw or {}))
+
+
+def formation_env(cfg: Config, dyn: Dynamics, train: bool = True, record: bool = False) -> FormationEnv:
+    """The formation on ``dyn``; training starts are jittered by ``stage2.train_start_jitter_*``."""
+    s2 = cfg.stage2
+    jitter = (s2.train_start_jitter_m, s2.train_start_jitter_rad) if train else (0.0, 0.0)
+    return FormationEnv(cfg, dyn, jitter=jitter, record=record)
+
+
+def make_formation_vec(
+    cfg: Config,
+    gp_path: str | None,
+    backend: str,
+    mode: str,
+    td3_1_path: str | None,
+    train: bool = True,
+    record: bool = False,
+    plant_kw: dict | None = None,
+) -> FollowerVecEnv:
+    """The followers of a formation as an SB3 VecEnv, from picklable arguments (a training job's factory)."""
+    predictor = (
+        gp_mod.FastGPPredictor(gp_mod.load_models(gp_path), list(cfg.formation.slots_m)) if backend == "gp" else None
+    )
+    env = formation_env(cfg, formation_dynamics(cfg, backend, predictor, plant_kw), train, record)
+    return FollowerVecEnv(env, mode, FrozenActor(load_model(td3_1_path)) if td3_1_path else None)

@@ -208,16 +208,21 @@ def _robustness1_task(cfg: Config, gp_path: str, model_paths: tuple, sweep: str,
     summ = s1_mod.summarise(rows)
     keys = ("settled_fraction", "settling_step_median", "iae_median", "final_error_median")
     entry = {fam: {start: {k: d["plant"][k] for k in keys} for start, d in per.items()} for fam, per in summ.items()}
-    return sweep, label, entry
+    return sweep, label, entry, rows if sweep == "hardest" else []
 
 
-def robustness_stage1(cfg: Config, paths: Paths, model_paths: dict[str, str]) -> dict:
-    """Stage-1 controllers from both starts on the plant under every condition (parallel over conditions)."""
+def robustness_stage1(cfg: Config, paths: Paths, model_paths: dict[str, str]) -> tuple[dict, list[dict]]:
+    """Stage-1 controllers from both starts on the plant under every condition (parallel over conditions);
+    also returns the hardest case's episodes."""
     tasks = [(cfg, str(paths.gp_models), tuple(model_paths.items()), *c) for c in conditions(cfg)]
     out: dict = {}
-    for sweep, label, entry in pmap_tasks(_robustness1_task, tasks, cfg.evaluate.workers, desc="stage-1 robustness"):
+    hardest_rows: list = []
+    for sweep, label, entry, rows in pmap_tasks(
+        _robustness1_task, tasks, cfg.evaluate.workers, desc="stage-1 robustness"
+    ):
         out.setdefault(sweep, {})[label] = entry
-    return out
+        hardest_rows += rows
+    return out, hardest_rows
 
 
 def _robustness2_task(cfg: Config, root: str, runs: dict, sweep: str, label: str, over: dict) -> tuple:
@@ -290,8 +295,6 @@ def run(cfg: Config, paths: Paths) -> StageResult:
 
     predictor = gp_mod.FastGPPredictor(gp_mod.load_models(paths.gp_models))
     main_paths = {f"td3_1_s{s}": str(paths.stage1_dir / f"td3_1_s{s}.zip") for s in cfg.stage1.seeds}
-    main_models = {n: load_model(p) for n, p in main_paths.items()}
-    main_ctrls = s1_mod.controllers(cfg, main_models)
 
     # reward readings and the value of the GP model (stage-1 ablations), both starts, both backends
     abl_models = {j.name: load_model(j.model_path) for key in ("td3_1_nominal", "td3_1_literal") for j in jobs[key]}
@@ -320,9 +323,9 @@ def run(cfg: Config, paths: Paths) -> StageResult:
     }
 
     gen, gen_rows = generalisation(cfg, paths, main_paths)
-    rob1 = robustness_stage1(cfg, paths, main_paths)
+    rob1, hardest_rows1 = robustness_stage1(cfg, paths, main_paths)
     rob_runs = {m: runs[m] for m in ("td3_1", "gptd3", "classical")}
-    rob2, hardest_rows = robustness_stage2(cfg, paths, rob_runs)
+    rob2, hardest_rows2 = robustness_stage2(cfg, paths, rob_runs)
 
     metrics = {
         "profile": cfg.profile,
@@ -363,7 +366,7 @@ def run(cfg: Config, paths: Paths) -> StageResult:
     }
     for name, fig in figures.items():
         save_figure(fig, paths.figure(name))
-    record_hardest(cfg, main_ctrls, predictor, hardest_rows, paths.recordings / "evaluate.rrd")
+    record_hardest(cfg, hardest_rows1, hardest_rows2, paths.recordings / "evaluate.rrd")
     metrics["timings"] = stage_timings(paths, time.perf_counter() - t0)
     write_json(paths.metric("evaluate"), metrics)
     write_json(paths.metric("timings"), metrics["timings"])
@@ -377,15 +380,14 @@ def run(cfg: Config, paths: Paths) -> StageResult:
     return StageResult(metrics, tables, figures, metrics["timings"]["evaluate"])
 
 
-def record_hardest(cfg: Config, ctrls: dict, predictor, formation_rows: list[dict], path: Path) -> None:
-    """The hardest robustness case, stage 1 (both starts) and stage 2 (every method), in one recording."""
+def record_hardest(cfg: Config, tracking_rows: list[dict], formation_rows: list[dict], path: Path) -> None:
+    """The hardest robustness case, stage 1 (both starts) and stage 2 (every method), in one recording.
+
+    ``tracking_rows`` / ``formation_rows``: the episodes (with traces) the robustness sweeps ran for it.
+    """
     from gptd3.recording import RECORD_STRIDE_DEFAULT, Recording, color_of
     from gptd3.scenario import stage1_target
 
-    rb = cfg.evaluate.robustness
-    over = {"speed_noise_frac": rb.hardest_noise_frac, "gain_scale": rb.hardest_gain_scale, "mismatch": True}
-    robot = cfg.stage1.eval_robot
-    rows1 = s1_mod.evaluate(cfg, ctrls, predictor, backends=("plant",), plant_kw=_plant_kw(cfg, over, [robot]))
     leader = stage1_target(cfg)
     k = np.arange(0, leader.steps + 1, RECORD_STRIDE_DEFAULT)
     names = list(cfg.formation.slots_m)
@@ -393,7 +395,7 @@ def record_hardest(cfg: Config, ctrls: dict, predictor, formation_rows: list[dic
     with Recording(path, "evaluate-hardest") as rec:
         rec.path_strip("world/leader/path", leader.pos, color_of("leader"))
         rec.trajectory("world/leader", k, leader.pose[k], color_of("leader"), label="leader")
-        for r in rows1:
+        for r in tracking_rows:
             if r["episode"]:
                 continue
             run = f"stage1/{r['start']}"

@@ -16,7 +16,7 @@ from gptd3 import gp as gp_mod
 from gptd3.config import Config, RewardConfig, save_resolved
 from gptd3.control import PID, Kanayama, PolicyController
 from gptd3.envs.dynamics import make_dynamics
-from gptd3.envs.tracking import TrackingEnv
+from gptd3.envs.tracking import TrackingEnv, make_tracking_env, validation_return
 from gptd3.evaluation import median_or_none, rollout, tracking_metrics
 from gptd3.figures.common import plot_learning_curves, save_figure
 from gptd3.figures.tracking import plot_fig7
@@ -30,7 +30,6 @@ from gptd3.stages.common import StageResult, write_curves_csv
 
 log = logging.getLogger(__name__)
 STARTS = ("origin", "untrained")
-VALIDATION_SEED = 10_000  # validation episodes use seeds 10000, 10001, ...
 # the settings a TD3_1 training run depends on (beyond seed, steps, hyperparameters and the GP file)
 TRAINING_KEYS = (
     "robot",
@@ -42,37 +41,6 @@ TRAINING_KEYS = (
     "stage1.reward",
 )
 BACKENDS = ("gp", "plant")
-
-
-def make_tracking_env(
-    cfg: Config,
-    gp_path: str | None,
-    backend: str,
-    robots: tuple[str, ...],
-    reward: RewardConfig | None = None,
-    **kw,
-) -> TrackingEnv:
-    """A stage-1 training environment (module-level, so a ``functools.partial`` of it pickles)."""
-    predictor = gp_mod.FastGPPredictor(gp_mod.load_models(gp_path), robots) if backend == "gp" else None
-    return TrackingEnv(cfg, make_dynamics(backend, cfg, robots, predictor), robots, reward=reward, **kw)
-
-
-def validation_return(
-    cfg: Config, gp_path: str | None, backend: str, robots: tuple[str, ...], reward: RewardConfig | None, model
-) -> float:
-    """Model selection score: mean return of ``stage1.validation_episodes`` fixed episodes from random
-    training-distribution starts (so never the untrained test start) on the training backend."""
-    env = make_tracking_env(cfg, gp_path, backend, robots, reward)
-    total = 0.0
-    for i in range(cfg.stage1.validation_episodes):
-        obs, _ = env.reset(seed=VALIDATION_SEED + i)
-        done = False
-        while not done:
-            action, _ = model.predict(obs, deterministic=True)
-            obs, r, terminated, truncated, _ = env.step(action)
-            total += float(r)
-            done = terminated or truncated
-    return total / cfg.stage1.validation_episodes
 
 
 def stage1_jobs(

@@ -16,7 +16,6 @@ import pandas as pd
 from gptd3 import gp as gp_mod
 from gptd3.config import Config, save_resolved
 from gptd3.control import Kanayama
-from gptd3.envs.dynamics import make_dynamics
 from gptd3.envs.formation import FormationEnv
 from gptd3.evaluation import bootstrap_ci
 from gptd3.figures.common import CONTROLLER_COLORS, plot_learning_curves, save_figure
@@ -24,7 +23,7 @@ from gptd3.figures.formation import plot_fig8, plot_fig9
 from gptd3.io import read_json, write_json
 from gptd3.paths import Paths
 from gptd3.recording import RECORD_STRIDE_DEFAULT, Recording, color_of
-from gptd3.rl.adapters import FollowerVecEnv
+from gptd3.rl.adapters import FollowerVecEnv, FrozenActor, formation_dynamics, formation_env, make_formation_vec
 from gptd3.rl.train import TrainJob, config_digest, content_digest, load_model, run_jobs
 from gptd3.stages.common import StageResult, write_curves_csv
 
@@ -47,27 +46,6 @@ TRAINING_KEYS = (
 )
 
 
-def make_formation_vec(
-    cfg: Config,
-    gp_path: str | None,
-    backend: str,
-    mode: str,
-    td3_1_path: str | None,
-    train: bool = True,
-    record: bool = False,
-    plant_kw: dict | None = None,
-) -> FollowerVecEnv:
-    """The followers of a formation as an SB3 VecEnv (module-level so that a partial of it pickles)."""
-    names = list(cfg.formation.slots_m)
-    predictor = gp_mod.FastGPPredictor(gp_mod.load_models(gp_path), names) if backend == "gp" else None
-    dyn = make_dynamics(backend, cfg, names, predictor, **(plant_kw or {}))
-    s2 = cfg.stage2
-    jitter = (s2.train_start_jitter_m, s2.train_start_jitter_rad) if train else (0.0, 0.0)
-    env = FormationEnv(cfg, dyn, jitter=jitter, record=record)
-    td3_1 = load_model(td3_1_path) if td3_1_path else None
-    return FollowerVecEnv(env, mode, td3_1)
-
-
 def td3_1_path(paths: Paths, seed: int) -> Path:
     return paths.stage1_dir / f"td3_1_s{seed}.zip"
 
@@ -88,46 +66,36 @@ def stage2_jobs(
     # SB3 counts transitions: every formation step gives one per follower
     n = len(cfg.formation.slots_m)
     total, every = s2.total_steps * n, s2.checkpoint_every * n
+
+    def job(name: str, algo: str, seed: int, factory, extra: str) -> TrainJob:
+        return TrainJob(
+            name=name,
+            algo=algo,
+            seed=seed,
+            total_steps=total,
+            checkpoint_every=every,
+            env_factory=factory,
+            policy="MlpPolicy",
+            hp=s2.td3,
+            out_dir=out_dir or paths.stage2_dir,
+            ckpt_dir=paths.checkpoints,
+            fingerprint_extra=extra,
+        )
+
     jobs = []
     for seed in s2.seeds if seeds is None else seeds:
         t1 = td3_1_path(paths, seed)
         if not t1.is_file():
             raise FileNotFoundError(f"{t1}: TD3_1 of seed {seed} not found (run stage 03: `dvc repro train_stage1`)")
         factory = functools.partial(make_formation_vec, cfg, gp_path, "gp", mode, str(t1))
-        jobs.append(
-            TrainJob(
-                name=f"{prefix}_s{seed}",
-                algo="td3",
-                seed=seed,
-                total_steps=total,
-                checkpoint_every=every,
-                env_factory=factory,
-                policy="MlpPolicy",
-                hp=s2.td3,
-                out_dir=out_dir or paths.stage2_dir,
-                ckpt_dir=paths.checkpoints,
-                fingerprint_extra=gp_hash + content_digest(t1),
-            )
-        )
+        jobs.append(job(f"{prefix}_s{seed}", "td3", seed, factory, gp_hash + content_digest(t1)))
     if with_baselines:
         direct = functools.partial(make_formation_vec, cfg, gp_path, "gp", "direct", None)
-        for algo in ("ddpg", "td3"):
-            for seed in s2.baseline_seeds:
-                jobs.append(
-                    TrainJob(
-                        name=f"{algo}_s{seed}",
-                        algo=algo,
-                        seed=seed,
-                        total_steps=total,
-                        checkpoint_every=every,
-                        env_factory=direct,
-                        policy="MlpPolicy",
-                        hp=s2.td3,
-                        out_dir=out_dir or paths.stage2_dir,
-                        ckpt_dir=paths.checkpoints,
-                        fingerprint_extra=gp_hash,
-                    )
-                )
+        jobs += [
+            job(f"{algo}_s{seed}", algo, seed, direct, gp_hash)
+            for algo in ("ddpg", "td3")
+            for seed in s2.baseline_seeds
+        ]
     return jobs
 
 
@@ -212,30 +180,34 @@ def evaluate(
     metrics and, if ``keep_traces``, the trace arrays."""
     rows = []
     gp_path = str(paths.gp_models)
+    models: dict[str, object] = {}  # each TD3_1 serves a td3_1 run and a gptd3 run: load it once
+
+    def model(path: str, algo: str = "td3"):
+        if path not in models:
+            models[path] = load_model(path, algo)
+        return models[path]
+
     for backend in backends:
         n_eps = 1 if backend == "gp" else cfg.stage2.eval_plant_episodes
+        names = list(cfg.formation.slots_m)
+        predictor = gp_mod.FastGPPredictor(gp_mod.load_models(gp_path), names) if backend == "gp" else None
+        dyn = formation_dynamics(cfg, backend, predictor, plant_kw)
         for method, items in runs.items():
             for run_name, mode, t1, seed, model_path in items:
+                env = formation_env(cfg, dyn, train=False, record=True)
                 if method == "classical":
-                    names = list(cfg.formation.slots_m)
-                    predictor = gp_mod.FastGPPredictor(gp_mod.load_models(gp_path), names) if backend == "gp" else None
-                    env = FormationEnv(
-                        cfg, make_dynamics(backend, cfg, names, predictor, **(plant_kw or {})), record=True
-                    )
                     episodes = [rollout_classical(env, cfg, 2000 + ep) for ep in range(n_eps)]
                 else:
-                    venv = make_formation_vec(
-                        cfg, gp_path, backend, mode, t1, train=False, record=True, plant_kw=plant_kw
-                    )
+                    venv = FollowerVecEnv(env, mode, FrozenActor(model(t1)) if t1 else None)
                     if method == "td3_1":
 
                         def act(obs, n=venv.num_envs):
                             return np.zeros((n, 2))  # TD3_1 alone: no correction
                     else:
-                        model = load_model(model_path, "ddpg" if method == "ddpg" else "td3")
+                        policy = model(model_path, "ddpg" if method == "ddpg" else "td3")
 
-                        def act(obs, model=model):
-                            return model.predict(obs, deterministic=True)[0]
+                        def act(obs, policy=policy):
+                            return policy.predict(obs, deterministic=True)[0]
 
                     episodes = [rollout_vec(venv, act, 2000 + ep) for ep in range(n_eps)]
                 for ep, arr in enumerate(episodes):
