@@ -211,18 +211,22 @@ def _robustness1_task(cfg: Config, gp_path: str, model_paths: tuple, sweep: str,
     return sweep, label, entry, rows if sweep == "hardest" else []
 
 
+def _sweep(fn, tasks: list[tuple], workers: int, desc: str) -> tuple[dict, list[dict]]:
+    """Run robustness tasks ``fn(*task) -> (sweep, label, entry, hardest_rows)`` in parallel; returns
+    ``{sweep: {label: entry}}`` and the episodes of the hardest case."""
+    out: dict = {}
+    hardest_rows: list = []
+    for sweep, label, entry, rows in pmap_tasks(fn, tasks, workers, desc=desc):
+        out.setdefault(sweep, {})[label] = entry
+        hardest_rows += rows
+    return out, hardest_rows
+
+
 def robustness_stage1(cfg: Config, paths: Paths, model_paths: dict[str, str]) -> tuple[dict, list[dict]]:
     """Stage-1 controllers from both starts on the plant under every condition (parallel over conditions);
     also returns the hardest case's episodes."""
     tasks = [(cfg, str(paths.gp_models), tuple(model_paths.items()), *c) for c in conditions(cfg)]
-    out: dict = {}
-    hardest_rows: list = []
-    for sweep, label, entry, rows in pmap_tasks(
-        _robustness1_task, tasks, cfg.evaluate.workers, desc="stage-1 robustness"
-    ):
-        out.setdefault(sweep, {})[label] = entry
-        hardest_rows += rows
-    return out, hardest_rows
+    return _sweep(_robustness1_task, tasks, cfg.evaluate.workers, "stage-1 robustness")
 
 
 def _robustness2_task(cfg: Config, root: str, runs: dict, sweep: str, label: str, over: dict) -> tuple:
@@ -254,14 +258,7 @@ def _robustness2_task(cfg: Config, root: str, runs: dict, sweep: str, label: str
 def robustness_stage2(cfg: Config, paths: Paths, runs: dict) -> tuple[dict, list[dict]]:
     """Formation methods on the plant under every condition; also returns the hardest case's episodes."""
     tasks = [(cfg, str(paths.root), runs, *c) for c in conditions(cfg)]
-    out: dict = {}
-    hardest_rows: list = []
-    for sweep, label, entry, rows in pmap_tasks(
-        _robustness2_task, tasks, cfg.evaluate.workers, desc="stage-2 robustness"
-    ):
-        out.setdefault(sweep, {})[label] = entry
-        hardest_rows += rows
-    return out, hardest_rows
+    return _sweep(_robustness2_task, tasks, cfg.evaluate.workers, "stage-2 robustness")
 
 
 # --------------------------------------------------------------------------------------------------
