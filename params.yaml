@@ -1,4 +1,4 @@
-# gptd3 pipeline parameters: the single source of every number (DESIGN section 2).
+# gptd3 pipeline parameters: the single source of every number (the scenario is explained in docs/method.md).
 # Each dvc.yaml stage lists the sections it reads. Units are in the key names.
 
 robot:                       # public Khepera I geometry (Webots Khepera1 model)
@@ -30,12 +30,14 @@ gp:                          # stage 02 fit_gp
   learning_rate: 0.05
   ard: true
   noise_floor: 1.0e-6
+  figure_robot: follower_1   # whose GP surface the Fig. 6 analogue draws
 
 scenario:
   dt_s: 0.01                 # physics step (paper 5.3)
   control_every: 20          # 5 Hz control
   episode_steps: 3000        # 30 s
-  settle_tol_m: 0.05
+  settle_tol_m: 0.05         # settled: inside this from the settling step to the episode end ...
+  settle_dwell_s: 5.0        # ... for at least this long
   path: circle
   paths:
     circle:       {kind: circle, center_m: [0.8, 0.8], radius_m: 0.8, period_s: 30.0, heading_rad: 0.0, speed_m_s: 0.0}

@@ -1,29 +1,37 @@
-"""Typed, validated configuration loaded from ``params.yaml``.
+"""Typed, validated configuration loaded from ``params.yaml`` (pydantic v2 models).
 
-``params.yaml`` is the single source of every number in the pipeline. It is read with
-``yaml.safe_load`` into frozen dataclasses, one per section. Every field is required (there are no
-defaults hidden in code); an unknown key, a missing key, a wrong type or an out-of-range value raises
-:class:`ConfigError` with a one-line message naming the file, the dotted key and what was expected.
+``params.yaml`` is the single source of every number in the pipeline. It is read with ``yaml.safe_load``
+into frozen pydantic models, one per section (``extra="forbid"``: no unknown keys; no field has a default,
+so a missing key fails too). Every problem raises :class:`ConfigError` with a one-line message naming the
+file, the dotted key, what was expected and what was found, e.g.
+``params.yaml: data.n_samples: expected an integer > 0, got -5``.
 
 Profiles: ``params.yaml`` may hold ``profiles: {NAME: {section: {key: value}}}``. A profile is a nested
 override of budgets only (sample counts, training steps, seeds); it is merged over the defaults before
-validation, so it cannot introduce unknown keys either. ``profile="auto"`` picks ``smoke`` when the
-``CI`` environment variable is set and ``default`` otherwise.
+validation, so it cannot introduce unknown keys either. ``profile="auto"`` picks ``smoke`` when the ``CI``
+environment variable is set and ``default`` otherwise.
+
+Fields that decide what a training job produces are in its checkpoint fingerprint (see
+:func:`training_settings`); the few that only select or evaluate jobs are marked with :func:`EvalOnly`.
+
+``python -m gptd3.config [params.yaml]`` validates the file in every profile and prints the first
+error as one line (the pipeline runs this before anything else).
 """
 
 from __future__ import annotations
 
 import copy
-import dataclasses
 import json
+import math
 import os
-import types
+import sys
 import typing
-from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 import yaml
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError, model_validator
+from pydantic_core import PydanticCustomError
 
 ROBOT_NAMES_HINT = "a robot listed under plant.robots"
 
@@ -32,9 +40,89 @@ class ConfigError(ValueError):
     """A one-line, human-readable configuration error (file, key, expectation)."""
 
 
-def _c(doc: str = "", **bounds: float) -> Any:
-    """Dataclass field with bounds metadata (``gt``, ``ge``, ``lt``, ``le``)."""
-    return field(metadata={"doc": doc, **bounds})
+# --------------------------------------------------------------------------------------------------
+# Scalar types: one validator each, with the whole expectation in the message
+# --------------------------------------------------------------------------------------------------
+
+_WORDS = {"gt": ">", "ge": ">=", "lt": "<", "le": "<="}
+_OPS = {"gt": float.__gt__, "ge": float.__ge__, "lt": float.__lt__, "le": float.__le__}
+
+
+def _bounded(what: str, bounds: dict[str, float]) -> str:
+    parts = [f"{_WORDS[k]} {v:g}" for k, v in bounds.items()]
+    return what + (" " + " and ".join(parts) if parts else "")
+
+
+def _scalar(kind: type, bounds: dict[str, float]):
+    what = _bounded("an integer" if kind is int else "a number", bounds)
+
+    def check(value: Any) -> Any:
+        ok_type = isinstance(value, int) if kind is int else isinstance(value, (int, float))
+        if isinstance(value, bool) or not ok_type:
+            raise PydanticCustomError("gptd3", "expected {what}", {"what": what})
+        if kind is float:
+            value = float(value)
+            if not math.isfinite(value):
+                raise PydanticCustomError("gptd3", "expected {what}", {"what": "a finite number"})
+        if not all(_OPS[k](float(value), float(v)) for k, v in bounds.items()):
+            raise PydanticCustomError("gptd3", "expected {what}", {"what": what})
+        return value
+
+    return check
+
+
+def Num(**bounds: float) -> Any:  # noqa: N802 (a type, spelt like one)
+    """A finite float (ints accepted, bools and strings not) within ``gt/ge/lt/le`` bounds."""
+    return Annotated[float, BeforeValidator(_scalar(float, bounds))]
+
+
+def Int(**bounds: float) -> Any:  # noqa: N802
+    """An int (bools and floats not accepted) within ``gt/ge/lt/le`` bounds."""
+    return Annotated[int, BeforeValidator(_scalar(int, bounds))]
+
+
+def _flag(value: Any) -> bool:
+    if not isinstance(value, bool):
+        raise PydanticCustomError("gptd3", "expected {what}", {"what": "true or false"})
+    return value
+
+
+def _name(value: Any) -> str:
+    if not isinstance(value, str) or not value:
+        raise PydanticCustomError("gptd3", "expected {what}", {"what": "a non-empty string"})
+    return value
+
+
+Flag = Annotated[bool, BeforeValidator(_flag)]
+Name = Annotated[str, BeforeValidator(_name)]
+Pair = tuple[Num(), Num()]
+Pose = tuple[Num(), Num(), Num()]
+
+
+def EvalOnly(**kw: Any) -> Any:  # noqa: N802
+    """A field that selects or evaluates training jobs but does not change what any one job produces."""
+    return Field(json_schema_extra={"training": False}, **kw)
+
+
+class Section(BaseModel):
+    """Base of every section: frozen, no unknown keys, field docstrings as descriptions."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid", use_attribute_docstrings=True)
+
+
+def _cross(key: str, expected: str, got: Any, sep: str = ".") -> PydanticCustomError:
+    """A cross-field error; ``key`` is relative to the model that raises it and joins its location with
+    ``sep`` (``": "`` where the whole model is at fault rather than the one field)."""
+    text = f"{key}: expected {expected}, got {_shown(got)}"
+    return PydanticCustomError("gptd3_cross", "{text}", {"text": text, "sep": sep})
+
+
+def _shown(value: Any) -> str:
+    if isinstance(value, (int, float, str, bool, type(None))):
+        return json.dumps(value)
+    if isinstance(value, (list, tuple)) and all(isinstance(v, (int, float, str)) for v in value):
+        return json.dumps(list(value))
+    return type(value).__name__
 
 
 # --------------------------------------------------------------------------------------------------
@@ -42,15 +130,14 @@ def _c(doc: str = "", **bounds: float) -> Any:
 # --------------------------------------------------------------------------------------------------
 
 
-@dataclass(frozen=True)
-class RobotConfig:
+class RobotConfig(Section):
     """Public geometry of the Khepera I differential-drive robot (known to every controller)."""
 
-    wheel_radius_m: float = _c(gt=0)
+    wheel_radius_m: Num(gt=0)
     """Wheel radius r (m)."""
-    axle_length_m: float = _c(gt=0)
+    axle_length_m: Num(gt=0)
     """Distance between the wheels L (m)."""
-    wheel_limit_rad_s: float = _c(gt=0)
+    wheel_limit_rad_s: Num(gt=0)
     """Commanded and realised wheel speeds are clipped to +- this (rad/s); paper 5.1 raises it to 50."""
 
     @property
@@ -59,104 +146,112 @@ class RobotConfig:
         return self.wheel_radius_m * self.wheel_limit_rad_s
 
 
-@dataclass(frozen=True)
-class ActuatorConfig:
+class ActuatorConfig(Section):
     """Hidden actuator map of one robot, per wheel ``(left, right)``.
 
     ``w = k * sign(u) * max(|u| - d, 0) * (1 - b * |u| / u_limit)``, then clipped to the wheel limit.
     Only :mod:`gptd3.plant` may read these values.
     """
 
-    gain: tuple[float, float] = _c(gt=0, le=1.5)
+    gain: tuple[Num(gt=0, le=1.5), Num(gt=0, le=1.5)]
     """Per-wheel gain k (wear, battery), dimensionless."""
-    dead_zone_rad_s: tuple[float, float] = _c(ge=0)
+    dead_zone_rad_s: tuple[Num(ge=0), Num(ge=0)]
     """Per-wheel dead zone d (rad/s)."""
-    sag: tuple[float, float] = _c(ge=0, lt=1)
+    sag: tuple[Num(ge=0, lt=1), Num(ge=0, lt=1)]
     """Per-wheel sag b: relative loss at full command, dimensionless."""
 
 
-@dataclass(frozen=True)
-class PlantConfig:
+class PlantConfig(Section):
     """The "true" plant: hidden actuator maps and sensor noise. Never shown to a controller."""
 
-    speed_noise_frac: float = _c(ge=0)
+    speed_noise_frac: Num(ge=0)
     """Std of the Gaussian noise on measured v and omega, as a fraction of the value (0.03 = 3 %)."""
-    pose_noise_xy_m: float = _c(ge=0)
+    pose_noise_xy_m: Num(ge=0)
     """Std of the pose-measurement noise on x and y seen by controllers on the plant backend (m)."""
-    pose_noise_theta_rad: float = _c(ge=0)
+    pose_noise_theta_rad: Num(ge=0)
     """Std of the heading-measurement noise seen by controllers on the plant backend (rad)."""
-    robots: dict[str, ActuatorConfig] = _c()
+    robots: dict[str, ActuatorConfig] = Field(min_length=2)
     """Robot name -> its hidden actuator map (leader first, then the followers)."""
 
 
-@dataclass(frozen=True)
-class DataConfig:
+class DataConfig(Section):
     """Stage 01: sensor-data synthesis."""
 
-    seed: int = _c(ge=0)
+    seed: Int(ge=0)
     """Seed of the sample generator (commands and noise)."""
-    n_samples: int = _c(gt=0)
+    n_samples: Int(gt=0)
     """Training samples per robot (paper 5.2: 200)."""
-    command_limit_rad_s: float = _c(gt=0)
+    command_limit_rad_s: Num(gt=0)
     """Wheel commands are drawn uniform in [-limit, limit]^2 (rad/s)."""
-    hold_s: float = _c(gt=0)
+    hold_s: Num(gt=0)
     """Each command is held this long while the pose integrates the noiseless truth (s)."""
-    test_grid_n: int = _c(ge=32)
-    """Held-out noise-free test set: the centres of an n x n grid over the command square (n^2 >= 1000)."""
+    test_grid_n: Int(ge=32)
+    """Held-out noise-free test set: the centres of an n x n grid over the command square (n >= 32, so at
+    least 1024 points)."""
 
 
-@dataclass(frozen=True)
-class GPConfig:
+class GPConfig(Section):
     """Stage 02: batch-independent two-output GP per robot (paper eqs. 8-13)."""
 
-    seed: int = _c(ge=0)
+    seed: Int(ge=0)
     """Seed for torch during fitting."""
-    iterations: int = _c(gt=0)
+    iterations: Int(gt=0)
     """Adam steps maximising the exact marginal log-likelihood."""
-    learning_rate: float = _c(gt=0)
+    learning_rate: Num(gt=0)
     """Adam learning rate."""
-    ard: bool = _c()
+    ard: Flag
     """One RBF length scale per input (u_l, u_r) when true, one shared when false."""
-    noise_floor: float = _c(gt=0)
+    noise_floor: Num(gt=0)
     """Lower bound of the (standardised) likelihood noise variance, for numerical safety."""
+    figure_robot: Name
+    """The robot whose GP surface is drawn in the paper's Fig. 6 analogue."""
 
 
-@dataclass(frozen=True)
-class PathConfig:
+class PathConfig(Section):
     """A leader path. Which fields matter depends on ``kind`` (the others are ignored)."""
 
-    kind: Literal["circle", "line", "figure_eight"] = _c()
+    kind: Literal["circle", "line", "figure_eight"]
     """circle: counter-clockwise, starting at the bottom (cx, cy - R) heading +x. line: from center_m
     along heading_rad at speed_m_s. figure_eight: x = cx + R sin(phi), y = cy + (R/2) sin(2 phi)."""
-    center_m: tuple[float, float] = _c()
+    center_m: Pair
     """Circle / figure-eight centre, or the line's start point (m)."""
-    radius_m: float = _c(ge=0)
+    radius_m: Num(ge=0)
     """Circle radius, figure-eight half width R (m)."""
-    period_s: float = _c(gt=0)
+    period_s: Num(gt=0)
     """Time for one lap of the circle or the figure-eight (s)."""
-    heading_rad: float = _c()
+    heading_rad: Num()
     """Direction of the line (rad)."""
-    speed_m_s: float = _c(ge=0)
+    speed_m_s: Num(ge=0)
     """Speed along the line (m/s)."""
 
+    @model_validator(mode="after")
+    def _shape(self) -> PathConfig:
+        if self.kind in ("circle", "figure_eight") and self.radius_m <= 0:
+            raise _cross("radius_m", f"> 0 for a {self.kind}", self.radius_m)
+        if self.kind == "line" and self.speed_m_s <= 0:
+            raise _cross("speed_m_s", "> 0 for a line", self.speed_m_s)
+        return self
 
-@dataclass(frozen=True)
-class ScenarioConfig:
-    """Time base, leader path and test starts shared by every stage."""
 
-    dt_s: float = _c(gt=0)
+class ScenarioConfig(Section):
+    """Time base, leader path, test starts and the settling definition shared by every stage."""
+
+    dt_s: Num(gt=0)
     """Physics step (s); metrics count physics steps k."""
-    control_every: int = _c(gt=0)
+    control_every: Int(gt=0)
     """Physics steps per control step (20 at dt 0.01 s: 5 Hz control)."""
-    episode_steps: int = _c(gt=0)
+    episode_steps: Int(gt=0)
     """Physics steps per episode (3000 = 30 s)."""
-    settle_tol_m: float = _c(gt=0)
-    """Settling tolerance: settled at the first k after which the position error stays below it."""
-    path: str = _c()
+    settle_tol_m: Num(gt=0) = EvalOnly()
+    """Settling tolerance (m): a run has settled at step k if its position error stays below this from k to
+    the end of the episode ..."""
+    settle_dwell_s: Num(ge=0) = EvalOnly()
+    """... and that stretch lasts at least this long (s); otherwise it has not settled."""
+    path: Name
     """Name of the leader path used by training and the paper scenarios (a key of ``paths``)."""
-    paths: dict[str, PathConfig] = _c()
+    paths: dict[str, PathConfig] = Field(min_length=1)
     """Available leader paths by name."""
-    starts: dict[str, tuple[float, float, float]] = _c()
+    starts: dict[str, Pose] = EvalOnly()
     """Stage-1 test starts (x m, y m, theta rad) by name: ``origin`` and ``untrained``."""
 
     @property
@@ -169,273 +264,305 @@ class ScenarioConfig:
         """Control steps per episode."""
         return self.episode_steps // self.control_every
 
+    @property
+    def settle_dwell_steps(self) -> int:
+        """The dwell as a number of physics steps."""
+        return round(self.settle_dwell_s / self.dt_s)
 
-@dataclass(frozen=True)
-class ObservationConfig:
+    @model_validator(mode="after")
+    def _consistent(self) -> ScenarioConfig:
+        if self.path not in self.paths:
+            raise _cross("path", f"one of {', '.join(self.paths)}", self.path)
+        if self.episode_steps % self.control_every:
+            raise _cross("episode_steps", f"a multiple of control_every ({self.control_every})", self.episode_steps)
+        for name in ("origin", "untrained"):
+            if name not in self.starts:
+                raise PydanticCustomError(
+                    "gptd3_cross",
+                    "{text}",
+                    {"text": f"starts.{name}: missing key (the paper's two stage-1 test starts)", "sep": "."},
+                )
+        if self.settle_dwell_steps >= self.episode_steps:
+            raise _cross(
+                "settle_dwell_s",
+                f"shorter than the episode ({self.episode_steps * self.dt_s:g} s)",
+                self.settle_dwell_s,
+            )
+        return self
+
+
+class ObservationConfig(Section):
     """Normalisation of the six TD3_1 inputs (robot-frame errors, their running sums and changes)."""
 
-    error_scale_m: float = _c(gt=0)
+    error_scale_m: Num(gt=0)
     """e_x, e_y are divided by this (m)."""
-    sum_scale_m: float = _c(gt=0)
+    sum_scale_m: Num(gt=0)
     """The running sums of e_x, e_y over control steps are divided by this (m)."""
-    delta_scale_m: float = _c(gt=0)
+    delta_scale_m: Num(gt=0)
     """The one-control-step changes of e_x, e_y are divided by this (m)."""
-    clip: float = _c(gt=0)
+    clip: Num(gt=0)
     """Normalised inputs are clipped to +- this."""
 
 
-@dataclass(frozen=True)
-class StartDistribution:
+class StartDistribution(Section):
     """Random training start poses: uniform in a box, uniform heading, with a disc kept out."""
 
-    x_range_m: tuple[float, float] = _c()
+    x_range_m: Pair
     """Range of start x (m)."""
-    y_range_m: tuple[float, float] = _c()
+    y_range_m: Pair
     """Range of start y (m)."""
-    exclude_center_m: tuple[float, float] = _c()
+    exclude_center_m: Pair
     """Centre of the disc no training episode starts in: the untrained test start (m)."""
-    exclude_radius_m: float = _c(ge=0)
+    exclude_radius_m: Num(ge=0)
     """Radius of that disc (m)."""
 
-    def __post_init__(self) -> None:
+    @model_validator(mode="after")
+    def _ordered(self) -> StartDistribution:
         for name in ("x_range_m", "y_range_m"):
             lo, hi = getattr(self, name)
             if not lo < hi:
-                raise ValueError(f"{name}: expected [low, high] with low < high, got [{lo:g}, {hi:g}]")
+                raise _cross(name, "[low, high] with low < high", [lo, hi], sep=": ")
+        return self
 
 
-@dataclass(frozen=True)
-class RewardConfig:
+class RewardConfig(Section):
     """Stage-1 dual-layer reward (paper eqs. 14-20) and our variants (see :mod:`gptd3.rewards`)."""
 
-    variant: Literal["literal", "dense", "distance"] = _c()
+    variant: Literal["literal", "dense", "distance"]
     """literal: R1/R2 as read from the paper; dense: literal + -k_e e_d every step; distance: -k_e e_d."""
-    p_threshold_m: float = _c(gt=0)
+    p_threshold_m: Num(gt=0)
     """Error that switches R1 (far) to R2 (near) (m); paper 0.35."""
-    k_d: float = _c(ge=0)
+    k_d: Num(ge=0)
     """Coefficient of the distance-potential change in R1; paper 5."""
-    r1: float = _c()
+    r1: Num()
     """Action reward when the wheel-command norm reaches u_min; paper 0.2."""
-    u_min_rad_s: float = _c(ge=0)
+    u_min_rad_s: Num(ge=0)
     """Minimum wheel-command norm for the action reward (rad/s); paper 10."""
-    action_penalty: float = _c(le=0)
+    action_penalty: Num(le=0)
     """Action reward below u_min; paper -2."""
-    k_p: float = _c(ge=0)
+    k_p: Num(ge=0)
     """Coefficient of the moved-distance difference in R1; paper 5."""
-    k_dx: float = _c(ge=0)
+    k_dx: Num(ge=0)
     """Coefficient of the |e_x| potential change in R2; paper 20."""
-    k_dy: float = _c(ge=0)
+    k_dy: Num(ge=0)
     """Coefficient of the |e_y| potential change in R2; paper 20."""
-    k_e: float = _c(ge=0)
+    k_e: Num(ge=0)
     """Coefficient of the added dense term -k_e e_d (variants dense and distance), per metre and step."""
 
 
-@dataclass(frozen=True)
-class TD3Config:
+class TD3Config(Section):
     """stable-baselines3 TD3 (or DDPG) hyperparameters."""
 
-    learning_rate: float = _c(gt=0)
+    learning_rate: Num(gt=0)
     """Adam learning rate of actor and critics."""
-    buffer_size: int = _c(gt=0)
+    buffer_size: Int(gt=0)
     """Replay buffer capacity (transitions)."""
-    batch_size: int = _c(gt=0)
-    """Minibatch size."""
-    gamma: float = _c(gt=0, le=1)
+    batch_size: Int(gt=0)
+    """Minibatch size (at most buffer_size)."""
+    gamma: Num(gt=0, le=1)
     """Discount factor per control step."""
-    tau: float = _c(gt=0, le=1)
+    tau: Num(gt=0, le=1)
     """Polyak factor of the target networks."""
-    learning_starts: int = _c(ge=0)
+    learning_starts: Int(ge=0)
     """Transitions collected with random actions before learning."""
-    action_noise_std: float = _c(ge=0)
+    action_noise_std: Num(ge=0)
     """Std of the Gaussian exploration noise, in normalised action units."""
-    policy_delay: int = _c(gt=0)
+    policy_delay: Int(gt=0)
     """Critic updates per actor update."""
-    target_noise: float = _c(ge=0)
+    target_noise: Num(ge=0)
     """Target policy smoothing noise std."""
-    target_noise_clip: float = _c(ge=0)
+    target_noise_clip: Num(ge=0)
     """Target policy smoothing noise clip."""
-    actor_hidden: tuple[int, ...] = _c(gt=0)
+    actor_hidden: tuple[Int(gt=0), ...] = Field(min_length=1)
     """Hidden layer sizes of the actor (of each path, for the dual-path TD3_1 actor)."""
-    critic_hidden: tuple[int, ...] = _c(gt=0)
+    critic_hidden: tuple[Int(gt=0), ...] = Field(min_length=1)
     """Hidden layer sizes of each critic."""
-    train_freq: int = _c(gt=0)
+    train_freq: Int(gt=0)
     """Environment steps between updates."""
-    gradient_steps: int = _c(gt=0)
+    gradient_steps: Int(gt=0)
     """Gradient steps per update."""
 
+    @model_validator(mode="after")
+    def _batch_fits(self) -> TD3Config:
+        if self.batch_size > self.buffer_size:
+            raise _cross("batch_size", f"<= buffer_size ({self.buffer_size})", self.batch_size)
+        return self
 
-@dataclass(frozen=True)
-class Stage1Config:
+
+Seeds = tuple[Int(ge=0), ...]
+
+
+class Stage1Config(Section):
     """Stage 03: TD3_1 single-robot tracking, trained in the GP virtual environment."""
 
-    seeds: tuple[int, ...] = _c(ge=0)
+    seeds: Seeds = EvalOnly(min_length=1)
     """One TD3_1 per seed."""
-    total_steps: int = _c(gt=0)
+    total_steps: Int(gt=0)
     """Learning steps (control steps) per seed."""
-    checkpoint_every: int = _c(gt=0)
-    """Save a resumable checkpoint (model + replay buffer) every this many steps."""
-    workers: int = _c(gt=0)
+    checkpoint_every: Int(gt=0)
+    """Save a resumable checkpoint (model + replay buffer) every this many steps (a multiple of the episode
+    length; model selection runs at every checkpoint)."""
+    workers: Int(gt=0) = EvalOnly()
     """Parallel training processes (seeds), at most the number of cores used."""
-    train_robots: tuple[str, ...] = _c()
+    train_robots: tuple[Name, ...] = Field(min_length=1)
     """GP models sampled per training episode (one robot each)."""
-    eval_robot: str = _c()
+    eval_robot: Name = EvalOnly()
     """The robot every stage-1 controller is evaluated on."""
-    eval_plant_episodes: int = _c(gt=0)
+    eval_plant_episodes: Int(gt=0) = EvalOnly()
     """Noise seeds per (controller, start) on the plant backend."""
-    validation_episodes: int = _c(ge=0)
+    validation_episodes: Int(ge=0)
     """Model selection: at every checkpoint the policy runs this many fixed episodes from random training
     starts; the best-scoring policy is kept (0 = keep the last)."""
-    action_range: float = _c(gt=0)
-    """TD3_1 action range per channel (u_x, u_y), paper 40 (rad/s)."""
-    observation: ObservationConfig = _c()
+    action_range: Num(gt=0)
+    """TD3_1 action range per channel (u_x, u_y), paper 40 (rad/s); at most the wheel limit."""
+    observation: ObservationConfig
     """Input normalisation (shared by TD3_1 wherever it runs)."""
-    train_starts: StartDistribution = _c()
+    train_starts: StartDistribution
     """Training start poses."""
-    reward: RewardConfig = _c()
+    reward: RewardConfig
     """The stage-1 reward."""
-    td3: TD3Config = _c()
+    td3: TD3Config
     """Learner settings."""
 
 
-@dataclass(frozen=True)
-class FormationConfig:
-    """The four-follower formation (paper 5.4) and the V slots of DESIGN section 2."""
+class FormationConfig(Section):
+    """The four-follower formation (paper 5.4) and its V slots behind the leader (see docs/method.md)."""
 
-    slots_m: dict[str, tuple[float, float]] = _c()
+    slots_m: dict[str, Pair] = Field(min_length=2)
     """Follower name -> its slot in the leader frame (x forward, y left), m. The names are robots."""
-    starts: dict[str, tuple[float, float, float]] = _c()
+    starts: dict[str, Pose]
     """Follower name -> start pose (x m, y m, theta rad), paper 5.4."""
-    neighbour_scale_m: float = _c(gt=0)
+    neighbour_scale_m: Num(gt=0)
     """Neighbour positions in the follower's frame are divided by this in observations (m)."""
 
+    @model_validator(mode="after")
+    def _same_followers(self) -> FormationConfig:
+        if set(self.starts) != set(self.slots_m):
+            raise _cross(
+                "starts", f"the same followers as formation.slots_m ({', '.join(self.slots_m)})", ", ".join(self.starts)
+            )
+        return self
 
-@dataclass(frozen=True)
-class Stage2Config:
+
+class Stage2Config(Section):
     """Stage 04: TD3_2 compensation shared by the followers, and the joint-training baselines."""
 
-    seeds: tuple[int, ...] = _c(ge=0)
+    seeds: Seeds = EvalOnly(min_length=1)
     """One TD3_2 per seed; TD3_2 seed s is trained on top of TD3_1 seed s (so these are stage-1 seeds)."""
-    baseline_seeds: tuple[int, ...] = _c(ge=0)
+    baseline_seeds: Seeds = EvalOnly(min_length=1)
     """Seeds of the DDPG and TD3 trained from scratch on the formation task."""
-    total_steps: int = _c(gt=0)
+    total_steps: Int(gt=0)
     """Formation-environment control steps per training run (each gives one transition per follower)."""
-    checkpoint_every: int = _c(gt=0)
+    checkpoint_every: Int(gt=0)
     """Steps between resumable checkpoints (a multiple of the episode length)."""
-    workers: int = _c(gt=0)
+    workers: Int(gt=0) = EvalOnly()
     """Parallel training processes."""
-    action_range: float = _c(gt=0)
+    action_range: Num(gt=0)
     """TD3_2 correction range per channel (paper 4.3: 2.5 rad/s), added to TD3_1's action."""
-    k_d2: float = _c(ge=0)
+    k_d2: Num(ge=0)
     """Weight of the leader-centric error change in the reward (paper 5.4: 50)."""
-    k_c: float = _c(ge=0)
+    k_c: Num(ge=0)
     """Weight of the follower-centric (consensus) error change (paper 5.4: 1)."""
-    train_start_jitter_m: float = _c(ge=0)
+    train_start_jitter_m: Num(ge=0)
     """Training starts are the paper's, each moved uniformly by up to this in x and y (m)."""
-    train_start_jitter_rad: float = _c(ge=0)
+    train_start_jitter_rad: Num(ge=0)
     """... and turned by up to this (rad). Evaluation uses the exact starts."""
-    eval_plant_episodes: int = _c(gt=0)
+    eval_plant_episodes: Int(gt=0) = EvalOnly()
     """Noise realisations per run on the plant backend (the same ones for every method: paired)."""
-    consensus_gain: float = _c(ge=0)
+    consensus_gain: Num(ge=0) = EvalOnly()
     """Classical formation law: weight of the consensus correction on e_c (dimensionless)."""
-    td3: TD3Config = _c()
+    td3: TD3Config
     """Learner settings for TD3_2 and the from-scratch TD3/DDPG baselines. As in SB3, buffer_size and
     learning_starts count transitions (one per follower per step); train_freq counts formation steps."""
 
 
-@dataclass(frozen=True)
-class PIDConfig:
+class PIDConfig(Section):
     """The paper's PID on robot-frame errors (paper 5.3); sums and changes per control step."""
 
-    kp: tuple[float, float] = _c()
+    kp: Pair
     """Proportional gains (x, y)."""
-    ki: tuple[float, float] = _c()
+    ki: Pair
     """Gains on the running sums (x, y)."""
-    kd: tuple[float, float] = _c()
+    kd: Pair
     """Gains on the one-step changes (x, y)."""
 
 
-@dataclass(frozen=True)
-class KanayamaConfig:
+class KanayamaConfig(Section):
     """Kanayama et al. (1990) tracking law: v = v_r cos e_th + K_x e_x, w = w_r + v_r (K_y e_y + K_th sin e_th)."""
 
-    k_x: float = _c(gt=0)
+    k_x: Num(gt=0)
     """Forward gain (1/s)."""
-    k_y: float = _c(gt=0)
+    k_y: Num(gt=0)
     """Lateral gain (1/m^2)."""
-    k_theta: float = _c(gt=0)
+    k_theta: Num(gt=0)
     """Heading gain (1/m)."""
 
 
-@dataclass(frozen=True)
-class BaselinesConfig:
-    """Classical controllers, with the same observation-to-wheel path and limits as the policies."""
+class BaselinesConfig(Section):
+    """Classical controllers, with the same observation-to-wheel path and limits as the policies. One block
+    per controller of the registry in :mod:`gptd3.control` that is not learned."""
 
-    pid: PIDConfig = _c()
+    pid: PIDConfig
     """Paper PID."""
-    kanayama: KanayamaConfig = _c()
+    kanayama: KanayamaConfig
     """Kanayama tracking law."""
 
 
-@dataclass(frozen=True)
-class GridConfig:
+class GridConfig(Section):
     """Start poses for the generalisation test: an n x n grid of positions, each with every heading."""
 
-    x_m: tuple[float, float] = _c()
+    x_m: Pair
     """Range of start x (m)."""
-    y_m: tuple[float, float] = _c()
+    y_m: Pair
     """Range of start y (m)."""
-    n: int = _c(ge=2)
+    n: Int(ge=2)
     """Positions per axis."""
-    headings_rad: tuple[float, ...] = _c()
+    headings_rad: tuple[Num(), ...] = Field(min_length=1)
     """Start headings tried at every position (rad)."""
 
 
-@dataclass(frozen=True)
-class RobustnessConfig:
+class RobustnessConfig(Section):
     """Perturbations of the true plant for the robustness sweeps (stage 05)."""
 
-    noise_fracs: tuple[float, ...] = _c(ge=0)
+    noise_fracs: tuple[Num(ge=0), ...] = Field(min_length=1)
     """Speed-noise std levels, as fractions of the value (0.03 is the nominal 3 %)."""
-    gain_scales: tuple[float, ...] = _c(gt=0, le=1)
+    gain_scales: tuple[Num(gt=0, le=1), ...] = Field(min_length=1)
     """Wheel-gain factors (0.7 = 30 % actuator gain loss)."""
-    mismatch: dict[str, str] = _c()
+    mismatch: dict[str, Name] = Field(min_length=1)
     """Robot -> the robot whose actuator map it really has (its GP was fitted to its own)."""
-    hardest_noise_frac: float = _c(ge=0)
+    hardest_noise_frac: Num(ge=0)
     """Noise level of the hardest case (combined with the largest gain loss and the mismatch)."""
-    hardest_gain_scale: float = _c(gt=0, le=1)
+    hardest_gain_scale: Num(gt=0, le=1)
     """Gain factor of the hardest case."""
 
 
-@dataclass(frozen=True)
-class AblationConfig:
+class AblationConfig(Section):
     """Seeds of the ablation trainings of stage 05 (each a subset of the stage-1 seeds)."""
 
-    nominal_seeds: tuple[int, ...] = _c(ge=0)
+    nominal_seeds: Seeds = Field(min_length=1)
     """TD3_1 trained in the nominal kinematic model (ideal actuators, no GP)."""
-    literal_seeds: tuple[int, ...] = _c(ge=0)
+    literal_seeds: Seeds = Field(min_length=1)
     """TD3_1 trained with the literal reading of the dual-layer reward."""
-    no_action_seeds: tuple[int, ...] = _c(ge=0)
+    no_action_seeds: Seeds = Field(min_length=1)
     """TD3_2 without the TD3_1 action in its input (on TD3_1 of the same seed)."""
 
 
-@dataclass(frozen=True)
-class EvaluateConfig:
+class EvaluateConfig(Section):
     """Stage 05: generalisation, robustness and ablations."""
 
-    workers: int = _c(gt=0)
+    workers: Int(gt=0)
     """Parallel processes for ablation training and the start-grid evaluation."""
-    paths: tuple[str, ...] = _c()
+    paths: tuple[Name, ...] = Field(min_length=1)
     """Leader paths of the generalisation test (keys of scenario.paths)."""
-    grid: GridConfig = _c()
+    grid: GridConfig
     """Start-pose grid."""
-    robustness: RobustnessConfig = _c()
+    robustness: RobustnessConfig
     """Plant perturbations."""
-    ablations: AblationConfig = _c()
+    ablations: AblationConfig
     """Ablation seeds."""
 
 
-@dataclass(frozen=True)
-class Config:
+class Config(Section):
     """The whole of ``params.yaml`` for one profile."""
 
     robot: RobotConfig
@@ -448,9 +575,9 @@ class Config:
     formation: FormationConfig
     stage2: Stage2Config
     evaluate: EvaluateConfig
-    profile: str = "default"
+    profile: str = Field(default="default", exclude=True)
     """Name of the profile these values were resolved for (not a key of params.yaml)."""
-    source: str = "params.yaml"
+    source: str = Field(default="params.yaml", exclude=True)
     """File the values came from (not a key of params.yaml)."""
 
     @property
@@ -460,15 +587,68 @@ class Config:
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-data view (JSON-serialisable), e.g. to save beside a stage's outputs."""
-        return _to_plain(dataclasses.asdict(self))
+        return self.model_dump(mode="json")
+
+    @model_validator(mode="after")
+    def _cross_sections(self) -> Config:
+        """Checks that span sections: names that must refer to robots, paths or seeds, and limits."""
+        for key, name in self._robot_refs():
+            if name not in self.plant.robots:
+                raise _cross(key, f"{ROBOT_NAMES_HINT} ({', '.join(self.robot_names)})", name)
+        s1, s2, sc, ev = self.stage1, self.stage2, self.scenario, self.evaluate
+        if len(set(s1.seeds)) != len(s1.seeds):
+            raise _cross("stage1.seeds", "distinct seeds", list(s1.seeds))
+        extra = sorted(set(s2.seeds) - set(s1.seeds))
+        if extra:
+            raise _cross("stage2.seeds", "stage-1 seeds (TD3_2 seed s builds on TD3_1 seed s)", extra)
+        for key in ("nominal_seeds", "literal_seeds", "no_action_seeds"):
+            extra = sorted(set(getattr(ev.ablations, key)) - set(s1.seeds))
+            if extra:
+                raise _cross(f"evaluate.ablations.{key}", "stage-1 seeds", extra)
+        for sec in ("stage1", "stage2"):
+            every = getattr(self, sec).checkpoint_every
+            if every % sc.control_steps:
+                raise _cross(
+                    f"{sec}.checkpoint_every",
+                    f"a multiple of the episode length ({sc.control_steps} control steps)",
+                    every,
+                )
+        limit = self.robot.wheel_limit_rad_s
+        if s1.action_range > limit:
+            raise _cross("stage1.action_range", f"<= robot.wheel_limit_rad_s ({limit:g})", s1.action_range)
+        for i, p in enumerate(ev.paths):
+            if p not in sc.paths:
+                raise _cross(f"evaluate.paths[{i}]", f"one of {', '.join(sc.paths)}", p)
+        for need in (s1.eval_robot, *self.formation.slots_m):
+            if need not in ev.robustness.mismatch:
+                raise PydanticCustomError(
+                    "gptd3_cross",
+                    "{text}",
+                    {"text": f"evaluate.robustness.mismatch.{need}: missing key (every evaluated robot needs one)"},
+                )
+        for name, act in self.plant.robots.items():
+            for d in act.dead_zone_rad_s:
+                if d >= limit:
+                    raise _cross(f"plant.robots.{name}.dead_zone_rad_s", f"< wheel_limit_rad_s ({limit:g})", d)
+        if self.gp.figure_robot not in self.plant.robots:
+            raise _cross("gp.figure_robot", f"{ROBOT_NAMES_HINT} ({', '.join(self.robot_names)})", self.gp.figure_robot)
+        return self
+
+    def _robot_refs(self) -> list[tuple[str, str]]:
+        refs = [(f"stage1.train_robots[{i}]", n) for i, n in enumerate(self.stage1.train_robots)]
+        refs.append(("stage1.eval_robot", self.stage1.eval_robot))
+        refs += [(f"formation.slots_m.{n}", n) for n in self.formation.slots_m]
+        for a, b in self.evaluate.robustness.mismatch.items():
+            refs += [(f"evaluate.robustness.mismatch.{a}", a), (f"evaluate.robustness.mismatch.{a}", b)]
+        return refs
 
 
-SECTIONS: tuple[str, ...] = tuple(f.name for f in dataclasses.fields(Config) if f.name not in ("profile", "source"))
+SECTIONS: tuple[str, ...] = tuple(n for n in Config.model_fields if n not in ("profile", "source"))
 """Top-level sections of params.yaml, in order."""
 
 
 # --------------------------------------------------------------------------------------------------
-# Loading and validation
+# Loading, profiles and errors
 # --------------------------------------------------------------------------------------------------
 
 
@@ -477,6 +657,28 @@ def resolve_profile(profile: str) -> str:
     if profile == "auto":
         return "smoke" if os.environ.get("CI", "").strip().lower() not in ("", "0", "false", "no") else "default"
     return profile
+
+
+def read_params(path: str | os.PathLike) -> dict[str, Any]:
+    """The raw mapping of a params file (profiles included), with one-line errors for a missing or bad file."""
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"{path}: file not found (expected the pipeline's params.yaml)")
+    try:
+        raw = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        line = getattr(getattr(exc, "problem_mark", None), "line", None)
+        where = f" near line {line + 1}" if line is not None else ""
+        raise ConfigError(f"{path.name}: not valid YAML{where}: {getattr(exc, 'problem', exc)}") from None
+    if not isinstance(raw, dict):
+        raise ConfigError(f"{path.name}: expected a mapping of sections at the top level")
+    return raw
+
+
+def profiles_of(path: str | os.PathLike) -> list[str]:
+    """``default`` and every profile a params file defines."""
+    profiles = read_params(path).get("profiles") or {}
+    return ["default", *profiles] if isinstance(profiles, dict) else ["default"]
 
 
 def load_config(path: str | os.PathLike = "params.yaml", profile: str = "default") -> Config:
@@ -492,52 +694,77 @@ def load_config(path: str | os.PathLike = "params.yaml", profile: str = "default
     Raises:
         ConfigError: one line naming the file, the key and what was expected.
     """
-    path = Path(path)
-    fname = path.name
-    if not path.is_file():
-        raise ConfigError(f"{path}: file not found (expected the pipeline's params.yaml)")
-    try:
-        raw = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        line = getattr(getattr(exc, "problem_mark", None), "line", None)
-        where = f" near line {line + 1}" if line is not None else ""
-        raise ConfigError(f"{fname}: not valid YAML{where}: {getattr(exc, 'problem', exc)}") from None
-    if not isinstance(raw, dict):
-        raise ConfigError(f"{fname}: expected a mapping of sections at the top level")
-    raw = copy.deepcopy(raw)
+    fname = Path(path).name
+    raw = copy.deepcopy(read_params(path))
     profiles = raw.pop("profiles", {}) or {}
     if not isinstance(profiles, dict):
         raise ConfigError(f"{fname}: profiles: expected a mapping of profile name -> overrides")
     profile = resolve_profile(profile)
     if profile != "default":
         if profile not in profiles:
-            known = ", ".join(["default", *profiles]) or "default"
-            raise ConfigError(f"{fname}: profiles.{profile}: unknown profile (expected one of: {known})")
+            raise ConfigError(
+                f"{fname}: profiles.{profile}: unknown profile (expected one of: {', '.join(['default', *profiles])})"
+            )
         raw = _merge(raw, profiles[profile], f"profiles.{profile}", fname)
     return parse_config(raw, fname, profile)
 
 
 def parse_config(raw: dict[str, Any], fname: str = "params.yaml", profile: str = "default") -> Config:
     """Validate an already-merged mapping into a :class:`Config` (see :func:`load_config`)."""
-    hints = typing.get_type_hints(Config)
     unknown = sorted(set(raw) - set(SECTIONS))
     if unknown:
         raise ConfigError(f"{fname}: {unknown[0]}: unknown section (expected one of: {', '.join(SECTIONS)}, profiles)")
-    sections = {}
-    for name in SECTIONS:
-        if name not in raw:
-            raise ConfigError(f"{fname}: {name}: missing section")
-        sections[name] = _convert(raw[name], hints[name], name, fname)
-    cfg = Config(**sections, profile=profile, source=fname)
-    _cross_validate(cfg, fname)
-    return cfg
+    missing = [s for s in SECTIONS if s not in raw]
+    if missing:
+        raise ConfigError(f"{fname}: {missing[0]}: missing section")
+    try:
+        return Config.model_validate({**raw, "profile": profile, "source": fname})
+    except ValidationError as exc:
+        raise ConfigError(f"{fname}: {_message(exc.errors()[0], raw)}") from None
+
+
+def with_overrides(cfg: Config, overrides: dict[str, Any]) -> Config:
+    """A copy of ``cfg`` with dotted keys replaced (``{"stage1.reward.k_e": 4.0}``), validated again."""
+    raw = cfg.to_dict()
+    for dotted, value in overrides.items():
+        node = raw
+        *parents, last = dotted.split(".")
+        for part in parents:
+            if not isinstance(node, dict) or part not in node:
+                raise ConfigError(f"{cfg.source}: {dotted}: unknown key")
+            node = node[part]
+        if not isinstance(node, dict) or last not in node:
+            raise ConfigError(f"{cfg.source}: {dotted}: unknown key")
+        node[last] = value
+    return parse_config(raw, cfg.source, cfg.profile)
+
+
+def training_settings(cfg: Config, sections: tuple[str, ...]) -> dict[str, Any]:
+    """The values of ``sections`` that decide what a training job produces: everything but the
+    :func:`EvalOnly` fields, as plain data (part of the job's checkpoint fingerprint)."""
+    return {name: _strip_eval_only(getattr(cfg, name)) for name in sections}
+
+
+def _strip_eval_only(model: BaseModel) -> dict[str, Any]:
+    out = {}
+    for name, info in type(model).model_fields.items():
+        if (info.json_schema_extra or {}).get("training") is False:
+            continue
+        value = getattr(model, name)
+        if isinstance(value, BaseModel):
+            out[name] = _strip_eval_only(value)
+        elif isinstance(value, dict):
+            out[name] = {k: _strip_eval_only(v) if isinstance(v, BaseModel) else v for k, v in value.items()}
+        else:
+            out[name] = value
+    return json.loads(json.dumps(out))
 
 
 def save_resolved(cfg: Config, path: str | os.PathLike) -> None:
     """Write the resolved configuration as JSON beside a stage's outputs (atomically)."""
     from gptd3.io import write_json
 
-    write_json(path, cfg.to_dict())
+    write_json(path, {"profile": cfg.profile, **cfg.to_dict()})
 
 
 def _merge(base: Any, over: Any, where: str, fname: str) -> Any:
@@ -553,225 +780,86 @@ def _merge(base: Any, over: Any, where: str, fname: str) -> Any:
     return over
 
 
-def _type_name(tp: Any) -> str:
-    origin = typing.get_origin(tp)
-    if tp is float:
-        return "a number"
-    if tp is int:
-        return "an integer"
-    if tp is bool:
-        return "true or false"
-    if tp is str:
-        return "a string"
-    if origin is Literal:
-        return "one of " + ", ".join(map(str, typing.get_args(tp)))
-    if origin is tuple:
-        args = typing.get_args(tp)
-        if len(args) == 2 and args[1] is Ellipsis:
-            return f"a list of {_type_name(args[0])}s"
-        return f"a list of {len(args)} numbers"
-    if origin is dict:
-        return "a mapping"
-    if dataclasses.is_dataclass(tp):
-        return "a mapping"
-    return str(tp)
+def _dotted(loc: tuple) -> str:
+    out = ""
+    for part in loc:
+        out += f"[{part}]" if isinstance(part, int) else (f".{part}" if out else str(part))
+    return out
 
 
-def _fail(fname: str, key: str, expected: str, value: Any) -> ConfigError:
-    shown = json.dumps(value) if isinstance(value, (int, float, str, bool, type(None))) else type(value).__name__
-    return ConfigError(f"{fname}: {key}: expected {expected}, got {shown}")
+def _message(err: dict, raw: dict) -> str:
+    """One pydantic error as ``key: expected ..., got ...``."""
+    loc, kind = tuple(err["loc"]), err["type"]
+    key = _dotted(loc)
+    tp = _type_at(loc)
+    if kind == "gptd3_cross":
+        return f"{key}{err['ctx'].get('sep', '.')}{err['msg']}" if key else err["msg"]
+    if kind == "extra_forbidden":
+        parent = _type_at(loc[:-1])
+        fields = ", ".join(parent.model_fields) if isinstance(parent, type) and issubclass(parent, BaseModel) else ""
+        return f"{key}: unknown key (expected one of: {fields})"
+    if kind == "missing" and loc and isinstance(loc[-1], int):  # a fixed-length list that is too short
+        return f"{_dotted(loc[:-1])}: expected {_describe(_type_at(loc[:-1]))}, got {_shown(_value_at(raw, loc[:-1]))}"
+    if kind == "missing":
+        parent = _type_at(loc[:-1])
+        info = parent.model_fields.get(loc[-1]) if isinstance(parent, type) and issubclass(parent, BaseModel) else None
+        doc = (info.description or "").split("\n")[0] if info else ""
+        return f"{key}: missing key ({doc or 'required'})"
+    if kind == "gptd3":
+        return f"{key}: {err['msg']}, got {_shown(err['input'])}"
+    if kind == "literal_error":
+        choices = ", ".join(map(str, typing.get_args(tp))) if typing.get_origin(tp) is Literal else ""
+        return f"{key}: expected one of {choices}, got {_shown(err['input'])}"
+    return f"{key}: expected {_describe(tp)}, got {_shown(err['input'])}"
 
 
-def _convert(value: Any, tp: Any, key: str, fname: str, bounds: dict | None = None) -> Any:
-    """Convert ``value`` to type ``tp``, checking bounds, or raise a one-line ConfigError."""
-    origin = typing.get_origin(tp)
-    if dataclasses.is_dataclass(tp):
-        if not isinstance(value, dict):
-            raise _fail(fname, key, "a mapping", value)
-        fields = {f.name: f for f in dataclasses.fields(tp) if f.init}
-        unknown = sorted(set(value) - set(fields))
-        if unknown:
-            raise ConfigError(f"{fname}: {key}.{unknown[0]}: unknown key (expected one of: {', '.join(fields)})")
-        hints = typing.get_type_hints(tp)
-        kwargs = {}
-        for name, f in fields.items():
-            if name not in value:
-                raise ConfigError(f"{fname}: {key}.{name}: missing key ({f.metadata.get('doc') or _doc_of(tp, name)})")
-            b = {k: v for k, v in f.metadata.items() if k in ("gt", "ge", "lt", "le")}
-            kwargs[name] = _convert(value[name], hints[name], f"{key}.{name}", fname, b)
+def _value_at(raw: Any, loc: tuple) -> Any:
+    for part in loc:
         try:
-            return tp(**kwargs)
-        except (ValueError, TypeError) as exc:
-            raise ConfigError(f"{fname}: {key}: {exc}") from None
-    if origin is dict:
-        ktp, vtp = typing.get_args(tp)
-        if not isinstance(value, dict) or not value:
-            raise _fail(fname, key, "a non-empty mapping", value)
-        return {str(k): _convert(v, vtp, f"{key}.{k}", fname, bounds) for k, v in value.items()}
+            raw = raw[part]
+        except (KeyError, IndexError, TypeError):
+            return None
+    return raw
+
+
+def _type_at(loc: tuple) -> Any:
+    """The annotation that validates the value at ``loc`` (models, dicts and tuples walked through)."""
+    tp: Any = Config
+    for part in loc:
+        tp = _unwrap(tp)
+        if isinstance(tp, type) and issubclass(tp, BaseModel):
+            info = tp.model_fields.get(part)
+            if info is None:
+                return None
+            tp = info.annotation
+        elif typing.get_origin(tp) is dict:
+            tp = typing.get_args(tp)[1]
+        elif typing.get_origin(tp) is tuple:
+            args = typing.get_args(tp)
+            tp = args[0] if len(args) == 2 and args[1] is Ellipsis else args[min(int(part), len(args) - 1)]
+        else:
+            return None
+    return _unwrap(tp)
+
+
+def _unwrap(tp: Any) -> Any:
+    return typing.get_args(tp)[0] if typing.get_origin(tp) is Annotated else tp
+
+
+_PLURAL = {float: "numbers", int: "integers", str: "names"}
+
+
+def _describe(tp: Any) -> str:
+    tp = _unwrap(tp)
+    origin = typing.get_origin(tp)
     if origin is tuple:
         args = typing.get_args(tp)
-        if not isinstance(value, (list, tuple)):
-            raise _fail(fname, key, _type_name(tp), value)
         if len(args) == 2 and args[1] is Ellipsis:
-            elem = [args[0]] * len(value)
-            if not value:
-                raise _fail(fname, key, f"a non-empty list of {_type_name(args[0])}s", value)
-        else:
-            elem = list(args)
-            if len(value) != len(args):
-                raise _fail(fname, key, _type_name(tp), value)
-        pairs = enumerate(zip(value, elem, strict=True))
-        return tuple(_convert(v, t, f"{key}[{i}]", fname, bounds) for i, (v, t) in pairs)
-    if origin is Literal:
-        choices = typing.get_args(tp)
-        if value not in choices:
-            raise _fail(fname, key, "one of " + ", ".join(map(str, choices)), value)
-        return value
-    if origin in (typing.Union, types.UnionType):
-        args = [a for a in typing.get_args(tp) if a is not type(None)]
-        if value is None:
-            return None
-        return _convert(value, args[0], key, fname, bounds)
-    if tp is bool:
-        if not isinstance(value, bool):
-            raise _fail(fname, key, "true or false", value)
-        return value
-    if tp is int:
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise _fail(fname, key, _bounded("an integer", bounds), value)
-        _check_bounds(value, bounds, key, fname, "an integer")
-        return value
-    if tp is float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise _fail(fname, key, _bounded("a number", bounds), value)
-        value = float(value)
-        if value != value or value in (float("inf"), float("-inf")):
-            raise _fail(fname, key, "a finite number", value)
-        _check_bounds(value, bounds, key, fname, "a number")
-        return value
-    if tp is str:
-        if not isinstance(value, str) or not value:
-            raise _fail(fname, key, "a non-empty string", value)
-        return value
-    raise TypeError(f"unsupported config type {tp!r} for {key}")  # a bug in this module, not in the YAML
-
-
-def _bounded(what: str, bounds: dict | None) -> str:
-    words = {"gt": ">", "ge": ">=", "lt": "<", "le": "<="}
-    parts = [f"{words[k]} {v:g}" for k, v in (bounds or {}).items()]
-    return what + (" " + " and ".join(parts) if parts else "")
-
-
-def _check_bounds(value: float, bounds: dict | None, key: str, fname: str, what: str) -> None:
-    b = bounds or {}
-    ok = (
-        ("gt" not in b or value > b["gt"])
-        and ("ge" not in b or value >= b["ge"])
-        and ("lt" not in b or value < b["lt"])
-        and ("le" not in b or value <= b["le"])
-    )
-    if not ok:
-        raise _fail(fname, key, _bounded(what, b), value)
-
-
-def _doc_of(tp: type, name: str) -> str:
-    return f"expected {_type_name(typing.get_type_hints(tp)[name])}"
-
-
-def _to_plain(obj: Any) -> Any:
-    if isinstance(obj, dict):
-        return {k: _to_plain(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_to_plain(v) for v in obj]
-    return obj
-
-
-def _cross_validate(cfg: Config, fname: str) -> None:
-    """Checks that span sections: names that must refer to robots, paths or starts."""
-    names = cfg.robot_names
-    if len(names) < 2:
-        raise ConfigError(f"{fname}: plant.robots: expected a leader and at least one follower, got {len(names)}")
-    if cfg.data.test_grid_n**2 < 1000:
-        raise ConfigError(f"{fname}: data.test_grid_n: expected n with n^2 >= 1000, got {cfg.data.test_grid_n}")
-    sc = cfg.scenario
-    if sc.path not in sc.paths:
-        raise ConfigError(f"{fname}: scenario.path: expected one of {', '.join(sc.paths)}, got {json.dumps(sc.path)}")
-    if sc.episode_steps % sc.control_every:
-        raise ConfigError(
-            f"{fname}: scenario.episode_steps: expected a multiple of control_every ({sc.control_every}), "
-            f"got {sc.episode_steps}"
-        )
-    for name in ("origin", "untrained"):
-        if name not in sc.starts:
-            raise ConfigError(f"{fname}: scenario.starts.{name}: missing key (the paper's two stage-1 test starts)")
-    for name, p in sc.paths.items():
-        if p.kind in ("circle", "figure_eight") and p.radius_m <= 0:
-            raise ConfigError(f"{fname}: scenario.paths.{name}.radius_m: expected > 0 for a {p.kind}, got {p.radius_m}")
-        if p.kind == "line" and p.speed_m_s <= 0:
-            raise ConfigError(f"{fname}: scenario.paths.{name}.speed_m_s: expected > 0 for a line, got {p.speed_m_s}")
-    s1 = cfg.stage1
-    for i, name in enumerate(s1.train_robots):
-        _check_name(cfg, name, f"stage1.train_robots[{i}]", fname)
-    _check_name(cfg, s1.eval_robot, "stage1.eval_robot", fname)
-    if len(set(s1.seeds)) != len(s1.seeds):
-        raise ConfigError(f"{fname}: stage1.seeds: expected distinct seeds, got {list(s1.seeds)}")
-    fm = cfg.formation
-    for name in fm.slots_m:
-        _check_name(cfg, name, f"formation.slots_m.{name}", fname)
-    if set(fm.starts) != set(fm.slots_m):
-        raise ConfigError(
-            f"{fname}: formation.starts: expected the same followers as formation.slots_m "
-            f"({', '.join(fm.slots_m)}), got {', '.join(fm.starts)}"
-        )
-    if len(fm.slots_m) < 2:
-        raise ConfigError(f"{fname}: formation.slots_m: expected at least two followers, got {len(fm.slots_m)}")
-    missing = sorted(set(cfg.stage2.seeds) - set(s1.seeds))
-    if missing:
-        raise ConfigError(
-            f"{fname}: stage2.seeds: expected stage-1 seeds (TD3_2 seed s builds on TD3_1 seed s), "
-            f"got {missing} not in stage1.seeds"
-        )
-    for sec in ("stage1", "stage2"):
-        every, control = getattr(cfg, sec).checkpoint_every, sc.control_steps
-        if every % control:
-            raise ConfigError(
-                f"{fname}: {sec}.checkpoint_every: expected a multiple of the episode length ({control} control "
-                f"steps), got {every}"
-            )
-    ev = cfg.evaluate
-    for i, p in enumerate(ev.paths):
-        if p not in sc.paths:
-            raise ConfigError(
-                f"{fname}: evaluate.paths[{i}]: expected one of {', '.join(sc.paths)}, got {json.dumps(p)}"
-            )
-    for a, b in ev.robustness.mismatch.items():
-        _check_name(cfg, a, f"evaluate.robustness.mismatch.{a}", fname)
-        _check_name(cfg, b, f"evaluate.robustness.mismatch.{a}", fname)
-    for need in (s1.eval_robot, *fm.slots_m):
-        if need not in ev.robustness.mismatch:
-            raise ConfigError(
-                f"{fname}: evaluate.robustness.mismatch.{need}: missing key (every evaluated robot needs one)"
-            )
-    for key in ("nominal_seeds", "literal_seeds", "no_action_seeds"):
-        extra = sorted(set(getattr(ev.ablations, key)) - set(s1.seeds))
-        if extra:
-            raise ConfigError(
-                f"{fname}: evaluate.ablations.{key}: expected stage-1 seeds, got {extra} not in stage1.seeds"
-            )
-    for name, act in cfg.plant.robots.items():
-        for d in act.dead_zone_rad_s:
-            if d >= cfg.robot.wheel_limit_rad_s:
-                raise ConfigError(
-                    f"{fname}: plant.robots.{name}.dead_zone_rad_s: expected < wheel_limit_rad_s "
-                    f"({cfg.robot.wheel_limit_rad_s:g}), got {d:g}"
-                )
-
-
-def _check_name(cfg: Config, name: str, key: str, fname: str) -> None:
-    if name not in cfg.plant.robots:
-        raise ConfigError(
-            f"{fname}: {key}: expected {ROBOT_NAMES_HINT} ({', '.join(cfg.robot_names)}), got {json.dumps(name)}"
-        )
+            return "a non-empty list of " + _PLURAL.get(_unwrap(args[0]), "values")
+        return f"a list of {len(args)} numbers"
+    if origin is dict or (isinstance(tp, type) and issubclass(tp, BaseModel)):
+        return "a mapping" if origin is not dict else "a non-empty mapping"
+    return {float: "a number", int: "an integer", bool: "true or false", str: "a string"}.get(tp, str(tp))
 
 
 def check_robot_name(cfg: Config, name: str, key: str) -> str:
@@ -781,3 +869,20 @@ def check_robot_name(cfg: Config, name: str, key: str) -> str:
             f"{cfg.source}: {key}: expected {ROBOT_NAMES_HINT} ({', '.join(cfg.robot_names)}), got {json.dumps(name)}"
         )
     return name
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Validate a params file in every profile; print the first error as one line."""
+    path = (argv if argv is not None else sys.argv[1:] or ["params.yaml"])[0]
+    try:
+        for profile in profiles_of(path):
+            load_config(path, profile)
+    except ConfigError as exc:
+        print(f"ConfigError: {exc}", file=sys.stderr)
+        return 2
+    print(f"{path}: valid ({', '.join(profiles_of(path))})")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

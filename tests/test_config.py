@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 import copy
-import dataclasses
 
 import pytest
 import yaml
+from pydantic import ValidationError
 
-from gptd3.config import ConfigError, load_config, parse_config, resolve_profile
+from gptd3.config import ConfigError, load_config, parse_config, resolve_profile, training_settings, with_overrides
 from gptd3.plant import TruePlant
 
 
@@ -34,7 +34,7 @@ def test_default_loads_frozen(cfg):
     assert cfg.robot.wheel_limit_rad_s == 50.0
     assert cfg.data.n_samples == 200
     assert cfg.robot_names[0] == "leader" and len(cfg.robot_names) == 5
-    with pytest.raises(dataclasses.FrozenInstanceError):
+    with pytest.raises(ValidationError, match="frozen"):
         cfg.robot.wheel_radius_m = 1.0  # type: ignore[misc]
     assert cfg.scenario.control_steps == 150
 
@@ -115,8 +115,8 @@ def test_profile_errors(tmp_path, repo):
 
 def test_to_dict_round_trips(cfg):
     d = cfg.to_dict()
-    again = parse_config({k: d[k] for k in d if k not in ("profile", "source")})
-    assert again == dataclasses.replace(cfg, profile="default", source="params.yaml")
+    again = parse_config(d)
+    assert again == cfg.model_copy(update={"profile": "default", "source": "params.yaml"})
 
 
 def test_stage_sections_are_checked(raw):
@@ -139,3 +139,50 @@ def test_stage_sections_are_checked(raw):
     assert "formation.starts: expected the same followers as formation.slots_m" in msg
     msg = _err(raw, lambda d: d["stage1"]["train_starts"].update(x_range_m=[2.0, 1.0]))
     assert "stage1.train_starts: x_range_m: expected [low, high] with low < high" in msg
+
+
+def test_new_limits_are_rejected(raw):
+    """Values the hand-written validator let through: an action range above the wheel limit, a minibatch
+    larger than the replay buffer."""
+    assert "stage1.action_range: expected <= robot.wheel_limit_rad_s (50), got 60" in _err(
+        raw, lambda d: d["stage1"].update(action_range=60.0)
+    )
+    assert "stage2.td3.batch_size: expected <= buffer_size (100), got 128" in _err(
+        raw, lambda d: d["stage2"]["td3"].update(buffer_size=100)
+    )
+
+
+def test_messages_for_lists_bools_and_literals(raw):
+    assert "stage1.seeds[1]: expected an integer >= 0, got -1" in _err(raw, lambda d: d["stage1"].update(seeds=[0, -1]))
+    assert "stage1.seeds: expected a non-empty list of integers, got []" in _err(
+        raw, lambda d: d["stage1"].update(seeds=[])
+    )
+    assert "data.hold_s: expected a number > 0, got true" in _err(raw, lambda d: d["data"].update(hold_s=True))
+    assert "scenario.dt_s: expected a finite number" in _err(raw, lambda d: d["scenario"].update(dt_s=float("inf")))
+    msg = _err(raw, lambda d: d["scenario"]["paths"]["line"].update(speed_m_s=0.0))
+    assert "scenario.paths.line.speed_m_s: expected > 0 for a line, got 0" in msg
+    assert "scenario.settle_dwell_s: expected shorter than the episode (30 s), got 40" in _err(
+        raw, lambda d: d["scenario"].update(settle_dwell_s=40.0)
+    )
+
+
+def test_with_overrides_validates(cfg):
+    again = with_overrides(cfg, {"stage1.reward.k_e": 4.0})
+    assert again.stage1.reward.k_e == 4.0 and cfg.stage1.reward.k_e == 2.0
+    with pytest.raises(ConfigError, match="stage1.reward.k_e: expected a number >= 0, got -1"):
+        with_overrides(cfg, {"stage1.reward.k_e": -1.0})
+    with pytest.raises(ConfigError, match="stage1.reward.k_q: unknown key"):
+        with_overrides(cfg, {"stage1.reward.k_q": 1.0})
+
+
+def test_training_settings_leave_out_eval_only_fields(cfg):
+    """Fields that only select or evaluate jobs stay out of the fingerprint; everything else is in."""
+    s = training_settings(cfg, ("scenario", "stage1"))
+    assert {"seeds", "workers", "eval_robot", "eval_plant_episodes"}.isdisjoint(s["stage1"])
+    assert {"checkpoint_every", "validation_episodes", "total_steps", "reward", "td3"} <= set(s["stage1"])
+    assert {"settle_tol_m", "settle_dwell_s", "starts"}.isdisjoint(s["scenario"])
+    moved = with_overrides(cfg, {"stage1.validation_episodes": 3})
+    assert training_settings(moved, ("stage1",)) != training_settings(cfg, ("stage1",))
+    assert training_settings(with_overrides(cfg, {"stage1.workers": 1}), ("stage1",)) == training_settings(
+        cfg, ("stage1",)
+    )
