@@ -4,9 +4,8 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 export PATH := $(abspath $(VENV))/bin:$(PATH)
 export DVC_NO_ANALYTICS := 1
-export MPLBACKEND := Agg
 
-.PHONY: setup test lint reproduce bench lab lock readme
+.PHONY: setup test lint reproduce bench lab scratch lab-reset dvc-deps lock readme
 
 $(STAMP): environment/requirements.txt environment/constraints.txt pyproject.toml
 	test -x $(PY) || python3 -m venv $(VENV)
@@ -17,13 +16,15 @@ $(STAMP): environment/requirements.txt environment/constraints.txt pyproject.tom
 
 setup: $(STAMP)  ## create .venv and install the pinned environment
 
-lint: setup  ## ruff over package, tests and notebooks
+lint: setup  ## ruff over package, tests and notebooks (style: ruff format)
 	$(PY) -m ruff check gptd3 tests notebooks
+	$(PY) -m ruff format --check --quiet gptd3 tests
 
 test: lint  ## the test suite (what CI runs)
 	$(PY) -m pytest
 
-reproduce: setup  ## run the whole DVC pipeline on the default profile
+reproduce: setup  ## check params.yaml, run the whole DVC pipeline on the default profile, refresh the README
+	@$(PY) -m gptd3.config params.yaml
 	dvc repro
 	$(PY) -m gptd3.report
 
@@ -33,10 +34,19 @@ readme: setup  ## copy the generated results (reports/results.md) into README.md
 bench: setup  ## micro-benchmarks -> reports/metrics/bench.json
 	$(PY) -m gptd3.bench
 
-lab: setup  ## explore the notebooks in JupyterLab
-	jupyter lab notebooks/
+scratch: setup  ## fill scratch/ (git-ignored) for exploring: notebook copies and a smoke-profile run
+	$(PY) -m gptd3.workspace fill
+
+lab: scratch  ## JupyterLab on scratch/: explore without touching the tracked notebooks or the results
+	jupyter lab --notebook-dir=scratch
+
+lab-reset: setup  ## replace scratch/'s notebook copies with the tracked ones and redo its smoke run (edits there are lost)
+	$(PY) -m gptd3.workspace fill --reset
+
+dvc-deps: setup  ## rewrite the gptd3/ deps of every dvc.yaml stage from its notebook's import closure
+	$(PY) -m gptd3.codebase
 
 lock: setup  ## refresh environment/constraints.txt from the installed environment
 	$(PY) -m pip freeze --exclude-editable | grep -v '^torch==' > environment/constraints.txt.new
-	{ echo '# Every transitive dependency, pinned (pip freeze); regenerate with make lock.'; echo 'torch==2.13.0'; cat environment/constraints.txt.new; } > environment/constraints.txt
+	{ echo '# Every transitive dependency as resolved on '$$(date +%F)' (pip freeze), used as pip constraints so a'; echo '# fresh install resolves to the same versions. Regenerate with `make lock`.'; echo 'torch==2.13.0'; cat environment/constraints.txt.new; } > environment/constraints.txt
 	rm environment/constraints.txt.new

@@ -1,12 +1,11 @@
-# The gptd3 pipeline: one stage = one numbered notebook = one gptd3.stages module.
-# Each stage lists exactly the params it reads and the package modules it imports (a test checks both).
-# `profile auto` runs the default profile, or smoke when CI is set.
+# The gptd3 pipeline: one stage = one numbered notebook = one gptd3.stages module, run by the stage
+# runner `python -m gptd3.run <stage>` (checks params.yaml, executes the notebook with papermill into
+# reports/notebooks/, shows progress). Each stage lists the params it reads; its gptd3/ deps are the
+# import closure of its notebook and the runner, written by `make dvc-deps` (a test checks them).
+# `--profile auto` runs the default profile, or smoke when CI is set.
 stages:
   synthesize:
-    cmd: >-
-      mkdir -p reports/notebooks &&
-      papermill -k python3 --log-level WARNING notebooks/01_synthesize_data.ipynb
-      reports/notebooks/01_synthesize_data.ipynb -p params_path params.yaml -p profile auto -p root .
+    cmd: python -m gptd3.run synthesize
     deps:
       - notebooks/01_synthesize_data.ipynb
       - gptd3/__init__.py
@@ -17,8 +16,12 @@ stages:
       - gptd3/figures/models.py
       - gptd3/io.py
       - gptd3/kinematics.py
+      - gptd3/notebook.py
+      - gptd3/palette.py
       - gptd3/paths.py
       - gptd3/plant.py
+      - gptd3/progress.py
+      - gptd3/run.py
       - gptd3/stages/__init__.py
       - gptd3/stages/common.py
       - gptd3/stages/synthesize.py
@@ -39,10 +42,7 @@ stages:
           cache: false
 
   fit_gp:
-    cmd: >-
-      mkdir -p reports/notebooks &&
-      papermill -k python3 --log-level WARNING notebooks/02_fit_gp.ipynb
-      reports/notebooks/02_fit_gp.ipynb -p params_path params.yaml -p profile auto -p root .
+    cmd: python -m gptd3.run fit_gp
     deps:
       - notebooks/02_fit_gp.ipynb
       - data/samples.csv
@@ -54,7 +54,11 @@ stages:
       - gptd3/figures/models.py
       - gptd3/gp.py
       - gptd3/io.py
+      - gptd3/notebook.py
+      - gptd3/palette.py
       - gptd3/paths.py
+      - gptd3/progress.py
+      - gptd3/run.py
       - gptd3/stages/__init__.py
       - gptd3/stages/common.py
       - gptd3/stages/fit_gp.py
@@ -72,33 +76,41 @@ stages:
           cache: false
 
   train_stage1:
-    cmd: >-
-      mkdir -p reports/notebooks &&
-      papermill -k python3 --log-level WARNING notebooks/03_train_stage1.ipynb
-      reports/notebooks/03_train_stage1.ipynb -p params_path params.yaml -p profile auto -p root .
+    cmd: python -m gptd3.run train_stage1
     deps:
       - notebooks/03_train_stage1.ipynb
       - models/gp
       - gptd3/__init__.py
+      - gptd3/codebase.py
       - gptd3/config.py
       - gptd3/control.py
       - gptd3/envs/__init__.py
       - gptd3/envs/dynamics.py
+      - gptd3/envs/formation.py
       - gptd3/envs/tracking.py
-      - gptd3/evaluation.py
+      - gptd3/evaluation/__init__.py
+      - gptd3/evaluation/metrics.py
+      - gptd3/evaluation/tracking.py
       - gptd3/figures/__init__.py
       - gptd3/figures/common.py
       - gptd3/figures/tracking.py
       - gptd3/gp.py
       - gptd3/io.py
       - gptd3/kinematics.py
+      - gptd3/notebook.py
+      - gptd3/palette.py
       - gptd3/paths.py
       - gptd3/plant.py
+      - gptd3/progress.py
       - gptd3/recording.py
       - gptd3/rewards.py
       - gptd3/rl/__init__.py
+      - gptd3/rl/adapters.py
+      - gptd3/rl/jobs.py
       - gptd3/rl/policies.py
+      - gptd3/rl/runner.py
       - gptd3/rl/train.py
+      - gptd3/run.py
       - gptd3/scenario.py
       - gptd3/stages/__init__.py
       - gptd3/stages/common.py
@@ -127,36 +139,43 @@ stages:
           cache: false
 
   train_stage2:
-    cmd: >-
-      mkdir -p reports/notebooks &&
-      papermill -k python3 --log-level WARNING notebooks/04_train_stage2.ipynb
-      reports/notebooks/04_train_stage2.ipynb -p params_path params.yaml -p profile auto -p root .
+    cmd: python -m gptd3.run train_stage2
     deps:
       - notebooks/04_train_stage2.ipynb
       - models/gp
       - models/stage1
       - gptd3/__init__.py
+      - gptd3/codebase.py
       - gptd3/config.py
       - gptd3/control.py
       - gptd3/envs/__init__.py
       - gptd3/envs/dynamics.py
       - gptd3/envs/formation.py
       - gptd3/envs/tracking.py
-      - gptd3/evaluation.py
+      - gptd3/evaluation/__init__.py
+      - gptd3/evaluation/formation.py
+      - gptd3/evaluation/metrics.py
       - gptd3/figures/__init__.py
       - gptd3/figures/common.py
       - gptd3/figures/formation.py
+      - gptd3/formation.py
       - gptd3/gp.py
       - gptd3/io.py
       - gptd3/kinematics.py
+      - gptd3/notebook.py
+      - gptd3/palette.py
       - gptd3/paths.py
       - gptd3/plant.py
+      - gptd3/progress.py
       - gptd3/recording.py
       - gptd3/rewards.py
       - gptd3/rl/__init__.py
       - gptd3/rl/adapters.py
+      - gptd3/rl/jobs.py
       - gptd3/rl/policies.py
+      - gptd3/rl/runner.py
       - gptd3/rl/train.py
+      - gptd3/run.py
       - gptd3/scenario.py
       - gptd3/stages/__init__.py
       - gptd3/stages/common.py
@@ -165,8 +184,7 @@ stages:
       - robot
       - plant
       - scenario
-      - stage1.action_range
-      - stage1.observation
+      - stage1
       - baselines
       - formation
       - stage2
@@ -190,50 +208,54 @@ stages:
           cache: false
 
   evaluate:
-    cmd: >-
-      mkdir -p reports/notebooks &&
-      papermill -k python3 --log-level WARNING notebooks/05_evaluate.ipynb
-      reports/notebooks/05_evaluate.ipynb -p params_path params.yaml -p profile auto -p root .
+    cmd: python -m gptd3.run evaluate
     deps:
       - notebooks/05_evaluate.ipynb
       - models/gp
       - models/stage1
       - models/stage2
-      - reports/metrics/data.json
-      - reports/metrics/gp.json
       - reports/metrics/stage1.json
       - reports/metrics/stage2.json
       - gptd3/__init__.py
+      - gptd3/codebase.py
       - gptd3/config.py
       - gptd3/control.py
       - gptd3/envs/__init__.py
       - gptd3/envs/dynamics.py
       - gptd3/envs/formation.py
       - gptd3/envs/tracking.py
-      - gptd3/evaluation.py
+      - gptd3/evaluation/__init__.py
+      - gptd3/evaluation/formation.py
+      - gptd3/evaluation/generalisation.py
+      - gptd3/evaluation/metrics.py
+      - gptd3/evaluation/parallel.py
+      - gptd3/evaluation/robustness.py
+      - gptd3/evaluation/tracking.py
       - gptd3/figures/__init__.py
       - gptd3/figures/common.py
       - gptd3/figures/evaluation.py
-      - gptd3/figures/formation.py
-      - gptd3/figures/tracking.py
+      - gptd3/formation.py
       - gptd3/gp.py
       - gptd3/io.py
       - gptd3/kinematics.py
+      - gptd3/notebook.py
+      - gptd3/palette.py
       - gptd3/paths.py
       - gptd3/plant.py
+      - gptd3/progress.py
       - gptd3/recording.py
-      - gptd3/report.py
       - gptd3/rewards.py
       - gptd3/rl/__init__.py
       - gptd3/rl/adapters.py
+      - gptd3/rl/jobs.py
       - gptd3/rl/policies.py
+      - gptd3/rl/runner.py
       - gptd3/rl/train.py
+      - gptd3/run.py
       - gptd3/scenario.py
       - gptd3/stages/__init__.py
       - gptd3/stages/common.py
       - gptd3/stages/evaluate.py
-      - gptd3/stages/train_stage1.py
-      - gptd3/stages/train_stage2.py
     params:
       - robot
       - plant
@@ -254,12 +276,52 @@ stages:
           cache: false
       - reports/recordings/evaluate.rrd:
           cache: false
+    metrics:
+      - reports/metrics/evaluate.json:
+          cache: false
+
+  report:
+    cmd: python -m gptd3.run report
+    deps:
+      - notebooks/06_report.ipynb
+      - reports/metrics/data.json
+      - reports/metrics/gp.json
+      - reports/metrics/stage1.json
+      - reports/metrics/stage2.json
+      - reports/metrics/evaluate.json
+      - gptd3/__init__.py
+      - gptd3/claims.py
+      - gptd3/config.py
+      - gptd3/evaluation/__init__.py
+      - gptd3/evaluation/metrics.py
+      - gptd3/figures/__init__.py
+      - gptd3/figures/common.py
+      - gptd3/findings.py
+      - gptd3/io.py
+      - gptd3/notebook.py
+      - gptd3/palette.py
+      - gptd3/paths.py
+      - gptd3/progress.py
+      - gptd3/report.py
+      - gptd3/run.py
+      - gptd3/stages/__init__.py
+      - gptd3/stages/common.py
+      - gptd3/stages/report.py
+    params:
+      - robot
+      - plant
+      - data
+      - scenario
+      - stage1
+      - stage2
+    outs:
+      - reports/notebooks/06_report.ipynb
       - reports/REPORT.md:
           cache: false
       - reports/results.md:
           cache: false
     metrics:
-      - reports/metrics/evaluate.json:
+      - reports/metrics/claims.json:
           cache: false
       - reports/metrics/timings.json:
           cache: false

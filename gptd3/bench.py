@@ -27,7 +27,15 @@ from gptd3.paths import Paths  # noqa: E402
 from gptd3.plant import TruePlant  # noqa: E402
 
 log = logging.getLogger(__name__)
-FOLLOWERS = ("follower_1", "follower_2", "follower_3", "follower_4")
+BENCHMARKS = (
+    "gp_predict_us_fast",
+    "gp_predict_us_gpytorch",
+    "plant_step_us",
+    "env_step_us_gp",
+    "env_step_us_plant",
+    "train_steps_per_s",
+)
+"""Every number ``make bench`` reports (microseconds per call, or steps per second)."""
 
 
 def median_us(fn: Callable[[], object], number: int, repeat: int) -> float:
@@ -46,18 +54,21 @@ def _gp_models(cfg: Config, paths: Paths) -> dict[str, gp.FittedGP]:
     if paths.gp_models.is_file():
         return gp.load_models(paths.gp_models)
     log.warning("%s missing: fitting GPs from freshly synthesised data for the benchmark", paths.gp_models)
-    models, _ = gp.fit_all(data.synthesize_samples(cfg), cfg.gp, FOLLOWERS)
+    models, _ = gp.fit_all(data.synthesize_samples(cfg), cfg.gp, cfg.stage1.train_robots)
     return models
 
 
 def bench_foundation(cfg: Config, paths: Paths, quick: bool = False) -> dict[str, float]:
-    """GP prediction (fast vs GPyTorch) and one true-plant physics step, 4 robots x 1 query each."""
+    """GP prediction (fast vs GPyTorch) and one true-plant physics step, one query per training robot
+    (``stage1.train_robots``) with commands drawn from the data's command square."""
     n, rep = (50, 5) if quick else (500, 30)
+    robots = tuple(cfg.stage1.train_robots)
     models = _gp_models(cfg, paths)
-    fast = gp.FastGPPredictor(models, FOLLOWERS)
-    idx = fast.index(FOLLOWERS)
+    fast = gp.FastGPPredictor(models, robots)
+    idx = fast.index(robots)
     rng = np.random.default_rng(0)
-    u = rng.uniform(-50, 50, (len(FOLLOWERS), 2))
+    lim = cfg.data.command_limit_rad_s
+    u = rng.uniform(-lim, lim, (len(robots), 2))
     out = {"gp_predict_us_fast": median_us(lambda: fast.mean(u, idx), n, rep)}
 
     for m in models.values():  # eval mode once, so the timed calls reuse GPyTorch's prediction cache
@@ -65,12 +76,12 @@ def bench_foundation(cfg: Config, paths: Paths, quick: bool = False) -> dict[str
         m.likelihood.eval()
 
     def gpytorch_predict():  # the same work as fast.mean: posterior means, variances skipped
-        for j, name in enumerate(FOLLOWERS):
+        for j, name in enumerate(robots):
             models[name].predict_mean(u[j : j + 1])
 
     out["gp_predict_us_gpytorch"] = median_us(gpytorch_predict, max(n // 20, 5), rep)
-    plant = TruePlant(cfg, FOLLOWERS)
-    pose = np.zeros((len(FOLLOWERS), 3))
+    plant = TruePlant(cfg, robots)
+    pose = np.zeros((len(robots), 3))
     out["plant_step_us"] = median_us(lambda: plant.step(pose, u, 1, cfg.scenario.dt_s, rng), n, rep)
     return out
 
@@ -135,6 +146,7 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
     paths = Paths(args.root)
     results = bench_foundation(cfg, paths, args.quick)
     results.update(bench_stage1(cfg, paths, args.quick))
+    assert set(results) == set(BENCHMARKS), sorted(set(results) ^ set(BENCHMARKS))
     width = max(map(len, results))
     print(f"{'benchmark':<{width}}  {'median':>12}")
     for k, v in results.items():

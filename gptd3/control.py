@@ -1,22 +1,40 @@
-"""Classical controllers and a common controller interface.
+"""Stage-1 controllers behind one interface, and the table of controller families.
 
 Every controller maps what the environment shows it (the observation and the step ``info``) to a
 normalised action in ``[-1, 1]^2``, i.e. ``(u_x, u_y) / action_range``, so that all of them share the
 environment's scaling, mixing and wheel limits (the paper: "the control input signal's processing
 remained consistent across both methods").
+
+:data:`CONTROLLERS` is the one table of stage-1 controller families: every stage, figure and report
+section that compares controllers reads it (or the metrics written from it). A family is a name, a
+factory from the configuration and its kind:
+
+* ``baseline``: a hand-written law, one deterministic run (PID, Kanayama);
+* ``learned``: trained by stage 03, one run per seed (TD3_1);
+* ``ablation``: trained by stage 05 for the ablation table only (TD3_1 in the nominal model, with the
+  literal reward).
+
+Adding a baseline: a class here, its config block (a model in :mod:`gptd3.config` and its values in
+params.yaml under ``baselines``) and one :func:`register` line.
 """
 
 from __future__ import annotations
 
-from typing import Protocol
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Literal, Protocol
 
 import numpy as np
 
-from gptd3.config import KanayamaConfig, PIDConfig, RobotConfig
+from gptd3.config import Config, KanayamaConfig, PIDConfig, RobotConfig
+
+if TYPE_CHECKING:
+    from gptd3.paths import Paths
+    from gptd3.rl.train import TrainJob
 
 
 class Controller(Protocol):
-    """A deterministic feedback law."""
+    """A feedback law: ``reset`` at the start of an episode, then one ``act`` per control step."""
 
     name: str
 
@@ -45,6 +63,10 @@ class PID:
             [gains.kp[0], gains.ki[0] * dt, gains.kd[0] / dt, gains.kp[1], gains.ki[1] * dt, gains.kd[1] / dt]
         )
         self.action_range = action_range
+
+    @classmethod
+    def from_config(cls, cfg: Config) -> PID:
+        return cls(cfg.baselines.pid, cfg.stage1.action_range, cfg.scenario.control_dt_s)
 
     def reset(self) -> None:  # the integral lives in the environment's running sums
         pass
@@ -79,6 +101,10 @@ class Kanayama:
         self.half_axle = robot.axle_length_m / 2.0
         self.action_range = action_range
 
+    @classmethod
+    def from_config(cls, cfg: Config) -> Kanayama:
+        return cls(cfg.baselines.kanayama, cfg.robot, cfg.stage1.action_range)
+
     def reset(self) -> None:
         pass
 
@@ -104,3 +130,112 @@ class PolicyController:
     def act(self, obs: np.ndarray, info: dict) -> np.ndarray:
         action, _ = self.model.predict(obs, deterministic=True)
         return action
+
+
+# --------------------------------------------------------------------------------------------------
+# The table of controller families
+# --------------------------------------------------------------------------------------------------
+
+Kind = Literal["baseline", "learned", "ablation"]
+
+
+@dataclass(frozen=True)
+class ControllerFamily:
+    """One row of :data:`CONTROLLERS`.
+
+    Attributes:
+        name: Family name, the key of every metrics table (``pid``, ``td3_1``, ...).
+        kind: ``baseline``, ``learned`` or ``ablation`` (see the module docstring).
+        build: ``(cfg, paths) -> {run name: controller}``; learned families load their trained models.
+        jobs: For learned and ablation families, ``(cfg, paths) -> [TrainJob]``, one per seed.
+        description: One line for tables and legends.
+    """
+
+    name: str
+    kind: Kind
+    build: Callable[[Config, Paths], dict[str, Controller]]
+    jobs: Callable[[Config, Paths], list[TrainJob]] | None = None
+    description: str = ""
+
+
+CONTROLLERS: dict[str, ControllerFamily] = {}
+"""Every stage-1 controller family by name, in the order tables list them."""
+
+
+def register(family: ControllerFamily) -> ControllerFamily:
+    """Add a family to :data:`CONTROLLERS` (names are unique)."""
+    if family.name in CONTROLLERS:
+        raise ValueError(f"controller family {family.name!r} is registered twice")
+    CONTROLLERS[family.name] = family
+    return family
+
+
+def families(*kinds: Kind) -> list[ControllerFamily]:
+    """The registered families of the given kinds, in table order."""
+    return [f for f in CONTROLLERS.values() if f.kind in kinds]
+
+
+def build_controllers(cfg: Config, paths: Paths, kinds: tuple[Kind, ...] = ("baseline", "learned")) -> dict:
+    """``{family: {run name: controller}}`` for every registered family of ``kinds``."""
+    return {f.name: f.build(cfg, paths) for f in families(*kinds)}
+
+
+def _learned(jobs: Callable[[Config, Paths], list[TrainJob]]) -> Callable[[Config, Paths], dict[str, Controller]]:
+    """The factory of a learned family: one :class:`PolicyController` per trained job."""
+
+    def build(cfg: Config, paths: Paths) -> dict[str, Controller]:
+        from gptd3.rl.train import load_model
+
+        return {j.name: PolicyController(load_model(j.model_path), j.name) for j in jobs(cfg, paths)}
+
+    return build
+
+
+def _tracking_jobs(**variant) -> Callable[[Config, Paths], list[TrainJob]]:
+    def jobs(cfg: Config, paths: Paths) -> list[TrainJob]:
+        from gptd3.rl.jobs import tracking_jobs
+
+        return tracking_jobs(cfg, paths, **variant)
+
+    return jobs
+
+
+register(
+    ControllerFamily(
+        "pid", "baseline", lambda cfg, paths: {"pid": PID.from_config(cfg)}, description="the paper's PID (paper gains)"
+    )
+)
+register(
+    ControllerFamily(
+        "kanayama",
+        "baseline",
+        lambda cfg, paths: {"kanayama": Kanayama.from_config(cfg)},
+        description="Kanayama tracking law (ours), same limits",
+    )
+)
+_td3_1 = _tracking_jobs()
+register(
+    ControllerFamily(
+        "td3_1", "learned", _learned(_td3_1), _td3_1, description="TD3_1 trained in the GP models (one run per seed)"
+    )
+)
+_nominal = _tracking_jobs(variant="nominal")
+register(
+    ControllerFamily(
+        "td3_1_nominal",
+        "ablation",
+        _learned(_nominal),
+        _nominal,
+        description="TD3_1 trained in the nominal kinematic model (no GP)",
+    )
+)
+_literal = _tracking_jobs(variant="literal")
+register(
+    ControllerFamily(
+        "td3_1_literal",
+        "ablation",
+        _learned(_literal),
+        _literal,
+        description="TD3_1 trained with the literal reading of eqs. 14-20",
+    )
+)

@@ -13,7 +13,6 @@ the Cholesky factor of ``K + s^2 I``, batched over robots and query points.
 
 from __future__ import annotations
 
-import logging
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -26,8 +25,6 @@ import torch
 
 from gptd3.config import GPConfig
 from gptd3.io import atomic_path
-
-log = logging.getLogger(__name__)
 
 OUTPUTS = ("v", "omega")
 DTYPE = torch.float64
@@ -179,7 +176,6 @@ def fit_all(samples: pd.DataFrame, gcfg: GPConfig, robots: Sequence[str]) -> tup
         if df.empty:
             raise ValueError(f"samples: no rows for robot {name!r} (rerun the synthesize stage)")
         models[name] = fit_one(df[["u_l", "u_r"]].to_numpy(), df[["v_meas", "omega_meas"]].to_numpy(), gcfg)
-        log.info("fitted GP %s: %s", name, models[name].hyperparameters())
     return models, time.perf_counter() - t0
 
 
@@ -194,7 +190,7 @@ def load_models(path: str | Path) -> dict[str, FittedGP]:
     """Load :func:`save_models` output with ``weights_only=True``."""
     path = Path(path)
     if not path.is_file():
-        raise FileNotFoundError(f"{path}: GP models not found (run the fit_gp stage: `dvc repro fit_gp`)")
+        raise FileNotFoundError(f"{path}: GP models not found (run the fit_gp stage first)")
     state = torch.load(path, weights_only=True)
     return {name: FittedGP.from_state(s) for name, s in state.items()}
 

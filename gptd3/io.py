@@ -28,14 +28,12 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
 
 
 def write_json(path: str | os.PathLike, obj: Any) -> None:
-    """Write ``obj`` as indented, key-sorted JSON, atomically."""
+    """Write ``obj`` as indented JSON in its own key order (NaN and infinity refused), atomically."""
     with atomic_path(path) as tmp:
         tmp.write_text(json.dumps(obj, indent=2, sort_keys=False, allow_nan=False) + "\n")
 
 
 def read_json(path: str | os.PathLike) -> Any:
-    """Read a JSON file, with an error naming the file and the stage that writes it if it is missing."""
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"{path}: not found (run the stage that writes it first, e.g. `dvc repro`)")
-    return json.loads(path.read_text())
+    """Read a JSON file this pipeline wrote (see :meth:`gptd3.paths.Paths.read_metric` for the metrics of
+    an earlier stage, with an error naming the command that makes them)."""
+    return json.loads(Path(path).read_text())

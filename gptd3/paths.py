@@ -1,9 +1,49 @@
-"""Where every stage reads and writes, relative to one root (the repo root, or a test's temp dir)."""
+"""Where every stage reads and writes, relative to one root, and how to find the repository.
+
+A root is one of three kinds: the repository itself (the committed results; only the pipeline writes
+there, through ``dvc repro``), the git-ignored scratch workspace ``scratch/`` that ``make lab`` fills,
+or any other folder (a test's temp dir). Messages about missing inputs name the command that fills
+that kind of root.
+"""
 
 from __future__ import annotations
 
+import json
+import os
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
+
+PIPELINE_ENV = "GPTD3_PIPELINE"
+"""Set by the stage runner (:mod:`gptd3.run`): the one process allowed to write into the repository."""
+
+METRIC_STAGE = {
+    "data": "synthesize",
+    "gp": "fit_gp",
+    "stage1": "train_stage1",
+    "stage2": "train_stage2",
+    "evaluate": "evaluate",
+    "claims": "report",
+}
+"""Metrics file -> the stage that writes it."""
+
+
+def find_repo(start: str | os.PathLike | None = None) -> Path:
+    """The repository root: the first folder at or above ``start`` (default: the working directory)
+    holding ``dvc.yaml`` and ``params.yaml``, else the checkout this package was imported from."""
+    here = Path(start or Path.cwd()).resolve()
+    for d in (here, *here.parents):
+        if (d / "dvc.yaml").is_file() and (d / "params.yaml").is_file():
+            return d
+    pkg_repo = Path(__file__).resolve().parents[1]
+    if (pkg_repo / "dvc.yaml").is_file():
+        return pkg_repo
+    raise FileNotFoundError(f"{here}: not inside the gptd3 repository (no dvc.yaml + params.yaml above it)")
+
+
+def scratch_root(repo: Path | None = None) -> Path:
+    """The git-ignored scratch workspace of the repository (``scratch/``)."""
+    return (repo or find_repo()) / "scratch"
 
 
 @dataclass(frozen=True)
@@ -16,7 +56,42 @@ class Paths:
     def __init__(self, root: str | Path = ".") -> None:
         object.__setattr__(self, "root", Path(root))
 
-    # stage 01
+    # ------------------------------------------------------------------ what kind of root
+    @property
+    def kind(self) -> str:
+        """``repo``, ``scratch`` or ``other``."""
+        root = self.root.resolve()
+        try:
+            repo = find_repo(root)
+        except FileNotFoundError:
+            return "other"
+        if root == repo:
+            return "repo"
+        return "scratch" if root == scratch_root(repo) else "other"
+
+    def fill_command(self, stage: str) -> str:
+        """The command that produces ``stage``'s outputs in this root."""
+        return {
+            "repo": f"`dvc repro {stage}`",
+            "scratch": "`make scratch` (a smoke-profile run of stages 01-05 into scratch/)",
+        }.get(self.kind, f"`python -m gptd3.run {stage} --root {self.root}` (or its notebook with this root)")
+
+    def missing(self, path: Path, stage: str, what: str = "") -> str:
+        """One line saying that ``path`` (written by ``stage``) is missing and how to make it."""
+        return f"{path}: {what + ' ' if what else ''}not found (run {self.fill_command(stage)} first)"
+
+    def require(self, path: Path, stage: str, what: str = "") -> Path:
+        """``path`` if it exists, else FileNotFoundError naming the command that makes it."""
+        if not path.exists():
+            raise FileNotFoundError(self.missing(path, stage, what))
+        return path
+
+    def read_metric(self, name: str) -> Any:
+        """A metrics file of an earlier stage, e.g. ``read_metric("gp")``."""
+        p = self.require(self.metric(name), METRIC_STAGE.get(name, name), "metrics")
+        return json.loads(p.read_text())
+
+    # ------------------------------------------------------------------ stage 01
     @property
     def data(self) -> Path:
         return self.root / "data"
@@ -31,7 +106,7 @@ class Paths:
         """Noise-free held-out truth on the command grid (CSV)."""
         return self.data / "test.csv"
 
-    # stage 02
+    # ------------------------------------------------------------------ stage 02
     @property
     def gp_dir(self) -> Path:
         return self.root / "models" / "gp"
@@ -46,7 +121,7 @@ class Paths:
         """Hyperparameters in physical units and fit information (JSON)."""
         return self.gp_dir / "meta.json"
 
-    # stages 03-05
+    # ------------------------------------------------------------------ stages 03-05
     @property
     def stage1_dir(self) -> Path:
         return self.root / "models" / "stage1"
@@ -64,7 +139,7 @@ class Paths:
         """Resumable training checkpoints (git-ignored, not a DVC output, so a rerun can resume)."""
         return self.root / "checkpoints"
 
-    # reports
+    # ------------------------------------------------------------------ reports
     @property
     def reports(self) -> Path:
         return self.root / "reports"
@@ -80,6 +155,10 @@ class Paths:
     @property
     def recordings(self) -> Path:
         return self.reports / "recordings"
+
+    @property
+    def plots(self) -> Path:
+        return self.reports / "plots"
 
     def metric(self, name: str) -> Path:
         """``reports/metrics/<name>.json``."""

@@ -4,7 +4,7 @@ This module, and the data-synthesis stage through it, are the only code that rea
 parameters (``plant.robots`` in params.yaml). Everything a controller or a learner sees goes through
 :class:`TruePlant`'s methods, which return velocities and noisy measurements, never the parameters.
 
-Actuator map per wheel (DESIGN section 2)::
+Actuator map per wheel (docs/method.md, "The scenario")::
 
     w = k * sign(u) * max(|u| - d, 0) * (1 - b * |u| / u_limit),   clipped to +-u_limit
 

@@ -1,6 +1,6 @@
 """Reward terms of the paper (eqs. 14-21), each a pure function, and the stage-1 dual-layer reward.
 
-The extracted paper text lost signs and symbols; our readings (DESIGN section 3):
+The extracted paper text lost signs and symbols; our readings (docs/method.md, "Reading the paper's formulas"):
 
 * ``R_dPhi = k_d (e_d(k-1) - e_d(k))``: potential change, positive when the error shrinks (eq. 15).
 * ``R_a = r1`` if the wheel-command norm ``>= u_min`` else ``penalty`` (eq. 16).
@@ -14,7 +14,7 @@ The extracted paper text lost signs and symbols; our readings (DESIGN section 3)
 
 Variants (``stage1.reward.variant``), all built from these terms:
 
-* ``literal``: R1/R2 exactly as above. It does not train (DESIGN section 3): outside the threshold R_a
+* ``literal``: R1/R2 exactly as above. It does not train (docs/method.md): outside the threshold R_a
   and R_dp pay every step for driving fast anywhere, while inside only potential changes and a
   non-positive R_theta are paid, so circling outside the threshold earns more than arriving.
 * ``dense``: ``literal`` plus one added term, ``-k_e * e_d(k)`` every step in both regimes. Potential

@@ -2,16 +2,11 @@
 
 from __future__ import annotations
 
-import dataclasses
-import os
 from pathlib import Path
 
-import matplotlib
 import pytest
 
-matplotlib.use("Agg")
-
-from gptd3.config import Config, load_config  # noqa: E402
+from gptd3.config import Config, load_config
 
 REPO = Path(__file__).resolve().parents[1]
 PARAMS = REPO / "params.yaml"
@@ -20,22 +15,6 @@ PARAMS = REPO / "params.yaml"
 @pytest.fixture(scope="session")
 def repo() -> Path:
     return REPO
-
-
-@pytest.fixture(scope="session")
-def paper_claim_ids() -> set[str]:
-    """The claims of DESIGN section 4 that every evaluate.json must have a row for."""
-    return {
-        "gp_mse",
-        "td3_1_origin",
-        "pid_origin",
-        "td3_1_untrained",
-        "pid_untrained",
-        "gptd3_reward",
-        "gptd3_k960",
-        "joint_training",
-        "reward_literal",
-    }
 
 
 @pytest.fixture(scope="session")
@@ -72,10 +51,6 @@ def all_gps(cfg, samples_and_test):
     from gptd3 import gp
 
     samples, _ = samples_and_test
-    g = dataclasses.replace(cfg.gp, iterations=80)
+    g = cfg.gp.model_copy(update={"iterations": 80})
     models, _ = gp.fit_all(samples, g, cfg.robot_names)
     return models
-
-
-def pytest_configure(config):
-    os.environ.setdefault("MPLBACKEND", "Agg")

@@ -5,10 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from gptd3.control import PID, Kanayama
+from gptd3.control import CONTROLLERS, PID, ControllerFamily, Kanayama, build_controllers, families, register
 from gptd3.envs.dynamics import make_dynamics
 from gptd3.envs.tracking import TrackingEnv
-from gptd3.evaluation import rollout, settling_step
+from gptd3.evaluation.metrics import settling_step
+from gptd3.evaluation.tracking import rollout
+from gptd3.paths import Paths
 
 
 def test_pid_law(cfg):
@@ -39,3 +41,43 @@ def test_kanayama_tracks_the_ideal_robot(cfg):
     k = settling_step(ep.arrays["e_d"], cfg.scenario.settle_tol_m)
     assert k is not None and k < 1500
     assert ep.arrays["e_d"][-500:].max() < 0.01  # ideal actuators: near-exact tracking
+
+
+def test_registry_builds_every_family_from_config(cfg, tmp_path):
+    """The table lists the baselines, the learned family and the ablations; baselines build from the config
+    alone, learned families from their trained models (and say which command makes them)."""
+    assert [f.name for f in families("baseline")] == ["pid", "kanayama"]
+    assert [f.name for f in families("learned")] == ["td3_1"]
+    assert {f.name for f in families("ablation")} == {"td3_1_nominal", "td3_1_literal"}
+    assert all(f.jobs is not None for f in families("learned", "ablation"))
+    ctrls = build_controllers(cfg, Paths(tmp_path), kinds=("baseline",))
+    assert {fam: list(runs) for fam, runs in ctrls.items()} == {"pid": ["pid"], "kanayama": ["kanayama"]}
+    assert ctrls["kanayama"]["kanayama"].g == cfg.baselines.kanayama
+    with pytest.raises(FileNotFoundError, match="gp_models.pt"):
+        build_controllers(cfg, Paths(tmp_path), kinds=("learned",))
+
+
+def test_a_new_baseline_is_one_registry_line(cfg, tmp_path):
+    """Registering a family is all it takes for the evaluation to run it (then it is removed again)."""
+    from gptd3.evaluation import tracking
+
+    class Stop:
+        name = "stop"
+
+        def reset(self):
+            pass
+
+        def act(self, obs, info):
+            return np.zeros(2)
+
+    register(ControllerFamily("stop", "baseline", lambda c, p: {"stop": Stop()}))
+    try:
+        with pytest.raises(ValueError, match="registered twice"):
+            register(ControllerFamily("stop", "baseline", lambda c, p: {}))
+        ctrls = build_controllers(cfg, Paths(tmp_path), kinds=("baseline",))
+        rows = tracking.evaluate(cfg, ctrls, None, backends=("nominal",), keep_traces=False)
+        summary = tracking.summarise(rows)
+        assert summary["stop"]["origin"]["nominal"]["settled_fraction"] == 0.0
+        assert summary["kanayama"]["origin"]["nominal"]["settled_fraction"] == 1.0
+    finally:
+        CONTROLLERS.pop("stop")

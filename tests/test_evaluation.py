@@ -1,19 +1,45 @@
-"""Episode metrics and bootstrap intervals."""
+"""Episode metrics, the dwell settling definition and bootstrap intervals."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from gptd3.evaluation import bootstrap_ci, iae, median_or_none, rmse_after, settling_step
+from gptd3.evaluation.metrics import (
+    bootstrap_ci,
+    iae,
+    median_or_none,
+    rmse_after,
+    settled_fraction,
+    settling_ci,
+    settling_step,
+)
 
 
-def test_settling_step():
+def test_settling_step_without_dwell():
     e = np.array([0.5, 0.2, 0.04, 0.06, 0.03, 0.02, 0.01])
     assert settling_step(e, 0.05) == 4  # stays below from k = 4 to the end
     assert settling_step(np.array([0.01, 0.02]), 0.05) == 0
     assert settling_step(np.array([0.01, 0.06]), 0.05) is None  # above at the last step: never settled
     assert settling_step(np.array([0.3, 0.05, 0.01]), 0.05) == 2  # "below" is strict
+
+
+def test_settling_needs_the_dwell():
+    """A first entry shortly before the end is not settling: the final stretch must last dwell steps."""
+    e = np.full(3001, 0.2)
+    e[2987:] = 0.01  # inside for the last 13 steps of 3000
+    assert settling_step(e, 0.05) == 2987
+    assert settling_step(e, 0.05, dwell_steps=500) is None
+    e[2500:] = 0.01  # inside from k = 2500: exactly 500 steps to K = 3000
+    assert settling_step(e, 0.05, dwell_steps=500) == 2500
+    e[2500] = 0.2  # one step later is too late
+    assert settling_step(e, 0.05, dwell_steps=500) is None
+    assert settling_step(np.full(3001, 0.01), 0.05, dwell_steps=500) == 0
+
+
+def test_dwell_follows_the_config(cfg):
+    sc = cfg.scenario
+    assert sc.settle_dwell_steps == round(sc.settle_dwell_s / sc.dt_s) == 500
 
 
 def test_errors():
@@ -22,6 +48,7 @@ def test_errors():
     assert rmse_after(e, 2) == pytest.approx(np.sqrt(0.25**2 / 2))
     assert rmse_after(e, None) is None
     assert median_or_none([None, 3, 1]) == 2.0 and median_or_none([None]) is None
+    assert settled_fraction([None, 3, 1, None]) == 0.5
 
 
 def test_bootstrap_ci():
@@ -31,3 +58,9 @@ def test_bootstrap_ci():
     assert hi - lo == pytest.approx(2 * 1.96 * np.std(x) / np.sqrt(20), rel=0.25)
     assert bootstrap_ci(x, seed=1) == bootstrap_ci(x, seed=1)  # seeded
     assert bootstrap_ci([3.0]) == [3.0, 3.0]
+
+
+def test_settling_ci_counts_never_as_later_than_any():
+    assert settling_ci([None] * 6, 3000) == [None, None]
+    lo, hi = settling_ci([400, 410, 420, None, None, None], 3000)
+    assert 400 <= lo <= 420 and hi is None  # half never settle: the upper end is "never"

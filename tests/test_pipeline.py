@@ -1,88 +1,91 @@
-"""The pipeline's own promises: notebooks run headless in the smoke profile, dvc.yaml agrees with
-params.yaml and with the code each stage imports, and source notebooks carry no outputs."""
+"""The pipeline's own promises: notebooks run headless in the smoke profile and show their figures,
+dvc.yaml agrees with params.yaml and with the code each stage imports, source notebooks carry no
+outputs, and bad input ends in one line."""
 
 from __future__ import annotations
 
-import ast
 import json
 import os
 import subprocess
 import sys
-from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 
 from gptd3.config import load_config
+from gptd3.run import STAGES
 
-NOTEBOOKS = ["01_synthesize_data", "02_fit_gp", "03_train_stage1", "04_train_stage2", "05_evaluate"]
+NOTEBOOKS = list(STAGES.values())
+EXPLORE = "00_explore"
 
 
 @pytest.fixture(scope="session")
 def smoke_run(tmp_path_factory, repo):
-    """Execute every notebook in order with papermill, smoke profile, into a temp root."""
+    """Execute every stage notebook in order with papermill, smoke profile, into a temp root, then the
+    exploration notebook on the models they trained."""
     import papermill as pm
 
     root = tmp_path_factory.mktemp("pipeline")
     (root / "executed").mkdir()
-    for name in NOTEBOOKS:
+    params = str(repo / "params.yaml")
+    runs = [(name, {"params_path": params, "profile": "smoke", "root": str(root)}) for name in NOTEBOOKS]
+    # then the exploration notebook, on the models the stages just trained
+    runs.append((EXPLORE, {"params_path": params, "root": str(root), "workdir": str(root / "explore")}))
+    for name, parameters in runs:
         pm.execute_notebook(
             str(repo / "notebooks" / f"{name}.ipynb"),
             str(root / "executed" / f"{name}.ipynb"),
-            parameters={"params_path": str(repo / "params.yaml"), "profile": "smoke", "root": str(root)},
+            parameters=parameters,
             kernel_name="python3",
             progress_bar=False,
-            cwd=str(repo),
+            cwd=str(repo / "notebooks"),
         )
     return root
+
+
+def _metrics(root, name):
+    return json.loads((root / "reports" / "metrics" / f"{name}.json").read_text())
 
 
 def test_stage01_outputs(smoke_run):
     assert (smoke_run / "data" / "samples.csv").stat().st_size > 0
     assert (smoke_run / "data" / "test.csv").stat().st_size > 0
-    assert (smoke_run / "reports" / "figures" / "data_samples.png").stat().st_size > 0
     assert json.loads((smoke_run / "data" / "config.json").read_text())["profile"] == "smoke"
 
 
-def test_stage02_outputs(smoke_run):
-    m = json.loads((smoke_run / "reports" / "metrics" / "gp.json").read_text())
-    expect = {"mse_v", "mse_omega", "nmse_v", "nmse_omega", "noise_var_v", "noise_var_omega", "fit_seconds"}
-    assert expect <= set(m)
-    robot_keys = {
-        "mse_v",
-        "mse_omega",
-        "nmse_v",
-        "nmse_omega",
-        "noise_var_v",
-        "noise_var_omega",
-        "coverage_2sigma_v",
-        "coverage_2sigma_omega",
-    }
-    assert all(set(r) == robot_keys for r in m["per_robot"].values())
-    assert m["profile"] == "smoke"
-    for fig in ("gp_fig6", "gp_calibration"):
-        assert (smoke_run / "reports" / "figures" / f"{fig}.png").stat().st_size > 0
-    import torch
+def test_stage02_models_round_trip(smoke_run, smoke_cfg):
+    """The saved GPs load back (weights only) and score exactly what gp.json says."""
+    import pandas as pd
 
-    assert torch.load(smoke_run / "models" / "gp" / "gp_models.pt", weights_only=True)
+    from gptd3.gp import accuracy_metrics, load_models
+
+    m = _metrics(smoke_run, "gp")
+    assert m["profile"] == "smoke"
+    models = load_models(smoke_run / "models" / "gp" / "gp_models.pt")
+    assert list(models) == list(smoke_cfg.robot_names)
+    again = accuracy_metrics(models, pd.read_csv(smoke_run / "data" / "test.csv"))
+    for robot, row in m["per_robot"].items():
+        assert again["per_robot"][robot] == pytest.approx(row, rel=1e-9), robot
 
 
 def test_stage03_outputs(smoke_run, smoke_cfg):
-    m = json.loads((smoke_run / "reports" / "metrics" / "stage1.json").read_text())
-    assert set(m["bound_steps"]) == {"origin", "untrained"}
-    keys = {"settling_step_median", "settled_fraction", "settling_steps", "iae_median", "rmse_median", "reward_median"}
-    for ctrl in ("pid", "kanayama", "td3_1"):
+    m = _metrics(smoke_run, "stage1")
+    assert m["families"] == ["pid", "kanayama", "td3_1"] and m["profile"] == "smoke"
+    assert m["settle_dwell_s"] == smoke_cfg.scenario.settle_dwell_s
+    keys = {"settling_step_median", "settled_fraction", "settling_steps", "iae_median", "rmse_median", "no_dwell"}
+    for ctrl in m["families"]:
         for start in ("origin", "untrained"):
             for backend in ("gp", "plant"):
                 assert keys <= set(m[ctrl][start][backend]), (ctrl, start, backend)
     n_seeds = len(smoke_cfg.stage1.seeds)
     assert len(m["td3_1"]["origin"]["gp"]["settling_steps"]) == n_seeds  # one run per seed
+    assert len(m["td3_1"]["origin"]["plant"]["settling_steps"]) == n_seeds * smoke_cfg.stage1.eval_plant_episodes
     assert len(m["pid"]["origin"]["gp"]["settling_steps"]) == 1  # deterministic: one run
-    assert m["profile"] == "smoke"
-    for seed in smoke_cfg.stage1.seeds:
-        assert (smoke_run / "models" / "stage1" / f"td3_1_s{seed}.zip").is_file()
-    for fig in ("stage1_fig7", "stage1_fig7_plant", "stage1_learning_curves"):
-        assert (smoke_run / "reports" / "figures" / f"{fig}.png").stat().st_size > 0
+    # the dwell can only remove settled runs, never add them
+    for per in (m[f] for f in m["families"]):
+        for d in (per[s][b] for s in per for b in per[s]):
+            assert d["settled_fraction"] <= d["no_dwell"]["settled_fraction"]
 
 
 def test_stage03_recording_reads_back(smoke_run, smoke_cfg):
@@ -102,31 +105,24 @@ def test_stage03_recording_reads_back(smoke_run, smoke_cfg):
 
 
 def test_stage04_outputs(smoke_run, smoke_cfg):
-    m = json.loads((smoke_run / "reports" / "metrics" / "stage2.json").read_text())
-    for method in ("td3_1", "gptd3", "ddpg", "td3", "classical"):
+    from gptd3.evaluation.metrics import bootstrap_ci
+
+    m = _metrics(smoke_run, "stage2")
+    assert m["methods"] == ["td3_1", "gptd3", "ddpg", "td3", "classical"]
+    for method in m["methods"]:
         for backend in ("gp", "plant"):
             d = m[method][backend]
-            assert {
-                "total_reward_median",
-                "total_reward",
-                "mean_e_d",
-                "mean_e_c",
-                "mean_e_c_k960",
-                "per_follower",
-            } <= set(d)
+            assert {"total_reward_median", "total_reward", "mean_e_c", "mean_e_c_k960", "per_follower"} <= set(d)
             assert set(d["per_follower"]) == set(smoke_cfg.formation.slots_m)
     assert len(m["gptd3"]["gp"]["total_reward"]) == len(smoke_cfg.stage2.seeds)
     assert len(m["ddpg"]["gp"]["total_reward"]) == len(smoke_cfg.stage2.baseline_seeds)
     for backend in ("gp", "plant"):
         imp = m["improvement"][backend]
-        assert {
-            "total_reward_delta_median",
-            "total_reward_delta_ci95",
-            "e_c_reduction_pct_median",
-            "e_c_reduction_pct_ci95",
-        } <= set(imp)
-        lo, hi = imp["e_c_reduction_pct_ci95"]
-        assert lo <= imp["e_c_reduction_pct_median"] <= hi
+        # paired by seed: each delta is GPTD3's total reward minus TD3_1's on the same seed
+        g, t = m["gptd3"][backend], m["td3_1"][backend]
+        expect = [g["total_reward"][g["seeds"].index(s)] - t["total_reward"][t["seeds"].index(s)] for s in imp["seeds"]]
+        assert imp["total_reward_delta"] == pytest.approx(expect, rel=1e-12)
+        assert imp["e_c_reduction_pct_ci95"] == bootstrap_ci(imp["e_c_reduction_pct"])
     from gptd3.recording import read_back
 
     rows = read_back(smoke_run / "reports" / "recordings" / "stage2.rrd")
@@ -134,17 +130,53 @@ def test_stage04_outputs(smoke_run, smoke_cfg):
     assert "/metrics/e_c/gp/td3_1/follower_4" in rows
 
 
-def test_stage05_outputs(smoke_run, smoke_cfg, paper_claim_ids):
-    ev = json.loads((smoke_run / "reports" / "metrics" / "evaluate.json").read_text())
-    ids = {c["id"] for c in ev["claims"]}
-    assert paper_claim_ids <= ids
+def test_stage05_and_report_outputs(smoke_run, smoke_cfg):
+    from gptd3.claims import PAPER_CLAIMS
+
+    ev = _metrics(smoke_run, "evaluate")
     for path in smoke_cfg.evaluate.paths:
-        assert set(ev["generalisation"]["paths"][path]) == {"pid", "kanayama", "td3_1"}
-    t = json.loads((smoke_run / "reports" / "metrics" / "timings.json").read_text())
+        assert list(ev["generalisation"]["paths"][path]) == ["pid", "kanayama", "td3_1"]
+    claims = _metrics(smoke_run, "claims")["claims"]
+    assert set(PAPER_CLAIMS) <= {c["id"] for c in claims}
+    assert all(c["why_not"] for c in claims if c["held"] is False)  # every failed claim says what the numbers show
+    t = _metrics(smoke_run, "timings")
     assert set(t) >= {"synthesize", "fit_gp", "train_stage1", "train_stage2", "evaluate", "total"}
     report = (smoke_run / "reports" / "REPORT.md").read_text()
     assert "GP fit MSE (Table 3)" in report and "figures/stage1_fig7.png" in report
+    assert "## The settling definition" in report
     assert (smoke_run / "reports" / "recordings" / "evaluate.rrd").stat().st_size > 0
+
+
+def test_figure_cells_render_inline(smoke_run):
+    """Every cell tagged `figure` shows a PNG in the executed notebook, and no cell prints a bare
+    `<Figure size ...>` instead of the picture."""
+    n_figures = 0
+    for name in [*NOTEBOOKS, EXPLORE]:
+        for cell in json.loads((smoke_run / "executed" / f"{name}.ipynb").read_text())["cells"]:
+            if cell["cell_type"] != "code":
+                continue
+            data = [o.get("data", {}) for o in cell.get("outputs", [])]
+            if "figure" in cell["metadata"].get("tags", []):
+                assert any("image/png" in d for d in data), f"{name}: a figure cell has no image/png output"
+                n_figures += 1
+            for d in data:
+                text = "".join(d.get("text/plain", ""))
+                assert not (text.startswith("<Figure size") and "image/png" not in d), f"{name}: {text}"
+    assert n_figures >= 14
+
+
+def test_explore_notebook_shows_the_rerun_viewer(smoke_run):
+    """00_explore embeds the Rerun viewer (a widget) and retrains into its workdir, not the models' root."""
+    cells = json.loads((smoke_run / "executed" / f"{EXPLORE}.ipynb").read_text())["cells"]
+    widgets = [
+        o
+        for c in cells
+        for o in c.get("outputs", [])
+        if "application/vnd.jupyter.widget-view+json" in o.get("data", {})
+    ]
+    assert widgets, "no Rerun viewer widget in the executed 00_explore notebook"
+    assert (smoke_run / "explore" / "models" / "stage1" / "td3_1_s0.zip").is_file()
+    assert not (smoke_run / "explore" / "reports").exists()
 
 
 def _dvc(repo):
@@ -170,57 +202,22 @@ def test_every_dvc_param_exists(repo):
     load_config(repo / "params.yaml")  # and the file itself is valid
 
 
-def _imports_of(path: Path, repo: Path) -> set[Path]:
-    out = set()
-    for node in ast.walk(ast.parse(path.read_text())):
-        mods = []
-        if isinstance(node, ast.Import):
-            mods = [a.name for a in node.names]
-        elif isinstance(node, ast.ImportFrom) and node.module:
-            mods = [node.module] + [f"{node.module}.{a.name}" for a in node.names]
-        for m in mods:
-            if m.split(".")[0] != "gptd3":
-                continue
-            parts = m.split(".")
-            f = repo.joinpath(*parts).with_suffix(".py")
-            pkg = repo.joinpath(*parts) / "__init__.py"
-            for cand in (f, pkg):
-                if cand.is_file():
-                    out.add(cand)
-            # importing gptd3.a.b runs every package __init__ on the way
-            for i in range(1, len(parts)):
-                init = repo.joinpath(*parts[:i]) / "__init__.py"
-                if init.is_file():
-                    out.add(init)
-    return out
+def test_dvc_stages_are_the_runner_stages(repo):
+    stages = _dvc(repo)["stages"]
+    assert list(stages) == list(STAGES)
+    for name, stage in stages.items():
+        assert stage["cmd"] == f"python -m gptd3.run {name}"
+        assert f"notebooks/{STAGES[name]}.ipynb" in stage["deps"]
 
 
-def _closure(start: set[Path], repo: Path) -> set[Path]:
-    seen, todo = set(), list(start)
-    while todo:
-        p = todo.pop()
-        if p in seen:
-            continue
-        seen.add(p)
-        todo.extend(_imports_of(p, repo) - seen)
-    return seen
+def test_dvc_code_deps_are_generated(repo):
+    """Each stage depends on exactly the gptd3 modules its notebook and the runner import (`make dvc-deps`)."""
+    from gptd3.codebase import rewrite_dvc_deps
 
-
-def test_dvc_deps_cover_imported_code(repo):
-    """Each stage depends on exactly the gptd3 modules its notebook imports (transitively)."""
-    for name, stage in _dvc(repo)["stages"].items():
-        deps = set(stage["deps"])
-        nb = [d for d in deps if d.startswith("notebooks/")]
-        assert len(nb) == 1, name
-        code = "\n".join(
-            "".join(c["source"]) for c in json.loads((repo / nb[0]).read_text())["cells"] if c["cell_type"] == "code"
-        )
-        tmp = repo / ".pytest_cache" / f"nb_{name}.py"
-        tmp.parent.mkdir(exist_ok=True)
-        tmp.write_text(code)
-        needed = {str(p.relative_to(repo)) for p in _closure(_imports_of(tmp, repo), repo)}
-        listed = {d for d in deps if d.startswith("gptd3/")}
-        assert needed == listed, f"stage {name}: missing {sorted(needed - listed)}, extra {sorted(listed - needed)}"
+    text = (repo / "dvc.yaml").read_text()
+    assert rewrite_dvc_deps(text) == text, "dvc.yaml code deps are stale: run `make dvc-deps`"
+    deps = _dvc(repo)["stages"]["train_stage1"]["deps"]
+    assert "gptd3/rl/train.py" in deps and "gptd3/report.py" not in deps
 
 
 def test_source_notebooks_have_no_outputs(repo):
@@ -232,11 +229,42 @@ def test_source_notebooks_have_no_outputs(repo):
         assert len(tagged) == 1, f"{nb.name} needs exactly one cell tagged 'parameters'"
 
 
-def test_bad_params_file_fails_in_one_line(tmp_path, repo):
-    """The notebook path: a bad params.yaml stops stage 01 with the key named in the error."""
+def _runner(args, cwd, env_extra=None):
+    env = {**os.environ, **(env_extra or {})}
+    env.pop("CI", None)
+    return subprocess.run([sys.executable, "-m", "gptd3.run", *args], capture_output=True, text=True, cwd=cwd, env=env)
+
+
+def test_bad_params_stop_the_stage_in_one_line(tmp_path, repo):
+    """The runner path of every dvc.yaml stage: a bad params.yaml ends with one ConfigError line, before any
+    kernel starts."""
     bad = tmp_path / "params.yaml"
     bad.write_text((repo / "params.yaml").read_text().replace("n_samples: 200", "n_samples: -5"))
-    code = f"from gptd3.config import load_config; load_config({str(bad)!r})"
-    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=os.environ.copy())
-    assert proc.returncode != 0
-    assert "params.yaml: data.n_samples: expected an integer > 0, got -5" in proc.stderr.strip().splitlines()[-1]
+    proc = _runner(["synthesize", "--params", str(bad), "--root", str(tmp_path)], cwd=repo)
+    assert proc.returncode == 2
+    last = proc.stderr.strip().splitlines()[-1]
+    assert last == "ConfigError: params.yaml: data.n_samples: expected an integer > 0, got -5"
+    assert "Traceback" not in proc.stderr and not (tmp_path / "reports").exists()
+
+
+def test_a_failing_stage_ends_in_one_line_naming_the_fix(tmp_path, repo):
+    """A stage whose inputs are missing fails in its notebook; the runner's last line names the error, the
+    command that makes the input, and the executed notebook."""
+    proc = _runner(["fit_gp", "--root", str(tmp_path), "--profile", "smoke"], cwd=repo)
+    assert proc.returncode == 1
+    last = proc.stderr.strip().splitlines()[-1]
+    assert last.startswith("stage fit_gp failed: FileNotFoundError: ") and "samples.csv" in last
+    assert "python -m gptd3.run synthesize" in last and "02_fit_gp.ipynb" in last
+    assert not (tmp_path / "models").exists()  # nothing half-written for a later stage to trust
+
+
+def test_gp_predictor_matches_the_saved_models(smoke_run):
+    """The fast closed-form predictor the environments use equals GPyTorch's posterior on saved models."""
+    from gptd3.gp import FastGPPredictor, load_models
+
+    models = load_models(smoke_run / "models" / "gp" / "gp_models.pt")
+    fast = FastGPPredictor(models)
+    u = np.random.default_rng(0).uniform(-50, 50, (len(models), 2))
+    mine = fast.mean(u, fast.index(list(models)))
+    for i, m in enumerate(models.values()):
+        np.testing.assert_allclose(mine[i], m.predict(u[i : i + 1])[0][0], rtol=1e-8, atol=1e-10)

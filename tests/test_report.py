@@ -1,13 +1,20 @@
-"""The committed report says exactly what the committed metrics say."""
+"""The committed report says exactly what the committed metrics say, and the claims are judged by their
+records, not by hand."""
 
 from __future__ import annotations
 
+import copy
 import json
 import re
 
 import pytest
 
 from gptd3 import report
+from gptd3.claims import CLAIMS, PAPER_CLAIMS, Run, judge_all
+from gptd3.config import load_config
+from gptd3.findings import residual_finding
+
+STAGE_METRICS = ("data", "gp", "stage1", "stage2", "evaluate")
 
 
 def _load(repo, name):
@@ -16,25 +23,24 @@ def _load(repo, name):
 
 @pytest.fixture(scope="module")
 def committed(repo):
-    if not (repo / "reports" / "metrics" / "evaluate.json").is_file():
-        pytest.fail("reports/metrics/evaluate.json is missing: run the default pipeline (dvc repro) and commit")
-    return {n: _load(repo, n) for n in ("evaluate", "gp", "stage1", "stage2")}
+    if not (repo / "reports" / "metrics" / "claims.json").is_file():
+        pytest.fail("reports/metrics/claims.json is missing: run the default pipeline (dvc repro) and commit")
+    out = {n: _load(repo, n) for n in (*STAGE_METRICS, "claims", "timings")}
+    cfg = load_config(repo / "params.yaml", out["claims"]["profile"])
+    out["run"] = Run(**{n: out[n] for n in STAGE_METRICS}, cfg=cfg)
+    return out
 
 
 def test_report_matches_metrics(repo, committed):
-    ev, gp, s1, s2 = (committed[n] for n in ("evaluate", "gp", "stage1", "stage2"))
-    assert (repo / "reports" / "REPORT.md").read_text() == report.render_report(ev, gp, s1, s2)
-    assert (repo / "reports" / "results.md").read_text() == report.render_results(ev)
+    run, claims, timings = committed["run"], committed["claims"]["claims"], committed["timings"]
+    assert (repo / "reports" / "REPORT.md").read_text() == report.render_report(run, claims, timings)
+    assert (repo / "reports" / "results.md").read_text() == report.render_results(run, claims, timings)
+    assert timings == report.stage_timings(run)
 
 
-def test_claims_are_recomputed_from_stage_metrics(repo, committed):
-    """Every claim row is what the stage metrics give (no number in evaluate.json was edited by hand)."""
-    from gptd3.config import load_config
-
-    ev = committed["evaluate"]
-    cfg = load_config(repo / "params.yaml", ev["profile"])
-    again = report.claims(committed["gp"], committed["stage1"], committed["stage2"], ev, cfg)
-    assert again == ev["claims"]
+def test_claims_are_recomputed_from_stage_metrics(committed):
+    """Every claim row is what its record gives on the stage metrics (nothing in claims.json was edited)."""
+    assert judge_all(committed["run"]) == committed["claims"]["claims"]
 
 
 def test_readme_shows_the_generated_results(repo, committed):
@@ -44,21 +50,53 @@ def test_readme_shows_the_generated_results(repo, committed):
     assert m.group(1) == (repo / "reports" / "results.md").read_text()
 
 
-def test_every_paper_claim_has_a_row(committed, paper_claim_ids):
-    ids = {c["id"] for c in committed["evaluate"]["claims"]}
-    assert paper_claim_ids <= ids, f"missing claim rows: {sorted(paper_claim_ids - ids)}"
-    assert committed["evaluate"]["profile"] == "default"
+def test_every_paper_claim_has_a_row(committed):
+    ids = {c["id"] for c in committed["claims"]["claims"]}
+    assert set(PAPER_CLAIMS) <= ids, f"missing claim rows: {sorted(set(PAPER_CLAIMS) - ids)}"
+    assert committed["claims"]["profile"] == "default" and committed["stage1"]["profile"] == "default"
+    assert len({c.id for c in CLAIMS}) == len(CLAIMS)
+
+
+def _with(run: Run, path: str, value) -> Run:
+    """A copy of ``run`` with one metric replaced."""
+    parts = path.split(".")
+    data = {n: copy.deepcopy(getattr(run, n)) for n in STAGE_METRICS}
+    node = data[parts[0]]
+    for p in parts[1:-1]:
+        node = node[p]
+    node[parts[-1]] = value
+    return Run(**data, cfg=run.cfg)
+
+
+def _claim(run: Run, cid: str) -> dict:
+    return next(c for c in judge_all(run) if c["id"] == cid)
+
+
+def test_verdicts_follow_the_numbers(committed):
+    """Moving a metric across a criterion flips the verdict, and the explanation follows the numbers."""
+    run = committed["run"]
+    fast = _with(run, "stage1.td3_1.origin.gp.settling_step_median", 600.0)
+    fast = _with(fast, "stage1.td3_1.origin.gp.settled_fraction", 1.0)
+    assert _claim(fast, "td3_1_origin")["held"] is True
+    slow = _with(run, "stage1.td3_1.origin.gp.settling_step_median", 900.0)
+    assert _claim(slow, "td3_1_origin")["held"] is False
+    gp = copy.deepcopy(run.gp)
+    gp["per_robot"]["follower_2"]["mse_v"] = 2 * gp["per_robot"]["follower_2"]["noise_var_v"]
+    bad_gp = Run(**{**{n: getattr(run, n) for n in STAGE_METRICS}, "gp": gp}, cfg=run.cfg)
+    row = _claim(bad_gp, "gp_mse")
+    assert row["held"] is False and "follower_2 (v, 2.00 × the noise variance)" in row["why_not"]
+    assert _claim(run, "kanayama")["held"] is None
 
 
 def test_residual_finding_pairs_seeds_and_only_concludes_on_agreement():
     with_action = {"seeds": [0, 1, 2, 3], "e_c_reduction_pct": [13.0, 21.0, 1.5, 99.0]}
     mixed = {"seeds": [0, 1, 2], "e_c_reduction_pct": [10.0, 17.0, 2.5]}
-    text = report.residual_finding(with_action, mixed)
+    text = residual_finding(with_action, mixed)
     # seed 3 has no counterpart, so it must not enter the median (13.0, not 17.0)
     assert "median 13.0 % with" in text and "10.0 % without" in text
     assert "+3.0, +4.0, -1.0 percentage points" in text
     assert "3 seeds do not settle the question" in text
     worse = {"seeds": [0, 1, 2], "e_c_reduction_pct": [10.0, 17.0, 0.5]}
-    assert "with the action input TD3_2 does better on every seed" in report.residual_finding(with_action, worse)
+    assert "with the action input TD3_2 does better on every seed" in residual_finding(with_action, worse)
     better = {"seeds": [0, 1], "e_c_reduction_pct": [14.0, 22.0]}
-    assert "without the action input TD3_2 does better on every seed" in report.residual_finding(with_action, better)
+    assert "without the action input TD3_2 does better on every seed" in residual_finding(with_action, better)

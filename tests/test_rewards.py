@@ -1,4 +1,4 @@
-"""Every reward term against hand-computed values (paper eqs. 14-21, DESIGN section 3 readings)."""
+"""Every reward term against hand-computed values (paper eqs. 14-21, our readings in docs/method.md)."""
 
 from __future__ import annotations
 
@@ -58,7 +58,7 @@ NEAR = StepErrors(
 
 
 def test_dual_layer_far_regime(cfg):
-    rc = dataclasses.replace(cfg.stage1.reward, variant="literal")
+    rc = cfg.stage1.reward.model_copy(update=dict(variant="literal"))
     r, t = dual_layer_reward(FAR, rc)
     assert t["r_dphi"] == pytest.approx(5.0 * 0.05)
     assert t["r_a"] == pytest.approx(0.2)
@@ -68,7 +68,7 @@ def test_dual_layer_far_regime(cfg):
 
 
 def test_dual_layer_near_regime(cfg):
-    rc = dataclasses.replace(cfg.stage1.reward, variant="literal")
+    rc = cfg.stage1.reward.model_copy(update=dict(variant="literal"))
     r, t = dual_layer_reward(NEAR, rc)
     assert t["r_dphi_x"] == pytest.approx(20.0 * 0.02)
     assert t["r_dphi_y"] == pytest.approx(20.0 * 0.06)
@@ -78,17 +78,17 @@ def test_dual_layer_near_regime(cfg):
 
 
 def test_regime_follows_the_error_before_the_action(cfg):
-    rc = dataclasses.replace(cfg.stage1.reward, variant="literal")
+    rc = cfg.stage1.reward.model_copy(update=dict(variant="literal"))
     crossing = dataclasses.replace(FAR, e_d_prev=0.36, e_d=0.30)  # enters the threshold in this step
     _, t = dual_layer_reward(crossing, rc)
     assert t["r_dphi"] == pytest.approx(5.0 * 0.06) and t["r_dphi_x"] == 0.0
 
 
 def test_dense_and_distance_variants(cfg):
-    rc = dataclasses.replace(cfg.stage1.reward, variant="dense", k_e=2.0)
-    r_lit, _ = dual_layer_reward(FAR, dataclasses.replace(rc, variant="literal"))
+    rc = cfg.stage1.reward.model_copy(update=dict(variant="dense", k_e=2.0))
+    r_lit, _ = dual_layer_reward(FAR, rc.model_copy(update=dict(variant="literal")))
     r, t = dual_layer_reward(FAR, rc)
     assert t["r_dense"] == pytest.approx(-2.0 * 0.45)
     assert r == pytest.approx(r_lit - 0.9)
-    r, t = dual_layer_reward(NEAR, dataclasses.replace(rc, variant="distance"))
+    r, t = dual_layer_reward(NEAR, rc.model_copy(update=dict(variant="distance")))
     assert r == pytest.approx(-2.0 * 0.1414) and t["r_dphi_x"] == 0.0

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 import pytest
 
@@ -49,5 +47,5 @@ def test_settling_bound(cfg):
     assert np.linalg.norm(tr.pos[k - 1]) > v * tr.t[k - 1]
     assert k == 367  # 0.8 m away, target running ahead at 0.168 m/s, top speed 0.375 m/s
     assert settling_bound_steps(tr, (0.8, 0.0, 0.0), v) == 0
-    slow = dataclasses.replace(cfg.robot, wheel_limit_rad_s=1.0)
+    slow = cfg.robot.model_copy(update={"wheel_limit_rad_s": 1.0})
     assert settling_bound_steps(tr, (5.0, 5.0, 0.0), slow.v_max_m_s) == tr.steps + 1  # never within reach

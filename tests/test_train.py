@@ -10,23 +10,22 @@ import numpy as np
 import pytest
 import torch
 
+from gptd3.config import with_overrides
 from gptd3.envs.tracking import make_tracking_env, validation_return
+from gptd3.paths import Paths
+from gptd3.rl.jobs import tracking_jobs
 from gptd3.rl.policies import DualPathTD3Policy
-from gptd3.rl.train import TrainJob, load_model, run_jobs, train_job
+from gptd3.rl.runner import run_jobs
+from gptd3.rl.train import TrainJob, load_model, train_job
 
 
 def _job(cfg, tmp, gp_path, name="t", validate=False):
-    hp = dataclasses.replace(
-        cfg.stage1.td3,
-        learning_starts=150,
-        batch_size=32,
-        buffer_size=1000,
-        actor_hidden=(8, 8),
-        critic_hidden=(16, 16),
+    hp = cfg.stage1.td3.model_copy(
+        update=dict(learning_starts=150, batch_size=32, buffer_size=1000, actor_hidden=(8, 8), critic_hidden=(16, 16))
     )
     robots = ("follower_1", "follower_2")
     factory = functools.partial(make_tracking_env, cfg, str(gp_path), "gp", robots)
-    small = dataclasses.replace(cfg, stage1=dataclasses.replace(cfg.stage1, validation_episodes=2))
+    small = with_overrides(cfg, {"stage1.validation_episodes": 2})
     val = functools.partial(validation_return, small, str(gp_path), "gp", robots, None) if validate else None
     return TrainJob(
         name=name,
@@ -79,9 +78,50 @@ def test_resume_reproduces_uninterrupted_run(cfg, all_gps, tmp_path, validate):
 def test_fingerprint_tracks_settings(cfg, tmp_path):
     a = _job(cfg, tmp_path, tmp_path / "gp.pt")
     b = dataclasses.replace(a, seed=4)
-    c = dataclasses.replace(a, hp=dataclasses.replace(a.hp, learning_rate=0.01))
-    assert len({a.fingerprint, b.fingerprint, c.fingerprint}) == 3
+    c = dataclasses.replace(a, hp=a.hp.model_copy(update={"learning_rate": 0.01}))
+    d = dataclasses.replace(a, checkpoint_every=150)
+    e = dataclasses.replace(a, settings={"anything": 1})
+    assert len({a.fingerprint, b.fingerprint, c.fingerprint, d.fingerprint, e.fingerprint}) == 5
     assert a.fingerprint == _job(cfg, tmp_path, tmp_path / "gp.pt").fingerprint
+
+
+def test_stage1_fingerprints_cover_every_training_setting(cfg, all_gps, tmp_path):
+    """Settings that decide the exported model move the fingerprint; evaluation-only ones do not."""
+    from gptd3.gp import save_models
+
+    paths = Paths(tmp_path)
+    save_models(all_gps, paths.gp_models)
+
+    def fp(c):
+        return [j.fingerprint for j in tracking_jobs(c, paths)]
+
+    base = fp(cfg)
+    for key, value in [
+        ("stage1.checkpoint_every", 3000),
+        ("stage1.validation_episodes", 2),
+        ("stage1.reward.k_e", 3.0),
+        ("scenario.paths.circle.radius_m", 0.7),
+    ]:
+        assert fp(with_overrides(cfg, {key: value})) != base, key
+    for key, value in [
+        ("stage1.eval_plant_episodes", 1),
+        ("stage1.workers", 1),
+        ("scenario.settle_dwell_s", 4.0),
+        ("evaluate.grid.n", 3),
+    ]:
+        assert fp(with_overrides(cfg, {key: value})) == base, key
+    more = fp(with_overrides(cfg, {"stage1.seeds": [*cfg.stage1.seeds, 9]}))
+    assert more[: len(base)] == base and more[-1] not in base  # adding a seed leaves the others' jobs alone
+
+
+def test_fingerprint_covers_the_code_training_imports(cfg, tmp_path):
+    """The job's code digest covers the modules it runs and what they import, not unrelated ones."""
+    from gptd3.codebase import REPO, import_closure
+
+    job = _job(cfg, tmp_path, tmp_path / "gp.pt")
+    files = {str(f.relative_to(REPO)) for f in import_closure(job.code_modules)}
+    assert {"gptd3/rewards.py", "gptd3/envs/tracking.py", "gptd3/rl/policies.py", "gptd3/rl/train.py"} <= files
+    assert "gptd3/recording.py" not in files and "gptd3/report.py" not in files
 
 
 def test_parallel_jobs(cfg, all_gps, tmp_path):

@@ -5,7 +5,7 @@ Each follower has its own dynamics (its GP model on backend ``gp``, its true pla
 ``plant``), its slot in the leader frame and its start pose (params.yaml ``formation``). The leader follows
 the scenario path exactly. One ``step`` is one control step for all followers.
 
-Per follower i (DESIGN section 3):
+Per follower i (docs/method.md, "Reading the paper's formulas"):
 
 * leader-centric error ``e_d,i = |p_i - slot_target_i|``;
 * follower-centric error ``e_c,i = sum_{j != i} |(p_i - p_j) - R(theta_leader) (s_i - s_j)|`` (world frame);
@@ -55,7 +55,6 @@ class FormationTrace:
 
     pose: list = field(default_factory=list)
     reward: list = field(default_factory=list)
-    wheels: list = field(default_factory=list)
 
     def arrays(self, env: FormationEnv) -> dict[str, np.ndarray]:
         pose = np.concatenate(self.pose, axis=0)
@@ -67,7 +66,6 @@ class FormationTrace:
             "e_d": np.linalg.norm(pose[..., :2] - target, axis=-1),
             "e_c": consensus_error(pose[..., :2], env.slots_world[: len(pose)]),
             "reward": np.asarray(self.reward),
-            "wheels": np.asarray(self.wheels),
         }
 
 
@@ -170,7 +168,6 @@ class FormationEnv(ParallelEnv):
         if self.trace is not None:
             self.trace.pose.append(np.swapaxes(poses, 0, 1))
             self.trace.reward.append(r)
-            self.trace.wheels.append(u)
         obs, infos = self._observe()
         for i, ag in enumerate(self.possible_agents):
             infos[ag]["u_l"], infos[ag]["u_r"] = float(u[i, 0]), float(u[i, 1])

@@ -2,9 +2,10 @@
 
 One ``step`` is one control step: the action is held for ``control_every`` physics steps (5 Hz at
 dt = 0.01 s). Action ``a in [-1, 1]^2`` is scaled to ``(u_x, u_y) = action_range * a`` and mixed to wheel
-commands ``u_l = u_x - u_y``, ``u_r = u_x + u_y``, clipped to the wheel limit (DESIGN section 2).
+commands ``u_l = u_x - u_y``, ``u_r = u_x + u_y``, clipped to the wheel limit (docs/method.md, "The scenario").
 
-Observation (the six TD3_1 inputs of DESIGN section 3), normalised by ``stage1.observation``::
+Observation (the six TD3_1 inputs; docs/method.md, "Reading the paper's formulas"), normalised by
+``stage1.observation``::
 
     [e_x, sum e_x, delta e_x, e_y, sum e_y, delta e_y]
 
@@ -79,15 +80,11 @@ class Trace:
         target: ``(K+1, 2)`` target positions.
         e_d: ``(K+1,)`` true distance to the target (m).
         reward: ``(C,)`` reward of each control step.
-        wheels: ``(C, 2)`` wheel commands of each control step.
-        measured: ``(C+1, 3)`` measured poses at the control instants.
     """
 
     pose: list = field(default_factory=list)
     target: np.ndarray | None = None
     reward: list = field(default_factory=list)
-    wheels: list = field(default_factory=list)
-    measured: list = field(default_factory=list)
 
     def arrays(self) -> dict[str, np.ndarray]:
         pose = np.concatenate(self.pose, axis=0)
@@ -96,8 +93,6 @@ class Trace:
             "target": self.target,
             "e_d": np.linalg.norm(pose[:, :2] - self.target[: len(pose)], axis=1),
             "reward": np.asarray(self.reward),
-            "wheels": np.asarray(self.wheels).reshape(-1, 2),
-            "measured": np.asarray(self.measured),
         }
 
 
@@ -136,7 +131,6 @@ class TrackingEnv(gym.Env):
         missing = [r for r in self.robots if r not in dynamics.names]
         if missing:
             raise ValueError(f"robots {missing} are not in the dynamics backend ({list(dynamics.names)})")
-        self._robot_idx = np.array([dynamics.names.index(r) for r in self.robots])
         self.fixed_start = None if start is None else np.asarray(start, dtype=float)
         self.reward_cfg = reward or cfg.stage1.reward
         self.record = record
@@ -186,8 +180,6 @@ class TrackingEnv(gym.Env):
     def _observe(self) -> tuple[np.ndarray, dict]:
         measured = self.dyn.observe(self.pose[None], self.np_random)[0]
         raw = self.tracker.update(measured[None], self.target.pos[self.k][None])[0]
-        if self.trace is not None:
-            self.trace.measured.append(measured)
         return self.tracker.normalise(raw[None])[0], self._info(raw, measured)
 
     # ------------------------------------------------------------------ Gymnasium API
@@ -249,7 +241,6 @@ class TrackingEnv(gym.Env):
         if self.trace is not None:
             self.trace.pose.append(poses)
             self.trace.reward.append(reward)
-            self.trace.wheels.append(u)
         obs, info = self._observe()
         info.update(terms)
         info["u_l"], info["u_r"] = float(u[0]), float(u[1])

@@ -1,50 +1,32 @@
-"""Shared pieces of the figures: headless backend, colours, deterministic PNG writing, learning curves."""
+"""Shared pieces of the figures: new figures, deterministic PNG writing, learning curves.
+
+Figures are built as plain :class:`matplotlib.figure.Figure` objects, outside pyplot: the library never
+picks a backend (headless runs get Agg from matplotlib itself; a notebook shows them inline when a cell
+displays them), never shows a figure behind a cell's back, and leaves no figure open.
+"""
 
 from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg", force=False)  # headless by default; notebooks still display inline
-
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from gptd3.io import atomic_path  # noqa: E402
-
-ROBOT_COLORS = {
-    "leader": "tab:blue",
-    "follower_1": "tab:orange",
-    "follower_2": "tab:green",
-    "follower_3": "tab:red",
-    "follower_4": "tab:purple",
-}
-
-CONTROLLER_COLORS = {
-    "pid": "tab:orange",
-    "kanayama": "tab:purple",
-    "td3_1": "tab:green",
-    "td3_1_nominal": "tab:olive",
-    "td3_1_literal": "tab:cyan",
-    "gptd3": "tab:red",
-    "ddpg": "tab:brown",
-    "td3": "tab:pink",
-    "classical": "tab:gray",
-}
+from gptd3 import palette
+from gptd3.io import atomic_path
 
 
-def save_figure(fig: plt.Figure, path: str | Path, dpi: int = 110) -> Path:
+def new_figure(**kw) -> Figure:
+    """A figure outside pyplot's state (see the module docstring); ``kw`` go to :class:`Figure`."""
+    return Figure(**kw)
+
+
+def save_figure(fig: Figure, path: str | Path, dpi: int = 110) -> Path:
     """Write a PNG atomically, with no timestamp or version metadata so reruns give the same bytes."""
     path = Path(path)
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=dpi, format="png", metadata={"Software": None}, bbox_inches="tight")
     return path
-
-
-def _family(name: str) -> str:
-    head, _, tail = name.rpartition("_s")
-    return head if head and tail.isdigit() else name
 
 
 def _smooth(y: np.ndarray, w: int) -> np.ndarray:
@@ -62,19 +44,19 @@ def plot_learning_curves(
     colors: dict[str, str] | None = None,
     step_scale: float = 1.0,
     xlabel: str = "learning steps (control steps)",
-) -> plt.Figure:
+) -> Figure:
     """Episode return vs learning steps: per group the median over seeds with a min-max band.
 
     Args:
         groups: label -> {run name -> curve dict with ``steps`` and ``episode_return``}.
-        colors: label -> colour (default: a fixed palette in order).
+        colors: label -> colour (default: the palette's colour of the label).
         step_scale: The x axis shows ``steps * step_scale`` (e.g. 1/4 to count formation steps, not
             the four followers' transitions).
         xlabel: Axis label.
     """
-    fig, ax = plt.subplots(figsize=(8, 4.5))
-    palette = ["tab:green", "tab:red", "tab:brown", "tab:pink", "tab:olive", "tab:cyan"]
-    for gi, (label, curves) in enumerate(groups.items()):
+    fig = new_figure(figsize=(8, 4.5))
+    ax = fig.subplots()
+    for label, curves in groups.items():
         curves = [c for c in curves.values() if len(c["steps"])]
         if not curves:
             continue
@@ -82,7 +64,7 @@ def plot_learning_curves(
         ys = np.stack(
             [np.interp(grid, c["steps"], _smooth(np.asarray(c["episode_return"], float), smooth)) for c in curves]
         )
-        color = (colors or {}).get(label, palette[gi % len(palette)])
+        color = (colors or {}).get(label) or palette.color_of(label)
         x = grid * step_scale
         ax.fill_between(x, np.nanmin(ys, 0), np.nanmax(ys, 0), color=color, alpha=0.2, lw=0)
         ax.plot(x, np.nanmedian(ys, 0), color=color, label=f"{label}: median of {len(curves)} seeds, min-max band")

@@ -2,19 +2,23 @@
 
 from __future__ import annotations
 
-import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.figure import Figure
 
-from gptd3.figures.common import ROBOT_COLORS
+from gptd3 import palette
+from gptd3.figures.common import new_figure
 
 
-def plot_fig8(metrics: dict, backend: str = "gp") -> plt.Figure:
+def plot_fig8(metrics: dict, backend: str = "gp") -> Figure:
     """Paper Fig. 8 analogue: total reward per follower, TD3_1 alone vs TD3_1 + TD3_2, with seed spread."""
     t1, g = metrics["td3_1"][backend]["per_follower"], metrics["gptd3"][backend]["per_follower"]
     names = list(t1)
     x = np.arange(len(names))
-    fig, ax = plt.subplots(figsize=(8, 4.5))
-    for off, (label, per, color) in enumerate([("TD3_1", t1, "tab:blue"), ("TD3_1 + TD3_2", g, "gold")]):
+    fig = new_figure(figsize=(8, 4.5))
+    ax = fig.subplots()
+    for off, (label, per, color) in enumerate(
+        [("TD3_1", t1, palette.color_of("td3_1")), ("TD3_1 + TD3_2", g, palette.color_of("gptd3"))]
+    ):
         runs = np.array([per[a]["total_reward_runs"] for a in names])  # (N, seeds)
         med = np.median(runs, axis=1)
         ax.bar(
@@ -43,30 +47,31 @@ def plot_fig8(metrics: dict, backend: str = "gp") -> plt.Figure:
     return fig
 
 
-def plot_fig9(rows: list[dict], cfg, steps: tuple[int, ...] = (240, 960, 1920, 2600)) -> plt.Figure:
+def plot_fig9(rows: list[dict], cfg, steps: tuple[int, ...] = (240, 960, 1920, 2600)) -> Figure:
     """Paper Fig. 9 analogue: the formation at a few steps, TD3_1 alone vs GPTD3 (first seed, GP backend)."""
     pick = {}
     for r in rows:
         if r["backend"] == "gp" and r["episode"] == 0 and r["method"] in ("td3_1", "gptd3"):
             pick.setdefault(r["method"], r)
-    fig, axes = plt.subplots(len(pick), len(steps), figsize=(3.6 * len(steps), 3.6 * len(pick)), squeeze=False)
+    fig = new_figure(figsize=(3.6 * len(steps), 3.6 * len(pick)))
+    axes = fig.subplots(len(pick), len(steps), squeeze=False)
     names = list(cfg.formation.slots_m)
     for i, (method, r) in enumerate(pick.items()):
         tr = r["trace"]
         for j, k in enumerate(steps):
             ax = axes[i, j]
             ax.plot(tr["leader"][:, 0], tr["leader"][:, 1], color="0.8", lw=1)
-            ax.plot(*tr["leader"][k], "o", color="tab:blue", ms=8, label="leader")
+            ax.plot(*tr["leader"][k], "o", color=palette.color_of("leader"), ms=8, label="leader")
             pts = tr["pose"][k, :, :2]
             for a in range(len(names)):
                 for b in range(a + 1, len(names)):
                     ax.plot(*np.stack([pts[a], pts[b]]).T, color="tab:orange", lw=0.8, alpha=0.7)
                 ax.plot(*tr["target"][k, a], "x", color="k", ms=6)
-                ax.plot(*pts[a], "o", color=ROBOT_COLORS.get(names[a], "k"), ms=6, label=names[a])
+                ax.plot(*pts[a], "o", color=palette.color_of(names[a]), ms=6, label=names[a])
                 ax.plot(
                     tr["pose"][max(0, k - 200) : k + 1, a, 0],
                     tr["pose"][max(0, k - 200) : k + 1, a, 1],
-                    color=ROBOT_COLORS.get(names[a], "k"),
+                    color=palette.color_of(names[a]),
                     lw=0.8,
                 )
             pts_all = np.vstack([tr["leader"][k][None], tr["target"][k], pts])

@@ -4,18 +4,20 @@ from __future__ import annotations
 
 import math
 
-import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
+from matplotlib.figure import Figure
 from scipy.stats import norm
 
-from gptd3.figures.common import ROBOT_COLORS
+from gptd3 import palette
+from gptd3.figures.common import new_figure
 
 
-def plot_samples(samples: pd.DataFrame) -> plt.Figure:
+def plot_samples(samples: pd.DataFrame) -> Figure:
     """Stage 01: the noisy samples over the command square, coloured by measured v and omega."""
     robots = list(dict.fromkeys(samples["robot"]))
-    fig, axes = plt.subplots(2, len(robots), figsize=(2.9 * len(robots), 5.6), squeeze=False, sharex=True, sharey=True)
+    fig = new_figure(figsize=(2.9 * len(robots), 5.6))
+    axes = fig.subplots(2, len(robots), squeeze=False, sharex=True, sharey=True)
     for j, name in enumerate(robots):
         df = samples[samples["robot"] == name]
         for i, (col, label, cmap) in enumerate(
@@ -35,7 +37,7 @@ def plot_samples(samples: pd.DataFrame) -> plt.Figure:
     return fig
 
 
-def plot_gp_surface(test: pd.DataFrame, pred_v: np.ndarray, samples: pd.DataFrame, robot: str) -> plt.Figure:
+def plot_gp_surface(test: pd.DataFrame, pred_v: np.ndarray, samples: pd.DataFrame, robot: str) -> Figure:
     """Paper Fig. 6 analogue for one robot: true v surface, GP prediction and noisy observations.
 
     Args:
@@ -49,7 +51,7 @@ def plot_gp_surface(test: pd.DataFrame, pred_v: np.ndarray, samples: pd.DataFram
     ur = test["u_r"].to_numpy().reshape(n, n)
     vt = test["v_true"].to_numpy().reshape(n, n)
     vp = np.asarray(pred_v).reshape(n, n)
-    fig = plt.figure(figsize=(13, 4.6))
+    fig = new_figure(figsize=(13, 4.6))
     for k, (elev, azim) in enumerate([(-82, 14), (-5, -35.4)]):  # the paper's two view points
         ax = fig.add_subplot(1, 3, k + 1, projection="3d")
         ax.plot_wireframe(ul, ur, vt, rstride=4, cstride=4, color="0.4", linewidth=0.5, label="true v")
@@ -75,7 +77,7 @@ def plot_gp_surface(test: pd.DataFrame, pred_v: np.ndarray, samples: pd.DataFram
     return fig
 
 
-def plot_calibration(errors: dict[str, dict[str, tuple[np.ndarray, np.ndarray]]]) -> plt.Figure:
+def plot_calibration(errors: dict[str, dict[str, tuple[np.ndarray, np.ndarray]]]) -> Figure:
     """Coverage of the truth by the GP's k-sigma bands vs the Gaussian nominal, per robot and output.
 
     Args:
@@ -83,14 +85,15 @@ def plot_calibration(errors: dict[str, dict[str, tuple[np.ndarray, np.ndarray]]]
     """
     outputs = list(next(iter(errors.values())))
     z = np.linspace(0.0, 4.0, 81)
-    fig, axes = plt.subplots(1, len(outputs), figsize=(5.0 * len(outputs), 4.2), squeeze=False)
+    fig = new_figure(figsize=(5.0 * len(outputs), 4.2))
+    axes = fig.subplots(1, len(outputs), squeeze=False)
     for ax, out in zip(axes[0], outputs, strict=False):
         ax.plot(2 * norm.cdf(z) - 1, 2 * norm.cdf(z) - 1, "k--", lw=1, label="calibrated")
         for name, per in errors.items():
             err, std = per[out]
             ratio = np.abs(err) / np.maximum(std, 1e-300)
             observed = [(ratio <= zi).mean() for zi in z]
-            ax.plot(2 * norm.cdf(z) - 1, observed, color=ROBOT_COLORS.get(name), label=name)
+            ax.plot(2 * norm.cdf(z) - 1, observed, color=palette.color_of(name), label=name)
         ax.axvline(2 * norm.cdf(2) - 1, color="0.7", lw=0.8)
         ax.set_xlabel("nominal coverage of the +-z sigma band")
         ax.set_ylabel("fraction of noise-free test truth inside")

@@ -47,8 +47,12 @@ class FrozenActor:
             return self.actor(torch.as_tensor(obs, dtype=torch.float32)).numpy().astype(np.float64)
 
 
-class FollowerVecEnv(VecEnv):
-    """The followers of one formation as an SB3 ``VecEnv`` (see the module docstring).
+class FollowerView:
+    """How a learned formation policy sees the followers (one row each) and how its actions reach the
+    formation environment, for one adapter mode (see the module docstring).
+
+    Shared by :class:`FollowerVecEnv` (training) and the evaluation policies of :mod:`gptd3.formation`,
+    so that a policy is evaluated exactly as it was trained.
 
     Args:
         env: The formation environment.
@@ -65,22 +69,16 @@ class FollowerVecEnv(VecEnv):
         self.env = env
         self.mode = mode
         self.td3_1 = td3_1 if td3_1 is None or isinstance(td3_1, FrozenActor) else FrozenActor(td3_1)
-        cfg = env.cfg
-        self.range_1 = cfg.stage1.action_range
-        self.range_2 = cfg.stage2.action_range
+        self.range_1 = env.cfg.stage1.action_range
+        self.range_2 = env.cfg.stage2.action_range
         n_neigh = 2 * (env.n - 1)
-        dim = {"compensation": n_neigh + 2, "compensation_no_action": n_neigh, "direct": 6 + n_neigh}[mode]
-        clip = cfg.stage1.observation.clip
-        obs_space = gym.spaces.Box(-clip, clip, shape=(dim,), dtype=np.float32)
-        act_space = gym.spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
-        self.render_mode = None
-        super().__init__(env.n, obs_space, act_space)
+        self.obs_dim = {"compensation": n_neigh + 2, "compensation_no_action": n_neigh, "direct": 6 + n_neigh}[mode]
         self.agents = list(env.possible_agents)
         self._a1 = np.zeros((env.n, 2))
-        self._actions = np.zeros((env.n, 2))
 
-    # ------------------------------------------------------------------ conversions
-    def _convert(self, obs: dict[str, np.ndarray]) -> np.ndarray:
+    def convert(self, obs: dict[str, np.ndarray]) -> np.ndarray:
+        """The environment's observations -> this mode's ``(N, obs_dim)`` float32 inputs (and, in the
+        compensation modes, TD3_1's actions for them, kept for :meth:`env_actions`)."""
         full = np.stack([obs[a] for a in self.agents])  # (N, 12)
         if self.mode == "direct":
             return full.astype(np.float32)
@@ -91,7 +89,7 @@ class FollowerVecEnv(VecEnv):
         return np.concatenate([neigh, self._a1], axis=1).astype(np.float32)
 
     def env_actions(self, actions: np.ndarray) -> np.ndarray:
-        """This adapter's actions ``(N, 2)`` -> the formation env's normalised actions."""
+        """This mode's actions ``(N, 2)`` -> the formation env's normalised actions."""
         a = np.clip(np.asarray(actions, dtype=float), -1.0, 1.0)
         if self.mode == "direct":
             u = self.range_1 * a
@@ -101,8 +99,34 @@ class FollowerVecEnv(VecEnv):
 
     @property
     def td3_1_action(self) -> np.ndarray:
-        """TD3_1's actions ``(N, 2)`` for the current observation (compensation modes)."""
+        """TD3_1's actions ``(N, 2)`` for the last converted observation (compensation modes)."""
         return self._a1.copy()
+
+
+class FollowerVecEnv(VecEnv):
+    """The followers of one formation as an SB3 ``VecEnv`` (see the module docstring); the arguments are
+    those of :class:`FollowerView`."""
+
+    def __init__(self, env: FormationEnv, mode: str = "compensation", td3_1: Any = None) -> None:
+        self.view = FollowerView(env, mode, td3_1)
+        self.env = env
+        self.mode = mode
+        clip = env.cfg.stage1.observation.clip
+        obs_space = gym.spaces.Box(-clip, clip, shape=(self.view.obs_dim,), dtype=np.float32)
+        act_space = gym.spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
+        self.render_mode = None
+        super().__init__(env.n, obs_space, act_space)
+        self.agents = self.view.agents
+        self._actions = np.zeros((env.n, 2))
+
+    def env_actions(self, actions: np.ndarray) -> np.ndarray:
+        """See :meth:`FollowerView.env_actions`."""
+        return self.view.env_actions(actions)
+
+    @property
+    def td3_1_action(self) -> np.ndarray:
+        """See :attr:`FollowerView.td3_1_action`."""
+        return self.view.td3_1_action
 
     # ------------------------------------------------------------------ VecEnv API
     def reset(self) -> np.ndarray:
@@ -110,7 +134,7 @@ class FollowerVecEnv(VecEnv):
         obs, infos = self.env.reset(seed=seed)
         self._reset_seeds()
         self.reset_infos = [infos[a] for a in self.agents]
-        return self._convert(obs)
+        return self.view.convert(obs)
 
     def step_async(self, actions: np.ndarray) -> None:
         self._actions = np.asarray(actions)
@@ -123,7 +147,7 @@ class FollowerVecEnv(VecEnv):
         truncated = np.array([trunc[a] for a in self.agents])
         dones = terminated | truncated
         info_list = [dict(infos[a]) for a in self.agents]
-        vec_obs = self._convert(obs)
+        vec_obs = self.view.convert(obs)
         if dones.any():  # every follower ends together: reset the formation
             for i, info in enumerate(info_list):
                 info["terminal_observation"] = vec_obs[i]

@@ -1,13 +1,16 @@
-"""Training jobs for stable-baselines3 TD3/DDPG with checkpoints, resume, parallel seeds and progress.
+"""Training jobs for stable-baselines3 TD3/DDPG with checkpoints, resume and model selection.
 
-A :class:`TrainJob` is a picklable recipe (an environment factory plus hyperparameters). :func:`run_jobs`
-runs jobs in parallel worker processes (one per core) behind one progress bar.
+A :class:`TrainJob` is a picklable recipe (an environment factory, hyperparameters and the resolved
+settings it was built from); :func:`train_job` runs one. :func:`gptd3.rl.runner.run_jobs` runs many in
+parallel worker processes behind one progress bar.
 
 Checkpoints. Every ``checkpoint_every`` learning steps (a multiple of the episode length, so a
 checkpoint falls on an episode boundary) a job saves, atomically, under ``checkpoints/<name>-<fp>/``:
 the SB3 model, its replay buffer, the random-number states (Python, NumPy, torch and the
 environment's) and the learning curve so far. ``<fp>`` is a fingerprint of everything that determines
-the result: the job's settings, the GP model file and the source of the modules that training runs. A
+the result: the job's whole resolved settings (every config value its stage reads except the ones
+that only select or evaluate jobs, and the contents of the model files it builds on) and the source of
+every package module the training imports (:func:`gptd3.codebase.source_digest`). A
 rerun after an interruption resumes from the last checkpoint instead of starting over, and a job whose
 fingerprint already has a finished checkpoint is not trained again. Because the random states are
 restored at an episode boundary, a resumed run reproduces the uninterrupted one (a test checks this).
@@ -24,16 +27,12 @@ import functools
 import hashlib
 import json
 import logging
-import multiprocessing as mp
-import os
 import pickle
 import random
 import shutil
-import sys
 import time
-from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor
-from dataclasses import asdict, dataclass, field
+from collections.abc import Callable
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -44,29 +43,14 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.noise import NormalActionNoise
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
-from tqdm import tqdm
 
+from gptd3.codebase import source_digest
 from gptd3.config import Config, TD3Config
 from gptd3.io import atomic_path, write_json
 from gptd3.rl import policies  # noqa: F401  (saved TD3_1 models name DualPathTD3Policy: loading imports it)
 
 log = logging.getLogger(__name__)
 ALGOS: dict[str, type[BaseAlgorithm]] = {"td3": TD3, "ddpg": DDPG}
-PACKAGE = Path(__file__).resolve().parents[1]
-# modules whose code decides what a training run produces (part of the checkpoint fingerprint)
-TRAINING_SOURCES = (
-    "kinematics.py",
-    "plant.py",
-    "gp.py",
-    "scenario.py",
-    "rewards.py",
-    "envs/dynamics.py",
-    "envs/tracking.py",
-    "envs/formation.py",
-    "rl/policies.py",
-    "rl/train.py",
-    "rl/adapters.py",
-)
 
 
 @dataclass(frozen=True)
@@ -84,8 +68,11 @@ class TrainJob:
         hp: Hyperparameters.
         out_dir: Where the final model and its learning curve go.
         ckpt_dir: Root of the checkpoints.
+        settings: The resolved settings the job was built from, as plain data: the config values its stage
+            reads (:func:`gptd3.config.training_settings`) and the content digests of the model files it
+            builds on. All of it enters the fingerprint.
         policy_kwargs: Extra SB3 policy keyword arguments (merged with the net sizes from ``hp``).
-        fingerprint_extra: Anything else that determines the result (e.g. the GP file's hash).
+        validate: Optional model-selection score (see the module docstring).
     """
 
     name: str
@@ -98,37 +85,44 @@ class TrainJob:
     hp: TD3Config
     out_dir: Path
     ckpt_dir: Path
+    settings: dict = field(default_factory=dict)
     policy_kwargs: dict = field(default_factory=dict)
-    fingerprint_extra: str = ""
     validate: Callable[[BaseAlgorithm], float] | None = None
 
     @functools.cached_property
     def fingerprint(self) -> str:
-        """Hash of the job's settings, ``fingerprint_extra`` and the training source code.
+        """Hash of the job's recipe, its resolved ``settings`` and the source of the code training runs.
 
         Computed once per job (and carried to the worker with it), so editing the source while a job runs
         cannot move its checkpoints.
         """
         h = hashlib.sha256()
-        policy = self.policy if isinstance(self.policy, str) else f"{self.policy.__module__}.{self.policy.__name__}"
         desc = {
             "name": self.name,
             "algo": self.algo,
             "seed": self.seed,
             "total_steps": self.total_steps,
-            "policy": policy,
-            "hp": asdict(self.hp),
+            "checkpoint_every": self.checkpoint_every,
+            "policy": self.policy if isinstance(self.policy, str) else _qualname(self.policy),
+            "hp": self.hp.model_dump(mode="json"),
             "policy_kwargs": repr(sorted(self.policy_kwargs.items())),
             "env": _describe(self.env_factory),
             "validate": _describe(self.validate) if self.validate is not None else None,
-            "extra": self.fingerprint_extra,
+            "settings": self.settings,
         }
         h.update(json.dumps(desc, sort_keys=True, default=str).encode())
-        for rel in TRAINING_SOURCES:
-            p = PACKAGE / rel
-            if p.is_file():
-                h.update(p.read_bytes())
+        h.update(source_digest(self.code_modules).encode())
         return h.hexdigest()[:12]
+
+    @property
+    def code_modules(self) -> list[str]:
+        """The package modules whose code decides what this job produces (their imports follow)."""
+        mods = {__name__, _module_of(self.env_factory)}
+        if not isinstance(self.policy, str):
+            mods.add(self.policy.__module__)
+        if self.validate is not None:
+            mods.add(_module_of(self.validate))
+        return sorted(m for m in mods if m.startswith("gptd3"))
 
     @property
     def model_path(self) -> Path:
@@ -143,28 +137,25 @@ class TrainJob:
         return self.ckpt_dir / f"{self.name}-{self.fingerprint}"
 
 
+def _qualname(obj: Any) -> str:
+    return f"{obj.__module__}.{obj.__qualname__}"
+
+
+def _module_of(factory: Callable) -> str:
+    return getattr(factory, "func", factory).__module__
+
+
 def _describe(factory: Callable) -> str:
-    """The factory's function and arguments; a Config argument is left out (see :func:`config_digest`)."""
+    """The factory's function and arguments; a Config argument is left out (the job's ``settings`` carry
+    the values it decides)."""
     func = getattr(factory, "func", factory)
-    args = tuple("<Config>" if isinstance(a, Config) else a for a in getattr(factory, "args", ()))
-    kwargs = getattr(factory, "keywords", {})
-    return f"{func.__module__}.{func.__qualname__}{args!r}{sorted(kwargs.items())!r}"
+    args = tuple("<Config>" if isinstance(a, Config) else _plain(a) for a in getattr(factory, "args", ()))
+    kwargs = {k: _plain(v) for k, v in getattr(factory, "keywords", {}).items()}
+    return f"{_qualname(func)}{args!r}{sorted(kwargs.items())!r}"
 
 
-def config_digest(cfg: Config, keys: Sequence[str]) -> str:
-    """JSON of the config values (dotted keys) that decide what a training run produces.
-
-    Jobs put this in ``fingerprint_extra`` instead of the whole config, so that a change of, say, an
-    evaluation setting does not invalidate finished training runs.
-    """
-    plain = cfg.to_dict()
-    picked = {}
-    for key in keys:
-        node = plain
-        for part in key.split("."):
-            node = node[part]
-        picked[key] = node
-    return json.dumps(picked, sort_keys=True)
+def _plain(value: Any) -> Any:
+    return value.model_dump(mode="json") if hasattr(value, "model_dump") else value
 
 
 def content_digest(path: str | Path) -> str:
@@ -434,61 +425,6 @@ def _export(job: TrainJob, curve: list, selection: dict) -> None:
             "validation": selection,
         },
     )
-
-
-# --------------------------------------------------------------------------------------------------
-# Many jobs
-# --------------------------------------------------------------------------------------------------
-
-
-def run_jobs(jobs: Sequence[TrainJob], workers: int, desc: str = "training") -> list[dict]:
-    """Run jobs on ``workers`` processes (capped by the cores available) with one progress bar.
-
-    A failed job raises in the caller after the others finish; finished models stay valid.
-    """
-    names = [j.name for j in jobs]
-    if len(set(names)) != len(names):
-        raise ValueError(f"job names must be unique, got {names}")
-    workers = max(1, min(workers, len(jobs), os.cpu_count() or 1))
-    for j in jobs:
-        _ = j.fingerprint  # fix it now, before the job is pickled to a worker
-    total = sum(j.total_steps for j in jobs)
-    bar = tqdm(total=total, desc=desc, unit="step", file=sys.stderr, mininterval=5.0, smoothing=0.05)
-    try:
-        if workers == 1:
-            q = _LocalQueue(bar)
-            return [train_job(j, q) for j in jobs]
-        ctx = mp.get_context("spawn")
-        with ctx.Manager() as manager:
-            q = manager.Queue()
-            with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-                futures = [pool.submit(train_job, j, q) for j in jobs]
-                while not all(f.done() for f in futures):
-                    _drain(q, bar, timeout=1.0)
-                _drain(q, bar, timeout=0.0)
-                return [f.result() for f in futures]
-    finally:
-        bar.close()
-
-
-class _LocalQueue:
-    def __init__(self, bar: tqdm) -> None:
-        self.bar = bar
-
-    def put(self, item: tuple[str, int]) -> None:
-        self.bar.update(item[1])
-
-
-def _drain(q, bar: tqdm, timeout: float) -> None:
-    import queue
-
-    try:
-        item = q.get(timeout=timeout) if timeout > 0 else q.get_nowait()
-        bar.update(item[1])
-        while True:
-            bar.update(q.get_nowait()[1])
-    except queue.Empty:
-        pass
 
 
 def load_model(path: str | Path, algo: str = "td3") -> BaseAlgorithm:

@@ -8,18 +8,17 @@ import pandas as pd
 
 from gptd3 import gp as gp_mod
 from gptd3.config import Config, save_resolved
-from gptd3.figures.common import save_figure
 from gptd3.figures.models import plot_calibration, plot_gp_surface
 from gptd3.io import write_json
 from gptd3.paths import Paths
-from gptd3.stages.common import StageResult, read_csv
+from gptd3.stages.common import StageResult, read_csv, save_figures
 
 
-def run(cfg: Config, paths: Paths, figure_robot: str = "follower_1") -> StageResult:
+def run(cfg: Config, paths: Paths) -> StageResult:
     """Stage 02: fit each robot's GP, save it, score it on the held-out set, plot Fig. 6 and calibration."""
     t0 = time.perf_counter()
-    samples = read_csv(paths.samples, "synthesize")
-    test = read_csv(paths.test_set, "synthesize")
+    samples = read_csv(paths, paths.samples, "synthesize")
+    test = read_csv(paths, paths.test_set, "synthesize")
     models, fit_seconds = gp_mod.fit_all(samples, cfg.gp, cfg.robot_names)
     gp_mod.save_models(models, paths.gp_models)
     write_json(
@@ -37,11 +36,9 @@ def run(cfg: Config, paths: Paths, figure_robot: str = "follower_1") -> StageRes
     metrics["fit_seconds"] = round(fit_seconds, 3)
     metrics["profile"] = cfg.profile
 
-    figures = {}
-    robot = figure_robot if figure_robot in models else next(iter(models))
+    robot = cfg.gp.figure_robot
     rows = test[test["robot"] == robot]
     mean, _ = models[robot].predict(rows[["u_l", "u_r"]].to_numpy())
-    figures["gp_fig6"] = plot_gp_surface(rows, mean[:, 0], samples[samples["robot"] == robot], robot)
     errors = {}
     for name, fg in models.items():
         df = test[test["robot"] == name]
@@ -49,10 +46,12 @@ def run(cfg: Config, paths: Paths, figure_robot: str = "follower_1") -> StageRes
         errors[name] = {
             o: (mu[:, j] - df[f"{o}_true"].to_numpy(), var[:, j] ** 0.5) for j, o in enumerate(gp_mod.OUTPUTS)
         }
-    figures["gp_calibration"] = plot_calibration(errors)
-    for name, fig in figures.items():
-        save_figure(fig, paths.figure(name))
+    figures = {
+        "gp_fig6": plot_gp_surface(rows, mean[:, 0], samples[samples["robot"] == robot], robot),
+        "gp_calibration": plot_calibration(errors),
+    }
+    save_figures(figures, paths)
     metrics["wall_seconds"] = round(time.perf_counter() - t0, 2)
     write_json(paths.metric("gp"), metrics)
     table = pd.DataFrame(metrics["per_robot"]).T
-    return StageResult(metrics, {"accuracy": table}, figures, metrics["wall_seconds"])
+    return StageResult(metrics, {"accuracy": table}, figures, metrics["wall_seconds"], policies={"gp": models})

@@ -6,11 +6,10 @@ import time
 
 from gptd3 import data as data_mod
 from gptd3.config import Config, save_resolved
-from gptd3.figures.common import save_figure
 from gptd3.figures.models import plot_samples
 from gptd3.io import write_json
 from gptd3.paths import Paths
-from gptd3.stages.common import StageResult, write_csv
+from gptd3.stages.common import StageResult, save_figures, write_csv
 
 
 def run(cfg: Config, paths: Paths) -> StageResult:
@@ -21,8 +20,8 @@ def run(cfg: Config, paths: Paths) -> StageResult:
     write_csv(samples, paths.samples)
     write_csv(test, paths.test_set)
     save_resolved(cfg, paths.data / "config.json")
-    fig = plot_samples(samples)
-    save_figure(fig, paths.figure("data_samples"))
+    figures = {"data_samples": plot_samples(samples)}
+    save_figures(figures, paths)
     summary = samples.groupby("robot", sort=False)[["v_meas", "omega_meas"]].agg(["min", "max", "std"])
     metrics = {
         "profile": cfg.profile,
@@ -32,4 +31,4 @@ def run(cfg: Config, paths: Paths) -> StageResult:
         "wall_seconds": round(time.perf_counter() - t0, 2),
     }
     write_json(paths.metric("data"), metrics)
-    return StageResult(metrics, {"summary": summary}, {"data_samples": fig}, metrics["wall_seconds"])
+    return StageResult(metrics, {"summary": summary}, figures, metrics["wall_seconds"])

@@ -1,28 +1,32 @@
-"""Episode rollouts and the metrics every stage reports (settling, errors, rewards, bootstrap intervals)."""
+"""Per-episode metrics and the statistics every stage reports (settling, errors, bootstrap intervals)."""
 
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
 
 import numpy as np
 
-from gptd3.control import Controller
 
+def settling_step(e_d: np.ndarray, tol: float, dwell_steps: int = 0) -> int | None:
+    """The physics step k from which the error stays below ``tol`` to the end of the episode, provided
+    that stretch lasts at least ``dwell_steps`` steps; None otherwise.
 
-def settling_step(e_d: np.ndarray, tol: float) -> int | None:
-    """First physics step k after which the error stays below ``tol`` to the end; None if never.
+    A run whose error first stays below the tolerance at step 2987 of 3000 has not settled under a
+    5 s dwell (500 steps at dt = 0.01 s): it must be inside from some k <= K - dwell_steps on.
 
     Args:
         e_d: ``(K+1,)`` position error at every physics step (m).
-        tol: Settling tolerance (m).
+        tol: Settling tolerance (m); "below" is strict.
+        dwell_steps: Minimum length of the final stretch inside the tolerance, in physics steps
+            (0 = the old reading: inside at the last step is enough).
     """
     e_d = np.asarray(e_d)
+    last = len(e_d) - 1
     above = np.nonzero(e_d >= tol)[0]
-    if len(above) == 0:
-        return 0
-    last = int(above[-1])
-    return None if last == len(e_d) - 1 else last + 1
+    k = 0 if len(above) == 0 else int(above[-1]) + 1
+    if k > last or last - k < dwell_steps:
+        return None
+    return k
 
 
 def iae(e_d: np.ndarray, dt: float) -> float:
@@ -37,43 +41,15 @@ def rmse_after(e_d: np.ndarray, k: int | None) -> float | None:
     return float(np.sqrt(np.mean(np.asarray(e_d)[k:] ** 2)))
 
 
-@dataclass
-class Episode:
-    """One evaluated episode: the trace arrays (see :class:`~gptd3.envs.tracking.Trace`) and its return."""
-
-    arrays: dict[str, np.ndarray]
-    total_reward: float
-
-
-def rollout(env, controller: Controller, seed: int, options: dict | None = None) -> Episode:
-    """Run one episode of a recording ``TrackingEnv`` under ``controller``."""
-    controller.reset()
-    obs, info = env.reset(seed=seed, options=options)
-    total, done = 0.0, False
-    while not done:
-        obs, r, terminated, truncated, info = env.step(controller.act(obs, info))
-        total += float(r)
-        done = terminated or truncated
-    return Episode(env.trace.arrays(), total)
-
-
-def tracking_metrics(ep: Episode, tol: float, dt: float) -> dict[str, float | int | None]:
-    """Stage-1 metrics of one episode."""
-    e = ep.arrays["e_d"]
-    k = settling_step(e, tol)
-    return {
-        "settling_step": k,
-        "iae": iae(e, dt),
-        "rmse": rmse_after(e, k),
-        "reward": ep.total_reward,
-        "final_error": float(e[-1]),
-    }
-
-
 def median_or_none(values: Sequence[float | None]) -> float | None:
     """Median of the non-None values, None if there are none."""
     vals = [v for v in values if v is not None]
     return float(np.median(vals)) if vals else None
+
+
+def settled_fraction(steps: Sequence[int | None]) -> float:
+    """Fraction of runs that settled (a settling step that is not None)."""
+    return float(np.mean([s is not None for s in steps])) if len(steps) else float("nan")
 
 
 def bootstrap_ci(
@@ -93,3 +69,10 @@ def bootstrap_ci(
     boots = np.array([stat(x[rng.integers(0, len(x), len(x))]) for _ in range(n)])
     lo, hi = np.quantile(boots, [(1 - level) / 2, 1 - (1 - level) / 2])
     return [float(lo), float(hi)]
+
+
+def settling_ci(steps: Sequence[int | None], horizon: int) -> list[float | None]:
+    """Bootstrap CI of the median settling step, a run that never settles counting as later than any
+    (an end of the interval past the horizon reads as None, i.e. "never")."""
+    v = [horizon + 1 if x is None else x for x in steps]
+    return [None if b > horizon else b for b in bootstrap_ci(v)]

@@ -1,0 +1,577 @@
+"""The paper's claims as data: one record each, judged against the metrics of one run.
+
+A :class:`Claim` names the paper's value, the metric it is compared with (a dotted path into the run's
+metrics), its criterion (a function, its thresholds as named numbers), the seeds behind it, and how to
+say what we measured and, when the claim does not hold, what the numbers show instead. Every sentence
+is formatted from the metrics or the resolved configuration; nothing empirical is typed in.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+from gptd3.config import Config
+from gptd3.evaluation.metrics import settling_ci
+
+
+@dataclass(frozen=True)
+class Run:
+    """The metrics of one pipeline run and the configuration they were produced with."""
+
+    data: dict
+    gp: dict
+    stage1: dict
+    stage2: dict
+    evaluate: dict
+    cfg: Config
+
+    def get(self, path: str) -> Any:
+        """A value by dotted path, e.g. ``stage1.td3_1.origin.gp.settling_step_median``."""
+        node: Any = self
+        for part in path.split("."):
+            node = getattr(node, part) if node is self else node[part]
+        return node
+
+    def has(self, path: str) -> bool:
+        try:
+            self.get(path)
+        except (KeyError, TypeError, AttributeError):
+            return False
+        return True
+
+
+@dataclass(frozen=True)
+class Claim:
+    """One claim of the paper (or one of ours, marked "(ours)") and how it is judged.
+
+    Attributes:
+        id: Stable identifier (tests and the README refer to it).
+        claim: What is claimed, in a few words.
+        paper: The paper's value, as the paper gives it.
+        metric: Dotted path of our headline number in :class:`Run`.
+        criterion: How we judge it, in words (may use ``{name}`` of ``thresholds``).
+        thresholds: The numbers the criterion uses.
+        values: ``(run) -> dict``: the numbers behind our reading.
+        ours: ``(values, run) -> str``: our reading.
+        held: ``(values, thresholds) -> bool | None`` (None: nothing to judge).
+        seeds: ``(run) -> str``: the seeds and runs behind the numbers.
+        why_not: ``(values, run) -> str``: what the numbers show when the claim does not hold.
+        requires: A metric path that must exist for the claim to be reported (e.g. an ablation).
+    """
+
+    id: str
+    claim: str
+    paper: str
+    metric: str
+    criterion: str
+    values: Callable[[Run], dict]
+    ours: Callable[[dict, Run], str]
+    held: Callable[[dict, dict], bool | None]
+    seeds: Callable[[Run], str]
+    why_not: Callable[[dict, Run], str] = lambda v, r: ""
+    thresholds: dict = field(default_factory=dict)
+    requires: str | None = None
+
+    def judge(self, run: Run) -> dict:
+        """This claim's row of the claims table."""
+        v = self.values(run)
+        held = self.held(v, self.thresholds)
+        return {
+            "id": self.id,
+            "claim": self.claim,
+            "paper": self.paper,
+            "metric": self.metric,
+            "ours": self.ours(v, run),
+            "criterion": self.criterion.format(**self.thresholds, tol_m=run.cfg.scenario.settle_tol_m),
+            "held": held,
+            "why_not": self.why_not(v, run) if held is False else "",
+            "seeds": self.seeds(run),
+            "profile": run.stage1["profile"],
+            "values": v,
+        }
+
+
+def judge_all(run: Run) -> list[dict]:
+    """Every claim of :data:`CLAIMS` whose metrics exist in ``run``."""
+    return [c.judge(run) for c in CLAIMS if c.requires is None or run.has(c.requires)]
+
+
+# --------------------------------------------------------------------------------------------------
+# Formatting
+# --------------------------------------------------------------------------------------------------
+
+
+def fmt(x: Any, nd: int = 0) -> str:
+    """A number as the report prints it (``never`` for a missing settling step)."""
+    if x is None:
+        return "never"
+    if isinstance(x, float) and math.isnan(x):
+        return "n/a"
+    if isinstance(x, (int, float)):
+        return f"{x:.{nd}f}"
+    return str(x)
+
+
+def steps(x: Any) -> str:
+    """A settling step with its unit, or ``never``."""
+    return "never" if x is None else f"{x:.0f} steps"
+
+
+def lower(pct: float) -> str:
+    """A reduction in percent as words: ``8.1 % lower`` or ``2.0 % higher``."""
+    return f"{abs(pct):.1f} % {'lower' if pct >= 0 else 'higher'}"
+
+
+def pct(x: float) -> str:
+    return f"{x:.0%}"
+
+
+def _ci(ci: list) -> str:
+    return f"{fmt(ci[0])}–{fmt(ci[1])}"
+
+
+def _n1(run: Run) -> str:
+    return f"{len(run.stage1['seeds'])} TD3_1 seeds"
+
+
+def _paired(run: Run) -> str:
+    return f"{len(run.stage2['seeds'])} TD3_2 seeds, paired"
+
+
+def _deterministic(run: Run) -> str:
+    return "deterministic (1 run)"
+
+
+def _dwell(run: Run) -> str:
+    sc = run.cfg.scenario
+    return f"inside {sc.settle_tol_m:g} m for the last ≥ {sc.settle_dwell_s:g} s"
+
+
+# --------------------------------------------------------------------------------------------------
+# The claims
+# --------------------------------------------------------------------------------------------------
+
+
+def _gp_values(run: Run) -> dict:
+    per = run.gp["per_robot"]
+    ratio = {o: {n: r[f"mse_{o}"] / r[f"noise_var_{o}"] for n, r in per.items()} for o in ("v", "omega")}
+    worst = {o: max(ratio[o], key=ratio[o].get) for o in ratio}
+    return {
+        "mse_v": run.gp["mse_v"],
+        "mse_omega": run.gp["mse_omega"],
+        "worst_ratio_v": ratio["v"][worst["v"]],
+        "worst_ratio_omega": ratio["omega"][worst["omega"]],
+        "worst_robot_v": worst["v"],
+        "worst_robot_omega": worst["omega"],
+    }
+
+
+def _settling(run: Run, fam: str, start: str, backend: str = "gp") -> dict:
+    d = run.stage1[fam][start][backend]
+    return {
+        "median": d["settling_step_median"],
+        "settled": d["settled_fraction"],
+        "ci95": settling_ci(d["settling_steps"], run.cfg.scenario.episode_steps),
+        "n_runs": len(d["settling_steps"]),
+        "n_settled": sum(s is not None for s in d["settling_steps"]),
+        "final_error": d["final_error_median"],
+        "iae": d["iae_median"],
+    }
+
+
+def _td3_1_origin(run: Run) -> dict:
+    return {
+        **_settling(run, "td3_1", "origin"),
+        "bound": run.stage1["bound_steps"]["origin"],
+        "bound_action_range": run.stage1["bound_steps_action_range"]["origin"],
+    }
+
+
+def _why_settle(paper_steps: int, key: str):
+    def why(v: dict, run: Run) -> str:
+        parts = []
+        if v["n_settled"] < v["n_runs"]:
+            parts.append(f"{v['n_runs'] - v['n_settled']} of {v['n_runs']} seeds do not settle ({_dwell(run)}).")
+        bound = v.get("bound_action_range")
+        if bound is not None and paper_steps < bound:
+            r = run.cfg.robot
+            v_a = r.wheel_radius_m * run.cfg.stage1.action_range
+            parts.append(
+                f"The paper's {paper_steps} steps is below the physical bound of {bound} steps at TD3_1's own "
+                f"action range (top speed {v_a:.2f} m/s; {v['bound']} steps even at the wheel limit, "
+                f"{r.v_max_m_s:.3f} m/s): no controller with these limits is within reach of the target earlier, "
+                "so the paper's convergence criterion must be looser than ours."
+            )
+        elif v["median"] is not None and v["n_settled"] == v["n_runs"]:
+            parts.append(f"The median of {v['median']:.0f} steps is above the {key} threshold.")
+        return " ".join(parts)
+
+    return why
+
+
+def _pid_origin(run: Run) -> dict:
+    pid, t = _settling(run, "pid", "origin"), _settling(run, "td3_1", "origin")
+    red = None if pid["median"] is None or t["median"] is None else 100 * (1 - t["median"] / pid["median"])
+    return {
+        "pid": pid["median"],
+        "td3_1": t["median"],
+        "reduction_pct": red,
+        "pid_final_error": pid["final_error"],
+        "pid_iae": pid["iae"],
+        "td3_1_iae": t["iae"],
+    }
+
+
+def _pid_origin_ours(v: dict, run: Run) -> str:
+    horizon = run.cfg.scenario.episode_steps
+    if v["pid"] is None and v["td3_1"] is not None:
+        return f"PID never settles in {horizon} steps: reduction > {100 * (1 - v['td3_1'] / horizon):.0f} %"
+    if v["pid"] is None:
+        return f"neither PID nor TD3_1 settles in {horizon} steps"
+    red = f", reduction {v['reduction_pct']:.0f} %" if v["reduction_pct"] is not None else ""
+    return f"PID {steps(v['pid'])}, TD3_1 {steps(v['td3_1'])}{red}"
+
+
+def _pid_origin_why(v: dict, run: Run) -> str:
+    sc = run.cfg.scenario
+    if v["pid"] is None:
+        path = run.cfg.scenario.paths[sc.path]
+        speed = 2 * math.pi * path.radius_m / path.period_s if path.kind == "circle" else path.speed_m_s
+        return (
+            f"With the paper's gains PID ends the episode {v['pid_final_error']:.3f} m from the target (tolerance "
+            f"{sc.settle_tol_m:g} m), with an integrated error of {v['pid_iae']:.2f} m·s against TD3_1's "
+            f"{v['td3_1_iae']:.2f} m·s; following the path alone takes {speed / run.cfg.robot.wheel_radius_m:.0f} "
+            "rad/s of wheel speed."
+        )
+    return f"PID settles at {v['pid']:.0f} steps; TD3_1 needs {v['reduction_pct']:.0f} % fewer."
+
+
+def _gptd3_values(run: Run) -> dict:
+    imp = run.stage2["improvement"]["gp"]
+    return {
+        "median": imp["total_reward_delta_median"],
+        "ci95": imp["total_reward_delta_ci95"],
+        "k960_median": imp["reward_k960_gain_pct_median"],
+        "k960_ci95": imp["reward_k960_gain_pct_ci95"],
+        "e_c_k960_reduction_pct_median": imp["e_c_k960_reduction_pct_median"],
+        "e_c_reduction_pct_median": imp["e_c_reduction_pct_median"],
+        "final_e_d_gptd3": run.stage2["gptd3"]["gp"]["final_e_d"],
+        "final_e_d_td3_1": run.stage2["td3_1"]["gp"]["final_e_d"],
+    }
+
+
+def _gptd3_reward_why(v: dict, run: Run) -> str:
+    s2 = run.cfg.stage2
+    return (
+        f"The stage-2 reward is a sum of potential changes, so an episode's total is k_d2 (e_d(0) − e_d(K)) + "
+        f"k_c (e_c(0) − e_c(K)) with k_d2 = {s2.k_d2:g}, k_c = {s2.k_c:g}: it depends only on the first and last "
+        f"errors. Both start from the same poses and end {v['final_e_d_gptd3']:.3f} m (GPTD3) and "
+        f"{v['final_e_d_td3_1']:.3f} m (TD3_1 alone) from their slots, which bounds the gain."
+    )
+
+
+def _joint_values(run: Run) -> dict:
+    g, dd, tt = (run.stage2[m]["gp"] for m in ("gptd3", "ddpg", "td3"))
+    return {
+        "ddpg_final_e_d": dd["final_e_d"],
+        "td3_final_e_d": tt["final_e_d"],
+        "gptd3_final_e_d": g["final_e_d"],
+        "ddpg_reward": dd["total_reward_median"],
+        "td3_reward": tt["total_reward_median"],
+        "gptd3_reward": g["total_reward_median"],
+        "tol_m": run.cfg.scenario.settle_tol_m,
+    }
+
+
+def _joint_held(v: dict, t: dict) -> bool:
+    tol = v["tol_m"]
+    return bool(
+        v["ddpg_final_e_d"] > tol
+        and v["td3_final_e_d"] > tol
+        and v["gptd3_final_e_d"] <= tol
+        and v["gptd3_reward"] > max(v["ddpg_reward"], v["td3_reward"])
+    )
+
+
+def _joint_why(v: dict, run: Run) -> str:
+    tol = run.cfg.scenario.settle_tol_m
+    within = [m.upper() for m in ("ddpg", "td3") if v[f"{m}_final_e_d"] <= tol]
+    best = max(("ddpg", "td3", "gptd3"), key=lambda m: v[f"{m}_reward"])
+    parts = []
+    if within:
+        parts.append(
+            f"{' and '.join(within)} trained from scratch end{'s' if len(within) == 1 else ''} within "
+            f"{tol:g} m of the slots."
+        )
+    if best != "gptd3":
+        parts.append(
+            f"{best.upper()} earns the most reward ({v[f'{best}_reward']:.1f} against GPTD3's {v['gptd3_reward']:.1f})."
+        )
+    parts.append(
+        "Here the four followers share one policy and one replay buffer (four transitions per step), "
+        "as TD3_2 does; the paper does not say how its DDPG/TD3 baselines observed the other agents or "
+        "shared parameters."
+    )
+    return " ".join(parts)
+
+
+def _literal_values(run: Run) -> dict:
+    lit = run.evaluate["stage1_ablations"]["td3_1_literal"]
+    t = run.stage1["td3_1"]
+    return {
+        "literal_origin": lit["origin"]["gp"]["settled_fraction"],
+        "literal_untrained": lit["untrained"]["gp"]["settled_fraction"],
+        "literal_final_error": lit["origin"]["gp"]["final_error_median"],
+        "default_origin": t["origin"]["gp"]["settled_fraction"],
+        "default_untrained": t["untrained"]["gp"]["settled_fraction"],
+    }
+
+
+def _literal_why(v: dict, run: Run) -> str:
+    p = run.cfg.stage1.reward.p_threshold_m
+    where = "outside" if v["literal_final_error"] > p else "inside"
+    return (
+        f"The literal reading pays +r1 and k_p·(Δp_follower − Δp_target) every step outside the {p:g} m "
+        "threshold and only potential changes plus a non-positive heading term inside it; the trained policies "
+        f"end a median {v['literal_final_error']:.2f} m from the target, {where} the threshold."
+    )
+
+
+def _plant_values(run: Run) -> dict:
+    o, u = (run.stage1["td3_1"][s]["plant"] for s in ("origin", "untrained"))
+    return {
+        "origin": o["settled_fraction"],
+        "untrained": u["settled_fraction"],
+        "median_origin": o["settling_step_median"],
+        "median_untrained": u["settling_step_median"],
+    }
+
+
+def _gptd3_plant_values(run: Run) -> dict:
+    ip = run.stage2["improvement"]["plant"]
+    return {
+        "median": ip["e_c_reduction_pct_median"],
+        "ci95": ip["e_c_reduction_pct_ci95"],
+        "reward_delta": ip["total_reward_delta_median"],
+    }
+
+
+CLAIMS: list[Claim] = [
+    Claim(
+        id="gp_mse",
+        claim="GP fit MSE (Table 3)",
+        paper="v 0.00168, ω 0.00197 (units not stated)",
+        metric="gp.mse_v",
+        values=_gp_values,
+        ours=lambda v, r: (
+            f"v {v['mse_v']:.2e} (m/s)², ω {v['mse_omega']:.2e} (rad/s)²; MSE / noise variance ≤ "
+            f"{v['worst_ratio_v']:.2f} (v), {v['worst_ratio_omega']:.2f} (ω) on every robot"
+        ),
+        criterion="GP error below the sensor-noise variance on every robot (the paper's point: the GP filters noise)",
+        thresholds={"max_ratio": 1.0},
+        held=lambda v, t: bool(v["worst_ratio_v"] < t["max_ratio"] and v["worst_ratio_omega"] < t["max_ratio"]),
+        seeds=lambda r: f"{len(r.gp['per_robot'])} robots, 1 fit each",
+        why_not=lambda v, r: (
+            f"Worst robots: {v['worst_robot_v']} (v, {v['worst_ratio_v']:.2f} × the noise "
+            f"variance) and {v['worst_robot_omega']} (ω, {v['worst_ratio_omega']:.2f} ×)."
+        ),
+    ),
+    Claim(
+        id="td3_1_origin",
+        claim="TD3_1 settles from the trained start (0, 0)",
+        paper="350 steps",
+        metric="stage1.td3_1.origin.gp.settling_step_median",
+        values=_td3_1_origin,
+        ours=lambda v, r: (
+            f"{steps(v['median'])} (95% CI {_ci(v['ci95'])}), {pct(v['settled'])} of seeds; physical "
+            f"bound {v['bound_action_range']} at the ±{r.cfg.stage1.action_range:g} action range "
+            f"({v['bound']} at the wheel limit)"
+        ),
+        criterion="every seed settles, median ≤ {max_steps} (2 × the paper's 350)",
+        thresholds={"max_steps": 700},
+        held=lambda v, t: bool(v["settled"] == 1 and v["median"] is not None and v["median"] <= t["max_steps"]),
+        seeds=_n1,
+        why_not=_why_settle(350, "700-step"),
+    ),
+    Claim(
+        id="pid_origin",
+        claim="PID (paper gains) settles from (0, 0); TD3_1 75 % faster",
+        paper="1500 steps (TD3_1 75 % fewer)",
+        metric="stage1.pid.origin.gp.settling_step_median",
+        values=_pid_origin,
+        ours=_pid_origin_ours,
+        criterion="PID settles within {max_steps} steps (2 × 1500) and TD3_1 needs ≥ {min_reduction_pct} % fewer",
+        thresholds={"max_steps": 3000, "min_reduction_pct": 75},
+        held=lambda v, t: bool(
+            v["pid"] is not None
+            and v["pid"] <= t["max_steps"]
+            and v["reduction_pct"] is not None
+            and v["reduction_pct"] >= t["min_reduction_pct"]
+        ),
+        seeds=_deterministic,
+        why_not=_pid_origin_why,
+    ),
+    Claim(
+        id="td3_1_untrained",
+        claim="TD3_1 from the untrained start (2.2, 0.1)",
+        paper="750 steps",
+        metric="stage1.td3_1.untrained.gp.settling_step_median",
+        values=lambda r: {
+            **_settling(r, "td3_1", "untrained"),
+            "bound": r.stage1["bound_steps"]["untrained"],
+            "bound_action_range": r.stage1["bound_steps_action_range"]["untrained"],
+        },
+        ours=lambda v, r: f"{steps(v['median'])} (95% CI {_ci(v['ci95'])}), {pct(v['settled'])} of seeds",
+        criterion="every seed settles, median ≤ {max_steps}",
+        thresholds={"max_steps": 1000},
+        held=lambda v, t: bool(v["settled"] == 1 and v["median"] is not None and v["median"] <= t["max_steps"]),
+        seeds=_n1,
+        why_not=_why_settle(750, "1000-step"),
+    ),
+    Claim(
+        id="pid_untrained",
+        claim="PID fails from the untrained start",
+        paper="fails",
+        metric="stage1.pid.untrained.gp.settling_step_median",
+        values=lambda r: {"pid": r.stage1["pid"]["untrained"]["gp"]["settling_step_median"]},
+        ours=lambda v, r: "fails (never settles)" if v["pid"] is None else f"settles at {fmt(v['pid'])}",
+        criterion="PID never settles",
+        held=lambda v, t: v["pid"] is None,
+        seeds=_deterministic,
+        why_not=lambda v, r: f"PID settles at {v['pid']:.0f} steps from the untrained start in our setting.",
+    ),
+    Claim(
+        id="kanayama",
+        claim="(ours) Kanayama tracking law, same limits",
+        paper="not in the paper",
+        metric="stage1.kanayama.origin.gp.settling_step_median",
+        values=lambda r: {s: r.stage1["kanayama"][s]["gp"]["settling_step_median"] for s in ("origin", "untrained")},
+        ours=lambda v, r: f"settles at {fmt(v['origin'])} from (0, 0) and {fmt(v['untrained'])} from (2.2, 0.1)",
+        criterion="—",
+        held=lambda v, t: None,
+        seeds=_deterministic,
+    ),
+    Claim(
+        id="gptd3_reward",
+        claim="TD3_1 + TD3_2 over TD3_1 alone, 4 followers: total reward",
+        paper="+20.93",
+        metric="stage2.improvement.gp.total_reward_delta_median",
+        values=_gptd3_values,
+        ours=lambda v, r: f"{v['median']:+.2f} (95% CI {v['ci95'][0]:+.2f} to {v['ci95'][1]:+.2f})",
+        criterion="the gain's 95% CI is above 0 (its size depends on the reward's units)",
+        held=lambda v, t: bool(v["ci95"][0] > 0),
+        seeds=_paired,
+        why_not=_gptd3_reward_why,
+    ),
+    Claim(
+        id="gptd3_k960",
+        claim="TD3_1 + TD3_2: reward before k = 960",
+        paper="+7 %",
+        metric="stage2.improvement.gp.reward_k960_gain_pct_median",
+        values=_gptd3_values,
+        ours=lambda v, r: (
+            f"{v['k960_median']:+.1f} % (95% CI {v['k960_ci95'][0]:+.1f} to {v['k960_ci95'][1]:+.1f} %);"
+            f" e_c {lower(v['e_c_k960_reduction_pct_median'])} before k = 960, "
+            f"{lower(v['e_c_reduction_pct_median'])} over the episode"
+        ),
+        criterion="median gain ≥ {min_gain_pct} % and its 95% CI above 0",
+        thresholds={"min_gain_pct": 7},
+        held=lambda v, t: bool(v["k960_median"] >= t["min_gain_pct"] and v["k960_ci95"][0] > 0),
+        seeds=_paired,
+        why_not=lambda v, r: (
+            f"TD3_2's correction is at most ±{r.cfg.stage2.action_range:g} rad/s on top of TD3_1's "
+            f"±{r.cfg.stage1.action_range:g}; the measured gain before k = 960 is "
+            f"{v['k960_median']:+.1f} % (95% CI {v['k960_ci95'][0]:+.1f} to "
+            f"{v['k960_ci95'][1]:+.1f} %)."
+        ),
+    ),
+    Claim(
+        id="joint_training",
+        claim="DDPG and TD3 trained directly on the multi-agent task",
+        paper="do not converge (Fig. 5); GPTD3 does",
+        metric="stage2.td3.gp.final_e_d",
+        values=_joint_values,
+        ours=lambda v, r: (
+            f"final slot error: DDPG {v['ddpg_final_e_d']:.3f} m, TD3 {v['td3_final_e_d']:.3f} m, GPTD3 "
+            f"{v['gptd3_final_e_d']:.3f} m; total reward {v['ddpg_reward']:.1f} / {v['td3_reward']:.1f} "
+            f"/ {v['gptd3_reward']:.1f}"
+        ),
+        criterion="DDPG and TD3 end > {tol_m:g} m from the slots, GPTD3 within, and GPTD3 earns the most reward",
+        held=_joint_held,
+        seeds=lambda r: f"{len(r.stage2['baseline_seeds'])} seeds each, GPTD3 {len(r.stage2['seeds'])}",
+        why_not=_joint_why,
+    ),
+    Claim(
+        id="reward_literal",
+        claim="The dual-layer reward (eqs. 14-20) trains TD3_1",
+        paper="yes (it is the paper's reward)",
+        metric="evaluate.stage1_ablations.td3_1_literal.origin.gp.settled_fraction",
+        values=_literal_values,
+        requires="evaluate.stage1_ablations.td3_1_literal",
+        ours=lambda v, r: (
+            f"literal reading: {pct(v['literal_origin'])} / {pct(v['literal_untrained'])} of seeds settle "
+            f"(final error {v['literal_final_error']:.2f} m); with our added dense term: "
+            f"{pct(v['default_origin'])} / {pct(v['default_untrained'])}"
+        ),
+        criterion="the literal reading settles from both starts in every seed",
+        held=lambda v, t: bool(v["literal_origin"] == 1 and v["literal_untrained"] == 1),
+        seeds=lambda r: (
+            f"{len(r.evaluate['seeds']['ablations']['literal_seeds'])} literal seeds, {len(r.stage1['seeds'])} default"
+        ),
+        why_not=_literal_why,
+    ),
+    Claim(
+        id="td3_1_plant",
+        claim="(ours) TD3_1 on the true plant with 3 % sensor noise",
+        paper="not tested",
+        metric="stage1.td3_1.origin.plant.settled_fraction",
+        values=_plant_values,
+        ours=lambda v, r: (
+            f"settles in {pct(v['origin'])} (origin) and {pct(v['untrained'])} (untrained) of runs; "
+            f"median {fmt(v['median_origin'])} / {fmt(v['median_untrained'])} steps"
+        ),
+        criterion="≥ {min_fraction:.0%} of runs settle from both starts",
+        thresholds={"min_fraction": 0.8},
+        held=lambda v, t: bool(v["origin"] >= t["min_fraction"] and v["untrained"] >= t["min_fraction"]),
+        seeds=lambda r: f"{len(r.stage1['seeds'])} seeds × {r.cfg.stage1.eval_plant_episodes} noise runs",
+        why_not=lambda v, r: (
+            f"On the plant TD3_1 settles in {pct(v['origin'])} / {pct(v['untrained'])} of runs ({_dwell(r)})."
+        ),
+    ),
+    Claim(
+        id="gptd3_plant",
+        claim="(ours) TD3_2's compensation on the true plant",
+        paper="not tested",
+        metric="stage2.improvement.plant.e_c_reduction_pct_median",
+        values=_gptd3_plant_values,
+        requires="stage2.improvement.plant",
+        ours=lambda v, r: (
+            f"e_c {lower(v['median'])} (95% CI of the reduction {v['ci95'][0]:+.1f} to "
+            f"{v['ci95'][1]:+.1f} %); total reward {v['reward_delta']:+.2f}"
+        ),
+        criterion="the e_c reduction's 95% CI is above 0",
+        held=lambda v, t: bool(v["ci95"][0] > 0),
+        seeds=lambda r: f"{len(r.stage2['seeds'])} seeds × {r.cfg.stage2.eval_plant_episodes} noise runs, paired",
+        why_not=lambda v, r: (
+            f"On the plant the e_c reduction is {v['median']:+.1f} % with a 95% CI of "
+            f"{v['ci95'][0]:+.1f} to {v['ci95'][1]:+.1f} %."
+        ),
+    ),
+]
+"""Every claim of the paper we compare with, and ours, in report order."""
+
+PAPER_CLAIMS = (
+    "gp_mse",
+    "td3_1_origin",
+    "pid_origin",
+    "td3_1_untrained",
+    "pid_untrained",
+    "gptd3_reward",
+    "gptd3_k960",
+    "joint_training",
+    "reward_literal",
+)
+"""The ids of the paper's own claims (every committed run must report each)."""

@@ -1,0 +1,87 @@
+"""Generalisation: every compared stage-1 controller from a grid of start poses around each leader path
+(GP backend), in parallel over (path, start) tasks."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from gptd3 import gp as gp_mod
+from gptd3.config import Config
+from gptd3.control import build_controllers
+from gptd3.evaluation import tracking
+from gptd3.evaluation.metrics import median_or_none, settled_fraction
+from gptd3.evaluation.parallel import pmap, worker_cached
+from gptd3.paths import Paths
+
+
+def grid_starts(cfg: Config) -> list[tuple[float, float, float]]:
+    """The start-pose grid: n x n positions, each with every listed heading."""
+    g = cfg.evaluate.grid
+    xs = np.linspace(*g.x_m, g.n)
+    ys = np.linspace(*g.y_m, g.n)
+    return [(float(x), float(y), float(h)) for y in ys for x in xs for h in g.headings_rad]
+
+
+def compared(cfg: Config, root: str) -> tuple[gp_mod.FastGPPredictor, dict]:
+    """The GP predictor and the compared controllers (baselines and learned families), once per process."""
+
+    def build():
+        paths = Paths(root)
+        predictor = gp_mod.FastGPPredictor(gp_mod.load_models(paths.gp_models))
+        return predictor, build_controllers(cfg, paths)
+
+    return worker_cached(("compared", root), build)
+
+
+def _grid_task(cfg: Config, root: str, path_name: str, start: tuple) -> list[dict]:
+    predictor, ctrls = compared(cfg, root)
+    rows = tracking.evaluate(cfg, ctrls, predictor, starts=[start], backends=("gp",), path=path_name, keep_traces=False)
+    for r in rows:
+        r.pop("trace")
+        r["path"] = path_name
+        r["start"] = list(start)
+    return rows
+
+
+def grid_summary(cfg: Config, rows: list[dict]) -> dict:
+    """Per family: settled fraction and median settling over the grid, and the settled fraction of each
+    grid cell (over headings and seeds)."""
+    g = cfg.evaluate.grid
+    xs, ys = np.linspace(*g.x_m, g.n), np.linspace(*g.y_m, g.n)
+    out: dict = {}
+    for fam in dict.fromkeys(r["family"] for r in rows):
+        sel = [r for r in rows if r["family"] == fam]
+        steps = [r["settling_step"] for r in sel]
+        cells = np.zeros((g.n, g.n))
+        for iy, y in enumerate(ys):
+            for ix, x in enumerate(xs):
+                here = [
+                    r["settling_step"] is not None
+                    for r in sel
+                    if np.isclose(r["start"][0], x) and np.isclose(r["start"][1], y)
+                ]
+                cells[iy, ix] = float(np.mean(here))
+        out[fam] = {
+            "settled_fraction": settled_fraction(steps),
+            "settling_step_median": median_or_none(steps),
+            "n_runs": len(steps),
+            "grid_settled_fraction": cells.round(4).tolist(),
+        }
+    return out
+
+
+def generalisation(cfg: Config, paths: Paths) -> dict:
+    """``evaluate.json``'s ``generalisation`` section: the grid and, per path and family, its summary."""
+    starts = grid_starts(cfg)
+    ev = cfg.evaluate
+    tasks = [(cfg, str(paths.root), p, s) for p in ev.paths for s in starts]
+    rows = [r for chunk in pmap(_grid_task, tasks, ev.workers, desc="start grid") for r in chunk]
+    g = ev.grid
+    meta = {
+        "x_m": list(g.x_m),
+        "y_m": list(g.y_m),
+        "n": g.n,
+        "headings_rad": list(g.headings_rad),
+        "n_starts": len(starts),
+    }
+    return {"grid": meta, "paths": {p: grid_summary(cfg, [r for r in rows if r["path"] == p]) for p in ev.paths}}

@@ -1,0 +1,97 @@
+"""Robustness on the true plant: sensor noise, actuator gain loss, actuator-map mismatch and their
+hardest combination, for the stage-1 controllers and the stage-2 methods (parallel over conditions)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+from gptd3.config import Config
+from gptd3.evaluation import formation, tracking
+from gptd3.evaluation.generalisation import compared
+from gptd3.evaluation.parallel import pmap, worker_cached
+from gptd3.formation import FormationRun
+from gptd3.paths import Paths
+
+HARDEST = "hardest"
+TRACKING_KEYS = ("settled_fraction", "settling_step_median", "iae_median", "final_error_median")
+FORMATION_KEYS = ("total_reward_median", "mean_e_d", "mean_e_c", "final_e_d")
+IMPROVEMENT_KEYS = (
+    "e_c_reduction_pct_median",
+    "e_c_reduction_pct_ci95",
+    "total_reward_delta_median",
+    "total_reward_delta_ci95",
+)
+
+
+def conditions(cfg: Config) -> list[tuple[str, str, dict]]:
+    """(sweep, label, true-plant overrides) for every robustness condition."""
+    rb = cfg.evaluate.robustness
+    out = [("noise", f"{f:g}", {"speed_noise_frac": f}) for f in rb.noise_fracs]
+    out += [("gain", f"{g:g}", {"gain_scale": g}) for g in rb.gain_scales]
+    out += [
+        ("mismatch", "swapped", {"mismatch": True}),
+        (
+            HARDEST,
+            HARDEST,
+            {"speed_noise_frac": rb.hardest_noise_frac, "gain_scale": rb.hardest_gain_scale, "mismatch": True},
+        ),
+    ]
+    return out
+
+
+def plant_kw(cfg: Config, over: dict, names: Sequence[str]) -> dict:
+    """Condition overrides -> :class:`~gptd3.plant.TruePlant` keyword arguments for robots ``names``."""
+    kw = {k: v for k, v in over.items() if k != "mismatch"}
+    if over.get("mismatch"):
+        kw["actuators_of"] = [cfg.evaluate.robustness.mismatch[n] for n in names]
+    return kw
+
+
+def _tracking_task(cfg: Config, root: str, sweep: str, label: str, over: dict) -> tuple:
+    predictor, ctrls = compared(cfg, root)
+    hardest = sweep == HARDEST
+    rows = tracking.evaluate(
+        cfg,
+        ctrls,
+        predictor,
+        backends=("plant",),
+        plant_kw=plant_kw(cfg, over, [cfg.stage1.eval_robot]),
+        keep_traces=hardest,
+    )
+    summ = tracking.summarise(rows)
+    entry = {fam: {s: {k: d["plant"][k] for k in TRACKING_KEYS} for s, d in per.items()} for fam, per in summ.items()}
+    return sweep, label, entry, rows if hardest else []
+
+
+def _formation_task(cfg: Config, root: str, runs: list[FormationRun], sweep: str, label: str, over: dict) -> tuple:
+    worker_cached("threads", lambda: None)  # one torch thread per worker
+    hardest = sweep == HARDEST
+    kw = plant_kw(cfg, over, list(cfg.formation.slots_m))
+    rows = formation.evaluate(cfg, Paths(root), runs, backends=("plant",), plant_kw=kw, keep_traces=hardest)
+    summ = formation.summarise(rows)
+    entry = {m: {k: summ[m]["plant"][k] for k in FORMATION_KEYS} for m in dict.fromkeys(r.method for r in runs)}
+    if "plant" in summ["improvement"]:
+        entry["improvement"] = {k: summ["improvement"]["plant"][k] for k in IMPROVEMENT_KEYS}
+    return sweep, label, entry, rows if hardest else []
+
+
+def _sweep(fn, tasks: list[tuple], workers: int, desc: str) -> tuple[dict, list[dict]]:
+    out: dict = {}
+    hardest_rows: list = []
+    for sweep, label, entry, rows in pmap(fn, tasks, workers, desc=desc):
+        out.setdefault(sweep, {})[label] = entry
+        hardest_rows += rows
+    return out, hardest_rows
+
+
+def tracking_robustness(cfg: Config, paths: Paths) -> tuple[dict, list[dict]]:
+    """Stage-1 controllers from both starts on the plant under every condition; also the episodes (with
+    traces) of the hardest case."""
+    tasks = [(cfg, str(paths.root), *c) for c in conditions(cfg)]
+    return _sweep(_tracking_task, tasks, cfg.evaluate.workers, "stage-1 robustness")
+
+
+def formation_robustness(cfg: Config, paths: Paths, runs: list[FormationRun]) -> tuple[dict, list[dict]]:
+    """Formation runs on the plant under every condition; also the episodes of the hardest case."""
+    tasks = [(cfg, str(paths.root), runs, *c) for c in conditions(cfg)]
+    return _sweep(_formation_task, tasks, cfg.evaluate.workers, "stage-2 robustness")

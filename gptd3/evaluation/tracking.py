@@ -1,0 +1,144 @@
+"""Stage-1 evaluation: rollouts of tracking controllers, per-episode metrics and their summaries.
+
+Deterministic backends (``gp``, ``nominal``) run one episode per (controller, start); the noisy plant
+runs ``stage1.eval_plant_episodes`` noise realisations with seeds 1000, 1001, ..., the same for every
+controller, so controllers are compared on the same noise.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from gptd3.config import Config, ScenarioConfig
+from gptd3.control import Controller
+from gptd3.envs.dynamics import make_dynamics
+from gptd3.envs.tracking import TrackingEnv
+from gptd3.evaluation.metrics import iae, median_or_none, rmse_after, settled_fraction, settling_step
+from gptd3.gp import FastGPPredictor
+
+BACKENDS = ("gp", "plant")
+STARTS = ("origin", "untrained")
+NOISE_SEED = 1000
+
+
+@dataclass
+class Episode:
+    """One evaluated episode: the trace arrays (see :class:`~gptd3.envs.tracking.Trace`) and its return."""
+
+    arrays: dict[str, np.ndarray]
+    total_reward: float
+
+
+def rollout(env: TrackingEnv, controller: Controller, seed: int, options: dict | None = None) -> Episode:
+    """Run one episode of a recording ``TrackingEnv`` under ``controller``."""
+    controller.reset()
+    obs, info = env.reset(seed=seed, options=options)
+    total, done = 0.0, False
+    while not done:
+        obs, r, terminated, truncated, info = env.step(controller.act(obs, info))
+        total += float(r)
+        done = terminated or truncated
+    return Episode(env.trace.arrays(), total)
+
+
+def episode_metrics(ep: Episode, sc: ScenarioConfig) -> dict[str, float | int | None]:
+    """Stage-1 metrics of one episode: settling (with and without the dwell), IAE, RMSE after settling,
+    return and final error."""
+    e = ep.arrays["e_d"]
+    k = settling_step(e, sc.settle_tol_m, sc.settle_dwell_steps)
+    return {
+        "settling_step": k,
+        "settling_step_no_dwell": settling_step(e, sc.settle_tol_m),
+        "iae": iae(e, sc.dt_s),
+        "rmse": rmse_after(e, k),
+        "reward": ep.total_reward,
+        "final_error": float(e[-1]),
+    }
+
+
+def evaluate(
+    cfg: Config,
+    controllers: dict[str, dict[str, Controller]],
+    predictor: FastGPPredictor | None,
+    starts: Sequence[str | tuple] = STARTS,
+    backends: Sequence[str] = BACKENDS,
+    path: str | None = None,
+    plant_kw: dict | None = None,
+    keep_traces: bool = True,
+) -> list[dict]:
+    """Every controller from every start on every backend, on ``stage1.eval_robot``.
+
+    Args:
+        controllers: ``{family: {run name: controller}}`` (see :func:`gptd3.control.build_controllers`).
+        predictor: The fitted GPs (needed by the ``gp`` backend).
+        starts: Names of ``scenario.starts`` or explicit ``(x, y, theta)`` poses.
+        path: Leader path (default ``scenario.path``).
+        plant_kw: Overrides of the true plant (robustness conditions).
+        keep_traces: Keep each episode's trace arrays in its row.
+
+    Returns:
+        One row per episode: family, controller, start, backend, episode, metrics, trace.
+    """
+    robot = cfg.stage1.eval_robot
+    rows = []
+    for backend in backends:
+        dyn = make_dynamics(backend, cfg, [robot], predictor, **(plant_kw or {}))
+        n_eps = cfg.stage1.eval_plant_episodes if backend == "plant" else 1
+        for start in starts:
+            pose = cfg.scenario.starts[start] if isinstance(start, str) else start
+            env = TrackingEnv(cfg, dyn, [robot], path=path, start=pose, record=True)
+            for family, runs in controllers.items():
+                for name, ctrl in runs.items():
+                    for ep in range(n_eps):
+                        episode = rollout(env, ctrl, seed=NOISE_SEED + ep)
+                        rows.append(
+                            {
+                                "family": family,
+                                "controller": name,
+                                "start": start,
+                                "backend": backend,
+                                "episode": ep,
+                                **episode_metrics(episode, cfg.scenario),
+                                "trace": episode.arrays if keep_traces else None,
+                            }
+                        )
+    return rows
+
+
+def _steps(values) -> list[int | None]:
+    return [None if v is None else int(v) for v in values]
+
+
+def summary_of(rows: list[dict]) -> dict:
+    """Statistics over a group of episode rows (one family, start and backend)."""
+    steps = _steps(r["settling_step"] for r in rows)
+    old = _steps(r["settling_step_no_dwell"] for r in rows)
+    return {
+        "settling_step_median": median_or_none(steps),
+        "settled_fraction": settled_fraction(steps),
+        "settling_steps": steps,
+        "iae_median": float(np.median([r["iae"] for r in rows])),
+        "rmse_median": median_or_none([r["rmse"] for r in rows]),
+        "reward_median": float(np.median([r["reward"] for r in rows])),
+        "final_error_median": float(np.median([r["final_error"] for r in rows])),
+        "runs": [str(r["controller"]) for r in rows],
+        "no_dwell": {
+            "settling_step_median": median_or_none(old),
+            "settled_fraction": settled_fraction(old),
+            "settling_steps": old,
+        },
+    }
+
+
+def summarise(rows: list[dict]) -> dict:
+    """``{family: {start: {backend: summary}}}`` in the shape of ``stage1.json`` (see :func:`summary_of`)."""
+    groups: dict = {}
+    for r in rows:
+        groups.setdefault(r["family"], {}).setdefault(r["start"], {}).setdefault(r["backend"], []).append(r)
+    return {
+        fam: {start: {b: summary_of(rs) for b, rs in per_b.items()} for start, per_b in per.items()}
+        for fam, per in groups.items()
+    }

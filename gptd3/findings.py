@@ -1,0 +1,168 @@
+"""The report's findings beyond the paper: sentences built from one run's metrics.
+
+Each function returns one bullet (or nothing, when the metrics it needs are absent). Whatever a sentence
+concludes is chosen by the numbers: a comparison is worded by its sign, a conclusion appears only when
+the condition it states holds.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from gptd3.claims import Run, pct, steps
+
+STARTS = ("origin", "untrained")
+
+
+def _both(d: dict) -> str:
+    return f"{pct(d['origin']['settled_fraction'])} / {pct(d['untrained']['settled_fraction'])}"
+
+
+def kanayama_vs_td3_1(run: Run) -> str:
+    s1 = run.stage1
+    if not {"td3_1", "kanayama", "pid"} <= set(s1["families"]):
+        return ""
+    t, k, p = s1["td3_1"], s1["kanayama"], s1["pid"]
+    out = (
+        "* **Kanayama vs TD3_1 (GP models).** From (0, 0) TD3_1 settles at "
+        f"{steps(t['origin']['gp']['settling_step_median'])} (median), Kanayama at "
+        f"{steps(k['origin']['gp']['settling_step_median'])}; from (2.2, 0.1) TD3_1 at "
+        f"{steps(t['untrained']['gp']['settling_step_median'])}, Kanayama at "
+        f"{steps(k['untrained']['gp']['settling_step_median'])}. Integrated error from (0, 0): TD3_1 "
+        f"{t['origin']['gp']['iae_median']:.2f} m·s, Kanayama {k['origin']['gp']['iae_median']:.2f} m·s."
+    )
+    if all(k[s]["gp"]["settled_fraction"] == 1 and p[s]["gp"]["settled_fraction"] == 0 for s in STARTS):
+        out += (
+            " A tracking law that knows the reference's speed and turn rate settles from both starts, the "
+            "paper's PID from neither."
+        )
+    return out
+
+
+def _slower(gp_trained: dict, nominal: dict) -> str:
+    ratios = []
+    for s in STARTS:
+        a, b = gp_trained[s]["plant"], nominal[s]["plant"]
+        if a["settled_fraction"] < 1 or b["settled_fraction"] < 1:
+            return ""
+        ratios.append(b["settling_step_median"] / a["settling_step_median"])
+    word = "more" if min(ratios) > 1 else ("fewer" if max(ratios) < 1 else "about as many")
+    return (
+        f" Both always settle; the nominal-model policy needs {ratios[0]:.1f}× / {ratios[1]:.1f}× as many "
+        f"steps ({word} than the GP-trained one)."
+    )
+
+
+def value_of_gp(run: Run) -> str:
+    ab = run.evaluate["stage1_ablations"]
+    if "td3_1_nominal" not in ab:
+        return ""
+    n, g = ab["td3_1_nominal"], ab["td3_1"]
+
+    def med(d):
+        return " / ".join(steps(d[s]["plant"]["settling_step_median"]) for s in STARTS)
+
+    return (
+        "* **The value of the GP model.** On the true plant, TD3_1 trained in the GP models settles in "
+        f"{pct(g['origin']['plant']['settled_fraction'])} / {pct(g['untrained']['plant']['settled_fraction'])} of runs "
+        f"(median {med(g)}); trained in the nominal kinematic model it settles in "
+        f"{pct(n['origin']['plant']['settled_fraction'])} / {pct(n['untrained']['plant']['settled_fraction'])} "
+        f"(median {med(n)}), from (0, 0) / (2.2, 0.1)." + _slower(g, n)
+    )
+
+
+def residual_finding(w: dict, wo: dict) -> str:
+    """TD3_2 with vs without the TD3_1 action in its input, paired on the seeds both were trained with."""
+    common = [s for s in wo["seeds"] if s in w["seeds"]]
+    w_c = [w["e_c_reduction_pct"][w["seeds"].index(s)] for s in common]
+    wo_c = [wo["e_c_reduction_pct"][wo["seeds"].index(s)] for s in common]
+    diffs = [a - b for a, b in zip(w_c, wo_c, strict=True)]
+    if all(d > 0 for d in diffs):
+        verdict = ": with the action input TD3_2 does better on every seed."
+    elif all(d < 0 for d in diffs):
+        verdict = ": without the action input TD3_2 does better on every seed."
+    else:
+        verdict = f": the sign changes between seeds, so {len(common)} seeds do not settle the question."
+    return (
+        "* **Does TD3_2 need the TD3_1 action?** On the seeds both variants were trained with "
+        f"({', '.join(str(s) for s in common)}), TD3_2 lowers e_c in the GP models by a median "
+        f"{float(np.median(w_c)):.1f} % with the TD3_1 action in its input and {float(np.median(wo_c)):.1f} % without "
+        f"it (paired differences {', '.join(f'{d:+.1f}' for d in diffs)} percentage points)" + verdict
+    )
+
+
+def classical_formation(run: Run) -> str:
+    s2 = run.stage2
+    if not {"classical", "gptd3", "td3"} <= set(s2["methods"]):
+        return ""
+    c, g, t3 = (s2[m]["gp"] for m in ("classical", "gptd3", "td3"))
+    out = (
+        "* **A classical formation law (ours: Kanayama on each slot, slot targets nudged by a consensus term).** "
+        f"In the GP models it earns a total reward of {c['total_reward_median']:.2f} against GPTD3's "
+        f"{g['total_reward_median']:.2f} (TD3 from scratch {t3['total_reward_median']:.2f}), ends "
+        f"{c['final_e_d']:.3f} m from its slots (GPTD3 {g['final_e_d']:.3f} m) and keeps a mean formation error "
+        f"e_c of {c['mean_e_c']:.3f} m (GPTD3 {g['mean_e_c']:.3f} m)."
+    )
+    if c["total_reward_median"] >= g["total_reward_median"] and c["mean_e_c"] > g["mean_e_c"]:
+        out += (
+            " On the paper's own reward the hand-written law does at least as well as the learned compensation, "
+            "while GPTD3 keeps the formation's shape better on the way to the slots."
+        )
+    return out
+
+
+def generalisation(run: Run) -> str:
+    gen = run.evaluate["generalisation"]["paths"]
+    parts = [
+        f"{p}: " + ", ".join(f"{fam} {pct(d['settled_fraction'])}" for fam, d in per.items()) for p, per in gen.items()
+    ]
+    return (
+        "* **Generalisation** (settled fraction over the start grid; the learned families trained on the "
+        f"`{run.cfg.scenario.path}` path only): " + "; ".join(parts) + "."
+    )
+
+
+def robustness(run: Run) -> str:
+    rob = run.evaluate["robustness"]
+    s1 = rob["stage1"]
+    worst = f"{min(rob['conditions']['gain_scales']):g}"
+    g7, hh = s1["gain"][worst], s1["hardest"]["hardest"]
+    fams = list(g7)
+
+    def noise_range(fam: str) -> str:
+        vals = [v[fam][s]["settled_fraction"] for v in s1["noise"].values() for s in STARTS]
+        return f"{pct(min(vals))}–{pct(max(vals))}"
+
+    return (
+        f"* **Robustness** (origin / untrained). With wheel gain × {worst}: "
+        + ", ".join(f"{f} {_both(g7[f])}" for f in fams)
+        + "; in the hardest case: "
+        + ", ".join(f"{f} {_both(hh[f])}" for f in fams)
+        + ". Settled fraction over the noise sweep: "
+        + ", ".join(f"{f} {noise_range(f)}" for f in fams)
+        + "."
+    )
+
+
+def hardest_formation(run: Run) -> str:
+    imp = run.evaluate["robustness"]["stage2"]["hardest"]["hardest"].get("improvement")
+    if not imp:
+        return ""
+    change = -imp["e_c_reduction_pct_median"]
+    return f"* **TD3_2 under the hardest plant** changes e_c by {change:+.1f} % relative to TD3_1 alone."
+
+
+def findings(run: Run) -> str:
+    """Every finding bullet of the report, in order."""
+    res = run.evaluate["residual"]
+    w, wo = res["with_action"].get("gp"), res["without_action"].get("gp")
+    items = [
+        kanayama_vs_td3_1(run),
+        value_of_gp(run),
+        residual_finding(w, wo) if w and wo else "",
+        classical_formation(run),
+        generalisation(run),
+        robustness(run),
+        hardest_formation(run),
+    ]
+    return "\n".join(i for i in items if i)

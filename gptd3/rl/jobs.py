@@ -1,0 +1,123 @@
+"""The training jobs of the pipeline: TD3_1 variants (stage 1) and the formation learners (stage 2).
+
+Each job's ``settings`` are the whole of every config section its stage reads, less the fields that only
+select or evaluate jobs (:func:`gptd3.config.training_settings`), plus the content digests of the model
+files it builds on; with the training code's source they make the checkpoint fingerprint.
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Sequence
+from pathlib import Path
+
+from gptd3.config import Config, training_settings
+from gptd3.envs.tracking import make_tracking_env, validation_return
+from gptd3.paths import Paths
+from gptd3.rl.adapters import make_formation_vec
+from gptd3.rl.policies import DualPathTD3Policy
+from gptd3.rl.train import TrainJob, content_digest
+
+TRACKING_SECTIONS = ("robot", "scenario", "stage1")
+FORMATION_SECTIONS = ("robot", "scenario", "stage1", "formation", "stage2")
+
+TRACKING_VARIANTS = {
+    # variant: (backend, reward variant or None for stage1.reward, name prefix)
+    "default": ("gp", None, "td3_1"),
+    "nominal": ("nominal", None, "td3_1_nominal"),
+    "literal": ("gp", "literal", "td3_1_literal"),
+}
+"""TD3_1 variants: the default (in the GP models), and the ablations of stage 05."""
+
+
+def td3_1_path(paths: Paths, seed: int) -> Path:
+    """The exported TD3_1 of a seed (stage 03)."""
+    return paths.stage1_dir / f"td3_1_s{seed}.zip"
+
+
+def tracking_jobs(cfg: Config, paths: Paths, variant: str = "default") -> list[TrainJob]:
+    """One TD3_1 training job per seed of ``variant`` (see :data:`TRACKING_VARIANTS`).
+
+    The default trains in the GP models with ``stage1.reward`` on ``stage1.seeds`` into ``models/stage1``;
+    ``nominal`` trains in the nominal kinematic model and ``literal`` with the literal reward reading, on
+    the ablation seeds, into ``models/ablations``.
+    """
+    s1 = cfg.stage1
+    backend, reward_variant, prefix = TRACKING_VARIANTS[variant]
+    reward = None if reward_variant is None else s1.reward.model_copy(update={"variant": reward_variant})
+    seeds = s1.seeds if variant == "default" else getattr(cfg.evaluate.ablations, f"{variant}_seeds")
+    out_dir = paths.stage1_dir if variant == "default" else paths.ablation_dir
+    gp_path = str(paths.gp_models) if backend == "gp" else None
+    robots = tuple(s1.train_robots)
+    factory = functools.partial(make_tracking_env, cfg, gp_path, backend, robots, reward)
+    val = functools.partial(validation_return, cfg, gp_path, backend, robots, reward)
+    settings = training_settings(cfg, TRACKING_SECTIONS)
+    if backend == "gp":
+        settings["gp_models"] = content_digest(paths.gp_models)
+    return [
+        TrainJob(
+            name=f"{prefix}_s{seed}",
+            algo="td3",
+            seed=seed,
+            total_steps=s1.total_steps,
+            checkpoint_every=s1.checkpoint_every,
+            env_factory=factory,
+            policy=DualPathTD3Policy,
+            hp=s1.td3,
+            out_dir=out_dir,
+            ckpt_dir=paths.checkpoints,
+            settings=settings,
+            validate=val if s1.validation_episodes > 0 else None,
+        )
+        for seed in seeds
+    ]
+
+
+FORMATION_LEARNERS = {
+    # method: (algo, adapter mode, builds on TD3_1, name prefix)
+    "gptd3": ("td3", "compensation", True, "td3_2"),
+    "gptd3_no_action": ("td3", "compensation_no_action", True, "td3_2_noact"),
+    "ddpg": ("ddpg", "direct", False, "ddpg"),
+    "td3": ("td3", "direct", False, "td3"),
+}
+"""How each learned formation method is trained (see :mod:`gptd3.rl.adapters` for the modes)."""
+
+
+def formation_jobs(cfg: Config, paths: Paths, method: str, seeds: Sequence[int] | None = None) -> list[TrainJob]:
+    """The training jobs of a learned formation method, one per seed.
+
+    ``gptd3`` (TD3_2 on the frozen TD3_1 of the same seed) runs on ``stage2.seeds``, the from-scratch
+    ``ddpg`` and ``td3`` on ``stage2.baseline_seeds`` and the ablation ``gptd3_no_action`` on
+    ``evaluate.ablations.no_action_seeds``, unless ``seeds`` says otherwise.
+    """
+    s2 = cfg.stage2
+    algo, mode, on_td3_1, prefix = FORMATION_LEARNERS[method]
+    if seeds is None:
+        seeds = {"gptd3": s2.seeds, "gptd3_no_action": cfg.evaluate.ablations.no_action_seeds}.get(
+            method, s2.baseline_seeds
+        )
+    n = len(cfg.formation.slots_m)  # SB3 counts transitions: every formation step gives one per follower
+    settings = training_settings(cfg, FORMATION_SECTIONS) | {"gp_models": content_digest(paths.gp_models)}
+    jobs = []
+    for seed in seeds:
+        t1 = td3_1_path(paths, seed) if on_td3_1 else None
+        if t1 is not None and not t1.is_file():
+            raise FileNotFoundError(paths.missing(t1, "train_stage1", f"TD3_1 of seed {seed}"))
+        jobs.append(
+            TrainJob(
+                name=f"{prefix}_s{seed}",
+                algo=algo,
+                seed=seed,
+                total_steps=s2.total_steps * n,
+                checkpoint_every=s2.checkpoint_every * n,
+                env_factory=functools.partial(
+                    make_formation_vec, cfg, str(paths.gp_models), "gp", mode, str(t1) if t1 else None
+                ),
+                policy="MlpPolicy",
+                hp=s2.td3,
+                out_dir=paths.ablation_dir if method == "gptd3_no_action" else paths.stage2_dir,
+                ckpt_dir=paths.checkpoints,
+                settings=settings | ({"td3_1": content_digest(t1)} if t1 else {}),
+            )
+        )
+    return jobs

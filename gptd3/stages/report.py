@@ -1,0 +1,37 @@
+"""Stage 06 ``report``: the claims table, ``reports/REPORT.md``, the README's results section and the
+stage wall times, rendered from the metrics of stages 01-05 (seconds, no training or evaluation)."""
+
+from __future__ import annotations
+
+import pandas as pd
+
+from gptd3.claims import Run, judge_all
+from gptd3.config import Config
+from gptd3.io import atomic_path, write_json
+from gptd3.paths import Paths
+from gptd3.report import render_report, render_results, stage_timings
+from gptd3.stages.common import StageResult
+
+METRICS = ("data", "gp", "stage1", "stage2", "evaluate")
+
+
+def load_run(cfg: Config, paths: Paths) -> Run:
+    """The metrics of stages 01-05 in ``paths`` with the configuration they were run with."""
+    return Run(**{name: paths.read_metric(name) for name in METRICS}, cfg=cfg)
+
+
+def run(cfg: Config, paths: Paths) -> StageResult:
+    """Judge every claim, write claims.json, timings.json, REPORT.md and results.md."""
+    r = load_run(cfg, paths)
+    claims = judge_all(r)
+    timings = stage_timings(r)
+    write_json(paths.metric("claims"), {"profile": cfg.profile, "claims": claims})
+    write_json(paths.metric("timings"), timings)
+    for target, text in (
+        (paths.reports / "REPORT.md", render_report(r, claims, timings)),
+        (paths.reports / "results.md", render_results(r, claims, timings)),
+    ):
+        with atomic_path(target) as tmp:
+            tmp.write_text(text)
+    table = pd.DataFrame([{k: c[k] for k in ("claim", "paper", "ours", "held", "seeds")} for c in claims])
+    return StageResult({"claims": claims, "timings": timings}, {"claims": table}, {}, 0.0)
