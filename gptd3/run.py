@@ -62,6 +62,7 @@ def run_stage(stage: str, params: str = "params.yaml", profile: str = "auto", ro
                 kernel_name="python3",
                 progress_bar=False,
                 cwd=str(Path.cwd()),
+                extra_arguments=["--IPKernelApp.log_level=ERROR"],  # no kernel start-up chatter in the terminal
             )
         except pm.PapermillExecutionError as exc:
             stop.set()
