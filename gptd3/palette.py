@@ -28,7 +28,7 @@ COLORS: dict[str, str] = {
     # formation methods
     "gptd3": "#d62728",
     "gptd3_no_action": "#e377c2",
-    "ddpg": "#8c564b",
+    "ddpg": "#c49c94",
     "td3": "#f7b6d2",
     "classical": "#aaaaaa",
 }

@@ -3,26 +3,34 @@
 Open a file with ``rerun reports/recordings/<file>.rrd`` (rerun-sdk 0.41; ``.rrd`` files are not
 compatible across Rerun versions, so the SDK is pinned exactly).
 
+What a reviewer sees: top-down views of the floor in metres, x to the right and y up as in the report's
+figures, with a 0.1 m grid and a 1 m scale bar; each robot as a disc of its true size (the Khepera's 55 mm)
+with a heading arrow; paths and formation links thick enough to see at the default zoom; one colour per
+controller family or formation method, with its seeds (or followers) as shades of it; no labels over
+the robots (the view titles and plot legends name the runs); at most six views per tab; error plots,
+one per scenario, that open on the whole episode.
+
 Entity-path schema::
 
-    world/leader                  leader pose on the "step" timeline (point + heading arrow)
-    world/leader/path             the whole leader path (static line strip)
-    world/<run>/<robot>           a robot's pose over time (point + heading arrow)
-    world/<run>/<robot>/path      its whole path (static line strip)
-    world/<run>/<robot>/target    its target point over time (the leader in stage 1, its slot in stage 2)
+    world/scale                   the 1 m scale bar (static)
+    world/leader                  the leader's body over time (disc), with world/leader/heading, /path
+    world/<run>/<robot>           a robot's body over time, with <robot>/heading and its whole <robot>/path
+    world/<run>/<robot>/target    its slot target over time (stage 2)
     world/<run>/links             formation links between followers (stage 2)
-    metrics/<run>/<robot>/<name>  scalar series (error, reward, ...) on the "step" timeline
+    metrics/<plot>/<series>       scalar series on the "step" timeline, one plot per origin
 
-``<run>`` groups one evaluated episode, e.g. ``origin/gp/td3_1_s0``. Time is the physics step k on the
-``step`` sequence timeline. Whole trajectories are sent with ``send_columns`` (one call per entity and
-component group), the static scene is logged once, and a blueprint (2-D views + time series) is
-saved in the file.
+``<run>`` groups one evaluated scenario, e.g. ``origin/gp``. Time is the physics step k on the ``step``
+sequence timeline. Whole trajectories are sent with ``send_columns``, the static scene is logged once,
+and a blueprint is saved in the file. :func:`check_recording` reads a file back and lists what is wrong
+with it (a test runs it on every recording the pipeline writes).
 """
 
 from __future__ import annotations
 
 import uuid
+from collections import Counter
 from collections.abc import Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -35,6 +43,26 @@ from gptd3.io import atomic_path
 TIMELINE = "step"
 RECORD_STRIDE_DEFAULT = 5
 """Physics steps between recorded samples (20 Hz at dt = 0.01 s): smooth to watch, small to share."""
+BODY_RADIUS_M = 0.0275
+"""Khepera I body radius (55 mm across)."""
+BODY_HEIGHT_M = 0.03
+PATH_RADIUS_M = 0.003
+GRID_SPACING_M = 0.1
+MAX_VIEWS_PER_TAB = 6
+
+
+def color(name: str, alpha: int = 255) -> tuple[int, int, int, int]:
+    """Rerun colour of a family, method or robot (from :mod:`gptd3.palette`)."""
+    return (*palette.rgb(palette.color_of(name)), alpha)
+
+
+def _rgba(hex_color: str, alpha: int = 255) -> tuple[int, int, int, int]:
+    return (*palette.rgb(hex_color), alpha)
+
+
+def _xyz(xy: np.ndarray, z: float = 0.0) -> np.ndarray:
+    xy = np.asarray(xy, dtype=np.float32)
+    return np.concatenate([xy[..., :2], np.full((*xy.shape[:-1], 1), z, dtype=np.float32)], axis=-1)
 
 
 class Recording:
@@ -58,6 +86,7 @@ class Recording:
             self._tmp = self._atomic.__enter__()
             self.rec.save(self._tmp)
         self.rec.send_recording_name(name)
+        self.logged: set[str] = set()
 
     def __enter__(self) -> Recording:
         return self
@@ -76,117 +105,208 @@ class Recording:
         else:
             self._atomic.__exit__(RuntimeError, RuntimeError("recording aborted"), None)
 
+    def _claim(self, entity: str) -> None:
+        if entity in self.logged:
+            raise ValueError(f"{entity}: logged twice in one recording")
+        self.logged.add(entity)
+
     # ------------------------------------------------------------------ static scene
-    def path_strip(self, entity: str, xy: np.ndarray, color, radius: float = 0.004) -> None:
-        """A whole path as one static line strip."""
+    def trail(self, entity: str, xy: np.ndarray, rgba, radius: float = PATH_RADIUS_M) -> None:
+        """A whole path as one static line strip on the floor."""
+        self._claim(entity)
+        self.rec.log(entity, rr.LineStrips3D([_xyz(xy, 0.001)], colors=[rgba], radii=radius), static=True)
+
+    def scale_bar(self, origin_xy: tuple[float, float], length_m: float = 1.0) -> None:
+        """A labelled bar of ``length_m`` metres at ``origin_xy`` (``world/scale``)."""
+        self._claim("world/scale")
+        x, y = origin_xy
+        ticks = [[[x + d, y - 0.03, 0.0], [x + d, y + 0.03, 0.0]] for d in (0.0, length_m)]
         self.rec.log(
-            entity, rr.LineStrips2D([np.asarray(xy, dtype=np.float32)], colors=[color], radii=radius), static=True
+            "world/scale",
+            rr.LineStrips3D(
+                [[[x, y, 0.0], [x + length_m, y, 0.0]], *ticks],
+                colors=[(230, 230, 230)],
+                radii=0.004,
+                labels=[f"{length_m:g} m", "", ""],
+                show_labels=True,
+            ),
+            static=True,
         )
 
     # ------------------------------------------------------------------ time series
-    def trajectory(
-        self,
-        entity: str,
-        steps: np.ndarray,
-        pose: np.ndarray,
-        color,
-        label: str | None = None,
-        radius: float = 0.012,
-        arrow_m: float = 0.06,
-    ) -> None:
-        """A robot's pose over time: a point and a heading arrow per step, plus its static path.
+    def body(self, entity: str, steps: np.ndarray, pose: np.ndarray, rgba, path: bool = True) -> None:
+        """A robot over time: a disc of the Khepera's size with a heading arrow, and its whole path.
 
         Args:
             entity: ``world/<run>/<robot>``.
             steps: ``(T,)`` physics steps.
-            pose: ``(T, 3)`` or ``(T, 2)`` (no heading arrow then).
+            pose: ``(T, 3)`` poses (x, y, theta).
         """
+        self._claim(entity)
         steps = np.asarray(steps, dtype=np.int64)
         pose = np.asarray(pose, dtype=float)
+        index = [rr.TimeColumn(TIMELINE, sequence=steps)]
         self.rec.log(
             entity,
-            rr.Points2D.from_fields(colors=[color], radii=[radius], labels=[label] if label else None),
+            rr.Cylinders3D.from_fields(
+                lengths=[BODY_HEIGHT_M], radii=[BODY_RADIUS_M], colors=[rgba], fill_mode="solid"
+            ),
             static=True,
         )
-        index = [rr.TimeColumn(TIMELINE, sequence=steps)]
-        self.rec.send_columns(entity, indexes=index, columns=rr.Points2D.columns(positions=pose[:, :2]))
-        if pose.shape[1] > 2:
-            head = arrow_m * np.column_stack([np.cos(pose[:, 2]), np.sin(pose[:, 2])])
-            self.rec.log(f"{entity}/heading", rr.Arrows2D.from_fields(colors=[color], radii=[radius / 4]), static=True)
-            self.rec.send_columns(
-                f"{entity}/heading", indexes=index, columns=rr.Arrows2D.columns(origins=pose[:, :2], vectors=head)
-            )
-        self.path_strip(f"{entity}/path", pose[:, :2], (*color, 110), radius=radius / 5)
+        self.rec.send_columns(
+            entity, indexes=index, columns=rr.Cylinders3D.columns(centers=_xyz(pose, BODY_HEIGHT_M / 2))
+        )
+        head = 1.6 * BODY_RADIUS_M * np.column_stack([np.cos(pose[:, 2]), np.sin(pose[:, 2]), np.zeros(len(pose))])
+        self.rec.log(f"{entity}/heading", rr.Arrows3D.from_fields(colors=[(255, 255, 255)], radii=[0.004]), static=True)
+        self.rec.send_columns(
+            f"{entity}/heading",
+            indexes=index,
+            columns=rr.Arrows3D.columns(origins=_xyz(pose, BODY_HEIGHT_M + 0.002), vectors=head),
+        )
+        if path:
+            self.trail(f"{entity}/path", pose[:, :2], (*rgba[:3], 150))
 
-    def points(self, entity: str, steps: np.ndarray, xy: np.ndarray, color, radius: float = 0.008) -> None:
-        """A moving point without heading (e.g. a target), one per step."""
-        self.rec.log(entity, rr.Points2D.from_fields(colors=[color], radii=[radius]), static=True)
+    def points(self, entity: str, steps: np.ndarray, xy: np.ndarray, rgba, radius: float = 0.01) -> None:
+        """A moving point without heading (e.g. a slot target), one per step."""
+        self._claim(entity)
+        self.rec.log(entity, rr.Points3D.from_fields(colors=[rgba], radii=[radius]), static=True)
         self.rec.send_columns(
             entity,
             indexes=[rr.TimeColumn(TIMELINE, sequence=np.asarray(steps, dtype=np.int64))],
-            columns=rr.Points2D.columns(positions=np.asarray(xy, dtype=float)),
+            columns=rr.Points3D.columns(positions=_xyz(xy, 0.002)),
         )
 
-    def links(self, entity: str, steps: np.ndarray, segments: np.ndarray, color=(90, 90, 90)) -> None:
+    def links(self, entity: str, steps: np.ndarray, segments: np.ndarray, rgba=(150, 150, 160, 170)) -> None:
         """Line segments that change over time, e.g. formation links: ``segments`` is ``(T, S, 2, 2)``."""
+        self._claim(entity)
         steps = np.asarray(steps, dtype=np.int64)
-        segs = np.asarray(segments, dtype=np.float32)
-        self.rec.log(entity, rr.LineStrips2D.from_fields(colors=[color], radii=[0.002]), static=True)
+        segs = _xyz(np.asarray(segments, dtype=np.float32), 0.004)
+        self.rec.log(entity, rr.LineStrips3D.from_fields(colors=[rgba], radii=[0.0025]), static=True)
         n_seg = segs.shape[1]
-        flat = segs.reshape(-1, 2, 2)
         self.rec.send_columns(
             entity,
             indexes=[rr.TimeColumn(TIMELINE, sequence=steps)],
-            columns=rr.LineStrips2D.columns(strips=list(flat)).partition([n_seg] * len(steps)),
+            columns=rr.LineStrips3D.columns(strips=list(segs.reshape(-1, 2, 3))).partition([n_seg] * len(steps)),
         )
 
-    def scalars(self, entity: str, steps: np.ndarray, values: np.ndarray, color, name: str | None = None) -> None:
+    def scalars(self, entity: str, steps: np.ndarray, values: np.ndarray, rgba, name: str, width: float = 1.5) -> None:
         """One scalar series on the ``step`` timeline."""
-        self.rec.log(entity, rr.SeriesLines(colors=[color], names=[name or entity.rsplit("/", 2)[-2]]), static=True)
+        self._claim(entity)
+        self.rec.log(entity, rr.SeriesLines(colors=[rgba], names=[name], widths=[width]), static=True)
         self.rec.send_columns(
             entity,
             indexes=[rr.TimeColumn(TIMELINE, sequence=np.asarray(steps, dtype=np.int64))],
             columns=rr.Scalars.columns(scalars=np.asarray(values, dtype=float)),
         )
 
-    def blueprint(self, world_views: Sequence[tuple[str, Sequence[str]]], series: Sequence[tuple[str, str]]) -> None:
-        """Save the layout: a grid of 2-D views beside a column of time-series views.
+    # ------------------------------------------------------------------ layout
+    def blueprint(self, tabs: Sequence[tuple[str, list[rrb.View]]]) -> None:
+        """Save the layout: one tab per ``(title, views)``.
 
-        Args:
-            world_views: ``(title, [entity-path query, ...])`` per 2-D view.
-            series: ``(title, origin)`` per time-series view.
+        A tab whose views alternate world view, plot (``[view, plot, view, plot, ...]``, see
+        :func:`paired`) shows one row per pair; any other tab shows its views in a grid. A tab holds at
+        most six world views.
         """
-        views2d = [
-            rrb.Spatial2DView(name=title, origin="world", contents=list(contents)) for title, contents in world_views
-        ]
-        ts = [rrb.TimeSeriesView(name=title, origin=origin) for title, origin in series]
-        bp = rrb.Blueprint(
-            rrb.Horizontal(rrb.Grid(*views2d), rrb.Vertical(*ts), column_shares=[3, 2]),
-            collapse_panels=False,
+        containers = []
+        for title, views in tabs:
+            n_world = sum(isinstance(v, rrb.Spatial3DView) for v in views)
+            if n_world > MAX_VIEWS_PER_TAB:
+                raise ValueError(f"tab {title!r}: {n_world} world views, at most {MAX_VIEWS_PER_TAB}")
+            pairs = len(views) % 2 == 0 and all(
+                isinstance(a, rrb.Spatial3DView) and isinstance(b, rrb.TimeSeriesView)
+                for a, b in zip(views[::2], views[1::2], strict=True)
+            )
+            if pairs:
+                rows = [
+                    rrb.Horizontal(a, b, column_shares=[1, 1]) for a, b in zip(views[::2], views[1::2], strict=True)
+                ]
+                containers.append(rrb.Vertical(*rows, name=title))
+            else:
+                containers.append(rrb.Grid(*views, grid_columns=min(3, len(views)), name=title))
+        self.rec.send_blueprint(
+            rrb.Blueprint(
+                rrb.Tabs(*containers), rrb.TimePanel(timeline=TIMELINE, state="expanded"), collapse_panels=True
+            )
         )
-        self.rec.send_blueprint(bp)
 
 
-def read_back(path: str | Path) -> dict[str, int]:
-    """Rows per entity path in a ``.rrd`` file (temporal chunks only), without a viewer."""
-    from rerun.chunk import RrdReader
+# --------------------------------------------------------------------------------------------------
+# Views
+# --------------------------------------------------------------------------------------------------
 
-    rows: dict[str, int] = {}
-    for chunk in RrdReader(str(path)).stream():
-        if chunk.is_static:
-            continue
-        rows[str(chunk.entity_path)] = rows.get(str(chunk.entity_path), 0) + chunk.num_rows
-    return rows
+
+@dataclass(frozen=True)
+class Floor:
+    """The part of the floor every top-down view frames (metres)."""
+
+    x: tuple[float, float]
+    y: tuple[float, float]
+
+    @classmethod
+    def around(cls, *xy: np.ndarray, margin: float = 0.15) -> Floor:
+        pts = np.concatenate([np.asarray(a, dtype=float).reshape(-1, 2) for a in xy])
+        lo, hi = pts.min(0) - margin, pts.max(0) + margin
+        return cls((float(lo[0]), float(hi[0])), (float(lo[1]), float(hi[1])))
+
+    @property
+    def scale_origin(self) -> tuple[float, float]:
+        return self.x[0] + 0.05, self.y[0] + 0.05
+
+
+def top_down(name: str, contents: list[str], floor: Floor) -> rrb.Spatial3DView:
+    """A view from above the floor, x to the right and y up, with a 0.1 m grid."""
+    cx, cy = (floor.x[0] + floor.x[1]) / 2, (floor.y[0] + floor.y[1]) / 2
+    # the camera's height frames the floor in a view about 1.6 to 2.2 times as wide as high (the viewer's
+    # default vertical field of view shows about 0.85 x its height)
+    height = max(1.25 * (floor.y[1] - floor.y[0]), 0.8 * (floor.x[1] - floor.x[0]))
+    return rrb.Spatial3DView(
+        name=name,
+        origin="world",
+        contents=["world/scale", *contents],
+        background=(18, 18, 24),
+        line_grid=rrb.archetypes.LineGrid3D(
+            visible=True,
+            spacing=GRID_SPACING_M,
+            plane=rr.components.Plane3D.XY,
+            stroke_width=1.0,
+            color=(70, 70, 80, 255),
+        ),
+        eye_controls=rrb.archetypes.EyeControls3D(
+            kind=rrb.Eye3DKind.Orbital,
+            position=(cx, cy - 0.001, height),
+            look_target=(cx, cy, 0.0),
+            eye_up=(0.0, 1.0, 0.0),
+        ),
+    )
+
+
+def plot(name: str, origin: str, episode_steps: int) -> rrb.TimeSeriesView:
+    """A time-series view of ``origin/**`` that opens on the whole episode, legend in the top-right corner."""
+    whole = rrb.TimeRange(
+        start=rrb.TimeRangeBoundary.absolute(seq=0), end=rrb.TimeRangeBoundary.absolute(seq=episode_steps)
+    )
+    return rrb.TimeSeriesView(
+        name=name,
+        origin=origin,
+        axis_x=rrb.TimeAxis(view_range=whole),
+        plot_legend=rrb.PlotLegend(corner="RightTop", visible=True),
+    )
 
 
 # --------------------------------------------------------------------------------------------------
 # Layouts of the pipeline's recordings
 # --------------------------------------------------------------------------------------------------
 
+BACKEND_TITLES = {"gp": "GP model", "plant": "true plant", "nominal": "nominal model"}
 
-def color(name: str) -> tuple[int, int, int]:
-    """Rerun colour of a family, method or robot (from :mod:`gptd3.palette`)."""
-    return palette.rgb(palette.color_of(name))
+
+def _start_label(start) -> str:
+    return start if isinstance(start, str) else "start_" + "_".join(f"{v:g}" for v in start[:2])
+
+
+def _start_title(start, cfg) -> str:
+    pose = cfg.scenario.starts[start] if isinstance(start, str) else start
+    return f"from ({pose[0]:g}, {pose[1]:g})"
 
 
 def record_tracking(rows: list[dict], cfg, path: Path, name: str = "stage1") -> None:
@@ -195,39 +315,45 @@ def record_tracking(rows: list[dict], cfg, path: Path, name: str = "stage1") -> 
         tracking_layout(rec, rows, cfg)
 
 
-def _start_label(start) -> str:
-    return start if isinstance(start, str) else "start_" + "_".join(f"{v:g}" for v in start[:2])
+def _shaded(rows: list[dict], key: str) -> dict[str, str]:
+    """Run name -> colour: each family's colour, its runs as shades of it."""
+    out: dict[str, str] = {}
+    runs: dict[str, list[str]] = {}
+    for r in rows:
+        runs.setdefault(r["family"], [])
+        if r[key] not in runs[r["family"]]:
+            runs[r["family"]].append(r[key])
+    for fam, names in runs.items():
+        out.update(zip(names, palette.shades(fam, len(names)), strict=True))
+    return out
 
 
 def tracking_layout(rec: Recording, rows: list[dict], cfg) -> None:
-    """Stage-1 episodes: a 2-D view per (start, backend) + error and reward series.
+    """Stage-1 episodes: one tab per backend, a top-down view and an error plot per start.
 
     ``rows``: episode rows of :func:`gptd3.evaluation.tracking.evaluate` with traces; the first noise
     realisation of each controller is recorded.
     """
-    from gptd3.scenario import stage1_target
-
-    leader = stage1_target(cfg)
-    k = np.arange(0, leader.steps + 1, RECORD_STRIDE_DEFAULT)
-    views, seen = [], set()
-    rec.path_strip("world/leader/path", leader.pos, color("leader"))
-    rec.trajectory("world/leader", k, leader.pose[k], color("leader"), label="leader (= target)")
+    rows = [r for r in rows if r["episode"] == 0]  # one noise realisation per controller is enough to look at
+    leader_pos = rows[0]["trace"]["target"]
+    k = np.arange(0, len(leader_pos), RECORD_STRIDE_DEFAULT)
+    heading = np.unwrap(np.arctan2(*np.gradient(leader_pos, axis=0)[:, ::-1].T))
+    floor = Floor.around(leader_pos, *(r["trace"]["pose"][:, :2] for r in rows))
+    rec.scale_bar(floor.scale_origin)
+    rec.body("world/leader", k, np.column_stack([leader_pos, heading])[k], color("leader"))
+    shade = _shaded(rows, "controller")
+    tabs: dict[str, list] = {}
     for r in rows:
-        if r["episode"] != 0:
-            continue  # one noise realisation per controller is enough to look at
         run = f"{_start_label(r['start'])}/{r['backend']}"
-        tr = r["trace"]
-        ent = f"{run}/{r['controller']}"
-        c = color(r["family"])
-        rec.trajectory(f"world/{ent}/{cfg.stage1.eval_robot}", k, tr["pose"][k], c, label=r["controller"])
-        rec.scalars(f"metrics/error/{ent}", k, tr["e_d"][k], c, name=f"{r['controller']} {run}")
-        kc = np.arange(1, len(tr["reward"]) + 1) * cfg.scenario.control_every
-        rec.scalars(f"metrics/reward/{ent}", kc, tr["reward"], c, name=f"{r['controller']} {run}")
-        if run not in seen:
-            seen.add(run)
-            rec.points(f"world/{run}/target", k, leader.pos[k], color("target"), radius=0.006)
-            views.append((run, ["world/leader/**", f"world/{run}/**"]))
-    rec.blueprint(views, [("position error e_d (m)", "metrics/error"), ("reward per control step", "metrics/reward")])
+        tr, c = r["trace"], _rgba(shade[r["controller"]])
+        rec.body(f"world/{run}/{r['controller']}", k, tr["pose"][k], c)
+        rec.scalars(f"metrics/error/{run}/{r['controller']}", k, tr["e_d"][k], c, name=r["controller"])
+        views = tabs.setdefault(BACKEND_TITLES.get(r["backend"], r["backend"]), [])
+        title = f"{_start_title(r['start'], cfg)} · {BACKEND_TITLES.get(r['backend'], r['backend'])}"
+        if all(v.name != title for v in views):
+            views.append(top_down(title, ["world/leader/**", f"world/{run}/**"], floor))
+            views.append(plot(f"position error (m) {title}", f"metrics/error/{run}", cfg.scenario.episode_steps))
+    rec.blueprint(list(tabs.items()))
 
 
 def _links(pose: np.ndarray) -> np.ndarray:
@@ -237,94 +363,169 @@ def _links(pose: np.ndarray) -> np.ndarray:
     return np.stack([np.stack([pose[:, i, :2], pose[:, j, :2]], axis=1) for i, j in pairs], axis=1)
 
 
+def _formation_run(rec: Recording, run: str, method: str, tr: dict, names: list[str], k: np.ndarray) -> None:
+    """One formation episode: the followers in shades of the method's colour, slot targets, links and the
+    errors (each follower's e_d, and the mean e_c)."""
+    shades = palette.shades(method, len(names))
+    for i, a in enumerate(names):
+        c = _rgba(shades[i])
+        rec.body(f"world/{run}/{a}", k, tr["pose"][k, i], c)
+        rec.points(f"world/{run}/{a}/target", k, tr["target"][k, i], (*c[:3], 110), radius=0.012)
+        rec.scalars(f"metrics/formation/{run}/e_d_{a}", k, tr["e_d"][k, i], c, name=f"e_d {a}")
+    rec.links(f"world/{run}/links", k, _links(tr["pose"][k]))
+    rec.scalars(
+        f"metrics/formation/{run}/e_c_mean", k, tr["e_c"][k].mean(axis=1), color(method), name="mean e_c", width=3.0
+    )
+
+
 def record_formation(rows: list[dict], cfg, path: Path, name: str = "stage2") -> None:
-    """The first run of every method on each backend: leader, followers, slot targets, links, series."""
-    leader_pos = rows[0]["trace"]["leader"]
-    k = np.arange(0, len(leader_pos), RECORD_STRIDE_DEFAULT)
-    names = list(cfg.formation.slots_m)
-    ce = cfg.scenario.control_every
+    """The first run of every method on each backend: one tab per backend (a view and a plot per method)."""
     shown: dict = {}
     for r in rows:
         if r["episode"] == 0:
             shown.setdefault((r["method"], r["backend"]), r)
+    leader_pos = rows[0]["trace"]["leader"]
+    k = np.arange(0, len(leader_pos), RECORD_STRIDE_DEFAULT)
     heading = np.unwrap(np.arctan2(*np.gradient(leader_pos, axis=0)[:, ::-1].T))
-    views = []
+    names = list(cfg.formation.slots_m)
+    floor = Floor.around(leader_pos, *(r["trace"]["pose"][..., :2] for r in shown.values()))
+    tabs: dict[str, list] = {}
     with Recording(path, name) as rec:
-        rec.path_strip("world/leader/path", leader_pos, color("leader"))
-        rec.trajectory("world/leader", k, np.column_stack([leader_pos, heading])[k], color("leader"), label="leader")
+        rec.scale_bar(floor.scale_origin)
+        rec.body("world/leader", k, np.column_stack([leader_pos, heading])[k], color("leader"))
         for (method, backend), r in shown.items():
-            tr = r["trace"]
             run = f"{backend}/{method}"
-            for i, a in enumerate(names):
-                c = color(a)
-                rec.trajectory(f"world/{run}/{a}", k, tr["pose"][k, i], c, label=a)
-                rec.points(f"world/{run}/{a}/target", k, tr["target"][k, i], (*c, 120), radius=0.007)
-                rec.scalars(f"metrics/e_d/{run}/{a}", k, tr["e_d"][k, i], c, name=f"{a} {run}")
-                rec.scalars(f"metrics/e_c/{run}/{a}", k, tr["e_c"][k, i], c, name=f"{a} {run}")
-                kc = np.arange(1, len(tr["reward"]) + 1) * ce
-                rec.scalars(f"metrics/reward/{run}/{a}", kc, tr["reward"][:, i], c, name=f"{a} {run}")
-            rec.links(f"world/{run}/links", k, _links(tr["pose"][k]))
-            views.append((f"{method} ({backend}, {r['run']})", ["world/leader/**", f"world/{run}/**"]))
-        rec.blueprint(
-            views,
-            [
-                ("leader-centric error e_d (m)", "metrics/e_d"),
-                ("follower-centric error e_c (m)", "metrics/e_c"),
-                ("reward per control step", "metrics/reward"),
-            ],
-        )
+            _formation_run(rec, run, method, r["trace"], names, k)
+            b = BACKEND_TITLES.get(backend, backend)
+            tabs.setdefault(b, []).append(
+                top_down(f"{method} ({r['run']}) · {b}", ["world/leader/**", f"world/{run}/**"], floor)
+            )
+            tabs.setdefault(f"{b} · errors", []).append(
+                plot(f"errors (m) {method} ({r['run']}) · {b}", f"metrics/formation/{run}", cfg.scenario.episode_steps)
+            )
+        rec.blueprint(list(tabs.items()))
 
 
 def record_hardest(cfg, tracking_rows: list[dict], formation_rows: list[dict], path: Path) -> None:
-    """The hardest robustness case, stage 1 (both starts) and stage 2 (every method), in one recording.
-
-    ``tracking_rows`` / ``formation_rows``: the episodes (with traces) the robustness sweeps ran for it.
-    """
-    from gptd3.scenario import stage1_target
-
-    leader = stage1_target(cfg)
-    k = np.arange(0, leader.steps + 1, RECORD_STRIDE_DEFAULT)
+    """The hardest robustness case in one recording: a stage-1 tab (both starts) and a stage-2 tab (every
+    method). ``tracking_rows`` / ``formation_rows``: the episodes (with traces) the sweeps ran for it."""
+    t_rows = [r for r in tracking_rows if r["episode"] == 0]
+    f_rows = list({r["method"]: r for r in reversed(formation_rows) if r["episode"] == 0}.values())[::-1]
+    leader_pos = t_rows[0]["trace"]["target"]
+    k = np.arange(0, len(leader_pos), RECORD_STRIDE_DEFAULT)
+    heading = np.unwrap(np.arctan2(*np.gradient(leader_pos, axis=0)[:, ::-1].T))
+    floor = Floor.around(leader_pos, *(r["trace"]["pose"][..., :2] for r in t_rows + f_rows))
     names = list(cfg.formation.slots_m)
-    views = []
+    shade = _shaded(t_rows, "controller")
+    s1_views, s2_views = [], []
     with Recording(path, "evaluate-hardest") as rec:
-        rec.path_strip("world/leader/path", leader.pos, color("leader"))
-        rec.trajectory("world/leader", k, leader.pose[k], color("leader"), label="leader")
-        for r in tracking_rows:
-            if r["episode"]:
-                continue
-            c = color(r["family"])
-            rec.trajectory(
-                f"world/stage1/{r['start']}/{r['controller']}", k, r["trace"]["pose"][k], c, label=r["controller"]
-            )
-            rec.scalars(
-                f"metrics/stage1_error/{r['start']}/{r['controller']}",
-                k,
-                r["trace"]["e_d"][k],
-                c,
-                name=f"{r['controller']} from {r['start']}",
-            )
-        views += [
-            (f"stage 1 from {s} (hardest plant)", ["world/leader/**", f"world/stage1/{s}/**"])
-            for s in dict.fromkeys(r["start"] for r in tracking_rows)
-        ]
-        shown = set()
-        for r in formation_rows:
-            if r["episode"] or r["method"] in shown:
-                continue
-            shown.add(r["method"])
-            tr = r["trace"]
-            for i, a in enumerate(names):
-                rec.trajectory(f"world/stage2/{r['method']}/{a}", k, tr["pose"][k, i], color(a), label=a)
-                rec.scalars(
-                    f"metrics/stage2_e_c/{r['method']}/{a}", k, tr["e_c"][k, i], color(a), name=f"{a} {r['method']}"
+        rec.scale_bar(floor.scale_origin)
+        rec.body("world/leader", k, np.column_stack([leader_pos, heading])[k], color("leader"))
+        for r in t_rows:
+            run = f"stage1/{_start_label(r['start'])}"
+            c = _rgba(shade[r["controller"]])
+            rec.body(f"world/{run}/{r['controller']}", k, r["trace"]["pose"][k], c)
+            rec.scalars(f"metrics/stage1/{run}/{r['controller']}", k, r["trace"]["e_d"][k], c, name=r["controller"])
+            title = f"stage 1 {_start_title(r['start'], cfg)} · hardest plant"
+            if all(v.name != title for v in s1_views):
+                s1_views.append(top_down(title, ["world/leader/**", f"world/{run}/**"], floor))
+                s1_views.append(
+                    plot(f"position error (m) {title}", f"metrics/stage1/{run}", cfg.scenario.episode_steps)
                 )
-            views.append(
-                (f"stage 2 {r['method']} (hardest plant)", ["world/leader/**", f"world/stage2/{r['method']}/**"])
-            )
-        rec.blueprint(
-            views,
-            [
-                ("stage-1 position error (m)", "metrics/stage1_error"),
-                ("stage-2 follower-centric error (m)", "metrics/stage2_e_c"),
-            ],
-        )
+        for r in f_rows:
+            run = f"stage2/{r['method']}"
+            _formation_run(rec, run, r["method"], r["trace"], names, k)
+            title = f"stage 2 {r['method']} · hardest plant"
+            s2_views.append(top_down(title, ["world/leader/**", f"world/{run}/**"], floor))
+            s2_views.append(plot(f"errors (m) {title}", f"metrics/formation/{run}", cfg.scenario.episode_steps))
+        rec.blueprint([("stage 1", s1_views), ("stage 2", s2_views)])
+
+
+# --------------------------------------------------------------------------------------------------
+# Reading a recording back
+# --------------------------------------------------------------------------------------------------
+
+
+@dataclass
+class RecordingContents:
+    """What a ``.rrd`` holds: temporal rows and static logs per entity, components, and the saved views."""
+
+    rows: dict[str, int] = field(default_factory=dict)
+    static_logs: Counter = field(default_factory=Counter)
+    components: dict[str, set[str]] = field(default_factory=dict)
+    views: list[dict] = field(default_factory=list)
+
+
+def read_back(path: str | Path) -> dict[str, int]:
+    """Rows per entity path in a ``.rrd`` file (temporal chunks only), without a viewer."""
+    return inspect_recording(path).rows
+
+
+def inspect_recording(path: str | Path) -> RecordingContents:
+    """Read a recording and its blueprint back without a viewer."""
+    from rerun.chunk import RrdReader
+
+    reader = RrdReader(str(path))
+    out = RecordingContents()
+    for chunk in reader.stream():
+        ent = str(chunk.entity_path)
+        names = set(chunk.to_record_batch().schema.names) - {"rerun.controls.RowId"}
+        out.components.setdefault(ent, set()).update(n for n in names if ":" in n)
+        if chunk.is_static:
+            out.static_logs[ent] += chunk.num_rows  # static logs of one entity may share a chunk
+        else:
+            out.rows[ent] = out.rows.get(ent, 0) + chunk.num_rows
+    views: dict[str, dict] = {}
+    for bp in reader.blueprints():
+        for chunk in reader.store(store=bp).stream():
+            ent = str(chunk.entity_path)
+            if not ent.startswith("/view/"):
+                continue
+            view = views.setdefault(ent.split("/")[2], {})
+            batch = chunk.to_record_batch().to_pydict()
+            for key in (
+                "ViewBlueprint:display_name",
+                "ViewBlueprint:class_identifier",
+                "ViewBlueprint:space_origin",
+                "ViewContents:query",
+            ):
+                if key in batch and batch[key]:
+                    view[key.split(":")[1]] = batch[key][-1]
+    out.views = list(views.values())
+    return out
+
+
+def _flat(value) -> list[str]:
+    if isinstance(value, str):
+        return [value]
+    return [s for v in (value or []) for s in _flat(v)]
+
+
+def _matches(entity: str, pattern: str) -> bool:
+    """Rerun's entity-path query: ``a/b`` is that entity, ``a/b/**`` it and everything below it."""
+    p = "/" + pattern.strip().lstrip("+").strip().lstrip("/")
+    if p.endswith("/**"):
+        return entity == p[:-3] or entity.startswith(p[:-3] + "/")
+    return entity == p
+
+
+def check_recording(path: str | Path) -> list[str]:
+    """What is wrong with a recording: entities logged statically twice, robots without a body, and views
+    (saved in its blueprint) that show nothing but the scale bar. Empty means nothing is."""
+    rc = inspect_recording(path)
+    problems = [f"{e}: logged statically {n} times" for e, n in rc.static_logs.items() if n > 1]
+    for ent in rc.components:
+        if ent.endswith("/heading"):
+            body = rc.components.get(ent.rsplit("/", 1)[0], set())
+            if not any(c.startswith("Cylinders3D:") for c in body):
+                problems.append(f"{ent.rsplit('/', 1)[0]}: a robot without a body")
+    entities = [e for e in rc.components if e.startswith(("/world", "/metrics")) and e != "/world/scale"]
+    if not rc.views:
+        problems.append("no views saved in the blueprint")
+    for view in rc.views:
+        origin = (_flat(view.get("space_origin")) or ["/"])[0].rstrip("/")
+        queries = [q for line in _flat(view.get("query")) for q in line.splitlines() if not q.strip().startswith("-")]
+        patterns = [q.replace("$origin", origin) for q in queries] or [f"{origin}/**"]
+        if not any(_matches(e, p) for e in entities for p in patterns):
+            problems.append(f"view {(_flat(view.get('display_name')) or ['?'])[0]!r}: shows nothing")
+    return problems

@@ -94,14 +94,54 @@ def test_stage03_recording_reads_back(smoke_run, smoke_cfg):
     rows = read_back(smoke_run / "reports" / "recordings" / "stage1.rrd")
     n = smoke_cfg.scenario.episode_steps // RECORD_STRIDE_DEFAULT + 1
     assert rows["/world/leader"] == n
-    robot = smoke_cfg.stage1.eval_robot
     for ctrl in ("pid", "kanayama", "td3_1_s0"):
         for run in ("origin/gp", "untrained/plant"):
-            assert rows[f"/world/{run}/{ctrl}/{robot}"] == n
-            assert rows[f"/world/{run}/{ctrl}/{robot}/heading"] == n
+            assert rows[f"/world/{run}/{ctrl}"] == n
+            assert rows[f"/world/{run}/{ctrl}/heading"] == n
             assert rows[f"/metrics/error/{run}/{ctrl}"] == n
-            assert rows[f"/metrics/reward/{run}/{ctrl}"] == smoke_cfg.scenario.control_steps
-    assert rows["/world/origin/gp/target"] == n
+
+
+@pytest.mark.parametrize("name", ["stage1", "stage2", "evaluate"])
+def test_recordings_are_sound(smoke_run, name):
+    """No entity logged twice, every robot has a body, every saved view shows something, at most six world
+    views per tab, and robots are drawn at the Khepera's size."""
+    from gptd3.recording import BODY_RADIUS_M, check_recording, inspect_recording
+
+    path = smoke_run / "reports" / "recordings" / f"{name}.rrd"
+    assert check_recording(path) == []
+    rc = inspect_recording(path)
+    world_views = [v for v in rc.views if v.get("class_identifier") == ["3D"]]
+    plots = [v for v in rc.views if v.get("class_identifier") == ["TimeSeries"]]
+    assert world_views and plots
+    assert all(v["space_origin"] == ["world"] for v in world_views)
+    assert BODY_RADIUS_M == pytest.approx(0.0275)
+    assert all(
+        any(c.startswith("Cylinders3D:") for c in comps)
+        for e, comps in rc.components.items()
+        if e.endswith(("/leader", "/follower_1")) and e.startswith("/world")
+    )
+
+
+def test_a_recording_with_a_duplicate_is_flagged(tmp_path):
+    """The read-back check is not vacuous: a file with an entity logged twice and a view of nothing fails it."""
+    import rerun as rr
+    import rerun.blueprint as rrb
+
+    from gptd3.recording import check_recording
+
+    path = tmp_path / "bad.rrd"
+    rec = rr.RecordingStream("gptd3-test", send_properties=False)
+    rec.save(path)
+    for _ in range(2):
+        rec.log("world/a/path", rr.LineStrips3D([[[0, 0, 0], [1, 1, 0]]]), static=True)
+    rec.log("world/a/heading", rr.Arrows3D(vectors=[[1, 0, 0]]))
+    rec.send_blueprint(rrb.Blueprint(rrb.Spatial3DView(origin="world", contents=["world/nothing/**"], name="empty")))
+    rec.flush()
+    rec.disconnect()
+    problems = check_recording(path)
+    assert "/world/a/path: logged statically 2 times" in problems
+    assert "/world/a: a robot without a body" in problems
+    assert "view 'empty': shows nothing" in problems
 
 
 def test_stage04_outputs(smoke_run, smoke_cfg):
@@ -127,7 +167,7 @@ def test_stage04_outputs(smoke_run, smoke_cfg):
 
     rows = read_back(smoke_run / "reports" / "recordings" / "stage2.rrd")
     assert "/world/gp/gptd3/follower_1" in rows and "/world/plant/classical/links" in rows
-    assert "/metrics/e_c/gp/td3_1/follower_4" in rows
+    assert "/metrics/formation/gp/td3_1/e_d_follower_4" in rows and "/metrics/formation/gp/td3_1/e_c_mean" in rows
 
 
 def test_stage05_and_report_outputs(smoke_run, smoke_cfg):
