@@ -58,7 +58,7 @@ class Claim:
         ours: ``(values, run) -> str``: our reading.
         held: ``(values, thresholds) -> bool | None`` (None: nothing to judge).
         seeds: ``(run) -> str``: the seeds and runs behind the numbers.
-        why_not: ``(values, run) -> str``: what the numbers show when the claim does not hold.
+        why_not: ``(values, run, thresholds) -> str``: what the numbers show when the claim does not hold.
         requires: A metric path that must exist for the claim to be reported (e.g. an ablation).
     """
 
@@ -71,7 +71,7 @@ class Claim:
     ours: Callable[[dict, Run], str]
     held: Callable[[dict, dict], bool | None]
     seeds: Callable[[Run], str]
-    why_not: Callable[[dict, Run], str] = lambda v, r: ""
+    why_not: Callable[[dict, Run, dict], str] = lambda v, r, t: ""
     thresholds: dict = field(default_factory=dict)
     requires: str | None = None
 
@@ -87,7 +87,7 @@ class Claim:
             "ours": self.ours(v, run),
             "criterion": self.criterion.format(**self.thresholds, tol_m=run.cfg.scenario.settle_tol_m),
             "held": held,
-            "why_not": self.why_not(v, run) if held is False else "",
+            "why_not": self.why_not(v, run, self.thresholds) if held is False else "",
             "seeds": self.seeds(run),
             "profile": run.stage1["profile"],
             "values": v,
@@ -190,13 +190,15 @@ def _td3_1_origin(run: Run) -> dict:
     }
 
 
-def _why_settle(paper_steps: int, key: str):
-    def why(v: dict, run: Run) -> str:
+def _why_settle(paper_steps: int):
+    """What the numbers show when a settling claim fails: unsettled seeds, the physical bound, the median."""
+
+    def why(v: dict, run: Run, t: dict) -> str:
         parts = []
         if v["n_settled"] < v["n_runs"]:
             parts.append(f"{v['n_runs'] - v['n_settled']} of {v['n_runs']} seeds do not settle ({_dwell(run)}).")
-        bound = v.get("bound_action_range")
-        if bound is not None and paper_steps < bound:
+        bound = v["bound_action_range"]
+        if paper_steps < bound:
             r = run.cfg.robot
             v_a = r.wheel_radius_m * run.cfg.stage1.action_range
             parts.append(
@@ -205,8 +207,8 @@ def _why_settle(paper_steps: int, key: str):
                 f"{r.v_max_m_s:.3f} m/s): no controller with these limits is within reach of the target earlier, "
                 "so the paper's convergence criterion must be looser than ours."
             )
-        elif v["median"] is not None and v["n_settled"] == v["n_runs"]:
-            parts.append(f"The median of {v['median']:.0f} steps is above the {key} threshold.")
+        if v["median"] is not None and v["median"] > t["max_steps"]:
+            parts.append(f"Our median of {v['median']:.0f} steps is above the {t['max_steps']}-step threshold.")
         return " ".join(parts)
 
     return why
@@ -235,7 +237,7 @@ def _pid_origin_ours(v: dict, run: Run) -> str:
     return f"PID {steps(v['pid'])}, TD3_1 {steps(v['td3_1'])}{red}"
 
 
-def _pid_origin_why(v: dict, run: Run) -> str:
+def _pid_origin_why(v: dict, run: Run, t: dict) -> str:
     sc = run.cfg.scenario
     if v["pid"] is None:
         path = run.cfg.scenario.paths[sc.path]
@@ -263,7 +265,7 @@ def _gptd3_values(run: Run) -> dict:
     }
 
 
-def _gptd3_reward_why(v: dict, run: Run) -> str:
+def _gptd3_reward_why(v: dict, run: Run, t: dict) -> str:
     s2 = run.cfg.stage2
     return (
         f"The stage-2 reward is a sum of potential changes, so an episode's total is k_d2 (e_d(0) − e_d(K)) + "
@@ -296,7 +298,7 @@ def _joint_held(v: dict, t: dict) -> bool:
     )
 
 
-def _joint_why(v: dict, run: Run) -> str:
+def _joint_why(v: dict, run: Run, t: dict) -> str:
     tol = run.cfg.scenario.settle_tol_m
     within = [m.upper() for m in ("ddpg", "td3") if v[f"{m}_final_e_d"] <= tol]
     best = max(("ddpg", "td3", "gptd3"), key=lambda m: v[f"{m}_reward"])
@@ -330,7 +332,7 @@ def _literal_values(run: Run) -> dict:
     }
 
 
-def _literal_why(v: dict, run: Run) -> str:
+def _literal_why(v: dict, run: Run, t: dict) -> str:
     p = run.cfg.stage1.reward.p_threshold_m
     where = "outside" if v["literal_final_error"] > p else "inside"
     return (
@@ -374,7 +376,7 @@ CLAIMS: list[Claim] = [
         thresholds={"max_ratio": 1.0},
         held=lambda v, t: bool(v["worst_ratio_v"] < t["max_ratio"] and v["worst_ratio_omega"] < t["max_ratio"]),
         seeds=lambda r: f"{len(r.gp['per_robot'])} robots, 1 fit each",
-        why_not=lambda v, r: (
+        why_not=lambda v, r, t: (
             f"Worst robots: {v['worst_robot_v']} (v, {v['worst_ratio_v']:.2f} × the noise "
             f"variance) and {v['worst_robot_omega']} (ω, {v['worst_ratio_omega']:.2f} ×)."
         ),
@@ -394,7 +396,7 @@ CLAIMS: list[Claim] = [
         thresholds={"max_steps": 700},
         held=lambda v, t: bool(v["settled"] == 1 and v["median"] is not None and v["median"] <= t["max_steps"]),
         seeds=_n1,
-        why_not=_why_settle(350, "700-step"),
+        why_not=_why_settle(350),
     ),
     Claim(
         id="pid_origin",
@@ -429,7 +431,7 @@ CLAIMS: list[Claim] = [
         thresholds={"max_steps": 1000},
         held=lambda v, t: bool(v["settled"] == 1 and v["median"] is not None and v["median"] <= t["max_steps"]),
         seeds=_n1,
-        why_not=_why_settle(750, "1000-step"),
+        why_not=_why_settle(750),
     ),
     Claim(
         id="pid_untrained",
@@ -441,7 +443,7 @@ CLAIMS: list[Claim] = [
         criterion="PID never settles",
         held=lambda v, t: v["pid"] is None,
         seeds=_deterministic,
-        why_not=lambda v, r: f"PID settles at {v['pid']:.0f} steps from the untrained start in our setting.",
+        why_not=lambda v, r, t: f"PID settles at {v['pid']:.0f} steps from the untrained start in our setting.",
     ),
     Claim(
         id="kanayama",
@@ -481,7 +483,7 @@ CLAIMS: list[Claim] = [
         thresholds={"min_gain_pct": 7},
         held=lambda v, t: bool(v["k960_median"] >= t["min_gain_pct"] and v["k960_ci95"][0] > 0),
         seeds=_paired,
-        why_not=lambda v, r: (
+        why_not=lambda v, r, t: (
             f"TD3_2's correction is at most ±{r.cfg.stage2.action_range:g} rad/s on top of TD3_1's "
             f"±{r.cfg.stage1.action_range:g}; the measured gain before k = 960 is "
             f"{v['k960_median']:+.1f} % (95% CI {v['k960_ci95'][0]:+.1f} to "
@@ -537,7 +539,7 @@ CLAIMS: list[Claim] = [
         thresholds={"min_fraction": 0.8},
         held=lambda v, t: bool(v["origin"] >= t["min_fraction"] and v["untrained"] >= t["min_fraction"]),
         seeds=lambda r: f"{len(r.stage1['seeds'])} seeds × {r.cfg.stage1.eval_plant_episodes} noise runs",
-        why_not=lambda v, r: (
+        why_not=lambda v, r, t: (
             f"On the plant TD3_1 settles in {pct(v['origin'])} / {pct(v['untrained'])} of runs ({_dwell(r)})."
         ),
     ),
@@ -555,7 +557,7 @@ CLAIMS: list[Claim] = [
         criterion="the e_c reduction's 95% CI is above 0",
         held=lambda v, t: bool(v["ci95"][0] > 0),
         seeds=lambda r: f"{len(r.stage2['seeds'])} seeds × {r.cfg.stage2.eval_plant_episodes} noise runs, paired",
-        why_not=lambda v, r: (
+        why_not=lambda v, r, t: (
             f"On the plant the e_c reduction is {v['median']:+.1f} % with a 95% CI of "
             f"{v['ci95'][0]:+.1f} to {v['ci95'][1]:+.1f} %."
         ),

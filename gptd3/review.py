@@ -10,6 +10,8 @@ target installs both browser driver and browser when they are missing); it is no
 from __future__ import annotations
 
 import argparse
+import os
+import signal
 import socket
 import subprocess
 import sys
@@ -60,6 +62,7 @@ def shoot(rrd: Path, out: Path, step: int, rerun: str, chromium: str, load_s: fl
         [rerun, "--serve-web", str(rrd), "--web-viewer-port", str(web), "--port", str(grpc)],
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
+        start_new_session=True,  # `rerun` starts the viewer binary as a child: stop the whole group afterwards
     )
     try:
         page_url = f"http://127.0.0.1:{web}/"
@@ -80,7 +83,7 @@ def shoot(rrd: Path, out: Path, step: int, rerun: str, chromium: str, load_s: fl
             page.screenshot(path=str(out))
             browser.close()
     finally:
-        server.terminate()
+        os.killpg(server.pid, signal.SIGTERM)
         server.wait(timeout=10)
 
 
