@@ -103,6 +103,7 @@ stages:
       - gptd3/plant.py
       - gptd3/progress.py
       - gptd3/recording.py
+      - gptd3/registry.py
       - gptd3/rewards.py
       - gptd3/rl/__init__.py
       - gptd3/rl/adapters.py
@@ -168,6 +169,7 @@ stages:
       - gptd3/plant.py
       - gptd3/progress.py
       - gptd3/recording.py
+      - gptd3/registry.py
       - gptd3/rewards.py
       - gptd3/rl/__init__.py
       - gptd3/rl/adapters.py
@@ -244,6 +246,7 @@ stages:
       - gptd3/plant.py
       - gptd3/progress.py
       - gptd3/recording.py
+      - gptd3/registry.py
       - gptd3/rewards.py
       - gptd3/rl/__init__.py
       - gptd3/rl/adapters.py

@@ -27,6 +27,7 @@ from typing import TYPE_CHECKING, Literal, Protocol
 import numpy as np
 
 from gptd3.config import Config, KanayamaConfig, PIDConfig, RobotConfig
+from gptd3.registry import Registry
 
 if TYPE_CHECKING:
     from gptd3.paths import Paths
@@ -158,21 +159,10 @@ class ControllerFamily:
     description: str = ""
 
 
-CONTROLLERS: dict[str, ControllerFamily] = {}
+CONTROLLERS = Registry("controller family")
 """Every stage-1 controller family by name, in the order tables list them."""
-
-
-def register(family: ControllerFamily) -> ControllerFamily:
-    """Add a family to :data:`CONTROLLERS` (names are unique)."""
-    if family.name in CONTROLLERS:
-        raise ValueError(f"controller family {family.name!r} is registered twice")
-    CONTROLLERS[family.name] = family
-    return family
-
-
-def families(*kinds: Kind) -> list[ControllerFamily]:
-    """The registered families of the given kinds, in table order."""
-    return [f for f in CONTROLLERS.values() if f.kind in kinds]
+register = CONTROLLERS.register
+families = CONTROLLERS.of
 
 
 def build_controllers(cfg: Config, paths: Paths, kinds: tuple[Kind, ...] = ("baseline", "learned")) -> dict:

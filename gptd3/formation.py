@@ -24,6 +24,7 @@ from gptd3.config import Config
 from gptd3.control import Kanayama
 from gptd3.envs.formation import FormationEnv
 from gptd3.paths import Paths
+from gptd3.registry import Registry
 
 
 class FormationPolicy(Protocol):
@@ -141,21 +142,10 @@ class FormationMethod:
     description: str = ""
 
 
-METHODS: dict[str, FormationMethod] = {}
+METHODS = Registry("formation method")
 """Every formation method by name, in the order tables list them."""
-
-
-def register(method: FormationMethod) -> FormationMethod:
-    """Add a method to :data:`METHODS` (names are unique)."""
-    if method.name in METHODS:
-        raise ValueError(f"formation method {method.name!r} is registered twice")
-    METHODS[method.name] = method
-    return method
-
-
-def methods(*kinds: Kind) -> list[FormationMethod]:
-    """The registered methods of the given kinds, in table order."""
-    return [m for m in METHODS.values() if m.kind in kinds]
+register = METHODS.register
+methods = METHODS.of
 
 
 def method_runs(cfg: Config, paths: Paths, kinds: tuple[Kind, ...] = ("baseline", "learned")) -> list[FormationRun]:
