@@ -20,7 +20,7 @@ os.environ.setdefault("MKL_NUM_THREADS", "1")
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
-from gptd3 import data, gp  # noqa: E402
+from gptd3 import data, gp, physics  # noqa: E402
 from gptd3.config import Config, load_config  # noqa: E402
 from gptd3.io import write_json  # noqa: E402
 from gptd3.paths import Paths  # noqa: E402
@@ -30,7 +30,8 @@ log = logging.getLogger(__name__)
 BENCHMARKS = (
     "gp_predict_us_fast",
     "gp_predict_us_gpytorch",
-    "plant_step_us",
+    "plant_step_us_kinematic",
+    "plant_step_us_mujoco",
     "env_step_us_gp",
     "env_step_us_plant",
     "train_steps_per_s",
@@ -59,8 +60,9 @@ def _gp_models(cfg: Config, paths: Paths) -> dict[str, gp.FittedGP]:
 
 
 def bench_foundation(cfg: Config, paths: Paths, quick: bool = False) -> dict[str, float]:
-    """GP prediction (fast vs GPyTorch) and one true-plant physics step, one query per training robot
-    (``stage1.train_robots``) with commands drawn from the data's command square."""
+    """GP prediction (fast vs GPyTorch), one query per training robot (``stage1.train_robots``) with commands
+    drawn from the data's command square; one control step of the whole team on the kinematic true plant
+    and on the MuJoCo physics plant (nominal robots, :func:`gptd3.physics.step_cost_us`)."""
     n, rep = (50, 5) if quick else (500, 30)
     robots = tuple(cfg.stage1.train_robots)
     models = _gp_models(cfg, paths)
@@ -80,9 +82,14 @@ def bench_foundation(cfg: Config, paths: Paths, quick: bool = False) -> dict[str
             models[name].predict_mean(u[j : j + 1])
 
     out["gp_predict_us_gpytorch"] = median_us(gpytorch_predict, max(n // 20, 5), rep)
-    plant = TruePlant(cfg, robots)
-    pose = np.zeros((len(robots), 3))
-    out["plant_step_us"] = median_us(lambda: plant.step(pose, u, 1, cfg.scenario.dt_s, rng), n, rep)
+    # one control step (control_every physics steps) of the whole team, kinematic and physics plants
+    team = cfg.robot_names
+    plant = TruePlant(cfg, team)
+    pose = np.zeros((len(team), 3))
+    u_team = rng.uniform(-lim, lim, (len(team), 2))
+    ce, dt = cfg.scenario.control_every, cfg.scenario.dt_s
+    out["plant_step_us_kinematic"] = median_us(lambda: plant.step(pose, u_team, ce, dt, rng), n, rep)
+    out["plant_step_us_mujoco"] = physics.step_cost_us(n_robots=len(team), control_steps=20 if quick else 200)
     return out
 
 

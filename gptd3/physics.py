@@ -1,0 +1,544 @@
+"""A MuJoCo physics plant for a team of Khepera I robots, driven by wheel-speed commands.
+
+Each robot is a free-floating chassis (a primitive cylinder, frame origin on the floor midway between the two
+tyre contact lines) with two hinge-jointed primitive-cylinder wheels and two frictionless caster spheres. Each
+wheel has a velocity servo::
+
+    torque = clip(kv * strength * u - kv * w, -limit, +limit)
+
+plus joint damping (back-EMF) and Coulomb friction (MuJoCo ``frictionloss``) on the wheel joint, so the
+no-load steady wheel speed is ``(kv * strength * u - friction) / (kv + damping)``: a gain near ``strength``
+and a dead zone of ``friction / kv`` rad/s. The wheel speed a robot realises also depends on its mass,
+payload, tyre radius and the floor, which is what this plant adds over the kinematic one.
+
+Nothing here reads the repository's configuration; callers build :class:`RobotBuild` and :class:`SimSettings`.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+UPRIGHT_MAX_TILT_RAD = math.radians(30.0)
+"""A chassis whose z-axis is further than this from vertical counts as fallen over."""
+
+_WHEEL_SIDES = (("l", 1.0), ("r", -1.0))
+"""Wheel suffix and the sign of its y offset: the left wheel is on the robot's +y side."""
+
+# Collision bit masks: geoms a and b collide when (contype_a & conaffinity_b) or (contype_b & conaffinity_a).
+# The floor collides with casters and chassis; chassis collide with each other and with the leader; casters
+# only with the floor. Tyres collide with nothing by default: their floor contacts are explicit <pair>s so
+# that the tyre-floor friction is exactly tyre_friction * floor_friction_scale (MuJoCo would otherwise take
+# the larger of the two geoms' frictions, and scaling the floor down would change nothing).
+_FLOOR_BITS = 'contype="1" conaffinity="1"'
+_CHASSIS_BITS = 'contype="2" conaffinity="3"'
+_CASTER_BITS = 'contype="0" conaffinity="1"'
+_LEADER_BITS = 'contype="2" conaffinity="2"'
+_NO_COLLISION = 'contype="0" conaffinity="0"'
+
+TYRE_SOLREF = (0.005, 1.0)
+"""Tyre-floor contact (time constant s, damping ratio). Stiff (2.5 timesteps of 2 ms): with MuJoCo's default
+0.02 s the soft friction constraint lets a turning robot creep sideways at ~2 % of its forward speed, and the
+tyre sinks ~0.1 mm, shrinking the rolling radius by ~1 %; at 0.005 s the creep is ~0.2 % and the speed is
+within 0.1 % of r * wheel speed."""
+CHASSIS_SOLREF = (0.005, 1.0)
+"""Chassis-chassis contacts: stiff enough that a head-on impact at 0.57 m/s closing speed penetrates ~1 mm
+(~6 mm at MuJoCo's default 0.02 s)."""
+LEADER_SOLREF = (0.005, 0.5)
+"""Leader-robot contacts. The solver does not see a mocap body's velocity, so it treats the moving leader as a
+wall standing still, and the contact damping resists the pushed robot's motion away from it: the steady
+penetration is about 2 * damping ratio * time constant * leader speed. A damping ratio of 0.5 halves it
+(~0.6 mm at 0.2 m/s, ~1 mm at 0.4 m/s) without making the contact bounce (0.1 does)."""
+WHEEL_FRICTION_SOLREF = (0.004, 1.0)
+"""The wheel joint's Coulomb friction constraint. MuJoCo's friction loss is soft: under a sub-threshold torque
+the wheel creeps. With the default 0.02 s it creeps at ~8 % of the command inside the dead zone; at 0.004 s
+(two timesteps) at ~2 %."""
+CASTER_SOLREF = (0.02, 1.0)
+"""Caster-floor contacts: softer than the tyres, so that the two casters carry ~7 % of the weight and the tyres
+the rest (at the tyres' stiffness the casters would carry ~45 % and halve the traction)."""
+
+
+@dataclass(frozen=True)
+class RobotBuild:
+    """One robot's hidden physical differences, per wheel (left, right).
+
+    Attributes:
+        motor_strength: Scales the velocity servo's set-point gain (1.0 nominal; 0.7 = weak motor): the
+            steady-state wheel speed is about ``strength * command``.
+        torque_limit_nm: Motor torque limit (N m).
+        wheel_friction_nm: Coulomb friction on the wheel joint (MuJoCo ``frictionloss``, N m): a dead zone of
+            ``friction / kv`` rad/s.
+        tyre_radius_scale: Tyre radius / nominal radius (0.95 = 5 % worn).
+        payload_kg: Extra mass on the chassis, at its centre (kg).
+    """
+
+    motor_strength: tuple[float, float]
+    torque_limit_nm: tuple[float, float]
+    wheel_friction_nm: tuple[float, float]
+    tyre_radius_scale: tuple[float, float]
+    payload_kg: float
+
+
+@dataclass(frozen=True)
+class SimSettings:
+    """The public robot build and the simulator settings (the same for every robot).
+
+    Attributes:
+        timestep_s: MuJoCo timestep (s); must divide the caller's dt into whole substeps.
+        wheel_radius_m: Nominal tyre radius r (m).
+        axle_length_m: Distance L between the two tyre contact lines (m).
+        wheel_limit_rad_s: Commands are clipped to +- this (rad/s).
+        body_radius_m: Chassis radius (m).
+        body_height_m: Chassis height (m).
+        body_mass_kg: Chassis mass without payload (kg).
+        wheel_mass_kg: Mass of one wheel (kg).
+        wheel_width_m: Tyre width (m).
+        motor_kv_nm_s: Velocity-servo gain kv (N m per rad/s).
+        back_emf_nm_s: Wheel-joint damping standing in for back-EMF (N m per rad/s).
+        armature_kg_m2: Wheel-joint armature: the rotor inertia seen through the gearbox (kg m^2).
+        tyre_friction: MuJoCo (slide, torsional, rolling) friction of the tyre on the nominal floor.
+        floor_friction_scale: Multiplies the tyre-floor friction (1.0 nominal, 0.5 = slippery floor).
+    """
+
+    timestep_s: float
+    wheel_radius_m: float
+    axle_length_m: float
+    wheel_limit_rad_s: float
+    body_radius_m: float
+    body_height_m: float
+    body_mass_kg: float
+    wheel_mass_kg: float
+    wheel_width_m: float
+    motor_kv_nm_s: float
+    back_emf_nm_s: float
+    armature_kg_m2: float
+    tyre_friction: tuple[float, float, float]
+    floor_friction_scale: float
+
+
+def default_settings() -> SimSettings:
+    """The tuned simulator settings.
+
+    * ``timestep_s`` 2 ms: 5 substeps per 0.01 s step with ``implicitfast``, Newton and a pyramidal cone; it
+      leaves the stiff 5 ms contacts 2.5 timesteps. Speeds and yaw rates change < 1 % between 1 and 5 ms.
+    * Mass 70 g: chassis 58 g, wheels 5 g each, casters 1 g each.
+    * ``wheel_width_m`` 1 mm, the contact width of the O-ring tyre. A cylinder touches the floor at its two
+      rims, which scrub against each other when the robot turns: 3 mm slows a spin in place by ~9 %, 1 mm by
+      ~5 %.
+    * ``motor_kv_nm_s`` 1e-4 and ``armature_kg_m2`` 1e-6 (a rotor of ~1.6e-9 kg m^2 behind the 25:1 gearbox):
+      on the floor the servo moves the armature, the wheel and half the robot's mass seen through the tyre
+      (``m / 2 * r^2`` = 2e-6 kg m^2), a time constant of ~30 ms for small steps.
+    * ``back_emf_nm_s`` 2e-6: a no-load gain ``kv / (kv + damping)`` of 0.98.
+    * ``tyre_friction`` (1, 0, 0): rubber on a lab floor; no torsional or rolling friction, because the rim
+      pair already resists spinning and MuJoCo's usual 0.005 m torsional coefficient (a 5 mm patch) slows
+      turns by 25-45 % and costs ~60 % more time.
+    """
+    return SimSettings(
+        timestep_s=0.002,
+        wheel_radius_m=0.0075,
+        axle_length_m=0.052,
+        wheel_limit_rad_s=50.0,
+        body_radius_m=0.0275,
+        body_height_m=0.03,
+        body_mass_kg=0.058,
+        wheel_mass_kg=0.005,
+        wheel_width_m=0.001,
+        motor_kv_nm_s=1.0e-4,
+        back_emf_nm_s=2.0e-6,
+        armature_kg_m2=1.0e-6,
+        tyre_friction=(1.0, 0.0, 0.0),
+        floor_friction_scale=1.0,
+    )
+
+
+def nominal_robot() -> RobotBuild:
+    """A robot without hidden differences: full strength, a 1e-3 N m torque limit, a 1 rad/s dead zone.
+
+    The torque limit accelerates the 70 g robot at ~2.2 m/s^2 (30 rad/s in ~0.1 s) and is five times the
+    2e-4 N m needed to hold 50 rad/s. The friction of 1e-4 N m is a dead zone of 1 rad/s at the default kv,
+    inside the 0.5-2 rad/s of the kinematic plant's robots.
+    """
+    return RobotBuild(
+        motor_strength=(1.0, 1.0),
+        torque_limit_nm=(1.0e-3, 1.0e-3),
+        wheel_friction_nm=(1.0e-4, 1.0e-4),
+        tyre_radius_scale=(1.0, 1.0),
+        payload_kg=0.0,
+    )
+
+
+CASTER_RADIUS_M = 0.003
+CASTER_MASS_KG = 0.001
+CASTER_OFFSET_FRAC = 0.7
+"""Casters sit on the robot's x axis at +- this fraction of the body radius."""
+CHASSIS_CLEARANCE_M = 0.002
+"""Gap between the floor and the chassis cylinder's bottom face."""
+
+
+def _f(x: float) -> str:
+    """A float as MJCF text, with enough digits for sub-millimetre geometry."""
+    return f"{x:.9g}"
+
+
+def _robot_xml(i: int, b: RobotBuild, sim: SimSettings) -> str:
+    """The MJCF body of robot ``r{i}`` (chassis, casters, payload, two wheels), at the origin."""
+    h, rb = sim.body_height_m, sim.body_radius_m
+    zc = CHASSIS_CLEARANCE_M + h / 2
+    cx = CASTER_OFFSET_FRAC * rb
+    fric_ref = f"{_f(WHEEL_FRICTION_SOLREF[0])} {_f(WHEEL_FRICTION_SOLREF[1])}"
+    caster = (
+        f'type="sphere" size="{_f(CASTER_RADIUS_M)}" mass="{_f(CASTER_MASS_KG)}" condim="1" friction="0 0 0" '
+        f'priority="1" solref="{_f(CASTER_SOLREF[0])} {_f(CASTER_SOLREF[1])}" {_CASTER_BITS}'
+    )
+    parts = [
+        f'<body name="r{i}">',
+        f'<freejoint name="r{i}_root"/>',
+        f'<geom name="r{i}_chassis" type="cylinder" size="{_f(rb)} {_f(h / 2)}" pos="0 0 {_f(zc)}" '
+        f'mass="{_f(sim.body_mass_kg)}" solref="{_f(CHASSIS_SOLREF[0])} {_f(CHASSIS_SOLREF[1])}" '
+        f'{_CHASSIS_BITS} rgba=".3 .5 .8 1"/>',
+        f'<geom name="r{i}_caster_f" pos="{_f(cx)} 0 {_f(CASTER_RADIUS_M)}" {caster}/>',
+        f'<geom name="r{i}_caster_b" pos="{_f(-cx)} 0 {_f(CASTER_RADIUS_M)}" {caster}/>',
+    ]
+    if b.payload_kg > 0:
+        # A small box at the chassis centre: extra mass without changing the collision shape.
+        parts.append(
+            f'<geom name="r{i}_payload" type="box" size=".005 .005 .005" pos="0 0 {_f(zc)}" '
+            f'mass="{_f(b.payload_kg)}" {_NO_COLLISION} rgba=".8 .4 .2 1"/>'
+        )
+    for k, (side, sign) in enumerate(_WHEEL_SIDES):
+        # Each axle is mounted at its own tyre's radius so that a worn tyre still touches the floor at rest;
+        # the real robot would tilt by < 0.5 degree instead, which we neglect.
+        rw = sim.wheel_radius_m * b.tyre_radius_scale[k]
+        parts += [
+            f'<body name="r{i}_w{side}" pos="0 {_f(sign * sim.axle_length_m / 2)} {_f(rw)}">',
+            f'<joint name="r{i}_j{side}" type="hinge" axis="0 1 0" damping="{_f(sim.back_emf_nm_s)}" '
+            f'frictionloss="{_f(b.wheel_friction_nm[k])}" solreffriction="{fric_ref}" '
+            f'armature="{_f(sim.armature_kg_m2)}"/>',
+            f'<geom name="r{i}_t{side}" type="cylinder" size="{_f(rw)} {_f(sim.wheel_width_m / 2)}" '
+            f'zaxis="0 1 0" mass="{_f(sim.wheel_mass_kg)}" {_NO_COLLISION} rgba=".1 .1 .1 1"/>',
+            "</body>",
+        ]
+    parts.append("</body>")
+    return "\n".join(parts)
+
+
+def _actuators_xml(i: int, b: RobotBuild, sim: SimSettings) -> str:
+    """Two velocity servos: force = kv * strength * ctrl - kv * qvel, clipped to the torque limit."""
+    kv = sim.motor_kv_nm_s
+    return "\n".join(
+        f'<general name="r{i}_m{side}" joint="r{i}_j{side}" gainprm="{_f(kv * b.motor_strength[k])}" '
+        f'biastype="affine" biasprm="0 0 {_f(-kv)}" forcelimited="true" '
+        f'forcerange="{_f(-b.torque_limit_nm[k])} {_f(b.torque_limit_nm[k])}"/>'
+        for k, (side, _) in enumerate(_WHEEL_SIDES)
+    )
+
+
+def _pairs_xml(i: int, sim: SimSettings) -> str:
+    """Explicit tyre-floor contacts with friction tyre_friction * floor_friction_scale."""
+    s, t, r = (sim.floor_friction_scale * f for f in sim.tyre_friction)
+    # Only pay for the friction dimensions in use: condim 3 (sliding), 4 (+ torsional) or 6 (+ rolling).
+    condim = 6 if r > 0 else 4 if t > 0 else 3
+    ref = f"{_f(TYRE_SOLREF[0])} {_f(TYRE_SOLREF[1])}"
+    return "\n".join(
+        f'<pair geom1="floor" geom2="r{i}_t{side}" condim="{condim}" solref="{ref}" '
+        f'friction="{_f(s)} {_f(s)} {_f(t)} {_f(r)} {_f(r)}"/>'
+        for side, _ in _WHEEL_SIDES
+    )
+
+
+def mjcf(robots: Sequence[RobotBuild], sim: SimSettings, leader: bool = False) -> str:
+    """The MJCF of one scene.
+
+    Args:
+        robots: One build per robot; robot ``i`` is body ``r{i}``.
+        sim: The shared build and simulator settings.
+        leader: Add a robot-sized mocap body ``leader`` (kinematic: the caller moves it; robots can touch it).
+
+    Returns:
+        The MJCF text: a floor, robots ``r0..r{N-1}`` (free joint on the chassis, two hinge-jointed cylinder
+        wheels with motors, frictionless caster spheres) and optionally the leader.
+    """
+    bodies = [_robot_xml(i, b, sim) for i, b in enumerate(robots)]
+    if leader:
+        h = sim.body_height_m
+        bodies.append(
+            f'<body name="leader" mocap="true"><geom name="leader_chassis" type="cylinder" '
+            f'size="{_f(sim.body_radius_m)} {_f(h / 2)}" pos="0 0 {_f(CHASSIS_CLEARANCE_M + h / 2)}" '
+            # Priority 2: this geom's friction and solref decide its contacts, not a mix with the robot's.
+            f'priority="2" friction="1 0.005 0.0001" solref="{_f(LEADER_SOLREF[0])} {_f(LEADER_SOLREF[1])}" '
+            f'{_LEADER_BITS} rgba=".8 .2 .2 1"/></body>'
+        )
+    body_text = "\n".join(bodies)
+    actuators = "\n".join(_actuators_xml(i, b, sim) for i, b in enumerate(robots))
+    pairs = "\n".join(_pairs_xml(i, sim) for i in range(len(robots)))
+    # The floor geom's own friction only matters for a chassis that falls over; the tyres use the <pair>s.
+    floor_friction = _f(sim.floor_friction_scale * sim.tyre_friction[0])
+    return f"""<mujoco model="khepera_team">
+<option timestep="{_f(sim.timestep_s)}" integrator="implicitfast" cone="pyramidal" solver="Newton"
+        iterations="20" ls_iterations="10"/>
+<worldbody>
+<geom name="floor" type="plane" size="10 10 0.1" friction="{floor_friction}" {_FLOOR_BITS} rgba=".9 .9 .9 1"/>
+{body_text}
+</worldbody>
+<contact>
+{pairs}
+</contact>
+<actuator>
+{actuators}
+</actuator>
+</mujoco>
+"""
+
+
+def _yaw(xmat: np.ndarray) -> np.ndarray:
+    """Heading (rad, wrapped) of bodies with rotation matrices ``xmat`` ``(N, 9)``: the x-axis's direction."""
+    return np.arctan2(xmat[:, 3], xmat[:, 0])
+
+
+def _wrap(a: np.ndarray) -> np.ndarray:
+    return (a + np.pi) % (2 * np.pi) - np.pi
+
+
+class PhysicsTeam:
+    """N robots in one MuJoCo scene, driven by wheel-speed commands; holds its state across calls.
+
+    Args:
+        robots: One build per robot.
+        sim: The shared build and simulator settings.
+        leader: Add the kinematic mocap body ``leader`` that :meth:`step` moves along ``leader_xy``.
+
+    Attributes:
+        n: Number of robots.
+        sim: The settings.
+        model, data: The MuJoCo model and data (for viewers and diagnostics; do not edit).
+    """
+
+    def __init__(self, robots: Sequence[RobotBuild], sim: SimSettings, leader: bool = False) -> None:
+        if len(robots) == 0:
+            raise ValueError("PhysicsTeam needs at least one robot")
+        self.n = len(robots)
+        self.sim = sim
+        self.has_leader = bool(leader)
+        self.model = mujoco.MjModel.from_xml_string(mjcf(robots, sim, leader))
+        self.data = mujoco.MjData(self.model)
+        m = self.model
+        obj = mujoco.mjtObj
+        self._body = np.array([mujoco.mj_name2id(m, obj.mjOBJ_BODY, f"r{i}") for i in range(self.n)])
+        joints = [[mujoco.mj_name2id(m, obj.mjOBJ_JOINT, f"r{i}_j{s}") for s, _ in _WHEEL_SIDES] for i in range(self.n)]
+        self._wheel_dof = m.jnt_dofadr[np.array(joints)]  # (N, 2)
+        roots = [mujoco.mj_name2id(m, obj.mjOBJ_JOINT, f"r{i}_root") for i in range(self.n)]
+        self._root_qpos = m.jnt_qposadr[np.array(roots)]  # (N,): x y z qw qx qy qz follow
+        self._root_dof = m.jnt_dofadr[np.array(roots)]  # (N,): world linear velocity, then local angular
+        # Which robot (N = the leader, -1 = the floor) each geom belongs to, for robot_contacts().
+        owner = {int(b): i for i, b in enumerate(self._body)}
+        for i in range(self.n):
+            for s, _ in _WHEEL_SIDES:
+                owner[mujoco.mj_name2id(m, obj.mjOBJ_BODY, f"r{i}_w{s}")] = i
+        if self.has_leader:
+            lb = mujoco.mj_name2id(m, obj.mjOBJ_BODY, "leader")
+            owner[lb] = self.n
+            self._leader_mocap = int(m.body_mocapid[lb])
+        self._geom_owner = np.array([owner.get(int(b), -1) for b in m.geom_bodyid])
+        self._ctrl_of = np.array(
+            [[mujoco.mj_name2id(m, obj.mjOBJ_ACTUATOR, f"r{i}_m{s}") for s, _ in _WHEEL_SIDES] for i in range(self.n)]
+        )
+        self._theta = np.zeros(self.n)
+        self._leader_heading = 0.0
+        # A row along x, two body diameters apart, until the caller resets to its own poses.
+        self.reset(np.c_[np.arange(self.n) * 4 * sim.body_radius_m, np.zeros(self.n), np.zeros(self.n)])
+
+    def substeps(self, dt: float) -> int:
+        """How many MuJoCo timesteps one step of ``dt`` seconds is; raises if ``dt`` is not a whole number."""
+        k = round(dt / self.sim.timestep_s)
+        if k < 1 or abs(k * self.sim.timestep_s - dt) > 1e-9 * max(dt, 1.0):
+            raise ValueError(f"dt = {dt} s is not a whole number of {self.sim.timestep_s} s timesteps")
+        return k
+
+    def reset(self, poses: np.ndarray, leader_pose: np.ndarray | None = None) -> None:
+        """Put robot i at ``poses[i] = (x, y, theta)`` at rest, wheels and casters just touching the floor.
+
+        Args:
+            poses: ``(N, 3)`` poses (m, m, rad); theta may be any real number (unwrapping continues from it).
+            leader_pose: ``(3,)`` pose of the mocap leader, if the scene has one (default: the origin).
+        """
+        poses = np.asarray(poses, dtype=float)
+        if poses.shape != (self.n, 3):
+            raise ValueError(f"poses: expected shape ({self.n}, 3), got {poses.shape}")
+        if leader_pose is not None and not self.has_leader:
+            raise ValueError("leader_pose given but the scene has no leader (leader=False)")
+        m, d = self.model, self.data
+        mujoco.mj_resetData(m, d)  # zero velocities, controls and solver warm start: a reproducible start
+        for i, (x, y, th) in enumerate(poses):
+            a = self._root_qpos[i]
+            d.qpos[a : a + 7] = (x, y, 0.0, math.cos(th / 2), 0.0, 0.0, math.sin(th / 2))
+        self._theta = poses[:, 2].copy()
+        if self.has_leader:
+            lp = np.zeros(3) if leader_pose is None else np.asarray(leader_pose, dtype=float)
+            self._set_leader(lp[:2], float(lp[2]))
+        mujoco.mj_forward(m, d)
+
+    def _set_leader(self, xy: np.ndarray, heading: float) -> None:
+        self._leader_heading = heading
+        self.data.mocap_pos[self._leader_mocap] = (xy[0], xy[1], 0.0)
+        self.data.mocap_quat[self._leader_mocap] = (math.cos(heading / 2), 0.0, 0.0, math.sin(heading / 2))
+
+    def _move_leader(self, xy: np.ndarray, k: int) -> None:
+        """Move the leader from where it is to ``xy`` over ``k`` timesteps (linear), stepping the physics."""
+        start = self.data.mocap_pos[self._leader_mocap, :2].copy()
+        delta = np.asarray(xy, dtype=float) - start
+        # Heading follows the motion; a leader standing still keeps its heading.
+        heading = math.atan2(delta[1], delta[0]) if np.hypot(*delta) > 1e-9 else self._leader_heading
+        for j in range(1, k + 1):
+            # Interpolating avoids teleporting the leader into a follower by a whole step's displacement.
+            self._set_leader(start + delta * (j / k), heading)
+            mujoco.mj_step(self.model, self.data)
+
+    def step(
+        self,
+        wheel_cmd: np.ndarray,
+        n_steps: int,
+        dt: float,
+        rng: np.random.Generator | None = None,
+        noise_frac: float = 0.0,
+        leader_xy: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """Hold wheel commands for ``n_steps`` steps of ``dt`` seconds.
+
+        Args:
+            wheel_cmd: ``(N, 2)`` commanded wheel speeds (left, right), rad/s; clipped to the wheel limit.
+            n_steps: Number of dt steps.
+            dt: Step length (s); a whole number of MuJoCo timesteps.
+            rng: Noise source; with ``noise_frac > 0`` each wheel's set-point is multiplied by
+                ``1 + noise_frac * N(0, 1)``, drawn afresh every dt step (actuator noise), after the clipping.
+            noise_frac: Relative set-point noise.
+            leader_xy: ``(n_steps, 2)`` where the mocap leader is at the end of each dt step (m); it moves
+                linearly there during the step and heads along its motion. Needs ``leader=True``.
+
+        Returns:
+            ``(N, n_steps, 3)`` true poses ``(x, y, theta)`` after each dt step (the frame origin: on the floor
+            midway between the wheels), theta unwrapped continuously across calls.
+        """
+        u = np.clip(np.asarray(wheel_cmd, dtype=float), -self.sim.wheel_limit_rad_s, self.sim.wheel_limit_rad_s)
+        if u.shape != (self.n, 2):
+            raise ValueError(f"wheel_cmd: expected shape ({self.n}, 2), got {u.shape}")
+        if leader_xy is not None:
+            if not self.has_leader:
+                raise ValueError("leader_xy given but the scene has no leader (leader=False)")
+            leader_xy = np.asarray(leader_xy, dtype=float).reshape(n_steps, 2)
+        k = self.substeps(dt)
+        noisy = rng is not None and noise_frac > 0
+        out = np.empty((self.n, n_steps, 3))
+        for s in range(n_steps):
+            cmd = u * (1.0 + noise_frac * rng.standard_normal(u.shape)) if noisy else u
+            self.data.ctrl[self._ctrl_of] = cmd
+            if leader_xy is None:
+                mujoco.mj_step(self.model, self.data, nstep=k)
+            else:
+                self._move_leader(leader_xy[s], k)
+            self._theta = self._theta + _wrap(self._yaw_now() - self._theta)
+            out[:, s, :2] = self.data.xpos[self._body, :2]
+            out[:, s, 2] = self._theta
+        return out
+
+    def _yaw_now(self) -> np.ndarray:
+        return _yaw(self.data.xmat[self._body])
+
+    def poses(self) -> np.ndarray:
+        """``(N, 3)`` poses ``(x, y, theta)`` now (m, m, rad; theta continuous with :meth:`step`'s)."""
+        th = self._theta + _wrap(self._yaw_now() - self._theta)
+        return np.c_[self.data.xpos[self._body, :2], th]
+
+    def leader_pose(self) -> np.ndarray:
+        """``(3,)`` pose of the mocap leader now (x, y, heading)."""
+        if not self.has_leader:
+            raise ValueError("the scene has no leader")
+        return np.r_[self.data.mocap_pos[self._leader_mocap, :2], self._leader_heading]
+
+    def body_velocity(self) -> np.ndarray:
+        """``(N, 3)`` velocity of each robot's frame origin in its own frame: forward, sideways (m/s), yaw rate."""
+        d = self.data
+        lin = d.qvel[self._root_dof[:, None] + np.arange(3)]  # (N, 3) world frame
+        ang_local = d.qvel[self._root_dof[:, None] + np.arange(3, 6)]  # (N, 3) body frame
+        rot = d.xmat[self._body].reshape(self.n, 3, 3)
+        v_body = np.einsum("nji,nj->ni", rot, lin)  # R^T v
+        yaw_rate = np.einsum("nj,nj->n", rot[:, 2, :], ang_local)  # z-component of R w
+        return np.c_[v_body[:, 0], v_body[:, 1], yaw_rate]
+
+    def twist(self) -> np.ndarray:
+        """``(N, 2)``: body-frame forward speed v (m/s) and yaw rate omega (rad/s) now."""
+        return self.body_velocity()[:, [0, 2]]
+
+    def wheel_speeds(self) -> np.ndarray:
+        """``(N, 2)`` wheel joint speeds (left, right), rad/s; positive drives forward."""
+        return self.data.qvel[self._wheel_dof].copy()
+
+    def robot_contacts(self) -> int:
+        """Number of contacts now between geoms of two different robots, or of a robot and the leader."""
+        ncon = self.data.ncon
+        if ncon == 0:
+            return 0
+        owners = self._geom_owner[self.data.contact.geom[:ncon]]  # (ncon, 2)
+        return int(np.sum((owners[:, 0] >= 0) & (owners[:, 1] >= 0) & (owners[:, 0] != owners[:, 1])))
+
+    def upright(self) -> np.ndarray:
+        """``(N,)`` bool: each chassis's z-axis is within 30 degrees of vertical."""
+        return self.data.xmat[self._body, 8] > math.cos(UPRIGHT_MAX_TILT_RAD)
+
+
+def hold_measurement(poses: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """The "measured (v, omega)" sample of a held command.
+
+    The first half of the hold is the motor's transient, so only the second half counts: from the pose after
+    step ``T // 2`` (index ``T // 2 - 1``) to the last pose, ``T - T // 2`` steps later. The mean forward
+    speed is the displacement projected on the mean heading, divided by the duration and by
+    ``sinc(dtheta / 2)``: the chord of a constant-speed arc is shorter than the arc by exactly that factor
+    (2 % for one wheel at 50 rad/s and the other stopped, over 0.1 s), so a constant-velocity arc is measured
+    exactly.
+    The mean yaw rate is the heading change divided by the duration.
+
+    Args:
+        poses: ``(N, T, 3)`` poses after each dt step of the hold, theta continuous; ``T >= 2``.
+        dt: Step length (s).
+
+    Returns:
+        ``(v, omega)``: ``(N,)`` mean forward speed (m/s) and ``(N,)`` mean yaw rate (rad/s).
+    """
+    poses = np.asarray(poses, dtype=float)
+    t = poses.shape[1]
+    if poses.ndim != 3 or t < 2:
+        raise ValueError(f"poses: expected shape (N, T >= 2, 3), got {poses.shape}")
+    a, b = poses[:, t // 2 - 1], poses[:, -1]
+    duration = (t - t // 2) * dt
+    dth = b[:, 2] - a[:, 2]
+    mean_heading = a[:, 2] + dth / 2
+    chord = (b[:, 0] - a[:, 0]) * np.cos(mean_heading) + (b[:, 1] - a[:, 1]) * np.sin(mean_heading)
+    v = chord / np.sinc(dth / (2 * np.pi)) / duration  # np.sinc(x) = sin(pi x) / (pi x)
+    return v, dth / duration
+
+
+def step_cost_us(n_robots: int = 5, control_steps: int = 200, seed: int = 0) -> float:
+    """Microseconds per control step (20 steps of 0.01 s) of an n-robot scene under random commands.
+
+    Runs on one thread (MuJoCo's stepping is single-threaded). Robots start 1 m apart so that the cost is
+    the free-driving cost, without robot-robot contacts. New commands every control step.
+
+    Args:
+        n_robots: Robots in the scene.
+        control_steps: Control steps timed (after one untimed warm-up step).
+        seed: Seed of the random commands.
+    """
+    sim = default_settings()
+    team = PhysicsTeam([nominal_robot()] * n_robots, sim)
+    team.reset(np.c_[np.arange(n_robots), np.zeros(n_robots), np.zeros(n_robots)])
+    rng = np.random.default_rng(seed)
+    cmds = rng.uniform(-sim.wheel_limit_rad_s, sim.wheel_limit_rad_s, (control_steps + 1, n_robots, 2))
+    team.step(cmds[0], 20, 0.01)
+    t0 = time.perf_counter()
+    for c in cmds[1:]:
+        team.step(c, 20, 0.01)
+    return (time.perf_counter() - t0) / control_steps * 1e6
