@@ -219,8 +219,8 @@ register(
 )
 
 
-def learned_jobs(cfg: Config, paths: Paths, kind: Kind) -> list:
-    """The training jobs of every method of ``kind`` that is trained."""
+def learned_jobs(cfg: Config, paths: Paths, kind: Kind) -> dict[str, list]:
+    """``{method: its training jobs}`` for every method of ``kind`` that is trained."""
     from gptd3.rl.jobs import FORMATION_LEARNERS, formation_jobs
 
-    return [j for m in methods(kind) if m.name in FORMATION_LEARNERS for j in formation_jobs(cfg, paths, m.name)]
+    return {m.name: formation_jobs(cfg, paths, m.name) for m in methods(kind) if m.name in FORMATION_LEARNERS}

@@ -309,6 +309,17 @@ def _start_title(start, cfg) -> str:
     return f"from ({pose[0]:g}, {pose[1]:g})"
 
 
+def _scene(rec: Recording, leader_pos: np.ndarray, *poses: np.ndarray) -> tuple[np.ndarray, Floor]:
+    """The part every layout shares: the recorded steps, the floor framing the leader and ``poses``, the
+    scale bar and the leader's body (its heading follows its motion). Returns the steps and the floor."""
+    k = np.arange(0, len(leader_pos), RECORD_STRIDE_DEFAULT)
+    heading = np.unwrap(np.arctan2(*np.gradient(leader_pos, axis=0)[:, ::-1].T))
+    floor = Floor.around(leader_pos, *(p[..., :2] for p in poses))
+    rec.scale_bar(floor.scale_origin)
+    rec.body("world/leader", k, np.column_stack([leader_pos, heading])[k], color("leader"))
+    return k, floor
+
+
 def record_tracking(rows: list[dict], cfg, path: Path, name: str = "stage1") -> None:
     """Stage-1 episodes into one ``.rrd`` (see :func:`tracking_layout`)."""
     with Recording(path, name) as rec:
@@ -335,12 +346,7 @@ def tracking_layout(rec: Recording, rows: list[dict], cfg) -> None:
     realisation of each controller is recorded.
     """
     rows = [r for r in rows if r["episode"] == 0]  # one noise realisation per controller is enough to look at
-    leader_pos = rows[0]["trace"]["target"]
-    k = np.arange(0, len(leader_pos), RECORD_STRIDE_DEFAULT)
-    heading = np.unwrap(np.arctan2(*np.gradient(leader_pos, axis=0)[:, ::-1].T))
-    floor = Floor.around(leader_pos, *(r["trace"]["pose"][:, :2] for r in rows))
-    rec.scale_bar(floor.scale_origin)
-    rec.body("world/leader", k, np.column_stack([leader_pos, heading])[k], color("leader"))
+    k, floor = _scene(rec, rows[0]["trace"]["target"], *(r["trace"]["pose"] for r in rows))
     shade = _shaded(rows, "controller")
     tabs: dict[str, list] = {}
     for r in rows:
@@ -384,15 +390,10 @@ def record_formation(rows: list[dict], cfg, path: Path, name: str = "stage2") ->
     for r in rows:
         if r["episode"] == 0:
             shown.setdefault((r["method"], r["backend"]), r)
-    leader_pos = rows[0]["trace"]["leader"]
-    k = np.arange(0, len(leader_pos), RECORD_STRIDE_DEFAULT)
-    heading = np.unwrap(np.arctan2(*np.gradient(leader_pos, axis=0)[:, ::-1].T))
     names = list(cfg.formation.slots_m)
-    floor = Floor.around(leader_pos, *(r["trace"]["pose"][..., :2] for r in shown.values()))
     tabs: dict[str, list] = {}
     with Recording(path, name) as rec:
-        rec.scale_bar(floor.scale_origin)
-        rec.body("world/leader", k, np.column_stack([leader_pos, heading])[k], color("leader"))
+        k, floor = _scene(rec, rows[0]["trace"]["leader"], *(r["trace"]["pose"] for r in shown.values()))
         for (method, backend), r in shown.items():
             run = f"{backend}/{method}"
             _formation_run(rec, run, method, r["trace"], names, k)
@@ -410,17 +411,16 @@ def record_hardest(cfg, tracking_rows: list[dict], formation_rows: list[dict], p
     """The hardest robustness case in one recording: a stage-1 tab (both starts) and a stage-2 tab (every
     method). ``tracking_rows`` / ``formation_rows``: the episodes (with traces) the sweeps ran for it."""
     t_rows = [r for r in tracking_rows if r["episode"] == 0]
-    f_rows = list({r["method"]: r for r in reversed(formation_rows) if r["episode"] == 0}.values())[::-1]
-    leader_pos = t_rows[0]["trace"]["target"]
-    k = np.arange(0, len(leader_pos), RECORD_STRIDE_DEFAULT)
-    heading = np.unwrap(np.arctan2(*np.gradient(leader_pos, axis=0)[:, ::-1].T))
-    floor = Floor.around(leader_pos, *(r["trace"]["pose"][..., :2] for r in t_rows + f_rows))
+    first: dict = {}  # the first episode of every method
+    for r in formation_rows:
+        if r["episode"] == 0:
+            first.setdefault(r["method"], r)
+    f_rows = list(first.values())
     names = list(cfg.formation.slots_m)
     shade = _shaded(t_rows, "controller")
     s1_views, s2_views = [], []
     with Recording(path, "evaluate-hardest") as rec:
-        rec.scale_bar(floor.scale_origin)
-        rec.body("world/leader", k, np.column_stack([leader_pos, heading])[k], color("leader"))
+        k, floor = _scene(rec, t_rows[0]["trace"]["target"], *(r["trace"]["pose"] for r in t_rows + f_rows))
         for r in t_rows:
             run = f"stage1/{_start_label(r['start'])}"
             c = _rgba(shade[r["controller"]])

@@ -32,12 +32,17 @@ def pmap(fn: Callable, tasks: Sequence[tuple], workers: int, desc: str = "evalua
 _CACHE: dict = {}
 
 
+def one_thread() -> None:
+    """Limit torch to one thread in this worker (the workers already use every core between them)."""
+    import torch
+
+    torch.set_num_threads(1)
+
+
 def worker_cached(key, build: Callable[[], object]):
     """``build()`` once per worker process and key (e.g. the GP predictor and the loaded controllers that
     every task of a sweep shares)."""
     if key not in _CACHE:
-        import torch
-
-        torch.set_num_threads(1)
+        one_thread()
         _CACHE[key] = build()
     return _CACHE[key]

@@ -8,7 +8,7 @@ from collections.abc import Sequence
 from gptd3.config import Config
 from gptd3.evaluation import formation, tracking
 from gptd3.evaluation.generalisation import compared
-from gptd3.evaluation.parallel import pmap, worker_cached
+from gptd3.evaluation.parallel import one_thread, pmap
 from gptd3.formation import FormationRun
 from gptd3.paths import Paths
 
@@ -64,7 +64,7 @@ def _tracking_task(cfg: Config, root: str, sweep: str, label: str, over: dict) -
 
 
 def _formation_task(cfg: Config, root: str, runs: list[FormationRun], sweep: str, label: str, over: dict) -> tuple:
-    worker_cached("threads", lambda: None)  # one torch thread per worker
+    one_thread()
     hardest = sweep == HARDEST
     kw = plant_kw(cfg, over, list(cfg.formation.slots_m))
     rows = formation.evaluate(cfg, Paths(root), runs, backends=("plant",), plant_kw=kw, keep_traces=hardest)

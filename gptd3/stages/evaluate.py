@@ -37,7 +37,8 @@ from gptd3.stages.common import StageResult, save_figures
 def ablations(cfg: Config, paths: Paths, stage1: dict, stage2: dict) -> tuple[dict, dict, list]:
     """Train and evaluate the ablations: ``stage1_ablations``, ``residual`` and the training summaries."""
     abl_fams = families("ablation")
-    jobs = [j for f in abl_fams for j in f.jobs(cfg, paths)] + learned_jobs(cfg, paths, "ablation")
+    jobs = [j for f in abl_fams for j in f.jobs(cfg, paths)]
+    jobs += [j for js in learned_jobs(cfg, paths, "ablation").values() for j in js]
     train_summary = run_jobs(jobs, cfg.evaluate.workers, desc="ablations")
     save_resolved(cfg, paths.ablation_dir / "config.json")
     predictor = gp_mod.FastGPPredictor(gp_mod.load_models(paths.gp_models))

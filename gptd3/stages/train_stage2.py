@@ -12,11 +12,10 @@ from gptd3.config import Config, save_resolved
 from gptd3.evaluation import formation as feval
 from gptd3.figures.common import plot_learning_curves
 from gptd3.figures.formation import plot_fig8, plot_fig9
-from gptd3.formation import method_runs, methods
+from gptd3.formation import learned_jobs, method_runs
 from gptd3.io import read_json, write_json
 from gptd3.paths import Paths
 from gptd3.recording import record_formation
-from gptd3.rl.jobs import FORMATION_LEARNERS, formation_jobs
 from gptd3.rl.runner import run_jobs
 from gptd3.stages.common import StageResult, save_figures, write_curves_csv
 
@@ -26,8 +25,7 @@ def run(cfg: Config, paths: Paths) -> StageResult:
     t0 = time.perf_counter()
     s2 = cfg.stage2
     paths.require(paths.gp_models, "fit_gp", "GP models")
-    learned = [m.name for m in methods("learned") if m.name in FORMATION_LEARNERS]
-    jobs_of = {m: formation_jobs(cfg, paths, m) for m in learned}
+    jobs_of = learned_jobs(cfg, paths, "learned")
     jobs = [j for js in jobs_of.values() for j in js]
     train_summary = run_jobs(jobs, s2.workers, desc="TD3_2 + DDPG/TD3 baselines")
     t_train = time.perf_counter() - t0
