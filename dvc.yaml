@@ -19,6 +19,7 @@ stages:
       - gptd3/notebook.py
       - gptd3/palette.py
       - gptd3/paths.py
+      - gptd3/physics.py
       - gptd3/plant.py
       - gptd3/progress.py
       - gptd3/run.py
@@ -100,6 +101,7 @@ stages:
       - gptd3/notebook.py
       - gptd3/palette.py
       - gptd3/paths.py
+      - gptd3/physics.py
       - gptd3/plant.py
       - gptd3/progress.py
       - gptd3/recording.py
@@ -166,6 +168,7 @@ stages:
       - gptd3/notebook.py
       - gptd3/palette.py
       - gptd3/paths.py
+      - gptd3/physics.py
       - gptd3/plant.py
       - gptd3/progress.py
       - gptd3/recording.py
@@ -243,6 +246,7 @@ stages:
       - gptd3/notebook.py
       - gptd3/palette.py
       - gptd3/paths.py
+      - gptd3/physics.py
       - gptd3/plant.py
       - gptd3/progress.py
       - gptd3/recording.py

@@ -5,24 +5,36 @@ robot:                       # public Khepera I geometry (Webots Khepera1 model)
   wheel_radius_m: 0.0075
   axle_length_m: 0.052
   wheel_limit_rad_s: 50.0    # paper 5.1 raises the limit from 10 to 50
+  body_radius_m: 0.0275      # round body 55 mm across
 
-plant:                       # the hidden "true" plant; only gptd3.plant reads the actuator maps
-  speed_noise_frac: 0.03     # 3 % Gaussian noise on measured v, omega (paper 5.2) and slip on the plant
-  pose_noise_xy_m: 0.003     # pose-measurement noise seen by controllers on the plant backend
+plant:                       # the hidden "true" plant; only gptd3.plant reads the robot builds
+  backend: mujoco            # mujoco (physics, the default) or kinematic (the same robots' steady-state map)
+  speed_noise_frac: 0.03     # 3 % Gaussian noise on measured v, omega (paper 5.2); also on wheel set-points
+  pose_noise_xy_m: 0.003     # pose-measurement noise seen by controllers on the plant backends
   pose_noise_theta_rad: 0.01
-  robots:                    # per wheel (left, right): gain k, dead zone d (rad/s), sag b
-    leader:     {gain: [0.97, 0.99], dead_zone_rad_s: [0.6, 0.8], sag: [0.02, 0.03]}
-    follower_1: {gain: [0.92, 0.98], dead_zone_rad_s: [1.2, 0.9], sag: [0.05, 0.02]}
-    follower_2: {gain: [0.88, 0.95], dead_zone_rad_s: [0.5, 1.6], sag: [0.08, 0.04]}
-    follower_3: {gain: [0.99, 0.86], dead_zone_rad_s: [1.8, 1.0], sag: [0.01, 0.09]}
-    follower_4: {gain: [0.90, 0.93], dead_zone_rad_s: [2.0, 1.9], sag: [0.10, 0.06]}
+  physics:                   # MuJoCo settings shared by every robot (why these values: docs/method.md)
+    timestep_s: 0.002        # implicitfast integrator, Newton solver, pyramidal friction cone
+    body_height_m: 0.03
+    body_mass_kg: 0.058      # + 2 wheels of 5 g + 2 casters of 1 g = 70 g
+    wheel_mass_kg: 0.005
+    wheel_width_m: 0.001     # O-ring tyre contact width
+    motor_kv_nm_s: 1.0e-4    # velocity-servo gain: torque = kv * (strength * command - wheel speed)
+    back_emf_nm_s: 2.0e-6    # wheel-joint damping
+    armature_kg_m2: 1.0e-6   # rotor inertia through the gearbox
+    tyre_friction: [1.0, 0.0, 0.0]   # slide, torsional, rolling
+  robots:                    # per wheel (left, right); friction / kv is the dead zone (1e-4 N m = 1 rad/s)
+    leader:     {motor_strength: [0.98, 1.00], torque_limit_nm: [1.0e-3, 1.0e-3], wheel_friction_nm: [0.6e-4, 0.8e-4], tyre_radius_scale: [1.00, 1.00], payload_kg: 0.0}
+    follower_1: {motor_strength: [0.93, 0.99], torque_limit_nm: [1.0e-3, 0.9e-3], wheel_friction_nm: [1.2e-4, 0.9e-4], tyre_radius_scale: [0.99, 1.00], payload_kg: 0.005}
+    follower_2: {motor_strength: [0.89, 0.96], torque_limit_nm: [0.9e-3, 1.0e-3], wheel_friction_nm: [0.5e-4, 1.6e-4], tyre_radius_scale: [1.00, 0.97], payload_kg: 0.010}
+    follower_3: {motor_strength: [1.00, 0.87], torque_limit_nm: [1.1e-3, 0.8e-3], wheel_friction_nm: [1.8e-4, 1.0e-4], tyre_radius_scale: [0.98, 0.99], payload_kg: 0.0}
+    follower_4: {motor_strength: [0.90, 0.92], torque_limit_nm: [0.8e-3, 0.8e-3], wheel_friction_nm: [2.0e-4, 1.9e-4], tyre_radius_scale: [0.96, 0.97], payload_kg: 0.020}   # a worn robot
 
 data:                        # stage 01 synthesize
   seed: 20250514
   n_samples: 200             # per robot (paper 5.2)
   command_limit_rad_s: 50.0  # commands uniform in [-50, 50]^2
-  hold_s: 0.2                # one control period per sample
-  test_grid_n: 40            # 40 x 40 = 1600 noise-free held-out inputs per robot
+  hold_s: 0.2                # one control period per sample; measured: the mean over its second half
+  test_grid_n: 40            # 40 x 40 = 1600 noise-free held-out inputs per robot, driven the same way
 
 gp:                          # stage 02 fit_gp
   seed: 0
@@ -144,12 +156,17 @@ evaluate:                    # stage 05
     y_m: [-0.4, 2.0]
     n: 5
     headings_rad: [0.0, 3.14159]
-  robustness:
+  robustness:                # changes of the true plant (multipliers of the hidden values)
     noise_fracs: [0.0, 0.03, 0.06, 0.1]
-    gain_scales: [1.0, 0.9, 0.8, 0.7]
+    changes:
+      motor_one_0.7: {motor_strength: [0.7, 1.0]}
+      motor_both_0.7: {motor_strength: [0.7, 0.7]}
+      tyre_-5%: {tyre_radius: [0.95, 0.95]}
+      payload_+50%: {payload_frac: 0.5}
+      floor_friction_0.5: {floor_friction: 0.5}
+      swapped_builds: {mismatch: true}
     mismatch: {follower_1: follower_4, follower_2: follower_3, follower_3: follower_2, follower_4: follower_1}
-    hardest_noise_frac: 0.1
-    hardest_gain_scale: 0.7
+    hardest: {motor_strength: [0.7, 0.7], tyre_radius: [0.95, 0.95], payload_frac: 0.5, floor_friction: 0.5, speed_noise_frac: 0.1, mismatch: true}
   ablations:
     nominal_seeds: [0, 1]
     literal_seeds: [0, 1]
@@ -176,5 +193,5 @@ profiles:
     evaluate:
       paths: [circle, figure_eight]
       grid: {n: 2, headings_rad: [0.0]}
-      robustness: {noise_fracs: [0.0, 0.1], gain_scales: [1.0, 0.7]}
+      robustness: {noise_fracs: [0.0, 0.1]}
       ablations: {nominal_seeds: [0], literal_seeds: [0], no_action_seeds: [0]}

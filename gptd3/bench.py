@@ -33,7 +33,8 @@ BENCHMARKS = (
     "plant_step_us_kinematic",
     "plant_step_us_mujoco",
     "env_step_us_gp",
-    "env_step_us_plant",
+    "env_step_us_mujoco",
+    "env_step_us_kinematic",
     "train_steps_per_s",
 )
 """Every number ``make bench`` reports (microseconds per call, or steps per second)."""
@@ -105,8 +106,9 @@ def bench_stage1(cfg: Config, paths: Paths, quick: bool = False) -> dict[str, fl
     predictor = gp.FastGPPredictor(models, robots)
     out = {}
     action = np.array([0.4, 0.1], dtype=np.float32)
-    for backend in ("gp", "plant"):
-        env = TrackingEnv(cfg, make_dynamics(backend, cfg, robots, predictor), robots)
+    for backend in ("gp", "mujoco", "kinematic"):
+        names = robots[:1] if backend == "mujoco" else robots  # a physics scene drives all of its robots
+        env = TrackingEnv(cfg, make_dynamics(backend, cfg, names, predictor), names)
         env.reset(seed=0)
 
         def step(env=env):

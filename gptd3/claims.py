@@ -99,6 +99,43 @@ def judge_all(run: Run) -> list[dict]:
     return [c.judge(run) for c in CLAIMS if c.requires is None or run.has(c.requires)]
 
 
+ALT_PLANT = "kinematic"
+"""The second true plant every claim is also judged on when the run's true plant is the physics."""
+
+
+def _swap(node: Any, backend: str) -> Any:
+    """A copy of a metrics tree where every mapping holding both ``plant`` and ``backend`` has the
+    ``backend`` entry as its ``plant``."""
+    if isinstance(node, dict):
+        out = {k: _swap(v, backend) for k, v in node.items()}
+        if "plant" in out and backend in out:
+            out["plant"] = out[backend]
+        return out
+    if isinstance(node, list):
+        return [_swap(v, backend) for v in node]
+    return node
+
+
+def on_plant(run: Run, backend: str = ALT_PLANT) -> Run:
+    """The same run read as if ``backend`` had been its true plant: every claim that reads a true-plant
+    metric then reads that backend's (the GP models, data and training are the same)."""
+    swapped = {k: _swap(getattr(run, k), backend) for k in ("data", "gp", "stage1", "stage2", "evaluate")}
+    return Run(**swapped, cfg=run.cfg)
+
+
+def judge_both(run: Run) -> list[dict]:
+    """:func:`judge_all` on the run's true plant, each row with a ``kinematic`` entry: the verdict and
+    reading on the kinematic plant and whether the claim reads any plant metric at all (``same``: it
+    does not). When the run's true plant is itself kinematic the entry is None."""
+    rows = judge_all(run)
+    has_alt = ALT_PLANT in run.stage1["td3_1"]["origin"]
+    alt = {c["id"]: c for c in judge_all(on_plant(run))} if has_alt else {}
+    for r in rows:
+        a = alt.get(r["id"])
+        r[ALT_PLANT] = a and {"held": a["held"], "ours": a["ours"], "same": a["values"] == r["values"]}
+    return rows
+
+
 # --------------------------------------------------------------------------------------------------
 # Formatting
 # --------------------------------------------------------------------------------------------------
@@ -166,7 +203,29 @@ def _gp_values(run: Run) -> dict:
         "worst_ratio_omega": ratio["omega"][worst["omega"]],
         "worst_robot_v": worst["v"],
         "worst_robot_omega": worst["omega"],
+        **{
+            f"{k}_ratio_{o}": run.gp[f"{k}_{o}"] / run.gp[f"noise_var_{o}"]
+            for k in ("mse_steady", "history_ms")
+            for o in ("v", "omega")
+            if f"{k}_{o}" in run.gp
+        },
     }
+
+
+def _gp_why(v: dict, run: Run, t: dict) -> str:
+    text = (
+        f"Worst robots: {v['worst_robot_v']} (v, {v['worst_ratio_v']:.2f} × the noise "
+        f"variance) and {v['worst_robot_omega']} (ω, {v['worst_ratio_omega']:.2f} ×)."
+    )
+    if "history_ms_ratio_v" not in v:
+        return text
+    return text + (
+        f" On the {run.cfg.plant.backend} plant a measured (v, ω) also depends on the command before: the held-out "
+        f"truths differ from each command's steady response by a mean square of {v['history_ms_ratio_v']:.1f} × "
+        f"(v) and {v['history_ms_ratio_omega']:.1f} × (ω) the noise variance (averaged over robots), which no map "
+        f"of (u_l, u_r) alone can predict. Against the steady responses the GP's MSE is "
+        f"{v['mse_steady_ratio_v']:.1f} × (v) and {v['mse_steady_ratio_omega']:.1f} × (ω) the noise variance."
+    )
 
 
 def _settling(run: Run, fam: str, start: str, backend: str = "gp") -> dict:
@@ -376,10 +435,7 @@ CLAIMS: list[Claim] = [
         thresholds={"max_ratio": 1.0},
         held=lambda v, t: bool(v["worst_ratio_v"] < t["max_ratio"] and v["worst_ratio_omega"] < t["max_ratio"]),
         seeds=lambda r: f"{len(r.gp['per_robot'])} robots, 1 fit each",
-        why_not=lambda v, r, t: (
-            f"Worst robots: {v['worst_robot_v']} (v, {v['worst_ratio_v']:.2f} × the noise "
-            f"variance) and {v['worst_robot_omega']} (ω, {v['worst_ratio_omega']:.2f} ×)."
-        ),
+        why_not=_gp_why,
     ),
     Claim(
         id="td3_1_origin",

@@ -139,6 +139,8 @@ class RobotConfig(Section):
     """Distance between the wheels L (m)."""
     wheel_limit_rad_s: Num(gt=0)
     """Commanded and realised wheel speeds are clipped to +- this (rad/s); paper 5.1 raises it to 50."""
+    body_radius_m: Num(gt=0)
+    """Radius of the round body (m): two robots touch when their centres are closer than twice this."""
 
     @property
     def v_max_m_s(self) -> float:
@@ -146,32 +148,63 @@ class RobotConfig(Section):
         return self.wheel_radius_m * self.wheel_limit_rad_s
 
 
-class ActuatorConfig(Section):
-    """Hidden actuator map of one robot, per wheel ``(left, right)``.
+class RobotBuildConfig(Section):
+    """Hidden physical differences of one robot, per wheel ``(left, right)`` where a pair.
 
-    ``w = k * sign(u) * max(|u| - d, 0) * (1 - b * |u| / u_limit)``, then clipped to the wheel limit.
-    Only :mod:`gptd3.plant` may read these values.
+    Only :mod:`gptd3.plant` may read these values (a test guards that).
     """
 
-    gain: tuple[Num(gt=0, le=1.5), Num(gt=0, le=1.5)]
-    """Per-wheel gain k (wear, battery), dimensionless."""
-    dead_zone_rad_s: tuple[Num(ge=0), Num(ge=0)]
-    """Per-wheel dead zone d (rad/s)."""
-    sag: tuple[Num(ge=0, lt=1), Num(ge=0, lt=1)]
-    """Per-wheel sag b: relative loss at full command, dimensionless."""
+    motor_strength: tuple[Num(gt=0, le=1.5), Num(gt=0, le=1.5)]
+    """Scale of each motor's velocity servo (1.0 nominal, 0.7 = a weak motor): steady speed ~ strength x command."""
+    torque_limit_nm: tuple[Num(gt=0), Num(gt=0)]
+    """Motor torque limit (N m)."""
+    wheel_friction_nm: tuple[Num(ge=0), Num(ge=0)]
+    """Coulomb friction on the wheel joint (N m): a dead zone of friction / (kv x strength) rad/s."""
+    tyre_radius_scale: tuple[Num(gt=0.5, le=1.5), Num(gt=0.5, le=1.5)]
+    """Tyre radius / nominal radius (0.95 = 5 % worn)."""
+    payload_kg: Num(ge=0)
+    """Extra mass carried at the chassis centre (kg)."""
+
+
+class PhysicsConfig(Section):
+    """MuJoCo settings and the physical build shared by every robot (see :mod:`gptd3.physics`)."""
+
+    timestep_s: Num(gt=0)
+    """MuJoCo timestep (s); must divide scenario.dt_s into whole substeps."""
+    body_height_m: Num(gt=0)
+    """Chassis height (m)."""
+    body_mass_kg: Num(gt=0)
+    """Chassis mass without payload (kg)."""
+    wheel_mass_kg: Num(gt=0)
+    """Mass of one wheel (kg)."""
+    wheel_width_m: Num(gt=0)
+    """Contact width of the tyre (m)."""
+    motor_kv_nm_s: Num(gt=0)
+    """Velocity-servo gain kv (N m per rad/s)."""
+    back_emf_nm_s: Num(ge=0)
+    """Wheel-joint damping standing in for back-EMF (N m per rad/s)."""
+    armature_kg_m2: Num(ge=0)
+    """Rotor inertia seen through the gearbox (kg m^2)."""
+    tyre_friction: tuple[Num(ge=0), Num(ge=0), Num(ge=0)]
+    """MuJoCo (slide, torsional, rolling) friction of the tyre on the nominal floor."""
 
 
 class PlantConfig(Section):
-    """The "true" plant: hidden actuator maps and sensor noise. Never shown to a controller."""
+    """The "true" plant: hidden robot builds, the simulator and the sensor noise. Never shown to a controller."""
 
+    backend: Literal["mujoco", "kinematic"]
+    """The true plant: ``mujoco`` (physics) or ``kinematic`` (the same robots' steady-state wheel map)."""
     speed_noise_frac: Num(ge=0)
-    """Std of the Gaussian noise on measured v and omega, as a fraction of the value (0.03 = 3 %)."""
+    """Std of the Gaussian noise on measured v and omega, as a fraction of the value (0.03 = 3 %); the same
+    relative noise disturbs the realised wheel speeds at every step."""
     pose_noise_xy_m: Num(ge=0)
-    """Std of the pose-measurement noise on x and y seen by controllers on the plant backend (m)."""
+    """Std of the pose-measurement noise on x and y seen by controllers on the plant backends (m)."""
     pose_noise_theta_rad: Num(ge=0)
-    """Std of the heading-measurement noise seen by controllers on the plant backend (rad)."""
-    robots: dict[str, ActuatorConfig] = Field(min_length=2)
-    """Robot name -> its hidden actuator map (leader first, then the followers)."""
+    """Std of the heading-measurement noise seen by controllers on the plant backends (rad)."""
+    physics: PhysicsConfig
+    """Simulator settings (the mujoco backend)."""
+    robots: dict[str, RobotBuildConfig] = Field(min_length=2)
+    """Robot name -> its hidden physical build (leader first, then the followers)."""
 
 
 class DataConfig(Section):
@@ -521,19 +554,42 @@ class GridConfig(Section):
     """Start headings tried at every position (rad)."""
 
 
+class PlantChange(Section):
+    """A change of the true robots or floor, as multipliers of their hidden values (1.0 = unchanged)."""
+
+    motor_strength: Pair = (1.0, 1.0)
+    """Multiplies each motor's strength (left, right): 0.7 = 30 % weaker."""
+    tyre_radius: Pair = (1.0, 1.0)
+    """Multiplies each tyre's radius (0.95 = 5 % wear)."""
+    payload_frac: Num(ge=0) = 0.0
+    """Extra payload as a fraction of the robot's nominal mass (0.5 = +50 %)."""
+    floor_friction: Num(gt=0) = 1.0
+    """Multiplies the tyre-floor friction (0.5 = a slippery floor)."""
+    speed_noise_frac: Num(ge=0) | None = None
+    """Replaces plant.speed_noise_frac (None = unchanged)."""
+    mismatch: Flag = False
+    """Each robot really has the build of its evaluate.robustness.mismatch partner."""
+
+    @model_validator(mode="after")
+    def _positive(self) -> PlantChange:
+        for key in ("motor_strength", "tyre_radius"):
+            for v in getattr(self, key):
+                if v <= 0:
+                    raise _cross(key, "factors > 0", list(getattr(self, key)))
+        return self
+
+
 class RobustnessConfig(Section):
-    """Perturbations of the true plant for the robustness sweeps (stage 05)."""
+    """Changes of the true plant for the robustness sweeps (stage 05)."""
 
     noise_fracs: tuple[Num(ge=0), ...] = Field(min_length=1)
     """Speed-noise std levels, as fractions of the value (0.03 is the nominal 3 %)."""
-    gain_scales: tuple[Num(gt=0, le=1), ...] = Field(min_length=1)
-    """Wheel-gain factors (0.7 = 30 % actuator gain loss)."""
+    changes: dict[Name, PlantChange] = Field(min_length=1)
+    """Named physical changes of the robots or the floor (label -> change)."""
     mismatch: dict[str, Name] = Field(min_length=1)
-    """Robot -> the robot whose actuator map it really has (its GP was fitted to its own)."""
-    hardest_noise_frac: Num(ge=0)
-    """Noise level of the hardest case (combined with the largest gain loss and the mismatch)."""
-    hardest_gain_scale: Num(gt=0, le=1)
-    """Gain factor of the hardest case."""
+    """Robot -> the robot whose build it really has (its GP was fitted to its own)."""
+    hardest: PlantChange
+    """The hardest combination."""
 
 
 class AblationConfig(Section):
@@ -626,10 +682,19 @@ class Config(Section):
                     "{text}",
                     {"text": f"evaluate.robustness.mismatch.{need}: missing key (every evaluated robot needs one)"},
                 )
-        for name, act in self.plant.robots.items():
-            for d in act.dead_zone_rad_s:
-                if d >= limit:
-                    raise _cross(f"plant.robots.{name}.dead_zone_rad_s", f"< wheel_limit_rad_s ({limit:g})", d)
+        ph = self.plant.physics
+        for name, b in self.plant.robots.items():
+            for k, f in enumerate(b.wheel_friction_nm):
+                if f >= ph.motor_kv_nm_s * b.motor_strength[k] * limit:
+                    raise _cross(
+                        f"plant.robots.{name}.wheel_friction_nm",
+                        f"< kv x strength x wheel limit ({ph.motor_kv_nm_s * b.motor_strength[k] * limit:g} N m; "
+                        "more would stop the wheel)",
+                        f,
+                    )
+        substeps = sc.dt_s / ph.timestep_s
+        if abs(substeps - round(substeps)) > 1e-9 or round(substeps) < 1:
+            raise _cross("plant.physics.timestep_s", f"a divisor of scenario.dt_s ({sc.dt_s:g} s)", ph.timestep_s)
         if self.gp.figure_robot not in self.plant.robots:
             raise _cross("gp.figure_robot", f"{ROBOT_NAMES_HINT} ({', '.join(self.robot_names)})", self.gp.figure_robot)
         return self

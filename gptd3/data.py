@@ -1,9 +1,19 @@
-"""Stage 01: synthetic sensor data from the true plant (paper 5.2).
+"""Stage 01: sensor data from the true plant (paper 5.2).
 
-Per robot, ``n_samples`` wheel commands are drawn uniform in the command square and each is held for
-``hold_s`` seconds. The pose integrates the noiseless truth; the measured ``v``, ``omega`` carry the
-relative Gaussian sensor noise. A separate, noise-free test set on a regular grid of commands measures
-GP accuracy.
+Per robot, ``n_samples`` wheel commands are drawn uniform in the command square and driven one after the
+other, each held for ``hold_s`` seconds (one control period). The measured ``v``, ``omega`` of a sample
+carry the relative Gaussian sensor noise on top of what the robot did:
+
+* on the physics plant (``mujoco``) the robot accelerates during the hold, from wherever the previous
+  command left it; a sample is the mean forward speed and yaw rate over the *second half* of the hold
+  (:func:`gptd3.physics.hold_measurement`), when the motors are near their new set-points;
+* on the ``kinematic`` plant the robot moves at its steady-state twist for the whole hold.
+
+A separate, noise-free test set on a regular grid of commands measures GP accuracy. On the physics plant
+its commands are driven the same way, one after the other in a fixed random order, and measured the same
+way, so that it contains the transients the training samples contain. Beside it, each command's *steady*
+response (held from rest for :data:`STEADY_HOLDS` holds, measured on the last) says how much of the GP's
+error is the previous command's transient, which no map of the current command alone can predict.
 """
 
 from __future__ import annotations
@@ -12,35 +22,81 @@ import numpy as np
 import pandas as pd
 
 from gptd3.config import Config
-from gptd3.plant import TruePlant
+from gptd3.plant import PhysicsPlant, TruePlant
 
 SAMPLE_COLUMNS = ("robot", "sample", "t_s", "u_l", "u_r", "v_meas", "omega_meas", "x", "y", "theta")
-TEST_COLUMNS = ("robot", "u_l", "u_r", "v_true", "omega_true", "noise_var_v", "noise_var_omega")
+TEST_COLUMNS = (
+    "robot",
+    "u_l",
+    "u_r",
+    "v_true",
+    "omega_true",
+    "v_steady",
+    "omega_steady",
+    "noise_var_v",
+    "noise_var_omega",
+)
+STEADY_HOLDS = 2
+"""The steady response of a command: measured on the last of this many holds of it, from rest."""
+
+
+def _drive(cfg: Config, name: str, u: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Drive robot ``name`` through commands ``u`` ``(n, 2)`` from rest at the origin, each held for
+    ``data.hold_s``; returns the noise-free measured ``v``, ``omega`` ``(n,)`` and the pose ``(n, 3)`` at the
+    end of each hold."""
+    dt = cfg.scenario.dt_s
+    n_sub = max(1, round(cfg.data.hold_s / dt))
+    v, om, poses = np.empty(len(u)), np.empty(len(u)), np.empty((len(u), 3))
+    if cfg.plant.backend == "mujoco":
+        plant = PhysicsPlant(cfg, [name])
+        plant.reset(np.zeros((1, 3)))
+        for k in range(len(u)):
+            vk, omk, pk = plant.measure_hold(u[k : k + 1], n_sub, dt)
+            v[k], om[k], poses[k] = vk[0], omk[0], pk[0]
+        return v, om, poses
+    kin = TruePlant(cfg, [name])
+    v, om = kin.twist(u)
+    pose = np.zeros((1, 3))
+    for k in range(len(u)):
+        pose = kin.step(pose, u[k : k + 1], n_sub, dt, None)[:, -1]
+        poses[k] = pose[0]
+    return v, om, poses
+
+
+def _steady(cfg: Config, name: str, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Each command's steady response: held from rest for :data:`STEADY_HOLDS` holds, the last measured."""
+    if cfg.plant.backend != "mujoco":
+        return TruePlant(cfg, [name]).twist(u)
+    dt = cfg.scenario.dt_s
+    n_sub = max(1, round(cfg.data.hold_s / dt))
+    plant = PhysicsPlant(cfg, [name])
+    v, om = np.empty(len(u)), np.empty(len(u))
+    for k in range(len(u)):
+        plant.reset(np.zeros((1, 3)))
+        for _ in range(STEADY_HOLDS - 1):
+            plant.step(u[k : k + 1], n_sub, dt)
+        vk, omk, _ = plant.measure_hold(u[k : k + 1], n_sub, dt)
+        v[k], om[k] = vk[0], omk[0]
+    return v, om
 
 
 def synthesize_samples(cfg: Config) -> pd.DataFrame:
     """Noisy training samples for every robot (columns :data:`SAMPLE_COLUMNS`)."""
     d = cfg.data
     rng = np.random.default_rng(d.seed)
-    plant = TruePlant(cfg, cfg.robot_names)
-    n_sub = max(1, round(d.hold_s / cfg.scenario.dt_s))
+    noise = TruePlant(cfg, cfg.robot_names)  # the sensor model (the same on both plants)
+    hold = max(1, round(d.hold_s / cfg.scenario.dt_s)) * cfg.scenario.dt_s
     frames = []
-    for i, name in enumerate(plant.names):
+    for name in cfg.robot_names:
         u = rng.uniform(-d.command_limit_rad_s, d.command_limit_rad_s, size=(d.n_samples, 2))
-        idx = np.full(d.n_samples, i)
-        v, om = plant.twist(u, idx)
-        v_meas, om_meas = plant.add_speed_noise(v, om, rng)
-        poses = np.zeros((d.n_samples, 3))
-        pose = np.zeros((1, 3))
-        for k in range(d.n_samples):  # the robot drives the commands one after the other
-            pose = plant.step(pose, u[k : k + 1], n_sub, cfg.scenario.dt_s, None, idx[k : k + 1])[:, -1]
-            poses[k] = pose[0]
+        v, om, poses = _drive(cfg, name, u)
+        v_meas, om_meas = noise.add_speed_noise(v, om, rng)
         frames.append(
             pd.DataFrame(
                 {
                     "robot": name,
                     "sample": np.arange(d.n_samples),
-                    "t_s": (np.arange(d.n_samples) + 1) * n_sub * cfg.scenario.dt_s,
+                    "t_s": (np.arange(d.n_samples) + 1) * hold,
                     "u_l": u[:, 0],
                     "u_r": u[:, 1],
                     "v_meas": v_meas,
@@ -68,14 +124,18 @@ def synthesize_test_set(cfg: Config) -> pd.DataFrame:
     """Noise-free held-out truth on the command grid (columns :data:`TEST_COLUMNS`).
 
     ``noise_var_*`` is the variance the sensor noise has at that input, (frac * value)^2, so that GP
-    errors can be compared with the noise the GP had to filter.
+    errors can be compared with the noise the GP had to filter. The rows are in grid order; on the physics
+    plant the robot drives them in the order of a fixed permutation (seeded from ``data.seed``).
+    ``*_steady`` is the command's steady response (equal to the truth on the kinematic plant).
     """
-    plant = TruePlant(cfg, cfg.robot_names)
     u = command_grid(cfg)
-    frac2 = plant.speed_noise_frac**2
+    frac2 = cfg.plant.speed_noise_frac**2
+    order = np.random.default_rng([cfg.data.seed, 1]).permutation(len(u))
     frames = []
-    for i, name in enumerate(plant.names):
-        v, om = plant.twist(u, np.full(len(u), i))
+    for name in cfg.robot_names:
+        v, om = np.empty(len(u)), np.empty(len(u))
+        v[order], om[order], _ = _drive(cfg, name, u[order])
+        v_st, om_st = _steady(cfg, name, u)
         frames.append(
             pd.DataFrame(
                 {
@@ -84,6 +144,8 @@ def synthesize_test_set(cfg: Config) -> pd.DataFrame:
                     "u_r": u[:, 1],
                     "v_true": v,
                     "omega_true": om,
+                    "v_steady": v_st,
+                    "omega_steady": om_st,
                     "noise_var_v": frac2 * v**2,
                     "noise_var_omega": frac2 * om**2,
                 }

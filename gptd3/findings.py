@@ -125,20 +125,24 @@ def generalisation(run: Run) -> str:
 def robustness(run: Run) -> str:
     rob = run.evaluate["robustness"]
     s1 = rob["stage1"]
-    worst = f"{min(rob['conditions']['gain_scales']):g}"
-    g7, hh = s1["gain"][worst], s1["hardest"]["hardest"]
-    fams = list(g7)
+    hh = s1["hardest"]["hardest"]
+    fams = list(hh)
+
+    def worst(fam: str) -> str:
+        label = min(s1["change"], key=lambda c: sum(s1["change"][c][fam][s]["settled_fraction"] for s in STARTS))
+        return f"{fam} {_both(s1['change'][label][fam])} ({label})"
 
     def noise_range(fam: str) -> str:
         vals = [v[fam][s]["settled_fraction"] for v in s1["noise"].values() for s in STARTS]
         return f"{pct(min(vals))}–{pct(max(vals))}"
 
     return (
-        f"* **Robustness** (origin / untrained). With wheel gain × {worst}: "
-        + ", ".join(f"{f} {_both(g7[f])}" for f in fams)
+        f"* **Robustness** on the {rob['conditions']['plant']} plant (settled fraction, origin / untrained). "
+        "Under the physical change that hurts each controller most: "
+        + ", ".join(worst(f) for f in fams)
         + "; in the hardest case: "
         + ", ".join(f"{f} {_both(hh[f])}" for f in fams)
-        + ". Settled fraction over the noise sweep: "
+        + ". Over the noise sweep: "
         + ", ".join(f"{f} {noise_range(f)}" for f in fams)
         + "."
     )

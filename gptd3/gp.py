@@ -331,7 +331,9 @@ def accuracy_metrics(models: dict[str, FittedGP], test: pd.DataFrame) -> dict:
     """GP accuracy on the noise-free held-out set, in the shape of ``reports/metrics/gp.json``.
 
     Per robot: MSE (physical units), NMSE = MSE / var(truth), the mean sensor-noise variance on the same
-    inputs, and the fraction of test points whose truth lies within 2 posterior (latent) std.
+    inputs, and the fraction of test points whose truth lies within 2 posterior (latent) std; and, where the
+    test set has each command's steady response, the MSE against it (``mse_steady_*``) and the mean square
+    by which the measured truth differs from it (``history_ms_*``: the previous command's transient).
     Top level: the means over robots.
     """
     per = {}
@@ -346,8 +348,13 @@ def accuracy_metrics(models: dict[str, FittedGP], test: pd.DataFrame) -> dict:
             row[f"nmse_{o}"] = float(np.mean(err**2) / np.var(truth))
             row[f"noise_var_{o}"] = float(df[f"noise_var_{o}"].mean())
             row[f"coverage_2sigma_{o}"] = float(np.mean(np.abs(err) <= 2.0 * np.sqrt(var[:, j])))
+            if f"{o}_steady" in df:
+                steady = df[f"{o}_steady"].to_numpy()
+                row[f"mse_steady_{o}"] = float(np.mean((mean[:, j] - steady) ** 2))
+                row[f"history_ms_{o}"] = float(np.mean((truth - steady) ** 2))
         per[name] = row
-    keys = [f"{m}_{o}" for m in ("mse", "nmse", "noise_var") for o in OUTPUTS]
+    stats = ("mse", "nmse", "noise_var") + (("mse_steady", "history_ms") if "v_steady" in test else ())
+    keys = [f"{m}_{o}" for m in stats for o in OUTPUTS]
     out: dict = {"per_robot": per}
     out.update({k: float(np.mean([per[n][k] for n in per])) for k in keys})
     return out

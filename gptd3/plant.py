@@ -1,14 +1,20 @@
-"""The "true" robot plant: Khepera I geometry plus hidden, per-robot actuator effects.
+"""The "true" robot plant: Khepera I robots with hidden physical differences, on two backends.
 
-This module, and the data-synthesis stage through it, are the only code that reads the hidden actuator
-parameters (``plant.robots`` in params.yaml). Everything a controller or a learner sees goes through
-:class:`TruePlant`'s methods, which return velocities and noisy measurements, never the parameters.
+This module, and the data-synthesis stage through it, are the only code that reads the hidden robot
+builds (``plant.robots`` in params.yaml). Everything a controller or a learner sees goes through the
+plants' methods, which return poses, velocities and noisy measurements, never the parameters.
 
-Actuator map per wheel (docs/method.md, "The scenario")::
+* :class:`PhysicsPlant` (backend ``mujoco``, the default): the robots in one MuJoCo scene
+  (:mod:`gptd3.physics`): mass, inertia, motors that take time to reach a set-point and saturate, tyres
+  that grip through friction, bodies that collide. It holds its state across control steps.
+* :class:`TruePlant` (backend ``kinematic``): the same robots' steady state, without inertia, slip or
+  contact. Per wheel, the velocity servo ``torque = kv * s * u - kv * w`` against back-EMF damping ``b``
+  and Coulomb friction ``f`` settles at ``w = (kv * s * |u| - f) / (kv + b)``; seen through a tyre of
+  radius ``r * c``, the wheel speed that moves the robot is::
 
-    w = k * sign(u) * max(|u| - d, 0) * (1 - b * |u| / u_limit),   clipped to +-u_limit
+      w = k * sign(u) * max(|u| - d, 0),   k = s * c * kv / (kv + b),   d = f / (kv * s),
 
-with gain k (wear, battery), dead zone d (rad/s) and sag b.
+  clipped to the wheel limit. Payload and floor friction only matter in the physics.
 """
 
 from __future__ import annotations
@@ -17,70 +23,82 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from gptd3.config import Config, check_robot_name
+from gptd3 import physics
+from gptd3.config import Config, PlantChange, check_robot_name
 from gptd3.kinematics import integrate_substeps, wheels_to_twist
 
+NO_CHANGE = PlantChange()
 
-def actuator_map(u: np.ndarray, gain: np.ndarray, dead_zone: np.ndarray, sag: np.ndarray, limit: float) -> np.ndarray:
-    """Commanded -> realised wheel speed (rad/s), elementwise with broadcasting.
+
+def actuator_map(u: np.ndarray, gain: np.ndarray, dead_zone: np.ndarray, limit: float) -> np.ndarray:
+    """Commanded -> effective wheel speed (rad/s) of the kinematic plant, elementwise with broadcasting.
 
     Args:
         u: Commanded wheel speeds (rad/s), e.g. shape ``(R, 2)`` for ``(u_l, u_r)`` of R robots.
-        gain, dead_zone, sag: Per-wheel parameters broadcastable to ``u``.
+        gain, dead_zone: Per-wheel gain k and dead zone d (rad/s), broadcastable to ``u``.
         limit: Wheel speed limit (rad/s); commands are clipped to it first, outputs too.
     """
     u = np.clip(np.asarray(u, dtype=float), -limit, limit)
-    mag = np.abs(u)
-    w = gain * np.sign(u) * np.maximum(mag - dead_zone, 0.0) * (1.0 - sag * mag / limit)
+    w = gain * np.sign(u) * np.maximum(np.abs(u) - dead_zone, 0.0)
     return np.clip(w, -limit, limit)
 
 
-class TruePlant:
-    """A batch of true robots, indexed in the order of ``names``.
+def sim_settings(cfg: Config, change: PlantChange = NO_CHANGE) -> physics.SimSettings:
+    """The simulator settings of ``plant.physics`` and the public geometry, with the floor of ``change``."""
+    ph, rb = cfg.plant.physics, cfg.robot
+    return physics.SimSettings(
+        timestep_s=ph.timestep_s,
+        wheel_radius_m=rb.wheel_radius_m,
+        axle_length_m=rb.axle_length_m,
+        wheel_limit_rad_s=rb.wheel_limit_rad_s,
+        body_radius_m=rb.body_radius_m,
+        body_height_m=ph.body_height_m,
+        body_mass_kg=ph.body_mass_kg,
+        wheel_mass_kg=ph.wheel_mass_kg,
+        wheel_width_m=ph.wheel_width_m,
+        motor_kv_nm_s=ph.motor_kv_nm_s,
+        back_emf_nm_s=ph.back_emf_nm_s,
+        armature_kg_m2=ph.armature_kg_m2,
+        tyre_friction=tuple(ph.tyre_friction),
+        floor_friction_scale=change.floor_friction,
+    )
 
-    Args:
-        cfg: The configuration (robot geometry and the plant section).
-        names: Which robots (keys of ``plant.robots``), in the batch order.
-        speed_noise_frac: Override of the relative speed noise (robustness sweeps); None = params.yaml.
-        gain_scale: Multiplies every wheel gain (e.g. 0.7 = 30 % actuator gain loss).
-        actuators_of: Optional robot names whose actuator maps to use instead (model-mismatch tests:
-            robot ``names[i]`` physically behaves like ``actuators_of[i]``).
-    """
 
-    def __init__(
-        self,
-        cfg: Config,
-        names: Sequence[str],
-        *,
-        speed_noise_frac: float | None = None,
-        gain_scale: float = 1.0,
-        actuators_of: Sequence[str] | None = None,
-    ) -> None:
-        self.robot = cfg.robot
-        self.names = tuple(check_robot_name(cfg, n, "robot name") for n in names)
-        source = tuple(actuators_of) if actuators_of is not None else self.names
-        if len(source) != len(self.names):
-            raise ValueError(f"actuators_of: expected {len(self.names)} names, got {len(source)}")
-        acts = [cfg.plant.robots[check_robot_name(cfg, n, "actuators_of")] for n in source]
-        self._gain = gain_scale * np.array([a.gain for a in acts], dtype=float)  # (R, 2)
-        self._dead_zone = np.array([a.dead_zone_rad_s for a in acts], dtype=float)
-        self._sag = np.array([a.sag for a in acts], dtype=float)
-        self.speed_noise_frac = cfg.plant.speed_noise_frac if speed_noise_frac is None else float(speed_noise_frac)
-        self.pose_noise = np.array(
-            [cfg.plant.pose_noise_xy_m, cfg.plant.pose_noise_xy_m, cfg.plant.pose_noise_theta_rad], dtype=float
+def builds(cfg: Config, names: Sequence[str], change: PlantChange = NO_CHANGE) -> list[physics.RobotBuild]:
+    """The physical build of each robot in ``names``, with ``change`` applied (mismatch: each robot really
+    has the build of its ``evaluate.robustness.mismatch`` partner)."""
+    sources = [cfg.evaluate.robustness.mismatch.get(n, n) if change.mismatch else n for n in names]
+    ph = cfg.plant.physics
+    nominal_mass = ph.body_mass_kg + 2 * ph.wheel_mass_kg + 2 * physics.CASTER_MASS_KG
+    out = []
+    for src in sources:
+        b = cfg.plant.robots[check_robot_name(cfg, src, "robot name")]
+        out.append(
+            physics.RobotBuild(
+                motor_strength=tuple(s * m for s, m in zip(b.motor_strength, change.motor_strength, strict=True)),
+                torque_limit_nm=tuple(b.torque_limit_nm),
+                wheel_friction_nm=tuple(b.wheel_friction_nm),
+                tyre_radius_scale=tuple(c * m for c, m in zip(b.tyre_radius_scale, change.tyre_radius, strict=True)),
+                payload_kg=b.payload_kg + change.payload_frac * nominal_mass,
+            )
         )
+    return out
 
-    def __len__(self) -> int:
-        return len(self.names)
 
-    def wheel_speeds(self, u: np.ndarray, idx: np.ndarray | slice = slice(None)) -> np.ndarray:
-        """Realised wheel speeds ``(B, 2)`` for commands ``u`` ``(B, 2)`` of robots ``idx``."""
-        return actuator_map(u, self._gain[idx], self._dead_zone[idx], self._sag[idx], self.robot.wheel_limit_rad_s)
+def _noise_frac(cfg: Config, change: PlantChange) -> float:
+    return cfg.plant.speed_noise_frac if change.speed_noise_frac is None else change.speed_noise_frac
 
-    def twist(self, u: np.ndarray, idx: np.ndarray | slice = slice(None)) -> tuple[np.ndarray, np.ndarray]:
-        """Noise-free true ``(v, omega)`` for wheel commands ``u`` of shape ``(B, 2)``."""
-        w = self.wheel_speeds(u, idx)
-        return wheels_to_twist(w[..., 0], w[..., 1], self.robot)
+
+class _Sensors:
+    """What both plants share: relative speed noise on measurements and pose noise on observations."""
+
+    speed_noise_frac: float
+    pose_noise: np.ndarray
+
+    def _init_sensors(self, cfg: Config, change: PlantChange) -> None:
+        self.speed_noise_frac = _noise_frac(cfg, change)
+        p = cfg.plant
+        self.pose_noise = np.array([p.pose_noise_xy_m, p.pose_noise_xy_m, p.pose_noise_theta_rad], dtype=float)
 
     def add_speed_noise(self, v: np.ndarray, omega: np.ndarray, rng: np.random.Generator):
         """Gaussian noise with std ``speed_noise_frac * |value|`` on each of v and omega."""
@@ -89,28 +107,51 @@ class TruePlant:
             1.0 + s * rng.standard_normal(np.shape(omega))
         )
 
-    def step(
-        self,
-        pose: np.ndarray,
-        u: np.ndarray,
-        n_sub: int,
-        dt: float,
-        rng: np.random.Generator | None,
-        idx: np.ndarray | slice = slice(None),
-    ) -> np.ndarray:
-        """Hold wheel commands for ``n_sub`` physics steps.
+    def observe(self, pose: np.ndarray, rng: np.random.Generator | None) -> np.ndarray:
+        """What a controller measures of a true pose: Gaussian noise of a few mm / a fraction of a degree."""
+        if rng is None:
+            return np.array(pose, dtype=float)
+        return pose + self.pose_noise * rng.standard_normal(np.shape(pose))
 
-        Args:
-            pose: ``(B, 3)`` true poses.
-            u: ``(B, 2)`` wheel commands.
-            n_sub: Physics steps.
-            dt: Physics step (s).
-            rng: Noise source; the realised v, omega get fresh relative noise at every physics step (slip).
-                None = noiseless.
-            idx: Which robots of the batch ``pose`` belongs to.
 
-        Returns:
-            ``(B, n_sub, 3)`` true poses after each physics step (exact arcs).
+class TruePlant(_Sensors):
+    """The kinematic backend: a batch of true robots' steady-state wheel maps, indexed like ``names``.
+
+    Args:
+        cfg: The configuration (robot geometry and the plant section).
+        names: Which robots (keys of ``plant.robots``), in the batch order.
+        change: A change of the robots (robustness); payload and floor friction have no steady-state effect.
+    """
+
+    def __init__(self, cfg: Config, names: Sequence[str], change: PlantChange = NO_CHANGE) -> None:
+        self.robot = cfg.robot
+        self.names = tuple(check_robot_name(cfg, n, "robot name") for n in names)
+        ph = cfg.plant.physics
+        bs = builds(cfg, self.names, change)
+        strength = np.array([b.motor_strength for b in bs], dtype=float)  # (R, 2)
+        tyre = np.array([b.tyre_radius_scale for b in bs], dtype=float)
+        friction = np.array([b.wheel_friction_nm for b in bs], dtype=float)
+        self._gain = strength * tyre * ph.motor_kv_nm_s / (ph.motor_kv_nm_s + ph.back_emf_nm_s)
+        self._dead_zone = friction / (ph.motor_kv_nm_s * strength)
+        self._init_sensors(cfg, change)
+
+    def __len__(self) -> int:
+        return len(self.names)
+
+    def wheel_speeds(self, u: np.ndarray, idx: np.ndarray | slice = slice(None)) -> np.ndarray:
+        """Effective wheel speeds ``(B, 2)`` for commands ``u`` ``(B, 2)`` of robots ``idx``."""
+        return actuator_map(u, self._gain[idx], self._dead_zone[idx], self.robot.wheel_limit_rad_s)
+
+    def twist(self, u: np.ndarray, idx: np.ndarray | slice = slice(None)) -> tuple[np.ndarray, np.ndarray]:
+        """Noise-free true ``(v, omega)`` for wheel commands ``u`` of shape ``(B, 2)``."""
+        w = self.wheel_speeds(u, idx)
+        return wheels_to_twist(w[..., 0], w[..., 1], self.robot)
+
+    def step(self, pose, u, n_sub: int, dt: float, rng, idx=slice(None)) -> np.ndarray:
+        """Hold wheel commands ``u`` ``(B, 2)`` for ``n_sub`` steps of ``dt`` from poses ``(B, 3)``.
+
+        With ``rng``, the realised v, omega get fresh relative noise at every step (slip); None = noiseless.
+        Returns ``(B, n_sub, 3)`` true poses after each step (exact arcs).
         """
         v, om = self.twist(u, idx)
         v = np.repeat(v[..., None], n_sub, axis=-1)
@@ -119,8 +160,40 @@ class TruePlant:
             v, om = self.add_speed_noise(v, om, rng)
         return integrate_substeps(pose, v, om, dt)
 
-    def observe(self, pose: np.ndarray, rng: np.random.Generator | None) -> np.ndarray:
-        """What a controller measures of a true pose: Gaussian noise of a few mm / a fraction of a degree."""
-        if rng is None:
-            return np.array(pose, dtype=float)
-        return pose + self.pose_noise * rng.standard_normal(np.shape(pose))
+
+class PhysicsPlant(_Sensors):
+    """The mujoco backend: robots ``names`` in one MuJoCo scene, stepped together; holds its state.
+
+    Args:
+        cfg: The configuration.
+        names: Which robots, in scene order.
+        change: A change of the robots or the floor (robustness).
+        leader: Add the leader as a kinematic body that :meth:`step` moves (formations: robots can touch it).
+
+    With an ``rng``, each wheel's set-point gets relative noise ``speed_noise_frac`` at every step of
+    ``dt`` (actuator noise, the physical counterpart of the kinematic plant's slip noise).
+    """
+
+    def __init__(self, cfg: Config, names: Sequence[str], change: PlantChange = NO_CHANGE, leader: bool = False):
+        self.names = tuple(check_robot_name(cfg, n, "robot name") for n in names)
+        self.team = physics.PhysicsTeam(builds(cfg, self.names, change), sim_settings(cfg, change), leader=leader)
+        self._init_sensors(cfg, change)
+
+    def __len__(self) -> int:
+        return len(self.names)
+
+    def reset(self, poses: np.ndarray, leader_pose: np.ndarray | None = None) -> None:
+        """Every robot at rest at ``poses`` ``(N, 3)`` (and the leader at ``leader_pose``)."""
+        self.team.reset(poses, leader_pose if self.team.has_leader else None)
+
+    def step(self, u, n_sub: int, dt: float, rng=None, leader_xy=None) -> np.ndarray:
+        """Hold wheel commands ``u`` ``(N, 2)`` of every robot for ``n_sub`` steps of ``dt``; ``leader_xy``
+        ``(n_sub, 2)`` moves the leader. Returns ``(N, n_sub, 3)`` true poses after each step."""
+        return self.team.step(u, n_sub, dt, rng, self.speed_noise_frac, leader_xy if self.team.has_leader else None)
+
+    def measure_hold(self, u: np.ndarray, n_sub: int, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Hold ``u`` ``(N, 2)`` noise-free and measure it: ``(v, omega, last pose)``, see
+        :func:`gptd3.physics.hold_measurement` (the mean over the second half of the hold)."""
+        poses = self.team.step(u, n_sub, dt)
+        v, om = physics.hold_measurement(poses, dt)
+        return v, om, poses[:, -1]

@@ -297,7 +297,7 @@ def plot(name: str, origin: str, episode_steps: int) -> rrb.TimeSeriesView:
 # Layouts of the pipeline's recordings
 # --------------------------------------------------------------------------------------------------
 
-BACKEND_TITLES = {"gp": "GP model", "plant": "true plant", "nominal": "nominal model"}
+BACKEND_TITLES = {"gp": "GP model", "plant": "true plant", "kinematic": "kinematic plant", "nominal": "nominal model"}
 
 
 def _start_label(start) -> str:

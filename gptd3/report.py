@@ -17,7 +17,8 @@ from pathlib import Path
 from gptd3.claims import Run, fmt, pct
 
 STARTS = ("origin", "untrained")
-BACKENDS = ("gp", "plant")
+BACKENDS = ("gp", "plant", "kinematic")
+"""Backends of the tables, where present (``kinematic`` only beside the physics plant)."""
 
 
 def _table(header: list[str], rows: list[list[str]]) -> str:
@@ -30,15 +31,65 @@ def verdict(h: bool | None) -> str:
     return {True: "held", False: "**not held**", None: "—"}[h]
 
 
+def _alt_verdict(c: dict) -> str:
+    k = c.get("kinematic")
+    if k is None:
+        return "—"
+    if k["same"]:
+        return "same (GP models only)"
+    return f"{verdict(k['held'])}: {k['ours']}"
+
+
 def claims_markdown(claims: list[dict]) -> str:
-    rows = [[c["claim"], c["paper"], c["ours"], c["criterion"], verdict(c["held"]), c["seeds"]] for c in claims]
-    return _table(["claim", "paper", "ours", "criterion", "verdict", "seeds"], rows)
+    alt = any(c.get("kinematic") for c in claims)
+    rows = [
+        [c["claim"], c["paper"], c["ours"], c["criterion"], verdict(c["held"])]
+        + ([_alt_verdict(c)] if alt else [])
+        + [c["seeds"]]
+        for c in claims
+    ]
+    head = ["claim", "paper", "ours", "criterion", "verdict"] + (["on the kinematic plant"] if alt else []) + ["seeds"]
+    return _table(head, rows)
+
+
+def plant_change_text(claims: list[dict], plant: str) -> str:
+    """What the change from the kinematic plant to ``plant`` does to the claims, from their verdicts."""
+    reading = [c for c in claims if c.get("kinematic") and not c["kinematic"]["same"]]
+    if not reading:
+        return ""
+    flipped = [c for c in reading if c["kinematic"]["held"] != c["held"]]
+    head = (
+        f"{len(reading)} of the {len(claims)} claims read a true-plant metric; the others read only the GP models, "
+        f"which were fitted to {plant} data in both columns. "
+    )
+    if not flipped:
+        return head + f"Every one of the {len(reading)} has the same verdict on the {plant} and the kinematic plant."
+    return (
+        head
+        + "Verdicts that differ between the plants: "
+        + "; ".join(
+            f"{c['claim']} ({verdict(c['held'])} on {plant}, {verdict(c['kinematic']['held'])} on kinematic)"
+            for c in flipped
+        )
+        + "."
+    )
 
 
 def timings_markdown(t: dict) -> str:
     rows = [[k, f"{v:.0f}"] for k, v in t.items() if k not in ("total", "total_minutes")]
     rows.append(["**total**", f"**{t['total']:.0f} ({t['total_minutes']:.1f} min)**"])
     return _table(["stage", "wall time (s)"], rows)
+
+
+def plants_text(run: Run) -> str:
+    """Which true plant the verdicts are on, and what the second column is."""
+    if run.cfg.plant.backend != "mujoco":
+        return f"True plant: **{run.cfg.plant.backend}**.\n\n"
+    return (
+        "True plant: **mujoco** (a physics simulation of the Khepera team). The column *on the kinematic plant* "
+        "judges the same trained policies on the same robots' steady-state wheel map (no inertia, slip or "
+        "contact); the GP models are the ones fitted to the physics data.\n\n"
+    )
 
 
 def render_results(run: Run, claims: list[dict], timings: dict) -> str:
@@ -50,7 +101,10 @@ def render_results(run: Run, claims: list[dict], timings: dict) -> str:
         f"DDPG/TD3 {s['baselines']}. Intervals are bootstrap 95 % CIs over seeds. A run has settled when its "
         f"position error stays below {sc.settle_tol_m:g} m from the settling step to the end of the episode, for at "
         f"least {sc.settle_dwell_s:g} s.\n\n"
+        + plants_text(run)
         + claims_markdown(claims)
+        + "\n\n"
+        + plant_change_text(claims, run.cfg.plant.backend)
         + "\n\nWall time per stage (2 cores):\n\n"
         + timings_markdown(timings)
         + "\n"
@@ -68,7 +122,7 @@ def settling_section(run: Run) -> str:
     rows = []
     for fam in run.stage1["families"]:
         for start in STARTS:
-            for b in BACKENDS:
+            for b in (b for b in BACKENDS if b in run.stage1[fam][start]):
                 d = run.stage1[fam][start][b]
                 old = d["no_dwell"]
                 rows.append(
@@ -115,13 +169,13 @@ def stage1_section(run: Run) -> str:
     rows = []
     for fam in run.stage1["families"]:
         for start in STARTS:
-            for b in BACKENDS:
+            for b in (b for b in BACKENDS if b in run.stage1[fam][start]):
                 d = run.stage1[fam][start][b]
                 rows.append(_settling_row(fam, start, b, d) + [fmt(d["rmse_median"], 4), f"{d['reward_median']:.1f}"])
     abl = []
     for fam, per in run.evaluate["stage1_ablations"].items():
         for start in STARTS:
-            for b in BACKENDS:
+            for b in (b for b in BACKENDS if b in per[start]):
                 d = per[start][b]
                 abl.append(_settling_row(fam, start, b, d) + [f"{d['final_error_median']:.3f}"])
     head = ["start", "backend", "settling step (median)", "settled", "IAE (m·s)"]
@@ -150,6 +204,40 @@ def stage1_section(run: Run) -> str:
             "",
         ]
     )
+
+
+def contacts_text(run: Run) -> str:
+    """How contacts are counted, and which method touches the others most on the true plant."""
+    s2 = run.stage2
+    r = run.cfg.robot.body_radius_m
+    worst = max(s2["methods"], key=lambda m: s2[m]["plant"]["contacts"])
+    d = s2[worst]["plant"]
+    return (
+        f"Two robots touch when their centres are closer than {2 * r * 1000:.0f} mm (two body radii); "
+        "the leader counts. "
+        "Contacts are onsets summed over robot pairs, the median over runs of each run's mean per episode; the closest "
+        f"distance is the minimum over every episode. On the true plant ({run.cfg.plant.backend}) "
+        + (
+            f"the most contacts come from {worst}: {d['contacts']:.1f} per episode, closest centres "
+            f"{d['closest_m'] * 1000:.1f} mm."
+            if d["contacts"] > 0
+            else "no method's robots touch."
+        )
+    )
+
+
+def contacts_section(run: Run) -> str:
+    """The collisions table of stage 2 (true plants only: the GP models have no bodies)."""
+    s2 = run.stage2
+    rows = [
+        [m, b, f"{d['contacts']:.1f}", f"{d['contact_s']:.2f}", f"{d['closest_m']:.4f}"]
+        for m in s2["methods"]
+        for b in BACKENDS
+        if b in s2[m] and b != "gp"
+        for d in [s2[m][b]]
+    ]
+    head = ["method", "backend", "contacts per episode", "time in contact (s)", "closest centres (m)"]
+    return "\n".join(["### Collisions", "", contacts_text(run), "", _table(head, rows)])
 
 
 def stage2_section(run: Run) -> str:
@@ -209,6 +297,8 @@ def stage2_section(run: Run) -> str:
                 ],
                 rows,
             ),
+            "",
+            contacts_section(run),
             "",
             "### The residual-policy question: does TD3_2 need the TD3_1 action?",
             "",
@@ -279,9 +369,10 @@ def robustness_section(run: Run) -> str:
         [
             "## Robustness on the true plant",
             "",
-            f"Sweeps: speed-noise std {c['noise_fracs']} of the value; wheel gain × {c['gain_scales']}; "
-            "actuator mismatch "
-            f"(each robot really has the map of {c['mismatch']}); hardest = all three at once.",
+            f"On the {c['plant']} plant. Sweeps: speed-noise std {c['noise_fracs']} of the value; physical changes "
+            + "; ".join(f"`{k}` = {change_text(v)}" for k, v in c["changes"].items())
+            + f"; hardest = {change_text(c['hardest'])}. Swapped builds: each robot really has the build of "
+            f"{c['mismatch']}.",
             "",
             "![robustness](figures/evaluate_robustness.png)",
             "",
@@ -331,6 +422,24 @@ def setting_section(run: Run) -> str:
             "",
         ]
     )
+
+
+def change_text(change: dict) -> str:
+    """A plant change (``PlantChange`` as JSON) in words: only what differs from the unchanged plant."""
+    parts = []
+    if change["motor_strength"] != [1.0, 1.0]:
+        parts.append("motor strength × {:g} / {:g} (left / right)".format(*change["motor_strength"]))
+    if change["tyre_radius"] != [1.0, 1.0]:
+        parts.append("tyre radius × {:g} / {:g}".format(*change["tyre_radius"]))
+    if change["payload_frac"]:
+        parts.append(f"payload +{100 * change['payload_frac']:g} % of the robot's mass")
+    if change["floor_friction"] != 1.0:
+        parts.append(f"floor friction × {change['floor_friction']:g}")
+    if change["speed_noise_frac"] is not None:
+        parts.append(f"speed noise {100 * change['speed_noise_frac']:g} %")
+    if change["mismatch"]:
+        parts.append("swapped builds")
+    return ", ".join(parts) or "unchanged"
 
 
 def not_reproduced_section(claims: list[dict]) -> str:

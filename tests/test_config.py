@@ -82,8 +82,15 @@ def test_out_of_range(raw):
     assert "robot.wheel_limit_rad_s: expected a number > 0, got 0" in _err(
         raw, lambda d: d["robot"].update(wheel_limit_rad_s=0)
     )
-    msg = _err(raw, lambda d: d["plant"]["robots"]["follower_2"].update(gain=[0.9]))
-    assert "plant.robots.follower_2.gain: expected a list of 2 numbers" in msg
+    msg = _err(raw, lambda d: d["plant"]["robots"]["follower_2"].update(motor_strength=[0.9]))
+    assert "plant.robots.follower_2.motor_strength: expected a list of 2 numbers" in msg
+    assert "plant.backend: expected one of" in _err(raw, lambda d: d["plant"].update(backend="webots"))
+    msg = _err(raw, lambda d: d["plant"]["physics"].update(timestep_s=0.003))
+    assert "plant.physics.timestep_s: expected a divisor of scenario.dt_s (0.01 s), got 0.003" in msg
+    msg = _err(raw, lambda d: d["plant"]["robots"]["leader"].update(wheel_friction_nm=[0.01, 1e-4]))
+    assert "plant.robots.leader.wheel_friction_nm: expected < kv x strength x wheel limit" in msg
+    msg = _err(raw, lambda d: d["evaluate"]["robustness"]["changes"]["tyre_-5%"].update(tyre_radius=[0.95, -1]))
+    assert "evaluate.robustness.changes.tyre_-5%.tyre_radius: expected factors > 0" in msg
 
 
 def test_cross_section_checks(raw):

@@ -1,4 +1,4 @@
-"""Stage 01 data: counts, ranges, seeding, and that the pose integrates the noiseless truth."""
+"""Stage 01 data: counts, ranges, seeding, the measurement on the physics plant, and the kinematic protocol."""
 
 from __future__ import annotations
 
@@ -7,8 +7,9 @@ import pandas as pd
 import pytest
 
 from gptd3 import data
+from gptd3.config import with_overrides
 from gptd3.kinematics import integrate_arc
-from gptd3.plant import TruePlant
+from gptd3.plant import PhysicsPlant, TruePlant
 
 
 def test_samples_shape_and_range(cfg, samples_and_test):
@@ -29,28 +30,40 @@ def test_seeded(cfg, samples_and_test):
     pd.testing.assert_frame_equal(again, samples_and_test[0])
 
 
-def test_measurements_are_noisy_truth(cfg, samples_and_test):
+def test_physics_samples_are_noisy_hold_measurements(cfg, samples_and_test):
+    """Each sample is the second-half mean of its hold, continuing from the previous command, plus 3 % noise."""
     samples, _ = samples_and_test
-    plant = TruePlant(cfg, cfg.robot_names)
-    rel = []
-    for i, name in enumerate(cfg.robot_names):
-        df = samples[samples.robot == name]
-        v, _ = plant.twist(df[["u_l", "u_r"]].to_numpy(), np.full(len(df), i))
-        ok = np.abs(v) > 0.05
-        rel.append((df["v_meas"].to_numpy()[ok] - v[ok]) / v[ok])
-    rel = np.concatenate(rel)
-    assert np.std(rel) == pytest.approx(0.03, rel=0.15)
-    assert abs(np.mean(rel)) < 0.005
+    df = samples[samples.robot == "follower_3"]
+    plant = PhysicsPlant(cfg, ["follower_3"])
+    plant.reset(np.zeros((1, 3)))
+    v = np.array([plant.measure_hold(np.array([[a, b]]), 20, 0.01)[0][0] for a, b in df[["u_l", "u_r"]].to_numpy()])
+    ok = np.abs(v) > 0.05
+    rel = (df["v_meas"].to_numpy()[ok] - v[ok]) / v[ok]
+    assert np.std(rel) == pytest.approx(0.03, rel=0.25)
+    assert abs(np.mean(rel)) < 0.01
+    # the robot's transient: the same command measured after rest is not what the sample saw
+    kin = TruePlant(cfg, ["follower_3"]).twist(df[["u_l", "u_r"]].to_numpy())[0]
+    assert np.abs(v - kin).max() > 0.02
 
 
-def test_pose_integrates_noiseless_truth(cfg, samples_and_test):
-    samples, _ = samples_and_test
-    plant = TruePlant(cfg, ["follower_2"])
-    df = samples[samples.robot == "follower_2"].head(5)
+def test_steady_response_and_history(cfg, samples_and_test):
+    _, test = samples_and_test
+    df = test[test.robot == "follower_1"]
+    kin_v, _ = TruePlant(cfg, ["follower_1"]).twist(df[["u_l", "u_r"]].to_numpy())
+    # the steady response is the kinematic map; the measured truth carries the previous command's transient
+    assert np.median(np.abs(df["v_steady"] - kin_v)) < 0.002
+    assert np.mean((df["v_true"] - df["v_steady"]) ** 2) > 10 * df["noise_var_v"].mean()
+
+
+def test_kinematic_protocol_pose_integrates_noiseless_truth(cfg):
+    kcfg = with_overrides(cfg, {"plant.backend": "kinematic", "data.n_samples": 5})
+    samples = data.synthesize_samples(kcfg)
+    plant = TruePlant(kcfg, ["follower_2"])
+    df = samples[samples.robot == "follower_2"]
     pose = np.zeros(3)
     for _, row in df.iterrows():
         v, om = plant.twist(np.array([[row.u_l, row.u_r]]))
-        pose = integrate_arc(pose, v[0], om[0], cfg.data.hold_s)
+        pose = integrate_arc(pose, v[0], om[0], kcfg.data.hold_s)
         assert [row.x, row.y, row.theta] == pytest.approx(pose, abs=1e-9)
 
 

@@ -23,12 +23,13 @@ def predictor(all_gps):
 
 
 def _env(cfg, predictor, backend="gp", **kw):
-    return FormationEnv(cfg, make_dynamics(backend, cfg, FOLLOWERS, predictor), **kw)
+    return FormationEnv(cfg, make_dynamics(backend, cfg, FOLLOWERS, predictor, leader=True), **kw)
 
 
 def test_parallel_api(cfg, predictor):
     parallel_api_test(_env(cfg, predictor), num_cycles=200)
-    parallel_api_test(_env(cfg, predictor, "plant"), num_cycles=50)
+    parallel_api_test(_env(cfg, predictor, "mujoco"), num_cycles=50)
+    parallel_api_test(_env(cfg, predictor, "kinematic"), num_cycles=50)
 
 
 def test_consensus_error_by_hand():

@@ -30,22 +30,45 @@ def test_fast_predictor_matches_gpytorch(fitted_gps):
         assert np.max(np.abs(one[j] - ref_mu[0]) / np.abs(ref_mu[0])) < 1e-5
 
 
-def test_gp_filters_the_noise(fitted_gps, samples_and_test):
+@pytest.fixture(scope="module")
+def kinematic(cfg):
+    """Data of the kinematic plant (a static map: nothing but the sensor noise to filter) and its GP."""
+    from gptd3 import data
+    from gptd3.config import with_overrides
+
+    kcfg = with_overrides(cfg, {"plant.backend": "kinematic"})
+    samples, test = data.synthesize_samples(kcfg), data.synthesize_test_set(kcfg)
+    models, _ = gp.fit_all(samples, kcfg.gp, ["follower_1"])
+    return models, test
+
+
+def test_gp_filters_the_noise_of_a_static_map(kinematic):
     """Seeded accuracy: the posterior mean is closer to the truth than the measurements were."""
-    _, test = samples_and_test
-    m = gp.accuracy_metrics(fitted_gps, test[test.robot.isin(list(fitted_gps))])
+    models, test = kinematic
+    m = gp.accuracy_metrics(models, test[test.robot.isin(list(models))])
     for name, row in m["per_robot"].items():
         assert row["mse_v"] < 0.8 * row["noise_var_v"], name
         assert row["mse_omega"] < 0.8 * row["noise_var_omega"], name
         assert row["nmse_v"] < 2e-3 and row["nmse_omega"] < 2e-3
         assert 0.0 < row["coverage_2sigma_v"] <= 1.0
-
-
-def test_hyperparameters_physical(fitted_gps):
-    hp = fitted_gps["follower_1"].hyperparameters()
     # the learned noise is about the 3 % sensor noise (v up to 0.375 m/s)
+    hp = models["follower_1"].hyperparameters()
     assert 1e-6 < hp["v"]["noise_var"] < 1e-4
     assert len(hp["v"]["lengthscale_rad_s"]) == 2
+
+
+def test_gp_on_physics_data_learns_the_typical_transient(fitted_gps, samples_and_test):
+    """On the physics plant a sample also carries the previous command's transient. The GP cannot predict
+    that from the current command, but it fits the measured behaviour better than the steady map does, and
+    its learned noise absorbs the transient (far above the 3 % sensor noise)."""
+    _, test = samples_and_test
+    m = gp.accuracy_metrics(fitted_gps, test[test.robot.isin(list(fitted_gps))])
+    for name, row in m["per_robot"].items():
+        for o in ("v", "omega"):
+            assert row[f"history_ms_{o}"] > 10 * row[f"noise_var_{o}"], name
+            assert row[f"mse_{o}"] < row[f"history_ms_{o}"], name
+        noise = fitted_gps[name].hyperparameters()["v"]["noise_var"]
+        assert 10 * row["noise_var_v"] < noise < 2 * row["history_ms_v"], name
 
 
 def test_save_load_round_trip(fitted_gps, tmp_path):

@@ -1,4 +1,5 @@
-"""The true plant: actuator map, noise statistics, and that its hidden parameters stay hidden."""
+"""The true plants: the kinematic map is the physics' steady state, noise statistics, changes of the robots,
+the stateful physics backend, and that the hidden builds stay hidden."""
 
 from __future__ import annotations
 
@@ -8,19 +9,18 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from gptd3.config import PlantChange
+from gptd3.envs.dynamics import evaluated_backends, make_dynamics
 from gptd3.kinematics import wheels_to_twist
-from gptd3.plant import TruePlant, actuator_map
+from gptd3.plant import NO_CHANGE, PhysicsPlant, TruePlant, actuator_map
 
 
 def test_actuator_map_values():
     u = np.array([-60.0, -25.0, -1.0, 0.0, 1.0, 1.5, 25.0, 50.0])
-    w = actuator_map(u, 0.9, 1.5, 0.1, 50.0)
-    expect = (
-        0.9 * np.sign(u) * np.maximum(np.minimum(np.abs(u), 50) - 1.5, 0) * (1 - 0.1 * np.minimum(np.abs(u), 50) / 50)
-    )
-    assert w == pytest.approx(expect)
+    w = actuator_map(u, 0.9, 1.5, 50.0)
+    assert w == pytest.approx(0.9 * np.sign(u) * np.maximum(np.minimum(np.abs(u), 50) - 1.5, 0))
     assert w[2:6].tolist() == [0.0, 0.0, 0.0, 0.0]  # dead zone
-    assert w[6] == pytest.approx(0.9 * 23.5 * 0.95)
+    assert w[6] == pytest.approx(0.9 * 23.5)
     assert w[0] == pytest.approx(-w[-1])  # clipped, odd
 
 
@@ -35,6 +35,22 @@ def test_robots_differ_and_twist(cfg):
     assert np.all(v < cfg.robot.wheel_radius_m * 30.0)  # losses only
 
 
+@pytest.mark.parametrize("u", [(30.0, 30.0), (-20.0, -20.0), (40.0, 25.0)])
+def test_kinematic_plant_is_the_physics_steady_state(cfg, u):
+    """Held long enough, the physics robot moves at the kinematic plant's twist (within 2 %)."""
+    names = ["follower_2", "follower_4"]
+    kin = TruePlant(cfg, names)
+    phys = PhysicsPlant(cfg, names)
+    phys.reset(np.array([[0.0, 0.0, 0.0], [0.0, 1.0, 0.0]]))
+    cmd = np.tile(u, (2, 1))
+    for _ in range(4):
+        phys.step(cmd, 20, 0.01)
+    v, om, _ = phys.measure_hold(cmd, 20, 0.01)
+    v_k, om_k = kin.twist(cmd)
+    assert v == pytest.approx(v_k, rel=0.02)
+    assert om == pytest.approx(om_k, rel=0.03, abs=0.02)
+
+
 def test_speed_noise_is_three_percent(cfg):
     plant = TruePlant(cfg, ["follower_1"])
     rng = np.random.default_rng(1)
@@ -47,7 +63,7 @@ def test_speed_noise_is_three_percent(cfg):
     assert abs(np.corrcoef(vn, omn)[0, 1]) < 0.01
 
 
-def test_step_noise_and_overrides(cfg):
+def test_step_noise_and_changes(cfg):
     plant = TruePlant(cfg, ["follower_1", "follower_2"])
     pose = np.zeros((2, 3))
     u = np.array([[30.0, 35.0], [-20.0, 10.0]])
@@ -55,20 +71,65 @@ def test_step_noise_and_overrides(cfg):
     noisy = plant.step(pose, u, 20, 0.01, np.random.default_rng(0))
     assert clean.shape == (2, 20, 3)
     assert 0 < np.abs(noisy - clean).max() < 0.01
-    weak = TruePlant(cfg, ["follower_1", "follower_2"], gain_scale=0.7)
-    assert weak.twist(u)[0] == pytest.approx(0.7 * plant.twist(u)[0])
-    swapped = TruePlant(cfg, ["follower_1", "follower_2"], actuators_of=["follower_2", "follower_1"])
-    assert swapped.twist(u[::-1])[0] == pytest.approx(plant.twist(u)[0][::-1])
+    weak = TruePlant(cfg, ["follower_1", "follower_2"], PlantChange(motor_strength=(0.7, 0.7)))
+    assert weak._gain == pytest.approx(0.7 * plant._gain)  # weaker, and a wider dead zone
+    assert weak._dead_zone == pytest.approx(plant._dead_zone / 0.7)
+    worn = TruePlant(cfg, ["follower_1", "follower_2"], PlantChange(tyre_radius=(0.95, 0.95)))
+    assert worn.twist(u)[0] == pytest.approx(0.95 * plant.twist(u)[0])
+    swapped = TruePlant(cfg, ["follower_2", "follower_3"], PlantChange(mismatch=True))
+    assert cfg.evaluate.robustness.mismatch["follower_2"] == "follower_3"
+    assert swapped.twist(u)[0] == pytest.approx(TruePlant(cfg, ["follower_3", "follower_2"]).twist(u)[0])
     obs = plant.observe(clean[:, -1], np.random.default_rng(0))
     assert 0 < np.abs(obs - clean[:, -1])[:, :2].max() < 0.02
 
 
-HIDDEN = {"gain", "dead_zone_rad_s", "sag", "_gain", "_dead_zone", "_sag"}
-ALLOWED = {"plant.py", "config.py"}
+def test_physical_changes_slow_the_physics_robot(cfg):
+    """A weak motor and a worn tyre lower the steady speed; payload slows the start (the torque limit)."""
+
+    def drive(change=NO_CHANGE):
+        p = PhysicsPlant(cfg, ["follower_1"], change)
+        p.reset(np.zeros((1, 3)))
+        x = p.step(np.array([[40.0, 40.0]]), 100, 0.01)[0, :, 0]
+        return x[9], x[-1] - x[49]  # distance after 0.1 s, distance over the last 0.5 s
+
+    start, steady = drive()
+    assert drive(PlantChange(motor_strength=(0.7, 0.7)))[1] == pytest.approx(0.7 * steady, rel=0.03)
+    assert drive(PlantChange(tyre_radius=(0.95, 0.95)))[1] == pytest.approx(0.95 * steady, rel=0.01)
+    heavy = drive(PlantChange(payload_frac=0.5))
+    assert heavy[0] < 0.95 * start and heavy[1] == pytest.approx(steady, rel=0.01)
+
+
+def test_physics_backend_holds_state_and_resets(cfg):
+    dyn = make_dynamics("plant", cfg, ["follower_1"])
+    assert cfg.plant.backend == "mujoco" and dyn.stateful
+    idx = np.array([0])
+    dyn.reset(np.zeros((1, 3)), idx)
+    first = dyn.rollout(np.zeros((1, 3)), np.array([[40.0, 40.0]]), idx, 20, 0.01, None)
+    second = dyn.rollout(first[:, -1], np.array([[40.0, 40.0]]), idx, 20, 0.01, None)
+    # the robot accelerates during the first hold and carries its speed into the second
+    assert second[0, -1, 0] - second[0, 0, 0] > first[0, -1, 0] - first[0, 0, 0]
+    dyn.reset(np.zeros((1, 3)), idx)
+    again = dyn.rollout(np.zeros((1, 3)), np.array([[40.0, 40.0]]), idx, 20, 0.01, None)
+    assert np.array_equal(again, first)  # a reset starts at rest: the same trajectory
+    with pytest.raises(ValueError, match="steps all of its robots"):
+        make_dynamics("mujoco", cfg, ["follower_1", "follower_2"]).reset(np.zeros((1, 3)), idx)
+    assert evaluated_backends(cfg) == ("gp", "plant", "kinematic")
+
+
+HIDDEN = {
+    "motor_strength",
+    "torque_limit_nm",
+    "wheel_friction_nm",
+    "tyre_radius_scale",
+    "payload_kg",
+    "_gain",
+    "_dead_zone",
+}
+ALLOWED = {"plant.py", "physics.py", "config.py"}
 
 
 def test_hidden_parameters_stay_in_the_plant(repo):
-    """Only gptd3/plant.py (and the config that defines them) reads the actuator parameters."""
+    """Only gptd3/plant.py and its physics core (and the config that defines them) read the robot builds."""
     offenders = []
     for path in sorted((repo / "gptd3").rglob("*.py")):
         if path.name in ALLOWED:
@@ -78,6 +139,6 @@ def test_hidden_parameters_stay_in_the_plant(repo):
                 continue
             value = node.value
             plant_robots = node.attr == "robots" and isinstance(value, ast.Attribute) and value.attr == "plant"
-            if node.attr in HIDDEN or plant_robots:  # the actuator fields, or the `cfg.plant.robots` table
+            if node.attr in HIDDEN or plant_robots:  # the build fields, or the `cfg.plant.robots` table
                 offenders.append(f"{Path(path).relative_to(repo)}:{node.lineno} .{node.attr}")
     assert offenders == []

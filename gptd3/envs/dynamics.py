@@ -1,12 +1,18 @@
 """Dynamics backends an environment can run on, behind one interface.
 
 * ``gp``: the fitted GP posterior mean, the paper's noise-free virtual environment.
-* ``plant``: the true plant, with relative noise on the realised v, omega at every physics step (slip)
-  and pose-measurement noise on what the controller observes.
+* ``mujoco``: the physics plant (:class:`~gptd3.plant.PhysicsPlant`): it holds the robots' state (wheel
+  and body velocities carry over from one control step to the next), with relative noise on the wheel
+  set-points at every step and pose-measurement noise on what the controller observes.
+* ``kinematic``: the same robots' steady-state wheel map (:class:`~gptd3.plant.TruePlant`), with relative
+  noise on the realised v, omega at every step (slip) and the same pose-measurement noise.
+* ``plant``: the true plant of this run, i.e. whichever of the two ``plant.backend`` names.
 * ``nominal``: ideal kinematics (commanded = realised wheel speed), the "no model learning" ablation.
 
 A backend maps wheel commands held for ``n_sub`` physics steps to the true poses after each step, and a
-true pose to what the controller measures.
+true pose to what the controller measures. Stateless backends integrate from the pose they are given;
+a stateful one (``stateful = True``) is put at its start poses by :meth:`Dynamics.reset` and then
+continues from its own state, and drives all of its robots together.
 """
 
 from __future__ import annotations
@@ -16,26 +22,54 @@ from typing import Protocol
 
 import numpy as np
 
-from gptd3.config import Config
+from gptd3.config import Config, PlantChange
 from gptd3.gp import FastGPPredictor
 from gptd3.kinematics import integrate_substeps, wheels_to_twist
-from gptd3.plant import TruePlant
+from gptd3.plant import NO_CHANGE, PhysicsPlant, TruePlant
 
-BACKENDS = ("gp", "plant", "nominal")
+BACKENDS = ("gp", "plant", "mujoco", "kinematic", "nominal")
+PLANT_BACKENDS = ("mujoco", "kinematic")
+
+
+NOISY = ("plant", "mujoco", "kinematic")
+"""Backends with noise: evaluated over several noise realisations."""
+
+
+def evaluated_backends(cfg: Config) -> tuple[str, ...]:
+    """The backends every controller is evaluated on: the GP models, the true plant and, when the true
+    plant is the physics, also its kinematic counterpart (so the change of plant shows claim by claim)."""
+    return ("gp", "plant", "kinematic") if cfg.plant.backend == "mujoco" else ("gp", "plant")
 
 
 class Dynamics(Protocol):
     """What an environment needs from a backend; ``idx`` indexes ``names``."""
 
     names: tuple[str, ...]
+    stateful: bool
 
-    def rollout(self, pose: np.ndarray, u: np.ndarray, idx: np.ndarray, n_sub: int, dt: float, rng) -> np.ndarray:
-        """``(B, 3)`` poses, ``(B, 2)`` wheel commands -> ``(B, n_sub, 3)`` true poses."""
+    def reset(self, pose: np.ndarray, idx: np.ndarray, leader_pose: np.ndarray | None = None) -> None:
+        """Start an episode with robots ``idx`` at rest at poses ``(B, 3)`` (and the leader, if any)."""
+        ...
+
+    def rollout(
+        self, pose: np.ndarray, u: np.ndarray, idx: np.ndarray, n_sub: int, dt: float, rng, leader_xy=None
+    ) -> np.ndarray:
+        """``(B, 3)`` poses, ``(B, 2)`` wheel commands -> ``(B, n_sub, 3)`` true poses; ``leader_xy``
+        ``(n_sub, 2)`` is where the leader is after each step (only a physical scene uses it)."""
         ...
 
     def observe(self, pose: np.ndarray, rng) -> np.ndarray:
         """True poses -> measured poses (same shape)."""
         ...
+
+
+class Stateless:
+    """Base of the backends that integrate from the pose they are given: nothing to reset."""
+
+    stateful = False
+
+    def reset(self, pose, idx, leader_pose=None) -> None:
+        return None
 
 
 def _hold(pose: np.ndarray, v: np.ndarray, om: np.ndarray, n_sub: int, dt: float) -> np.ndarray:
@@ -44,7 +78,7 @@ def _hold(pose: np.ndarray, v: np.ndarray, om: np.ndarray, n_sub: int, dt: float
     return integrate_substeps(pose, v, om, dt)
 
 
-class GPDynamics:
+class GPDynamics(Stateless):
     """The GP virtual environment: noise-free posterior means of (v, omega)."""
 
     def __init__(self, predictor: FastGPPredictor, names: Sequence[str] | None = None) -> None:
@@ -52,7 +86,7 @@ class GPDynamics:
         self.names = tuple(names or predictor.names)
         self._map = predictor.index(self.names)
 
-    def rollout(self, pose, u, idx, n_sub, dt, rng=None):
+    def rollout(self, pose, u, idx, n_sub, dt, rng=None, leader_xy=None):
         vw = self.predictor.mean(u, self._map[idx])
         return _hold(pose, vw[:, 0], vw[:, 1], n_sub, dt)
 
@@ -60,28 +94,57 @@ class GPDynamics:
         return pose
 
 
-class PlantDynamics:
-    """The true plant with its sensor noise (see :class:`~gptd3.plant.TruePlant`)."""
+class PlantDynamics(Stateless):
+    """The kinematic true plant with its sensor noise (see :class:`~gptd3.plant.TruePlant`)."""
 
     def __init__(self, plant: TruePlant) -> None:
         self.plant = plant
         self.names = plant.names
 
-    def rollout(self, pose, u, idx, n_sub, dt, rng):
+    def rollout(self, pose, u, idx, n_sub, dt, rng, leader_xy=None):
         return self.plant.step(pose, u, n_sub, dt, rng, idx)
 
     def observe(self, pose, rng):
         return self.plant.observe(pose, rng)
 
 
-class NominalDynamics:
+class PhysicsDynamics:
+    """The MuJoCo plant (see :class:`~gptd3.plant.PhysicsPlant`): stateful, all robots stepped together."""
+
+    stateful = True
+
+    def __init__(self, plant: PhysicsPlant) -> None:
+        self.plant = plant
+        self.names = plant.names
+        self._all = np.arange(len(plant.names))
+
+    def _check(self, idx) -> None:
+        if not np.array_equal(np.asarray(idx), self._all):
+            raise ValueError(
+                f"the mujoco backend steps all of its robots {list(self.names)} together; got robot indices "
+                f"{np.asarray(idx).tolist()} (build it for just the robots you drive)"
+            )
+
+    def reset(self, pose, idx, leader_pose=None) -> None:
+        self._check(idx)
+        self.plant.reset(pose, leader_pose)
+
+    def rollout(self, pose, u, idx, n_sub, dt, rng, leader_xy=None):
+        self._check(idx)
+        return self.plant.step(u, n_sub, dt, rng, leader_xy)
+
+    def observe(self, pose, rng):
+        return self.plant.observe(pose, rng)
+
+
+class NominalDynamics(Stateless):
     """Ideal differential drive: realised wheel speed = command, clipped to the wheel limit."""
 
     def __init__(self, cfg: Config, names: Sequence[str]) -> None:
         self.robot = cfg.robot
         self.names = tuple(names)
 
-    def rollout(self, pose, u, idx, n_sub, dt, rng=None):
+    def rollout(self, pose, u, idx, n_sub, dt, rng=None, leader_xy=None):
         w = np.clip(u, -self.robot.wheel_limit_rad_s, self.robot.wheel_limit_rad_s)
         v, om = wheels_to_twist(w[:, 0], w[:, 1], self.robot)
         return _hold(pose, v, om, n_sub, dt)
@@ -91,15 +154,32 @@ class NominalDynamics:
 
 
 def make_dynamics(
-    backend: str, cfg: Config, names: Sequence[str], predictor: FastGPPredictor | None = None, **plant_kw
+    backend: str,
+    cfg: Config,
+    names: Sequence[str],
+    predictor: FastGPPredictor | None = None,
+    change: PlantChange | None = None,
+    leader: bool = False,
 ) -> Dynamics:
-    """Build a backend by name for robots ``names`` (``plant_kw`` go to :class:`~gptd3.plant.TruePlant`)."""
+    """Build a backend by name for robots ``names``.
+
+    Args:
+        backend: One of :data:`BACKENDS` (``plant`` = ``plant.backend``).
+        predictor: The fitted GPs (backend ``gp``).
+        change: A change of the true plant (robustness; the plant backends only).
+        leader: Put the leader's body in a physical scene (formations).
+    """
+    if backend == "plant":
+        backend = cfg.plant.backend
+    change = change or NO_CHANGE
     if backend == "gp":
         if predictor is None:
             raise ValueError("backend 'gp' needs the fitted GP predictor (models/gp/gp_models.pt)")
         return GPDynamics(predictor, names)
-    if backend == "plant":
-        return PlantDynamics(TruePlant(cfg, names, **plant_kw))
+    if backend == "mujoco":
+        return PhysicsDynamics(PhysicsPlant(cfg, names, change, leader=leader))
+    if backend == "kinematic":
+        return PlantDynamics(TruePlant(cfg, names, change))
     if backend == "nominal":
         return NominalDynamics(cfg, names)
     raise ValueError(f"backend: expected one of {', '.join(BACKENDS)}, got {backend!r}")

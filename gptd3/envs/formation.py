@@ -149,6 +149,7 @@ class FormationEnv(ParallelEnv):
             self.pose[:, :2] += self.rng.uniform(-m, m, (self.n, 2))
             self.pose[:, 2] += self.rng.uniform(-rad, rad, self.n)
         self.k = 0
+        self.dyn.reset(self.pose, self._idx, np.r_[self.leader.pos[0], self.leader.heading[0]])
         self.tracker.reset()
         self._e_d, self._e_c = self._errors()
         if self.record:
@@ -159,7 +160,8 @@ class FormationEnv(ParallelEnv):
     def step(self, actions: dict[str, np.ndarray]):
         a = np.stack([np.clip(np.asarray(actions[ag], dtype=float).reshape(2), -1, 1) for ag in self.possible_agents])
         u = mix(a[:, 0] * self.action_range, a[:, 1] * self.action_range, self.limit)  # (N, 2)
-        poses = self.dyn.rollout(self.pose, u, self._idx, self.n_sub, self.dt, self.rng)  # (N, n_sub, 3)
+        leader_xy = self.leader.pos[self.k + 1 : self.k + 1 + self.n_sub]  # where the leader is after each step
+        poses = self.dyn.rollout(self.pose, u, self._idx, self.n_sub, self.dt, self.rng, leader_xy)  # (N, n_sub, 3)
         self.pose = poses[:, -1]
         self.k += self.n_sub
         e_d_prev, e_c_prev = self._e_d, self._e_c

@@ -206,6 +206,7 @@ class TrackingEnv(gym.Env):
             else sample_start(self.cfg.stage1.train_starts, self.np_random)
         )
         self.k = 0
+        self.dyn.reset(self.pose[None], self._idx)
         self._e_true = to_robot_frame(self.pose, self.target.pos[0])  # true robot-frame error at step k
         self.tracker.reset()
         if self.record:

@@ -1,6 +1,6 @@
 """Stage-2 evaluation: formation rollouts, per-episode metrics, summaries and paired improvements.
 
-Every method's runs face the same start poses and, on the plant, the same noise realisations (seeds
+Every method's runs face the same start poses and, on the plants, the same noise realisations (seeds
 2000, 2001, ...). TD3_2 seed s runs on TD3_1 seed s, so the improvement of GPTD3 over TD3_1 alone is
 paired by seed.
 """
@@ -12,14 +12,14 @@ from collections.abc import Sequence
 import numpy as np
 
 from gptd3 import gp as gp_mod
-from gptd3.config import Config
+from gptd3.config import Config, PlantChange
+from gptd3.envs.dynamics import NOISY, evaluated_backends
 from gptd3.envs.formation import FormationEnv
 from gptd3.evaluation.metrics import bootstrap_ci
 from gptd3.formation import METHODS, FormationPolicy, FormationRun, make_policy
 from gptd3.paths import Paths
 from gptd3.rl.adapters import formation_dynamics, formation_env
 
-BACKENDS = ("gp", "plant")
 K_EARLY = 960  # the paper's "before k = 960"
 NOISE_SEED = 2000
 SUMMARY_KEYS = (
@@ -30,6 +30,9 @@ SUMMARY_KEYS = (
     "mean_e_d_k960",
     "mean_e_c_k960",
     "final_e_d",
+    "contacts",
+    "contact_s",
+    "min_distance_m",
 )
 
 
@@ -43,8 +46,29 @@ def rollout(env: FormationEnv, policy: FormationPolicy, seed: int) -> dict[str, 
     return trace.arrays(env)
 
 
+def contact_metrics(arr: dict[str, np.ndarray], body_radius_m: float, dt_s: float) -> dict:
+    """Robot-robot contacts of one episode, from the centres of the followers and the leader.
+
+    Two round bodies touch when their centres are closer than twice the body radius (in the physics they
+    then push each other apart; in the GP and kinematic models they pass through). ``contacts`` counts
+    contact onsets summed over robot pairs, ``contact_s`` the time during which some pair touches, and
+    ``min_distance_m`` is the smallest centre distance of any pair over the episode.
+    """
+    centres = np.concatenate([arr["pose"][..., :2], arr["leader"][:, None, :]], axis=1)  # (K+1, N+1, 2)
+    i, j = np.triu_indices(centres.shape[1], k=1)
+    dist = np.linalg.norm(centres[:, i] - centres[:, j], axis=-1)  # (K+1, pairs)
+    touch = dist < 2 * body_radius_m
+    onsets = touch[0].sum() + (touch[1:] & ~touch[:-1]).sum()
+    return {
+        "contacts": int(onsets),
+        "contact_s": float(touch.any(axis=1).sum() * dt_s),
+        "min_distance_m": float(dist.min()),
+    }
+
+
 def episode_metrics(arr: dict[str, np.ndarray], cfg: Config) -> dict:
-    """Per-follower and whole-formation metrics of one episode (whole episode and k <= 960)."""
+    """Per-follower and whole-formation metrics of one episode (whole episode and k <= 960), and the
+    formation's contacts (:func:`contact_metrics`)."""
     n_early_ctrl = K_EARLY // cfg.scenario.control_every
     rew, e_d, e_c = arr["reward"], arr["e_d"], arr["e_c"]  # (C, N), (K+1, N), (K+1, N)
 
@@ -59,7 +83,7 @@ def episode_metrics(arr: dict[str, np.ndarray], cfg: Config) -> dict:
             "final_e_d": float(e_d[-1, sl].mean()),
         }
 
-    out = metrics(slice(None))
+    out = metrics(slice(None)) | contact_metrics(arr, cfg.robot.body_radius_m, cfg.scenario.dt_s)
     out["per_follower"] = {a: metrics(i) for i, a in enumerate(cfg.formation.slots_m)}
     return out
 
@@ -68,12 +92,13 @@ def evaluate(
     cfg: Config,
     paths: Paths,
     runs: Sequence[FormationRun],
-    backends: Sequence[str] = BACKENDS,
-    plant_kw: dict | None = None,
+    backends: Sequence[str] | None = None,
+    change: PlantChange | None = None,
     keep_traces: bool = True,
 ) -> list[dict]:
-    """Evaluate formation runs on each backend. Returns one row per (run, backend, episode) with the
-    metrics and, if ``keep_traces``, the trace arrays."""
+    """Evaluate formation runs on each backend (default :func:`~gptd3.envs.dynamics.evaluated_backends`),
+    with an optional change of the true plant. Returns one row per (run, backend, episode) with the metrics
+    and, if ``keep_traces``, the trace arrays."""
     from gptd3.rl.train import load_model
 
     models: dict[str, object] = {}  # each TD3_1 serves a td3_1 run and a gptd3 run: load it once
@@ -85,10 +110,10 @@ def evaluate(
 
     names = list(cfg.formation.slots_m)
     rows = []
-    for backend in backends:
-        n_eps = 1 if backend == "gp" else cfg.stage2.eval_plant_episodes
+    for backend in evaluated_backends(cfg) if backends is None else backends:
+        n_eps = cfg.stage2.eval_plant_episodes if backend in NOISY else 1
         predictor = gp_mod.FastGPPredictor(gp_mod.load_models(paths.gp_models), names) if backend == "gp" else None
-        dyn = formation_dynamics(cfg, backend, predictor, plant_kw)
+        dyn = formation_dynamics(cfg, backend, predictor, change)
         for run in runs:
             env = formation_env(cfg, dyn, train=False, record=True)
             policy = make_policy(cfg, env, run, load)
@@ -131,6 +156,7 @@ def summarise(rows: list[dict]) -> dict:
         )
         d["runs"].append(run)
         d["seeds"].append(rs[0]["seed"])
+        d["closest_m"] = min(d.get("closest_m", np.inf), min(r["min_distance_m"] for r in rs))
         for k in SUMMARY_KEYS:
             d[k].append(_mean(rs, k))
         d["per_follower_runs"].append(
@@ -155,7 +181,8 @@ def summarise(rows: list[dict]) -> dict:
     for method in out:
         base = METHODS[method].improves_on if method in METHODS else None
         if base and base in out:
-            improvements[method] = {b: imp for b in BACKENDS if (imp := improvement_over(per_run, method, b, base))}
+            backends = dict.fromkeys(b for _m, b, _r in per_run)
+            improvements[method] = {b: imp for b in backends if (imp := improvement_over(per_run, method, b, base))}
     out["improvement"] = improvements.get("gptd3", {})
     out["improvements"] = improvements
     return out

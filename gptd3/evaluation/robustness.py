@@ -1,11 +1,10 @@
-"""Robustness on the true plant: sensor noise, actuator gain loss, actuator-map mismatch and their
-hardest combination, for the stage-1 controllers and the stage-2 methods (parallel over conditions)."""
+"""Robustness on the true plant: a sensor-noise sweep, named physical changes of the robots or the floor
+(weaker motors, worn tyres, payload, a slippery floor, swapped robot builds) and their hardest
+combination, for the stage-1 controllers and the stage-2 methods (parallel over conditions)."""
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-
-from gptd3.config import Config
+from gptd3.config import Config, PlantChange
 from gptd3.evaluation import formation, tracking
 from gptd3.evaluation.generalisation import compared
 from gptd3.evaluation.parallel import one_thread, pmap
@@ -14,7 +13,7 @@ from gptd3.paths import Paths
 
 HARDEST = "hardest"
 TRACKING_KEYS = ("settled_fraction", "settling_step_median", "iae_median", "final_error_median")
-FORMATION_KEYS = ("total_reward_median", "mean_e_d", "mean_e_c", "final_e_d")
+FORMATION_KEYS = ("total_reward_median", "mean_e_d", "mean_e_c", "final_e_d", "contacts")
 IMPROVEMENT_KEYS = (
     "e_c_reduction_pct_median",
     "e_c_reduction_pct_ci95",
@@ -23,31 +22,16 @@ IMPROVEMENT_KEYS = (
 )
 
 
-def conditions(cfg: Config) -> list[tuple[str, str, dict]]:
-    """(sweep, label, true-plant overrides) for every robustness condition."""
+def conditions(cfg: Config) -> list[tuple[str, str, PlantChange]]:
+    """(sweep, label, change of the true plant) for every robustness condition."""
     rb = cfg.evaluate.robustness
-    out = [("noise", f"{f:g}", {"speed_noise_frac": f}) for f in rb.noise_fracs]
-    out += [("gain", f"{g:g}", {"gain_scale": g}) for g in rb.gain_scales]
-    out += [
-        ("mismatch", "swapped", {"mismatch": True}),
-        (
-            HARDEST,
-            HARDEST,
-            {"speed_noise_frac": rb.hardest_noise_frac, "gain_scale": rb.hardest_gain_scale, "mismatch": True},
-        ),
-    ]
+    out = [("noise", f"{f:g}", PlantChange(speed_noise_frac=f)) for f in rb.noise_fracs]
+    out += [("change", label, change) for label, change in rb.changes.items()]
+    out.append((HARDEST, HARDEST, rb.hardest))
     return out
 
 
-def plant_kw(cfg: Config, over: dict, names: Sequence[str]) -> dict:
-    """Condition overrides -> :class:`~gptd3.plant.TruePlant` keyword arguments for robots ``names``."""
-    kw = {k: v for k, v in over.items() if k != "mismatch"}
-    if over.get("mismatch"):
-        kw["actuators_of"] = [cfg.evaluate.robustness.mismatch[n] for n in names]
-    return kw
-
-
-def _tracking_task(cfg: Config, root: str, sweep: str, label: str, over: dict) -> tuple:
+def _tracking_task(cfg: Config, root: str, sweep: str, label: str, change: PlantChange) -> tuple:
     predictor, ctrls = compared(cfg, root)
     hardest = sweep == HARDEST
     rows = tracking.evaluate(
@@ -55,7 +39,7 @@ def _tracking_task(cfg: Config, root: str, sweep: str, label: str, over: dict) -
         ctrls,
         predictor,
         backends=("plant",),
-        plant_kw=plant_kw(cfg, over, [cfg.stage1.eval_robot]),
+        change=change,
         keep_traces=hardest,
     )
     summ = tracking.summarise(rows)
@@ -63,11 +47,12 @@ def _tracking_task(cfg: Config, root: str, sweep: str, label: str, over: dict) -
     return sweep, label, entry, rows if hardest else []
 
 
-def _formation_task(cfg: Config, root: str, runs: list[FormationRun], sweep: str, label: str, over: dict) -> tuple:
+def _formation_task(
+    cfg: Config, root: str, runs: list[FormationRun], sweep: str, label: str, change: PlantChange
+) -> tuple:
     one_thread()
     hardest = sweep == HARDEST
-    kw = plant_kw(cfg, over, list(cfg.formation.slots_m))
-    rows = formation.evaluate(cfg, Paths(root), runs, backends=("plant",), plant_kw=kw, keep_traces=hardest)
+    rows = formation.evaluate(cfg, Paths(root), runs, backends=("plant",), change=change, keep_traces=hardest)
     summ = formation.summarise(rows)
     entry = {m: {k: summ[m]["plant"][k] for k in FORMATION_KEYS} for m in dict.fromkeys(r.method for r in runs)}
     if "plant" in summ["improvement"]:

@@ -1,8 +1,8 @@
 """Stage-1 evaluation: rollouts of tracking controllers, per-episode metrics and their summaries.
 
-Deterministic backends (``gp``, ``nominal``) run one episode per (controller, start); the noisy plant
-runs ``stage1.eval_plant_episodes`` noise realisations with seeds 1000, 1001, ..., the same for every
-controller, so controllers are compared on the same noise.
+Deterministic backends (``gp``, ``nominal``) run one episode per (controller, start); the noisy plants
+(``plant`` and its ``kinematic`` counterpart) run ``stage1.eval_plant_episodes`` noise realisations with
+seeds 1000, 1001, ..., the same for every controller, so controllers are compared on the same noise.
 """
 
 from __future__ import annotations
@@ -12,14 +12,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gptd3.config import Config, ScenarioConfig
+from gptd3.config import Config, PlantChange, ScenarioConfig
 from gptd3.control import Controller
-from gptd3.envs.dynamics import make_dynamics
+from gptd3.envs.dynamics import NOISY, evaluated_backends, make_dynamics
 from gptd3.envs.tracking import TrackingEnv
 from gptd3.evaluation.metrics import iae, median_or_none, rmse_after, settled_fraction, settling_step
 from gptd3.gp import FastGPPredictor
 
-BACKENDS = ("gp", "plant")
 STARTS = ("origin", "untrained")
 NOISE_SEED = 1000
 
@@ -64,9 +63,9 @@ def evaluate(
     controllers: dict[str, dict[str, Controller]],
     predictor: FastGPPredictor | None,
     starts: Sequence[str | tuple] = STARTS,
-    backends: Sequence[str] = BACKENDS,
+    backends: Sequence[str] | None = None,
     path: str | None = None,
-    plant_kw: dict | None = None,
+    change: PlantChange | None = None,
     keep_traces: bool = True,
 ) -> list[dict]:
     """Every controller from every start on every backend, on ``stage1.eval_robot``.
@@ -75,8 +74,9 @@ def evaluate(
         controllers: ``{family: {run name: controller}}`` (see :func:`gptd3.control.build_controllers`).
         predictor: The fitted GPs (needed by the ``gp`` backend).
         starts: Names of ``scenario.starts`` or explicit ``(x, y, theta)`` poses.
+        backends: Default :func:`~gptd3.envs.dynamics.evaluated_backends`.
         path: Leader path (default ``scenario.path``).
-        plant_kw: Overrides of the true plant (robustness conditions).
+        change: A change of the true plant (robustness conditions).
         keep_traces: Keep each episode's trace arrays in its row.
 
     Returns:
@@ -84,9 +84,9 @@ def evaluate(
     """
     robot = cfg.stage1.eval_robot
     rows = []
-    for backend in backends:
-        dyn = make_dynamics(backend, cfg, [robot], predictor, **(plant_kw or {}))
-        n_eps = cfg.stage1.eval_plant_episodes if backend == "plant" else 1
+    for backend in evaluated_backends(cfg) if backends is None else backends:
+        dyn = make_dynamics(backend, cfg, [robot], predictor, change)
+        n_eps = cfg.stage1.eval_plant_episodes if backend in NOISY else 1
         for start in starts:
             pose = cfg.scenario.starts[start] if isinstance(start, str) else start
             env = TrackingEnv(cfg, dyn, [robot], path=path, start=pose, record=True)

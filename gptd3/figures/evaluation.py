@@ -65,47 +65,41 @@ def _bars(ax, labels: list[str], groups: dict[str, list[float]], ylabel: str) ->
 
 
 def plot_robustness(rob: dict) -> Figure:
-    """Stage-1 settled fraction and stage-2 mean e_c against sensor noise and actuator gain loss, and for
-    the nominal, mismatched and hardest plants."""
-    fig = new_figure(figsize=(15, 8))
-    axes = fig.subplots(2, 3)
+    """Stage-1 settled fraction and stage-2 mean e_c against sensor noise (left) and under each physical
+    change of the plant and the hardest combination (right)."""
+    fig = new_figure(figsize=(16, 8))
+    axes = fig.subplots(2, 2, gridspec_kw={"width_ratios": [1, 2.2]})
     cond = rob["conditions"]
     s1, s2 = rob["stage1"], rob["stage2"]
     noise0 = f"{cond['noise_fracs'][0]:g}"
     fams = list(s1["noise"][noise0])
     meths = [m for m in s2["noise"][noise0] if m != "improvement"]
-    for col, (sweep, xs, xlabel) in enumerate(
-        [
-            ("noise", cond["noise_fracs"], "speed-noise std (fraction of value)"),
-            ("gain", cond["gain_scales"], "wheel gain factor"),
-        ]
-    ):
-        ax = axes[0, col]
-        for fam in fams:
-            ax.plot(
-                xs, [_settled_both(s1[sweep][f"{x:g}"][fam]) for x in xs], "o-", color=palette.color_of(fam), label=fam
-            )
-        ax.set(xlabel=xlabel, ylabel="stage 1: settled fraction (both starts)", ylim=(-0.05, 1.05))
-        ax.legend(fontsize=8)
-        ax2 = axes[1, col]
-        for m in meths:
-            ax2.plot(xs, [s2[sweep][f"{x:g}"][m]["mean_e_c"] for x in xs], "o-", color=palette.color_of(m), label=m)
-        ax2.set(xlabel=xlabel, ylabel="stage 2: mean e_c (m)")
-        ax2.legend(fontsize=8)
-        if sweep == "gain":
-            ax.invert_xaxis()
-            ax2.invert_xaxis()
+    xs = cond["noise_fracs"]
+    ax, ax2 = axes[0, 0], axes[1, 0]
+    for fam in fams:
+        ys = [_settled_both(s1["noise"][f"{x:g}"][fam]) for x in xs]
+        ax.plot(xs, ys, "o-", color=palette.color_of(fam), label=fam)
+    ax.set(xlabel="speed-noise std (fraction of value)", ylabel="stage 1: settled fraction (both starts)")
+    ax.set_ylim(-0.05, 1.05)
+    ax.legend(fontsize=8)
+    for m in meths:
+        ax2.plot(xs, [s2["noise"][f"{x:g}"][m]["mean_e_c"] for x in xs], "o-", color=palette.color_of(m), label=m)
+    ax2.set(xlabel="speed-noise std (fraction of value)", ylabel="stage 2: mean e_c (m)")
+    ax2.legend(fontsize=8)
     nominal = f"{cond['noise_fracs'][1 if len(cond['noise_fracs']) > 1 else 0]:g}"
-    picks = [("noise", nominal), ("mismatch", "swapped"), ("hardest", "hardest")]
-    labels = ["nominal", "mismatch", "hardest"]
+    picks = [("noise", nominal)] + [("change", c) for c in cond["changes"]] + [("hardest", "hardest")]
+    labels = ["nominal"] + [c.replace("_", "\n", 1) for c in cond["changes"]] + ["hardest"]
     _bars(
-        axes[0, 2],
+        axes[0, 1],
         labels,
         {f: [_settled_both(s1[a][b][f]) for a, b in picks] for f in fams},
         "stage 1: settled fraction",
     )
-    _bars(axes[1, 2], labels, {m: [s2[a][b][m]["mean_e_c"] for a, b in picks] for m in meths}, "stage 2: mean e_c (m)")
-    fig.suptitle("Robustness on the true plant (policies trained in the GP models only; settling with the dwell)")
+    _bars(axes[1, 1], labels, {m: [s2[a][b][m]["mean_e_c"] for a, b in picks] for m in meths}, "stage 2: mean e_c (m)")
+    fig.suptitle(
+        f"Robustness on the true plant ({cond['plant']}; policies trained in the GP models only; "
+        "settling with the dwell)"
+    )
     fig.tight_layout()
     return fig
 

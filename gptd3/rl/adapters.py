@@ -25,7 +25,7 @@ import torch
 from stable_baselines3.common.vec_env import VecEnv
 
 from gptd3 import gp as gp_mod
-from gptd3.config import Config
+from gptd3.config import Config, PlantChange
 from gptd3.envs.dynamics import Dynamics, make_dynamics
 from gptd3.envs.formation import FormationEnv
 from gptd3.rl.train import load_model
@@ -183,10 +183,11 @@ class FollowerVecEnv(VecEnv):
 
 
 def formation_dynamics(
-    cfg: Config, backend: str, predictor: gp_mod.FastGPPredictor | None = None, plant_kw: dict | None = None
+    cfg: Config, backend: str, predictor: gp_mod.FastGPPredictor | None = None, change: PlantChange | None = None
 ) -> Dynamics:
-    """The backend of every follower of the formation (``predictor`` is needed for ``gp``)."""
-    return make_dynamics(backend, cfg, list(cfg.formation.slots_m), predictor, **(plant_kw or {}))
+    """The backend of every follower of the formation (``predictor`` is needed for ``gp``); a physical
+    scene also holds the leader's body, so followers can touch it."""
+    return make_dynamics(backend, cfg, list(cfg.formation.slots_m), predictor, change, leader=True)
 
 
 def formation_env(cfg: Config, dyn: Dynamics, train: bool = True, record: bool = False) -> FormationEnv:
@@ -204,11 +205,11 @@ def make_formation_vec(
     td3_1_path: str | None,
     train: bool = True,
     record: bool = False,
-    plant_kw: dict | None = None,
+    change: PlantChange | None = None,
 ) -> FollowerVecEnv:
     """The followers of a formation as an SB3 VecEnv, from picklable arguments (a training job's factory)."""
     predictor = (
         gp_mod.FastGPPredictor(gp_mod.load_models(gp_path), list(cfg.formation.slots_m)) if backend == "gp" else None
     )
-    env = formation_env(cfg, formation_dynamics(cfg, backend, predictor, plant_kw), train, record)
+    env = formation_env(cfg, formation_dynamics(cfg, backend, predictor, change), train, record)
     return FollowerVecEnv(env, mode, FrozenActor(load_model(td3_1_path)) if td3_1_path else None)

@@ -5,7 +5,8 @@ TD3_1 with the literal reward reading, TD3_2 without the TD3_1 action), then eva
 
 * generalisation: a grid of start poses around several leader paths (GP backend), every compared
   stage-1 controller;
-* robustness on the true plant: sensor noise, actuator gain loss, actuator-map mismatch, for the stage-1
+* robustness on the true plant: a sensor-noise sweep and named physical changes (weaker motors, worn
+  tyres, payload, a slippery floor, swapped builds) and their hardest combination, for the stage-1
   controllers and the formation methods marked for it;
 * the value of the GP model (GP-trained vs nominal-trained TD3_1) and the residual-policy question (TD3_2
   with vs without the TD3_1 action).
@@ -82,10 +83,11 @@ def run(cfg: Config, paths: Paths) -> StageResult:
             "stage1": rob1,
             "stage2": rob2,
             "conditions": {
+                "plant": cfg.plant.backend,
                 "noise_fracs": list(rb.noise_fracs),
-                "gain_scales": list(rb.gain_scales),
+                "changes": {k: c.model_dump(mode="json") for k, c in rb.changes.items()},
                 "mismatch": dict(rb.mismatch),
-                "hardest": {"noise_frac": rb.hardest_noise_frac, "gain_scale": rb.hardest_gain_scale, "mismatch": True},
+                "hardest": rb.hardest.model_dump(mode="json"),
             },
         },
     }

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import pandas as pd
 
-from gptd3.claims import Run, judge_all
+from gptd3.claims import Run, judge_both
 from gptd3.config import Config
 from gptd3.io import atomic_path, write_json
 from gptd3.paths import Paths
@@ -23,7 +23,7 @@ def load_run(cfg: Config, paths: Paths) -> Run:
 def run(cfg: Config, paths: Paths) -> StageResult:
     """Judge every claim, write claims.json, timings.json, REPORT.md and results.md."""
     r = load_run(cfg, paths)
-    claims = judge_all(r)
+    claims = judge_both(r)
     timings = stage_timings(r)
     write_json(paths.metric("claims"), {"profile": cfg.profile, "claims": claims})
     write_json(paths.metric("timings"), timings)
