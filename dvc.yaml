@@ -72,6 +72,8 @@ stages:
           cache: false
       - reports/figures/gp_calibration.png:
           cache: false
+      - reports/figures/gp_transient.png:
+          cache: false
     metrics:
       - reports/metrics/gp.json:
           cache: false
@@ -98,6 +100,7 @@ stages:
       - gptd3/gp.py
       - gptd3/io.py
       - gptd3/kinematics.py
+      - gptd3/mppi.py
       - gptd3/notebook.py
       - gptd3/palette.py
       - gptd3/paths.py
@@ -165,6 +168,7 @@ stages:
       - gptd3/gp.py
       - gptd3/io.py
       - gptd3/kinematics.py
+      - gptd3/mppi.py
       - gptd3/notebook.py
       - gptd3/palette.py
       - gptd3/paths.py
@@ -243,6 +247,7 @@ stages:
       - gptd3/gp.py
       - gptd3/io.py
       - gptd3/kinematics.py
+      - gptd3/mppi.py
       - gptd3/notebook.py
       - gptd3/palette.py
       - gptd3/paths.py

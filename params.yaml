@@ -105,6 +105,7 @@ stage1:                      # stage 03 train_stage1: TD3_1 in the GP virtual en
 baselines:
   pid: {kp: [20.0, 8.0], ki: [2.0, 5.0], kd: [0.1, 0.05]}   # paper 5.3 (x / y)
   kanayama: {k_x: 4.0, k_y: 100.0, k_theta: 20.0}           # ours, Khepera scale (see gptd3/control.py)
+  mppi: {horizon_steps: 10, samples: 256, temperature: 3.0, position_scale_m: 0.01, noise_std_rad_s: 5.0, variance_weight: 0.0, seed: 0}   # GP-MPPI (gptd3/mppi.py); picked on 8 training-distribution starts
 
 formation:                   # paper 5.4 starts; V formation behind the leader (ours)
   slots_m:

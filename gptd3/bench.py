@@ -36,6 +36,10 @@ BENCHMARKS = (
     "env_step_us_mujoco",
     "env_step_us_kinematic",
     "train_steps_per_s",
+    "decision_us_pid",
+    "decision_us_kanayama",
+    "decision_us_td3_1",
+    "decision_us_mppi",
 )
 """Every number ``make bench`` reports (microseconds per call, or steps per second)."""
 
@@ -95,7 +99,8 @@ def bench_foundation(cfg: Config, paths: Paths, quick: bool = False) -> dict[str
 
 
 def bench_stage1(cfg: Config, paths: Paths, quick: bool = False) -> dict[str, float]:
-    """One control step of TrackingEnv on each backend, and SB3 TD3_1 learning steps per second."""
+    """One control step of TrackingEnv on each backend, one decision of each controller, and SB3 TD3_1
+    learning steps per second."""
     from gptd3.envs.dynamics import make_dynamics
     from gptd3.envs.tracking import TrackingEnv
     from gptd3.rl.train import TrainJob, build_model
@@ -134,11 +139,37 @@ def bench_stage1(cfg: Config, paths: Paths, quick: bool = False) -> dict[str, fl
         ckpt_dir=paths.root,
     )
     model = build_model(job, env)
+    out.update(bench_decisions(cfg, env, predictor, model, quick))
     model.learn(hp.learning_starts + 200)  # past the random-action warm-up: every step now trains
     steps = 300 if quick else 3000
     t0 = time.perf_counter()
     model.learn(steps, reset_num_timesteps=False)
     out["train_steps_per_s"] = steps / (time.perf_counter() - t0)
+    return out
+
+
+def bench_decisions(cfg: Config, env, predictor: gp.FastGPPredictor, model, quick: bool = False) -> dict[str, float]:
+    """One control decision of each stage-1 controller: PID, Kanayama, TD3_1 (the actor of ``model``,
+    whose cost does not depend on its weights) and GP-MPPI, on observations along a GP-model episode."""
+    from gptd3.control import PID, Kanayama, PolicyController
+    from gptd3.mppi import GPMPPI
+
+    ctrls = {
+        "pid": PID.from_config(cfg),
+        "kanayama": Kanayama.from_config(cfg),
+        "td3_1": PolicyController(model, "td3_1"),
+        "mppi": GPMPPI(cfg, predictor),
+    }
+    obs, info = env.reset(seed=1, options={"robot": cfg.stage1.eval_robot})
+    seen = []
+    for _ in range(20):  # a few real (observation, info) pairs to decide on
+        seen.append((obs, info))
+        obs, _, _, _, info = env.step(ctrls["kanayama"].act(obs, info))
+    out = {}
+    for name, ctrl in ctrls.items():
+        it = iter(range(10**9))
+        n, rep = (3, 2) if quick else ((20, 5) if name == "mppi" else (300, 10))
+        out[f"decision_us_{name}"] = median_us(lambda c=ctrl, it=it: c.act(*seen[next(it) % len(seen)]), n, rep)
     return out
 
 

@@ -401,9 +401,12 @@ def _literal_why(v: dict, run: Run, t: dict) -> str:
     )
 
 
-def _plant_values(run: Run) -> dict:
-    o, u = (run.stage1["td3_1"][s]["plant"] for s in ("origin", "untrained"))
+def _plant_values(run: Run, fam: str = "td3_1") -> dict:
+    o, u = (run.stage1[fam][s]["plant"] for s in ("origin", "untrained"))
+    k = (run.stage1["kanayama"][s]["plant"] for s in ("origin", "untrained"))
     return {
+        "kanayama_median_origin": next(k)["settling_step_median"],
+        "kanayama_median_untrained": next(k)["settling_step_median"],
         "origin": o["settled_fraction"],
         "untrained": u["settled_fraction"],
         "median_origin": o["settling_step_median"],
@@ -597,6 +600,26 @@ CLAIMS: list[Claim] = [
         seeds=lambda r: f"{len(r.stage1['seeds'])} seeds × {r.cfg.stage1.eval_plant_episodes} noise runs",
         why_not=lambda v, r, t: (
             f"On the plant TD3_1 settles in {pct(v['origin'])} / {pct(v['untrained'])} of runs ({_dwell(r)})."
+        ),
+    ),
+    Claim(
+        id="mppi_plant",
+        claim="(ours) GP-MPPI (MPC on the same GP models) on the true plant",
+        paper="not tested",
+        metric="stage1.mppi.origin.plant.settled_fraction",
+        values=lambda r: _plant_values(r, "mppi"),
+        requires="stage1.mppi",
+        ours=lambda v, r: (
+            f"settles in {pct(v['origin'])} (origin) and {pct(v['untrained'])} (untrained) of runs; "
+            f"median {fmt(v['median_origin'])} / {fmt(v['median_untrained'])} steps (Kanayama "
+            f"{fmt(v['kanayama_median_origin'])} / {fmt(v['kanayama_median_untrained'])})"
+        ),
+        criterion="≥ {min_fraction:.0%} of runs settle from both starts",
+        thresholds={"min_fraction": 0.8},
+        held=lambda v, t: bool(v["origin"] >= t["min_fraction"] and v["untrained"] >= t["min_fraction"]),
+        seeds=lambda r: f"1 planner (seeded) × {r.cfg.stage1.eval_plant_episodes} noise runs",
+        why_not=lambda v, r, t: (
+            f"On the plant GP-MPPI settles in {pct(v['origin'])} / {pct(v['untrained'])} of runs ({_dwell(r)})."
         ),
     ),
     Claim(

@@ -531,6 +531,25 @@ class KanayamaConfig(Section):
     """Heading gain (1/m)."""
 
 
+class MPPIConfig(Section):
+    """GP-MPPI (:mod:`gptd3.mppi`): sampling-based MPC on the GP of the robot it drives."""
+
+    horizon_steps: Int(gt=0)
+    """Planning horizon in control steps (0.2 s each)."""
+    samples: Int(gt=0)
+    """Action sequences sampled per decision."""
+    temperature: Num(gt=0)
+    """MPPI temperature lambda (cost units): lower = follow the best samples more greedily."""
+    position_scale_m: Num(gt=0)
+    """The running cost is (distance to the target / this)^2 per control step."""
+    noise_std_rad_s: Num(gt=0)
+    """Std of the sampling noise on each of u_x, u_y (rad/s)."""
+    variance_weight: Num(ge=0)
+    """Weight of the GP posterior variance of (v, omega) in the running cost (0 = off)."""
+    seed: Int(ge=0)
+    """Seed of the sampling noise (reset at every episode)."""
+
+
 class BaselinesConfig(Section):
     """Classical controllers, with the same observation-to-wheel path and limits as the policies. One block
     per controller of the registry in :mod:`gptd3.control` that is not learned."""
@@ -539,6 +558,8 @@ class BaselinesConfig(Section):
     """Paper PID."""
     kanayama: KanayamaConfig
     """Kanayama tracking law."""
+    mppi: MPPIConfig
+    """GP-MPPI."""
 
 
 class GridConfig(Section):

@@ -9,7 +9,7 @@ remained consistent across both methods").
 section that compares controllers reads it (or the metrics written from it). A family is a name, a
 factory from the configuration and its kind:
 
-* ``baseline``: a hand-written law, one deterministic run (PID, Kanayama);
+* ``baseline``: a hand-written law or planner, one deterministic run (PID, Kanayama, GP-MPPI);
 * ``learned``: trained by stage 03, one run per seed (TD3_1);
 * ``ablation``: trained by stage 05 for the ablation table only (TD3_1 in the nominal model, with the
   literal reward).
@@ -203,6 +203,16 @@ register(
         description="Kanayama tracking law (ours), same limits",
     )
 )
+
+
+def _mppi(cfg: Config, paths: Paths) -> dict[str, Controller]:
+    from gptd3 import gp
+    from gptd3.mppi import GPMPPI
+
+    return {"mppi": GPMPPI(cfg, gp.FastGPPredictor(gp.load_models(paths.gp_models)))}
+
+
+register(ControllerFamily("mppi", "baseline", _mppi, description="GP-MPPI: sampling MPC on the fitted GP, same limits"))
 _td3_1 = _tracking_jobs()
 register(
     ControllerFamily(

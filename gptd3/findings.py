@@ -39,6 +39,28 @@ def kanayama_vs_td3_1(run: Run) -> str:
     return out
 
 
+def model_based(run: Run) -> str:
+    """Where planning on the GP (GP-MPPI) stands against the learned policy and the model-free law, on the
+    true plant: settled fractions and median settling from both starts."""
+    s1 = run.stage1
+    fams = [f for f in ("mppi", "td3_1", "kanayama") if f in s1["families"]]
+    if "mppi" not in fams:
+        return ""
+
+    def cell(f: str) -> str:
+        d = s1[f]
+        med = " / ".join(steps(d[s]["plant"]["settling_step_median"]) for s in STARTS)
+        return f"{f} {_both({s: d[s]['plant'] for s in STARTS})} ({med})"
+
+    best = max(fams, key=lambda f: sum(s1[f][s]["plant"]["settled_fraction"] for s in STARTS))
+    return (
+        f"* **Planning on the GP (GP-MPPI) vs learning on it (TD3_1) vs no model (Kanayama)**, on the "
+        f"{run.cfg.plant.backend} plant, settled fraction from (0, 0) / (2.2, 0.1) and median settling: "
+        + "; ".join(cell(f) for f in fams)
+        + f". Most often settled: {best}."
+    )
+
+
 def _slower(gp_trained: dict, nominal: dict) -> str:
     ratios = []
     for s in STARTS:
@@ -162,6 +184,7 @@ def findings(run: Run) -> str:
     w, wo = res["with_action"].get("gp"), res["without_action"].get("gp")
     items = [
         kanayama_vs_td3_1(run),
+        model_based(run),
         value_of_gp(run),
         residual_finding(w, wo) if w and wo else "",
         classical_formation(run),

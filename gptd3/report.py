@@ -116,6 +116,36 @@ def render_results(run: Run, claims: list[dict], timings: dict) -> str:
 # --------------------------------------------------------------------------------------------------
 
 
+def gp_section(run: Run) -> str:
+    """The GP models' accuracy per robot against the noise and, on the physics plant, the transient."""
+    g = run.gp
+    rows = [
+        [name]
+        + [f"{r[f'mse_{o}']:.2e}", f"{r[f'mse_{o}'] / r[f'noise_var_{o}']:.1f}"]
+        + ([f"{r[f'history_ms_{o}'] / r[f'noise_var_{o}']:.1f}"] if f"history_ms_{o}" in r else [])
+        for name, r in g["per_robot"].items()
+        for o in ("v", "omega")
+    ]
+    rows = [[r[0], o, *r[1:]] for r, o in zip(rows, ["v", "ω"] * len(g["per_robot"]), strict=True)]
+    head = ["robot", "output", "MSE", "MSE / noise variance"]
+    if "history_ms_v" in g:
+        head.append("transient mean square / noise variance")
+    return "\n".join(
+        [
+            f"## GP models (data from the {run.cfg.plant.backend} plant)",
+            "",
+            "![Fig. 6 analogue](figures/gp_fig6.png)",
+            "",
+            "![transient](figures/gp_transient.png)",
+            "",
+            "![calibration](figures/gp_calibration.png)",
+            "",
+            _table(head, rows),
+            "",
+        ]
+    )
+
+
 def settling_section(run: Run) -> str:
     """What the dwell changed: each stage-1 reading with and without it."""
     sc = run.cfg.scenario
@@ -465,6 +495,7 @@ def render_report(run: Run, claims: list[dict], timings: dict) -> str:
             "hand. Rerun with `dvc repro`.",
             "",
             render_results(run, claims, timings),
+            gp_section(run),
             settling_section(run),
             stage1_section(run),
             stage2_section(run),

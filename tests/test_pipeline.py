@@ -71,17 +71,19 @@ def test_stage02_models_round_trip(smoke_run, smoke_cfg):
 
 def test_stage03_outputs(smoke_run, smoke_cfg):
     m = _metrics(smoke_run, "stage1")
-    assert m["families"] == ["pid", "kanayama", "td3_1"] and m["profile"] == "smoke"
+    assert m["families"] == ["pid", "kanayama", "mppi", "td3_1"] and m["profile"] == "smoke"
     assert m["settle_dwell_s"] == smoke_cfg.scenario.settle_dwell_s
     keys = {"settling_step_median", "settled_fraction", "settling_steps", "iae_median", "rmse_median", "no_dwell"}
     for ctrl in m["families"]:
         for start in ("origin", "untrained"):
-            for backend in ("gp", "plant"):
+            for backend in ("gp", "plant", "kinematic"):  # the physics plant and its kinematic counterpart
                 assert keys <= set(m[ctrl][start][backend]), (ctrl, start, backend)
     n_seeds = len(smoke_cfg.stage1.seeds)
     assert len(m["td3_1"]["origin"]["gp"]["settling_steps"]) == n_seeds  # one run per seed
     assert len(m["td3_1"]["origin"]["plant"]["settling_steps"]) == n_seeds * smoke_cfg.stage1.eval_plant_episodes
     assert len(m["pid"]["origin"]["gp"]["settling_steps"]) == 1  # deterministic: one run
+    assert len(m["mppi"]["origin"]["gp"]["settling_steps"]) == 1  # seeded per episode: one run
+    assert len(m["mppi"]["origin"]["kinematic"]["settling_steps"]) == smoke_cfg.stage1.eval_plant_episodes
     # the dwell can only remove settled runs, never add them
     for per in (m[f] for f in m["families"]):
         for d in (per[s][b] for s in per for b in per[s]):
@@ -150,10 +152,14 @@ def test_stage04_outputs(smoke_run, smoke_cfg):
     m = _metrics(smoke_run, "stage2")
     assert m["methods"] == ["td3_1", "gptd3", "ddpg", "td3", "classical"]
     for method in m["methods"]:
-        for backend in ("gp", "plant"):
+        for backend in ("gp", "plant", "kinematic"):
             d = m[method][backend]
             assert {"total_reward_median", "total_reward", "mean_e_c", "mean_e_c_k960", "per_follower"} <= set(d)
+            assert {"contacts", "contact_s", "min_distance_m", "closest_m"} <= set(d)
+            assert d["closest_m"] <= d["min_distance_m"]  # the closest over all episodes, the median of the runs'
             assert set(d["per_follower"]) == set(smoke_cfg.formation.slots_m)
+        # on the physics plant bodies cannot pass through each other: never closer than a few mm of overlap
+        assert m[method]["plant"]["closest_m"] > 2 * smoke_cfg.robot.body_radius_m - 0.005
     assert len(m["gptd3"]["gp"]["total_reward"]) == len(smoke_cfg.stage2.seeds)
     assert len(m["ddpg"]["gp"]["total_reward"]) == len(smoke_cfg.stage2.baseline_seeds)
     for backend in ("gp", "plant"):
@@ -175,9 +181,16 @@ def test_stage05_and_report_outputs(smoke_run, smoke_cfg):
 
     ev = _metrics(smoke_run, "evaluate")
     for path in smoke_cfg.evaluate.paths:
-        assert list(ev["generalisation"]["paths"][path]) == ["pid", "kanayama", "td3_1"]
+        assert list(ev["generalisation"]["paths"][path]) == ["pid", "kanayama", "mppi", "td3_1"]
+    rob = ev["robustness"]["stage1"]
+    assert set(rob) == {"noise", "change", "hardest"}
+    assert set(rob["change"]) == set(smoke_cfg.evaluate.robustness.changes)
     claims = _metrics(smoke_run, "claims")["claims"]
     assert set(PAPER_CLAIMS) <= {c["id"] for c in claims}
+    # every claim judged on the kinematic plant too; those that read no plant metric say so
+    assert all(c["kinematic"] is not None for c in claims)
+    assert {c["id"] for c in claims if c["kinematic"]["same"]} >= {"gp_mse", "td3_1_origin"}
+    assert not any(c["kinematic"]["same"] for c in claims if c["id"] in ("td3_1_plant", "mppi_plant"))
     assert all(c["why_not"] for c in claims if c["held"] is False)  # every failed claim says what the numbers show
     t = _metrics(smoke_run, "timings")
     assert set(t) >= {"synthesize", "fit_gp", "train_stage1", "train_stage2", "evaluate", "total"}

@@ -103,3 +103,31 @@ def plot_calibration(errors: dict[str, dict[str, tuple[np.ndarray, np.ndarray]]]
         ax.set_ylim(0, 1)
     fig.tight_layout()
     return fig
+
+
+def plot_transient(test: pd.DataFrame, mean: np.ndarray, robot: str) -> Figure:
+    """The held-out truth and the GP mean against each command's steady response, for v and omega.
+
+    On the physics plant a measured sample carries the previous command's transient: the grey cloud's
+    spread around the diagonal is what no map of the current command alone can predict.
+    """
+    fig = new_figure(figsize=(11, 4.6))
+    for j, (o, unit) in enumerate((("v", "m/s"), ("omega", "rad/s"))):
+        ax = fig.add_subplot(1, 2, j + 1)
+        steady = test[f"{o}_steady"].to_numpy()
+        truth = test[f"{o}_true"].to_numpy()
+        ax.scatter(steady, truth, s=3, color="0.6", label="measured truth (after the previous command)")
+        ax.scatter(steady, mean[:, j], s=3, color=palette.color_of(robot), label="GP posterior mean")
+        lim = np.abs(steady).max() * 1.05
+        ax.plot([-lim, lim], [-lim, lim], color="k", lw=0.8, label="steady response")
+        ms = np.mean((truth - steady) ** 2)
+        noise = test[f"noise_var_{o}"].mean()
+        ax.set(
+            xlabel=f"steady response {o} ({unit})",
+            ylabel=f"{o} ({unit})",
+            title=f"{o}: transient mean square {ms / noise:.0f} × the noise variance",
+        )
+        ax.legend(fontsize=7, markerscale=3)
+    fig.suptitle(f"{robot}: what the previous command leaves in a 0.2 s hold (held-out grid)")
+    fig.tight_layout()
+    return fig

@@ -8,7 +8,7 @@ import pandas as pd
 
 from gptd3 import gp as gp_mod
 from gptd3.config import Config, save_resolved
-from gptd3.figures.models import plot_calibration, plot_gp_surface
+from gptd3.figures.models import plot_calibration, plot_gp_surface, plot_transient
 from gptd3.io import write_json
 from gptd3.paths import Paths
 from gptd3.stages.common import StageResult, read_csv, save_figures
@@ -49,6 +49,7 @@ def run(cfg: Config, paths: Paths) -> StageResult:
     figures = {
         "gp_fig6": plot_gp_surface(rows, mean[:, 0], samples[samples["robot"] == robot], robot),
         "gp_calibration": plot_calibration(errors),
+        "gp_transient": plot_transient(rows, mean, robot),  # what the previous command leaves in a sample
     }
     save_figures(figures, paths)
     metrics["wall_seconds"] = round(time.perf_counter() - t0, 2)

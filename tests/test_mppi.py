@@ -1,0 +1,68 @@
+"""GP-MPPI: it tracks in the GP model it plans on, is reproducible per episode, leaves torch's global
+generator alone, and its posterior-variance option plans differently."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from gptd3.config import with_overrides
+from gptd3.control import CONTROLLERS
+from gptd3.envs.dynamics import make_dynamics
+from gptd3.envs.tracking import TrackingEnv
+from gptd3.evaluation.tracking import episode_metrics, rollout
+from gptd3.gp import FastGPPredictor
+from gptd3.mppi import GPMPPI
+
+
+@pytest.fixture(scope="module")
+def predictor(all_gps):
+    return FastGPPredictor(all_gps)
+
+
+def _env(cfg, predictor, start):
+    dyn = make_dynamics("gp", cfg, ["follower_1"], predictor)
+    return TrackingEnv(cfg, dyn, ["follower_1"], start=start, record=True)
+
+
+def test_mppi_settles_on_the_model_it_plans_on(cfg, predictor):
+    """From a training-distribution start 0.4 m off the path, it settles well inside the episode."""
+    ep = rollout(_env(cfg, predictor, (1.2, 0.0, 1.0)), GPMPPI(cfg, predictor), seed=0)
+    m = episode_metrics(ep, cfg.scenario)
+    assert m["settling_step"] is not None and m["settling_step"] < 1500
+    assert m["final_error"] < cfg.scenario.settle_tol_m
+
+
+def test_mppi_is_reproducible_and_keeps_the_global_generator(cfg, predictor):
+    env = _env(cfg, predictor, (0.5, -0.3, 0.0))
+    ctrl = GPMPPI(cfg, predictor)
+    torch.manual_seed(123)
+    before = torch.random.get_rng_state()
+
+    def actions():
+        ctrl.reset()
+        obs, info = env.reset(seed=0)
+        out = []
+        for _ in range(5):
+            a = ctrl.act(obs, info)
+            out.append(a)
+            obs, _, _, _, info = env.step(a)
+        return np.array(out)
+
+    a, b = actions(), actions()
+    assert np.array_equal(a, b) and np.abs(a).max() <= 1.0
+    assert torch.equal(torch.random.get_rng_state(), before)
+
+
+def test_variance_penalty_changes_the_plan(cfg, predictor):
+    env = _env(cfg, predictor, (0.5, -0.3, 0.0))
+    obs, info = env.reset(seed=0)
+    plain = GPMPPI(cfg, predictor).act(obs, info)
+    careful_cfg = with_overrides(cfg, {"baselines.mppi.variance_weight": 1e4})
+    careful = GPMPPI(careful_cfg, predictor).act(obs, info)
+    assert np.all(np.isfinite(careful)) and not np.allclose(plain, careful)
+
+
+def test_mppi_is_a_registered_baseline():
+    assert CONTROLLERS["mppi"].kind == "baseline"
