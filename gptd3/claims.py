@@ -414,6 +414,31 @@ def _plant_values(run: Run, fam: str = "td3_1") -> dict:
     }
 
 
+def _plant_settling(claim_id: str, fam: str, text: str, seeds: Callable[[Run], str]) -> Claim:
+    """A claim of ours: controller family ``fam`` settles on the true plant from both test starts."""
+    label = {"td3_1": "TD3_1", "mppi": "GP-MPPI"}.get(fam, fam)
+    return Claim(
+        id=claim_id,
+        claim=text,
+        paper="not tested",
+        metric=f"stage1.{fam}.origin.plant.settled_fraction",
+        values=lambda r: _plant_values(r, fam),
+        requires=f"stage1.{fam}",
+        ours=lambda v, r: (
+            f"settles in {pct(v['origin'])} (origin) and {pct(v['untrained'])} (untrained) of runs; "
+            f"median {fmt(v['median_origin'])} / {fmt(v['median_untrained'])} steps (Kanayama "
+            f"{fmt(v['kanayama_median_origin'])} / {fmt(v['kanayama_median_untrained'])})"
+        ),
+        criterion="≥ {min_fraction:.0%} of runs settle from both starts",
+        thresholds={"min_fraction": 0.8},
+        held=lambda v, t: bool(v["origin"] >= t["min_fraction"] and v["untrained"] >= t["min_fraction"]),
+        seeds=seeds,
+        why_not=lambda v, r, t: (
+            f"On the plant {label} settles in {pct(v['origin'])} / {pct(v['untrained'])} of runs ({_dwell(r)})."
+        ),
+    )
+
+
 def _gptd3_plant_values(run: Run) -> dict:
     ip = run.stage2["improvement"]["plant"]
     return {
@@ -584,43 +609,17 @@ CLAIMS: list[Claim] = [
         ),
         why_not=_literal_why,
     ),
-    Claim(
-        id="td3_1_plant",
-        claim="(ours) TD3_1 on the true plant with 3 % sensor noise",
-        paper="not tested",
-        metric="stage1.td3_1.origin.plant.settled_fraction",
-        values=_plant_values,
-        ours=lambda v, r: (
-            f"settles in {pct(v['origin'])} (origin) and {pct(v['untrained'])} (untrained) of runs; "
-            f"median {fmt(v['median_origin'])} / {fmt(v['median_untrained'])} steps"
-        ),
-        criterion="≥ {min_fraction:.0%} of runs settle from both starts",
-        thresholds={"min_fraction": 0.8},
-        held=lambda v, t: bool(v["origin"] >= t["min_fraction"] and v["untrained"] >= t["min_fraction"]),
-        seeds=lambda r: f"{len(r.stage1['seeds'])} seeds × {r.cfg.stage1.eval_plant_episodes} noise runs",
-        why_not=lambda v, r, t: (
-            f"On the plant TD3_1 settles in {pct(v['origin'])} / {pct(v['untrained'])} of runs ({_dwell(r)})."
-        ),
+    _plant_settling(
+        "td3_1_plant",
+        "td3_1",
+        "(ours) TD3_1 on the true plant with 3 % sensor noise",
+        lambda r: f"{len(r.stage1['seeds'])} seeds × {r.cfg.stage1.eval_plant_episodes} noise runs",
     ),
-    Claim(
-        id="mppi_plant",
-        claim="(ours) GP-MPPI (MPC on the same GP models) on the true plant",
-        paper="not tested",
-        metric="stage1.mppi.origin.plant.settled_fraction",
-        values=lambda r: _plant_values(r, "mppi"),
-        requires="stage1.mppi",
-        ours=lambda v, r: (
-            f"settles in {pct(v['origin'])} (origin) and {pct(v['untrained'])} (untrained) of runs; "
-            f"median {fmt(v['median_origin'])} / {fmt(v['median_untrained'])} steps (Kanayama "
-            f"{fmt(v['kanayama_median_origin'])} / {fmt(v['kanayama_median_untrained'])})"
-        ),
-        criterion="≥ {min_fraction:.0%} of runs settle from both starts",
-        thresholds={"min_fraction": 0.8},
-        held=lambda v, t: bool(v["origin"] >= t["min_fraction"] and v["untrained"] >= t["min_fraction"]),
-        seeds=lambda r: f"1 planner (seeded) × {r.cfg.stage1.eval_plant_episodes} noise runs",
-        why_not=lambda v, r, t: (
-            f"On the plant GP-MPPI settles in {pct(v['origin'])} / {pct(v['untrained'])} of runs ({_dwell(r)})."
-        ),
+    _plant_settling(
+        "mppi_plant",
+        "mppi",
+        "(ours) GP-MPPI (MPC on the same GP models) on the true plant",
+        lambda r: f"1 planner (seeded) × {r.cfg.stage1.eval_plant_episodes} noise runs",
     ),
     Claim(
         id="gptd3_plant",
