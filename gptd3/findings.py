@@ -158,6 +158,22 @@ def robustness(run: Run) -> str:
         vals = [v[fam][s]["settled_fraction"] for v in s1["noise"].values() for s in STARTS]
         return f"{pct(min(vals))}–{pct(max(vals))}"
 
+    def settled(fam: str, d: dict) -> float:
+        return sum(d[fam][s]["settled_fraction"] for s in STARTS)
+
+    others = [f for f in fams if f != "td3_1"]
+    learned_wins = [
+        label
+        for label, d in s1["change"].items()
+        if "td3_1" in d and all(settled("td3_1", d) > settled(f, d) for f in others)
+    ]
+    wins = (
+        " TD3_1 settles more often than every other controller under: "
+        + ", ".join(f"{c} (TD3_1 {_both(s1['change'][c]['td3_1'])})" for c in learned_wins)
+        + "."
+        if learned_wins
+        else " Under no physical change does TD3_1 settle more often than every other controller."
+    )
     return (
         f"* **Robustness** on the {rob['conditions']['plant']} plant (settled fraction, origin / untrained). "
         "Under the physical change that hurts each controller most: "
@@ -167,6 +183,7 @@ def robustness(run: Run) -> str:
         + ". Over the noise sweep: "
         + ", ".join(f"{f} {noise_range(f)}" for f in fams)
         + "."
+        + wins
     )
 
 

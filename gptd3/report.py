@@ -441,8 +441,15 @@ def setting_section(run: Run) -> str:
             "[`docs/method.md`](../docs/method.md). This run used:",
             "",
             f"* Khepera I geometry: r = {r.wheel_radius_m * 1000:.1f} mm, L = {r.axle_length_m * 1000:.0f} mm, wheel "
-            f"limit {r.wheel_limit_rad_s:g} rad/s; {len(cfg.robot_names)} robots with hidden per-wheel actuator maps; "
-            f"{cfg.data.n_samples} samples per robot with {cfg.plant.speed_noise_frac:.0%} speed noise.",
+            f"limit {r.wheel_limit_rad_s:g} rad/s; {len(cfg.robot_names)} robots with hidden physical builds (motor "
+            "strength, torque limit, wheel friction, tyre wear, payload) on the "
+            + (
+                f"MuJoCo physics plant (timestep {cfg.plant.physics.timestep_s * 1000:g} ms)"
+                if cfg.plant.backend == "mujoco"
+                else "kinematic plant"
+            )
+            + f"; {cfg.data.n_samples} samples per robot, each the mean over the second half of a "
+            f"{cfg.data.hold_s:g} s hold, with {cfg.plant.speed_noise_frac:.0%} speed noise.",
             f"* Episodes of {cfg.scenario.episode_steps} physics steps of {cfg.scenario.dt_s:g} s, control every "
             f"{cfg.scenario.control_every} steps; leader path `{cfg.scenario.path}`.",
             f"* Stage-1 reward `{rw.variant}` (k_e = {rw.k_e:g}); TD3_1 range ±{s1.action_range:g}, {s1.total_steps} "

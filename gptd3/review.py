@@ -93,7 +93,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=Path("reports/figures/recordings"))
     ap.add_argument("--rerun", default=".venv/bin/rerun", help="the pinned Rerun's command (serves the viewer)")
     ap.add_argument("--chromium", default="/usr/bin/chromium")
-    ap.add_argument("--load-seconds", type=float, default=20.0, help="time given to the viewer to load a recording")
+    ap.add_argument("--load-seconds", type=float, default=45.0, help="time given to the viewer to load a recording")
     args = ap.parse_args(argv)
     files = args.recordings or sorted(Path("reports/recordings").glob("*.rrd"))
     for rrd in files:

@@ -46,20 +46,24 @@ def test_kanayama_tracks_the_ideal_robot(cfg):
 def test_registry_builds_every_family_from_config(cfg, tmp_path):
     """The table lists the baselines, the learned family and the ablations; baselines build from the config
     alone, learned families from their trained models (and say which command makes them)."""
-    assert [f.name for f in families("baseline")] == ["pid", "kanayama"]
+    assert [f.name for f in families("baseline")] == ["pid", "kanayama", "mppi"]
     assert [f.name for f in families("learned")] == ["td3_1"]
     assert {f.name for f in families("ablation")} == {"td3_1_nominal", "td3_1_literal"}
     assert all(f.jobs is not None for f in families("learned", "ablation"))
-    ctrls = build_controllers(cfg, Paths(tmp_path), kinds=("baseline",))
+    ctrls = {f.name: f.build(cfg, Paths(tmp_path)) for f in families("baseline") if f.name != "mppi"}
     assert {fam: list(runs) for fam, runs in ctrls.items()} == {"pid": ["pid"], "kanayama": ["kanayama"]}
     assert ctrls["kanayama"]["kanayama"].g == cfg.baselines.kanayama
-    with pytest.raises(FileNotFoundError, match="gp_models.pt"):
-        build_controllers(cfg, Paths(tmp_path), kinds=("learned",))
+    for kind in ("learned", "baseline"):  # TD3_1 loads its models, GP-MPPI the GP it plans on
+        with pytest.raises(FileNotFoundError, match="gp_models.pt"):
+            build_controllers(cfg, Paths(tmp_path), kinds=(kind,))
 
 
-def test_a_new_baseline_is_one_registry_line(cfg, tmp_path):
+def test_a_new_baseline_is_one_registry_line(cfg, tmp_path, all_gps):
     """Registering a family is all it takes for the evaluation to run it (then it is removed again)."""
     from gptd3.evaluation import tracking
+    from gptd3.gp import save_models
+
+    save_models(all_gps, Paths(tmp_path).gp_models)  # GP-MPPI plans on them
 
     class Stop:
         name = "stop"

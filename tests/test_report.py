@@ -10,7 +10,7 @@ import re
 import pytest
 
 from gptd3 import report
-from gptd3.claims import CLAIMS, PAPER_CLAIMS, Run, judge_all
+from gptd3.claims import CLAIMS, PAPER_CLAIMS, Run, judge_all, judge_both, on_plant
 from gptd3.config import load_config
 from gptd3.findings import residual_finding
 
@@ -40,7 +40,7 @@ def test_report_matches_metrics(repo, committed):
 
 def test_claims_are_recomputed_from_stage_metrics(committed):
     """Every claim row is what its record gives on the stage metrics (nothing in claims.json was edited)."""
-    assert judge_all(committed["run"]) == committed["claims"]["claims"]
+    assert judge_both(committed["run"]) == committed["claims"]["claims"]
 
 
 def test_readme_shows_the_generated_results(repo, committed):
@@ -81,11 +81,35 @@ def test_verdicts_follow_the_numbers(committed):
     slow = _with(run, "stage1.td3_1.origin.gp.settling_step_median", 900.0)
     assert _claim(slow, "td3_1_origin")["held"] is False
     gp = copy.deepcopy(run.gp)
-    gp["per_robot"]["follower_2"]["mse_v"] = 2 * gp["per_robot"]["follower_2"]["noise_var_v"]
+    for r in gp["per_robot"].values():  # every robot's GP well inside the noise ...
+        r["mse_v"], r["mse_omega"] = 0.5 * r["noise_var_v"], 0.5 * r["noise_var_omega"]
+    good_gp = Run(**{**{n: getattr(run, n) for n in STAGE_METRICS}, "gp": copy.deepcopy(gp)}, cfg=run.cfg)
+    assert _claim(good_gp, "gp_mse")["held"] is True
+    gp["per_robot"]["follower_2"]["mse_v"] = 2 * gp["per_robot"]["follower_2"]["noise_var_v"]  # ... but one
     bad_gp = Run(**{**{n: getattr(run, n) for n in STAGE_METRICS}, "gp": gp}, cfg=run.cfg)
     row = _claim(bad_gp, "gp_mse")
     assert row["held"] is False and "follower_2 (v, 2.00 × the noise variance)" in row["why_not"]
     assert _claim(run, "kanayama")["held"] is None
+
+
+def test_kinematic_column_reads_the_kinematic_metrics(committed):
+    """The second column judges the same claims with every true-plant metric replaced by its kinematic one."""
+    from gptd3.report import plant_change_text
+
+    run = committed["run"]
+    alt = on_plant(run)
+    assert alt.stage1["td3_1"]["origin"]["plant"] == run.stage1["td3_1"]["origin"]["kinematic"]
+    assert alt.stage2["improvement"]["plant"] == run.stage2["improvement"]["kinematic"]
+    assert alt.stage1["td3_1"]["origin"]["gp"] == run.stage1["td3_1"]["origin"]["gp"]
+    rows = {c["id"]: c for c in judge_both(run)}
+    assert rows["gp_mse"]["kinematic"]["same"] and not rows["td3_1_plant"]["kinematic"]["same"]
+    # a claim whose verdict differs between the plants is named in the generated sentence
+    flipped = copy.deepcopy(list(rows.values()))
+    for c in flipped:
+        if c["id"] == "td3_1_plant":
+            c["kinematic"]["held"] = not c["held"]
+    text = plant_change_text(flipped, "mujoco")
+    assert "Verdicts that differ between the plants" in text and rows["td3_1_plant"]["claim"] in text
 
 
 def test_residual_finding_pairs_seeds_and_only_concludes_on_agreement():
