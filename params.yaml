@@ -175,8 +175,12 @@ evaluate:                    # stage 05
 
 profiles:
   smoke:                     # CI: the same code path with small budgets
+    data:
+      test_grid_n: 32
     gp:
       iterations: 80
+    baselines:
+      mppi: {samples: 64, horizon_steps: 5}
     stage1:
       seeds: [0, 1]
       total_steps: 600
