@@ -93,6 +93,7 @@ stages:
       - gptd3/envs/tracking.py
       - gptd3/evaluation/__init__.py
       - gptd3/evaluation/metrics.py
+      - gptd3/evaluation/selection.py
       - gptd3/evaluation/tracking.py
       - gptd3/figures/__init__.py
       - gptd3/figures/common.py

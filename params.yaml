@@ -101,6 +101,19 @@ stage1:                      # stage 03 train_stage1: TD3_1 in the GP virtual en
     critic_hidden: [64, 64]
     train_freq: 1
     gradient_steps: 1
+  train_dynamics: select     # mean (paper) | posterior | randomised | select: the best of the three on validation
+  variant_seeds: [0, 1, 2]   # every variant and the residual TD3_1 train on these (the ablation table)
+  selection_episodes: 12     # validation scenarios per variant seed (training distribution, never the tests)
+  randomisation:             # the randomised variant, drawn per training episode (stated in the report)
+    wheel_gain: [0.65, 1.05]         # per wheel
+    delay_steps: [0, 4]              # 0 to 40 ms of command delay
+    line_fraction: 0.3               # straight lines; the rest are circles
+    circle_center_m: [[0.5, 1.1], [0.5, 1.1]]
+    circle_radius_m: [0.5, 1.0]
+    circle_speed_m_s: [0.08, 0.17]   # at most the test circle's 0.168 m/s (the 0.65 gain caps a robot near 0.17)
+    line_start_m: [[-0.2, 1.8], [-0.2, 1.8]]
+    line_speed_m_s: [0.06, 0.17]
+  residual_bound: 0.25       # td3_residual: Kanayama + at most 25 % of the action range per channel
 
 baselines:
   pid: {kp: [20.0, 8.0], ki: [2.0, 5.0], kd: [0.1, 0.05]}   # paper 5.3 (x / y)
@@ -173,6 +186,8 @@ evaluate:                    # stage 05
     literal_seeds: [0, 1]
     no_action_seeds: [0, 1, 2]
 
+runner: local                # where training jobs run: local processes or ray (docs/sweeps.md; $RAY_ADDRESS picks ray)
+
 profiles:
   smoke:                     # CI: the same code path with small budgets
     data:
@@ -187,6 +202,8 @@ profiles:
       checkpoint_every: 300
       eval_plant_episodes: 1
       validation_episodes: 2
+      variant_seeds: [0]
+      selection_episodes: 2
       td3: {learning_starts: 150, buffer_size: 2000}
     stage2:
       seeds: [0, 1]

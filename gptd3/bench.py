@@ -39,6 +39,7 @@ BENCHMARKS = (
     "decision_us_pid",
     "decision_us_kanayama",
     "decision_us_td3_1",
+    "decision_us_td3_residual",
     "decision_us_mppi",
 )
 """Every number ``make bench`` reports (microseconds per call, or steps per second)."""
@@ -150,14 +151,16 @@ def bench_stage1(cfg: Config, paths: Paths, quick: bool = False) -> dict[str, fl
 
 def bench_decisions(cfg: Config, env, predictor: gp.FastGPPredictor, model, quick: bool = False) -> dict[str, float]:
     """One control decision of each stage-1 controller: PID, Kanayama, TD3_1 (the actor of ``model``,
-    whose cost does not depend on its weights) and GP-MPPI, on observations along a GP-model episode."""
-    from gptd3.control import PID, Kanayama, PolicyController
+    whose cost does not depend on its weights), the residual TD3_1 (the same actor on Kanayama) and
+    GP-MPPI, on observations along a GP-model episode."""
+    from gptd3.control import PID, Kanayama, PolicyController, ResidualController
     from gptd3.mppi import GPMPPI
 
     ctrls = {
         "pid": PID.from_config(cfg),
         "kanayama": Kanayama.from_config(cfg),
         "td3_1": PolicyController(model, "td3_1"),
+        "td3_residual": ResidualController(model, "td3_residual", cfg),
         "mppi": GPMPPI(cfg, predictor),
     }
     obs, info = env.reset(seed=1, options={"robot": cfg.stage1.eval_robot})

@@ -424,6 +424,56 @@ class TD3Config(Section):
 
 Seeds = tuple[Int(ge=0), ...]
 
+TRAIN_DYNAMICS = ("mean", "posterior", "randomised")
+"""The TD3_1 training-dynamics variants (see :class:`RandomisationConfig` and docs/method.md)."""
+
+
+class RandomisationConfig(Section):
+    """What the ``randomised`` TD3_1 variant draws per training episode (on top of a GP posterior sample).
+
+    Every range is ``[low, high]``, sampled uniformly. The figure-eight and the test starts stay out.
+    """
+
+    wheel_gain: Pair
+    """Multiplier of each wheel command, drawn per wheel (an actuator that is weaker or stronger)."""
+    delay_steps: tuple[Int(ge=0), Int(ge=0)]
+    """Command delay in physics steps, an integer drawn from [low, high]: the previous command stays on
+    for this long at the start of each control period."""
+    line_fraction: Num(ge=0, le=1)
+    """Share of episodes whose leader drives a straight line (the others drive a circle)."""
+    circle_center_m: tuple[Pair, Pair]
+    """Circle centre: x range, y range (m)."""
+    circle_radius_m: Pair
+    """Circle radius range (m)."""
+    circle_speed_m_s: Pair
+    """Speed range along the circle (m/s; the lap time follows from the radius); counter-clockwise, as on
+    the test circle."""
+    line_start_m: tuple[Pair, Pair]
+    """Line start point: x range, y range (m)."""
+    line_speed_m_s: Pair
+    """Line speed range (m/s); the heading is uniform on the circle."""
+
+    @model_validator(mode="after")
+    def _ordered(self) -> RandomisationConfig:
+        pairs = {
+            "wheel_gain": self.wheel_gain,
+            "delay_steps": self.delay_steps,
+            "circle_center_m[0]": self.circle_center_m[0],
+            "circle_center_m[1]": self.circle_center_m[1],
+            "circle_radius_m": self.circle_radius_m,
+            "circle_speed_m_s": self.circle_speed_m_s,
+            "line_start_m[0]": self.line_start_m[0],
+            "line_start_m[1]": self.line_start_m[1],
+            "line_speed_m_s": self.line_speed_m_s,
+        }
+        for name, (lo, hi) in pairs.items():
+            if not lo <= hi:
+                raise _cross(name, "[low, high] with low <= high", [lo, hi], sep=": ")
+        for name in ("wheel_gain", "circle_radius_m", "circle_speed_m_s", "line_speed_m_s"):
+            if getattr(self, name)[0] <= 0:
+                raise _cross(name, "a positive range", list(getattr(self, name)), sep=": ")
+        return self
+
 
 class Stage1Config(Section):
     """Stage 03: TD3_1 single-robot tracking, trained in the GP virtual environment."""
@@ -456,6 +506,20 @@ class Stage1Config(Section):
     """The stage-1 reward."""
     td3: TD3Config
     """Learner settings."""
+    train_dynamics: Literal["select", "mean", "posterior", "randomised"] = EvalOnly()
+    """What the default TD3_1 (``td3_1``, which stage 2 builds on) is trained in: ``mean`` the GP posterior
+    mean (the paper), ``posterior`` one function drawn from each GP posterior per episode, ``randomised``
+    that plus ``randomisation``; ``select`` picks one of the three by validation (``selection_episodes``)."""
+    variant_seeds: Seeds = EvalOnly(min_length=1)
+    """Seeds on which every training-dynamics variant and the residual TD3_1 are trained (the ablation
+    table; a subset of ``seeds``)."""
+    selection_episodes: Int(gt=0) = EvalOnly()
+    """Validation scenarios per variant seed for ``train_dynamics: select``: training starts, drawn from the
+    widest training distribution (posterior samples, ``randomisation``), seeds 20000, 20001, ..."""
+    randomisation: RandomisationConfig
+    """Ranges of the ``randomised`` variant."""
+    residual_bound: Num(gt=0, le=1)
+    """The residual TD3_1 adds at most this share of the action range to Kanayama's action, per channel."""
 
 
 class FormationConfig(Section):
@@ -652,6 +716,9 @@ class Config(Section):
     formation: FormationConfig
     stage2: Stage2Config
     evaluate: EvaluateConfig
+    runner: Literal["local", "ray"]
+    """Where training jobs run: ``local`` worker processes or ``ray`` tasks (docs/sweeps.md); ``$GPTD3_RUNNER``
+    overrides it and ``$RAY_ADDRESS`` selects ``ray``. It never changes what a job produces."""
     profile: str = Field(default="default", exclude=True)
     """Name of the profile these values were resolved for (not a key of params.yaml)."""
     source: str = Field(default="params.yaml", exclude=True)
@@ -678,6 +745,9 @@ class Config(Section):
         extra = sorted(set(s2.seeds) - set(s1.seeds))
         if extra:
             raise _cross("stage2.seeds", "stage-1 seeds (TD3_2 seed s builds on TD3_1 seed s)", extra)
+        extra = sorted(set(s1.variant_seeds) - set(s1.seeds))
+        if extra:
+            raise _cross("stage1.variant_seeds", "stage-1 seeds", extra)
         for key in ("nominal_seeds", "literal_seeds", "no_action_seeds"):
             extra = sorted(set(getattr(ev.ablations, key)) - set(s1.seeds))
             if extra:

@@ -10,7 +10,10 @@ section that compares controllers reads it (or the metrics written from it). A f
 factory from the configuration and its kind:
 
 * ``baseline``: a hand-written law or planner, one deterministic run (PID, Kanayama, GP-MPPI);
-* ``learned``: trained by stage 03, one run per seed (TD3_1);
+* ``learned``: trained by stage 03, one run per seed (TD3_1, whose training dynamics stage 03 selects,
+  and the residual TD3_1 on Kanayama);
+* ``variant``: trained by stage 03 for the ablation of the training dynamics (the paper's GP means,
+  posterior function samples, randomised actuators and paths), evaluated in the stage-1 tables only;
 * ``ablation``: trained by stage 05 for the ablation table only (TD3_1 in the nominal model, with the
   literal reward).
 
@@ -118,6 +121,20 @@ class Kanayama:
         return np.clip(u / self.action_range, -1.0, 1.0)
 
 
+class Residual:
+    """Residual reinforcement learning on Kanayama's law (Johannink et al. 2019; Silver et al. 2018): the
+    applied action is Kanayama's plus a learned correction of at most ``bound`` of the action range per
+    channel, ``clip(a_K + bound * clip(a, -1, 1), -1, 1)``, so the limits are those of every controller."""
+
+    def __init__(self, cfg: Config) -> None:
+        self.base = Kanayama.from_config(cfg)
+        self.bound = cfg.stage1.residual_bound
+
+    def compose(self, info: dict, action: np.ndarray) -> np.ndarray:
+        correction = self.bound * np.clip(np.asarray(action, dtype=float).reshape(2), -1.0, 1.0)
+        return np.clip(self.base.act(None, info) + correction, -1.0, 1.0)
+
+
 class PolicyController:
     """A trained stable-baselines3 policy (deterministic) behind the controller interface."""
 
@@ -133,11 +150,22 @@ class PolicyController:
         return action
 
 
+class ResidualController(PolicyController):
+    """A trained residual policy on top of Kanayama's law (see :class:`Residual`)."""
+
+    def __init__(self, model, name: str, cfg: Config) -> None:
+        super().__init__(model, name)
+        self.residual = Residual(cfg)
+
+    def act(self, obs: np.ndarray, info: dict) -> np.ndarray:
+        return self.residual.compose(info, super().act(obs, info))
+
+
 # --------------------------------------------------------------------------------------------------
 # The table of controller families
 # --------------------------------------------------------------------------------------------------
 
-Kind = Literal["baseline", "learned", "ablation"]
+Kind = Literal["baseline", "learned", "variant", "ablation"]
 
 
 @dataclass(frozen=True)
@@ -170,12 +198,17 @@ def build_controllers(cfg: Config, paths: Paths, kinds: tuple[Kind, ...] = ("bas
     return {f.name: f.build(cfg, paths) for f in families(*kinds)}
 
 
-def _learned(jobs: Callable[[Config, Paths], list[TrainJob]]) -> Callable[[Config, Paths], dict[str, Controller]]:
-    """The factory of a learned family: one :class:`PolicyController` per trained job."""
+def _learned(
+    jobs: Callable[[Config, Paths], list[TrainJob]], residual: bool = False
+) -> Callable[[Config, Paths], dict[str, Controller]]:
+    """The factory of a learned family: one :class:`PolicyController` (or :class:`ResidualController`)
+    per trained job."""
 
     def build(cfg: Config, paths: Paths) -> dict[str, Controller]:
         from gptd3.rl.train import load_model
 
+        if residual:
+            return {j.name: ResidualController(load_model(j.model_path), j.name, cfg) for j in jobs(cfg, paths)}
         return {j.name: PolicyController(load_model(j.model_path), j.name) for j in jobs(cfg, paths)}
 
     return build
@@ -219,6 +252,23 @@ register(
         "td3_1", "learned", _learned(_td3_1), _td3_1, description="TD3_1 trained in the GP models (one run per seed)"
     )
 )
+_residual = _tracking_jobs(variant="residual")
+register(
+    ControllerFamily(
+        "td3_residual",
+        "learned",
+        _learned(_residual, residual=True),
+        _residual,
+        description="Kanayama + a bounded TD3 correction (residual RL), trained like TD3_1",
+    )
+)
+for _v, _text in (
+    ("mean", "trained in the GP posterior means (the paper)"),
+    ("posterior", "trained in one GP posterior function per episode"),
+    ("randomised", "trained in GP posterior functions, randomised actuators and paths"),
+):
+    _jobs = _tracking_jobs(variant=_v)
+    register(ControllerFamily(f"td3_1_{_v}", "variant", _learned(_jobs), _jobs, description=f"TD3_1 {_text}"))
 _nominal = _tracking_jobs(variant="nominal")
 register(
     ControllerFamily(

@@ -127,9 +127,11 @@ class Lab:
         """Train one TD3_1 seed at ``profile``'s budget with ``overrides`` (dotted params keys) in these GP
         models; returns ``{name: {name_s<seed>: controller}}``, ready for :meth:`rollout`.
 
-        It trains under ``workdir`` (default ``scratch/explore``), never in the repository.
+        It trains under ``workdir`` (default ``scratch/explore``), never in the repository, in the training
+        dynamics the explored run's stage 03 chose (``stage1.train_dynamics`` in ``overrides`` to change it).
         """
-        from gptd3.rl.jobs import tracking_jobs
+        from gptd3.io import read_json
+        from gptd3.rl.jobs import selection_path, tracking_jobs
         from gptd3.rl.runner import run_jobs
         from gptd3.rl.train import load_model
 
@@ -141,9 +143,12 @@ class Lab:
                 "evaluate.ablations.nominal_seeds",
                 "evaluate.ablations.literal_seeds",
                 "evaluate.ablations.no_action_seeds",
+                "stage1.variant_seeds",
             )
         }
-        cfg = with_overrides(load_config(self.params_path, profile), {**one_seed, **(overrides or {})})
+        chosen = selection_path(self.paths)
+        dynamics = {"stage1.train_dynamics": read_json(chosen)["chosen"] if chosen.is_file() else "mean"}
+        cfg = with_overrides(load_config(self.params_path, profile), {**one_seed, **dynamics, **(overrides or {})})
         work = Paths(Path(workdir) if workdir is not None else scratch_root() / "explore")
         work.gp_dir.mkdir(parents=True, exist_ok=True)
         shutil.copyfile(self.paths.gp_models, work.gp_models)

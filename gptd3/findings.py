@@ -195,6 +195,43 @@ def hardest_formation(run: Run) -> str:
     return f"* **TD3_2 under the hardest plant** changes e_c by {change:+.1f} % relative to TD3_1 alone."
 
 
+def training_dynamics(run: Run) -> str:
+    """Which training dynamics pays on the true plant (both starts) and at the weaker-motors condition, and
+    whether the validation choice is the one the plant favours."""
+    s1 = run.stage1
+    sel = s1.get("train_dynamics")
+    fams = [f for f in ("td3_1_mean", "td3_1_posterior", "td3_1_randomised", "td3_residual", "kanayama")]
+    if not sel or not set(fams) <= set(s1["families"]):
+        return ""
+
+    def plant_score(f: str) -> float:
+        return float(np.mean([s1[f][s]["plant"]["settled_fraction"] for s in STARTS]))
+
+    cells = "; ".join(f"{f} {_both({s: s1[f][s]['plant'] for s in STARTS})}" for f in fams)
+    variants = [f"td3_1_{v}" for v in sel["variants"]]
+    top = max(plant_score(f) for f in variants)
+    best = [f for f in variants if plant_score(f) == top]
+    chosen = f"td3_1_{sel['chosen']}"
+    if len(best) > 1:
+        verdict = f"{' and '.join(best)} settle equally often there (validation chose {chosen})"
+    else:
+        agree = "the variant validation chose" if best[0] == chosen else f"not the one validation chose ({chosen})"
+        verdict = f"{best[0]} settles most often there, {agree}"
+    out = (
+        f"* **What TD3_1 trains in.** On the {run.cfg.plant.backend} plant, settled from (0, 0) / (2.2, 0.1): "
+        f"{cells}. Of the three training dynamics, {verdict}."
+    )
+    change = run.evaluate.get("robustness", {}).get("stage1", {}).get("change", {})
+    weak = change.get("motor_both_0.7")
+    if weak and {"td3_1", "td3_residual", "kanayama"} <= set(weak):
+        out += (
+            " With both motors at 70 %: "
+            + "; ".join(f"{f} {_both(weak[f])}" for f in ("td3_1", "td3_residual", "kanayama"))
+            + "."
+        )
+    return out
+
+
 def findings(run: Run) -> str:
     """Every finding bullet of the report, in order."""
     res = run.evaluate["residual"]
@@ -202,6 +239,7 @@ def findings(run: Run) -> str:
     items = [
         kanayama_vs_td3_1(run),
         model_based(run),
+        training_dynamics(run),
         value_of_gp(run),
         residual_finding(w, wo) if w and wo else "",
         classical_formation(run),

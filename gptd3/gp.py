@@ -212,7 +212,7 @@ class FastGPPredictor:
 
     def __init__(self, models: dict[str, FittedGP], names: Sequence[str] | None = None) -> None:
         self.names = tuple(names or models)
-        xs, alphas, chols, ls, sf2, mean, xm, xsd, ym, ysd = [], [], [], [], [], [], [], [], [], []
+        xs, alphas, chols, ls, sf2, mean, xm, xsd, ym, ysd, noises = [], [], [], [], [], [], [], [], [], [], []
         for name in self.names:
             fg = models[name]
             x = fg.model.train_inputs[0].detach()  # (N, 2) standardised
@@ -238,6 +238,7 @@ class FastGPPredictor:
             xsd.append(fg.x_std.numpy())
             ym.append(fg.y_mean.numpy())
             ysd.append(fg.y_std.numpy())
+            noises.append(noise.numpy())
         ls_arr = np.stack(ls)  # (R, 2 outputs, 2 dims)
         self._xl = np.stack(xs)[:, None, :, :] / ls_arr[:, :, None, :]  # (R, O, N, D): X scaled per output
         self._xl_sq = np.sum(self._xl**2, axis=-1)  # (R, O, N)
@@ -248,6 +249,7 @@ class FastGPPredictor:
         self._m = np.stack(mean)
         self._xm, self._xs = np.stack(xm), np.stack(xsd)  # (R, D)
         self._ym, self._ys = np.stack(ym), np.stack(ysd)  # (R, O)
+        self._noise = np.stack(noises)  # (R, O) likelihood noise variance (standardised units)
         self._cache: dict[bytes, tuple[np.ndarray, ...]] = {}
 
     def __len__(self) -> int:
@@ -325,6 +327,65 @@ class FastGPPredictor:
                 var[b, :, o] = self._sf2[r, o] - np.sum(w**2, axis=0)
         ys = self._ys[idx][:, None, :]
         return mu * ys + self._ym[idx][:, None, :], np.maximum(var, 0.0) * ys**2
+
+
+class PosteriorSample:
+    """One function drawn from every robot's GP posterior, evaluated consistently wherever it is queried.
+
+    Pathwise conditioning (Matheron's rule; Wilson et al., "Efficiently sampling functions from Gaussian
+    process posteriors", ICML 2020): a prior function ``f`` from random Fourier features of the RBF kernel
+    (Rahimi and Recht 2007) is moved onto the data by the posterior mean's update of its own residual::
+
+        f_post(z) = mean(z) + f(z) - k(z, X) (K + s_n^2 I)^-1 (f(X) + eps),     eps ~ N(0, s_n^2 I)
+
+    So ``f_post`` is a draw from the posterior (up to the feature approximation of the prior): close to the
+    mean where the GP has data, spread by its posterior variance where it has none, and one function for a
+    whole episode (not independent noise per query).
+
+    Args:
+        predictor: The fitted GPs.
+        rng: Generator of the draw.
+        n_features: Random Fourier features per robot and output.
+    """
+
+    def __init__(self, predictor: FastGPPredictor, rng: np.random.Generator, n_features: int = 256) -> None:
+        p = predictor
+        r, o, n, d = p._xl.shape
+        self.predictor = p
+        self.names = p.names
+        # prior f(z) = sqrt(2 s_f^2 / F) sum_j w_j cos(omega_j . (z / l) + b_j), per robot and output
+        self._omega = rng.standard_normal((r, o, n_features, d)) * p._inv_ls[:, :, None, :]  # (R, O, F, D)
+        self._phase = rng.uniform(0.0, 2.0 * np.pi, (r, o, n_features))
+        self._w = rng.standard_normal((r, o, n_features)) * np.sqrt(2.0 * p._sf2 / n_features)[:, :, None]
+        x = p._xl[:, 0] / p._inv_ls[:, 0, None, :]  # (R, N, D) standardised training inputs
+        f_x = self._prior(np.broadcast_to(x[:, None], (r, o, n, d)), np.arange(r))  # (R, O, N)
+        eps = rng.standard_normal((r, o, n)) * np.sqrt(p._noise)[:, :, None]
+        rhs = (f_x + eps)[..., None]
+        from scipy.linalg import cho_solve
+
+        beta = np.empty((r, o, n))
+        for i in range(r):
+            for j in range(o):
+                beta[i, j] = cho_solve((p._chol[i, j], True), rhs[i, j])[:, 0]
+        self._beta_sf2 = beta * p._sf2[:, :, None]  # (R, O, N)
+
+    def _prior(self, z: np.ndarray, idx: np.ndarray) -> np.ndarray:
+        """Prior draw at standardised inputs ``z`` (B, O, Q, D) -> (B, O, Q)."""
+        arg = np.einsum("boqd,bofd->boqf", z, self._omega[idx]) + self._phase[idx][:, :, None, :]
+        return np.einsum("boqf,bof->boq", np.cos(arg), self._w[idx])
+
+    def mean(self, u: np.ndarray, idx: np.ndarray) -> np.ndarray:
+        """The sampled (v, omega) for commands ``u`` ``(B, 2)`` or ``(B, Q, 2)`` of robots ``idx``."""
+        p = self.predictor
+        idx = np.asarray(idx, dtype=int)
+        u = np.asarray(u, dtype=float)
+        u3 = u[:, None, :] if u.ndim == 2 else u
+        z = (u3 - p._xm[idx][:, None, :]) / p._xs[idx][:, None, :]  # (B, Q, D)
+        zb = np.broadcast_to(z[:, None], (len(idx), p._sf2.shape[1], *z.shape[1:]))
+        k = p._kernel(u3, idx)  # (B, O, Q, N), unit output scale
+        delta = self._prior(zb, idx) - np.einsum("boqn,bon->boq", k, self._beta_sf2[idx])  # (B, O, Q)
+        out = p.mean(u3, idx) + np.swapaxes(delta, 1, 2) * p._ys[idx][:, None, :]
+        return out[:, 0] if u.ndim == 2 else out
 
 
 def accuracy_metrics(models: dict[str, FittedGP], test: pd.DataFrame) -> dict:

@@ -25,6 +25,10 @@ COLORS: dict[str, str] = {
     "td3_1": "#2ca02c",
     "td3_1_nominal": "#bcbd22",
     "td3_1_literal": "#17becf",
+    "td3_residual": "#8c564b",
+    "td3_1_mean": "#98df8a",
+    "td3_1_posterior": "#5fb760",
+    "td3_1_randomised": "#1b5e20",
     # formation methods
     "gptd3": "#d62728",
     "gptd3_no_action": "#e377c2",

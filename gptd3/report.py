@@ -236,6 +236,89 @@ def stage1_section(run: Run) -> str:
     )
 
 
+DYNAMICS_FAMILIES = ("td3_1_mean", "td3_1_posterior", "td3_1_randomised", "td3_residual", "td3_1", "kanayama")
+"""Rows of the training-dynamics ablation table: the variants, the residual, the default and the law."""
+
+
+def _range(pair) -> str:
+    return f"{pair[0]:g} to {pair[1]:g}"
+
+
+def training_dynamics_section(run: Run) -> str:
+    """The training-dynamics ablation: validation scores, the choice, the variants on every backend, and
+    the randomisation ranges (part of the result)."""
+    s1 = run.stage1
+    sel = s1.get("train_dynamics")
+    if not sel:
+        return ""
+    val = [
+        [
+            v,
+            pct(d["settled_fraction"]),
+            fmt(d["settling_step_median"]),
+            ", ".join(f"{pct(x)}" for x in d["per_seed"].values()),
+        ]
+        for v, d in sel["variants"].items()
+    ]
+    rows = []
+    for fam in (f for f in DYNAMICS_FAMILIES if f in s1["families"]):
+        for b in (b for b in BACKENDS if b in s1[fam]["origin"]):
+            cells = []
+            for start in STARTS:
+                d = s1[fam][start][b]
+                cells += [pct(d["settled_fraction"]), fmt(d["settling_step_median"])]
+            rows.append([fam, str(len(set(s1[fam]["origin"][b]["runs"]))), b, *cells])
+    rz = s1["randomisation"]
+    how = (
+        f"chosen on validation: **{sel['chosen']}**"
+        if sel["mode"] == "select"
+        else f"set in params.yaml: **{sel['chosen']}** (best on validation: {sel['best_on_validation']})"
+    )
+    return "\n".join(
+        [
+            "### What TD3_1 trains in: the training-dynamics ablation",
+            "",
+            "Three variants of TD3_1 differ only in what they train in: the GP posterior **mean** (the paper), "
+            "one function drawn from each robot's GP **posterior** per episode (pathwise sampling with random "
+            "Fourier features, so the policy meets the model's own uncertainty), and **randomised**: posterior "
+            "functions plus randomised actuators and paths. The residual TD3_1 (`td3_residual`) adds a learned "
+            f"correction of at most {s1['residual_bound']:g} of the action range to Kanayama's action, trained in "
+            f"the chosen dynamics. Each trains on seeds {s1['variant_seeds']}.",
+            "",
+            "The randomised variant draws per training episode (uniformly): a gain per wheel of "
+            f"{_range(rz['wheel_gain'])}, a command delay of {_range(rz['delay_steps'])} physics steps, and a "
+            f"leader path: a line with probability {rz['line_fraction']:g} (start x {_range(rz['line_start_m'][0])} m, "
+            f"y {_range(rz['line_start_m'][1])} m, any heading, {_range(rz['line_speed_m_s'])} m/s), else a "
+            f"counter-clockwise circle (centre x {_range(rz['circle_center_m'][0])} m, "
+            f"y {_range(rz['circle_center_m'][1])} m, radius {_range(rz['circle_radius_m'])} m, speed "
+            f"{_range(rz['circle_speed_m_s'])} m/s). The figure-eight and the test starts are never trained on.",
+            "",
+            f"**Selection without the test conditions.** Every trained seed drives the same {sel['episodes']} "
+            "validation scenarios drawn from the widest training distribution (random training starts, random "
+            "circles and lines, GP posterior functions, randomised actuators); rule: "
+            f"{sel['rule']}. The default TD3_1 (`td3_1`, the one stage 2 builds on) is {how}.",
+            "",
+            _table(["variant", "validation: settled", "median settling step", "settled per seed"], val),
+            "",
+            "Every variant on every backend (settled fraction and median settling step over seeds × noise runs):",
+            "",
+            _table(
+                [
+                    "controller",
+                    "seeds",
+                    "backend",
+                    "(0, 0): settled",
+                    "(0, 0): median",
+                    "(2.2, 0.1): settled",
+                    "(2.2, 0.1): median",
+                ],
+                rows,
+            ),
+            "",
+        ]
+    )
+
+
 def contacts_text(run: Run) -> str:
     """How contacts are counted, and which method touches the others most on the true plant."""
     s2 = run.stage2
@@ -505,6 +588,7 @@ def render_report(run: Run, claims: list[dict], timings: dict) -> str:
             gp_section(run),
             settling_section(run),
             stage1_section(run),
+            training_dynamics_section(run),
             stage2_section(run),
             generalisation_section(run),
             robustness_section(run),

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gptd3.config import Config, PathConfig, ScenarioConfig
+from gptd3.config import Config, PathConfig, RandomisationConfig, ScenarioConfig
 
 
 def path_positions(path: PathConfig, t: np.ndarray) -> np.ndarray:
@@ -71,7 +71,35 @@ def _differentiate(pos: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray, 
 
 def leader_trajectory(sc: ScenarioConfig, path_name: str | None = None, steps: int | None = None) -> Trajectory:
     """The leader's reference on ``scenario.paths[path_name]`` (default ``scenario.path``)."""
-    path = sc.paths[path_name or sc.path]
+    return path_trajectory(sc, sc.paths[path_name or sc.path], steps)
+
+
+def sample_path(rz: RandomisationConfig, rng: np.random.Generator) -> PathConfig:
+    """A training path of the ``randomised`` TD3_1 variant: a line with probability ``line_fraction``,
+    else a counter-clockwise circle, with centre, radius and speed, or start, heading and speed, uniform in
+    the ranges of ``rz`` (never a figure-eight)."""
+    if rng.uniform() < rz.line_fraction:
+        return PathConfig(
+            kind="line",
+            center_m=(rng.uniform(*rz.line_start_m[0]), rng.uniform(*rz.line_start_m[1])),
+            radius_m=0.0,
+            period_s=30.0,
+            heading_rad=rng.uniform(-np.pi, np.pi),
+            speed_m_s=rng.uniform(*rz.line_speed_m_s),
+        )
+    radius = rng.uniform(*rz.circle_radius_m)
+    return PathConfig(
+        kind="circle",
+        center_m=(rng.uniform(*rz.circle_center_m[0]), rng.uniform(*rz.circle_center_m[1])),
+        radius_m=radius,
+        period_s=2.0 * np.pi * radius / rng.uniform(*rz.circle_speed_m_s),
+        heading_rad=0.0,
+        speed_m_s=0.0,
+    )
+
+
+def path_trajectory(sc: ScenarioConfig, path: PathConfig, steps: int | None = None) -> Trajectory:
+    """The leader's reference on ``path``, sampled on the physics grid of ``sc``."""
     k = np.arange((steps or sc.episode_steps) + 1)
     t = k * sc.dt_s
     pos = path_positions(path, t)

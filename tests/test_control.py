@@ -47,14 +47,15 @@ def test_registry_builds_every_family_from_config(cfg, tmp_path):
     """The table lists the baselines, the learned family and the ablations; baselines build from the config
     alone, learned families from their trained models (and say which command makes them)."""
     assert [f.name for f in families("baseline")] == ["pid", "kanayama", "mppi"]
-    assert [f.name for f in families("learned")] == ["td3_1"]
+    assert [f.name for f in families("learned")] == ["td3_1", "td3_residual"]
+    assert [f.name for f in families("variant")] == ["td3_1_mean", "td3_1_posterior", "td3_1_randomised"]
     assert {f.name for f in families("ablation")} == {"td3_1_nominal", "td3_1_literal"}
-    assert all(f.jobs is not None for f in families("learned", "ablation"))
+    assert all(f.jobs is not None for f in families("learned", "variant", "ablation"))
     ctrls = {f.name: f.build(cfg, Paths(tmp_path)) for f in families("baseline") if f.name != "mppi"}
     assert {fam: list(runs) for fam, runs in ctrls.items()} == {"pid": ["pid"], "kanayama": ["kanayama"]}
     assert ctrls["kanayama"]["kanayama"].g == cfg.baselines.kanayama
-    for kind in ("learned", "baseline"):  # TD3_1 loads its models, GP-MPPI the GP it plans on
-        with pytest.raises(FileNotFoundError, match="gp_models.pt"):
+    for kind in ("learned", "baseline"):  # TD3_1 loads its models (and stage 03's choice), MPPI its GP
+        with pytest.raises(FileNotFoundError, match="gp_models.pt|selection.json"):
             build_controllers(cfg, Paths(tmp_path), kinds=(kind,))
 
 

@@ -71,7 +71,8 @@ def test_stage02_models_round_trip(smoke_run, smoke_cfg):
 
 def test_stage03_outputs(smoke_run, smoke_cfg):
     m = _metrics(smoke_run, "stage1")
-    assert m["families"] == ["pid", "kanayama", "mppi", "td3_1"] and m["profile"] == "smoke"
+    learned = ["td3_1", "td3_residual", "td3_1_mean", "td3_1_posterior", "td3_1_randomised"]
+    assert m["families"] == ["pid", "kanayama", "mppi", *learned] and m["profile"] == "smoke"
     assert m["settle_dwell_s"] == smoke_cfg.scenario.settle_dwell_s
     keys = {"settling_step_median", "settled_fraction", "settling_steps", "iae_median", "rmse_median", "no_dwell"}
     for ctrl in m["families"]:
@@ -81,6 +82,19 @@ def test_stage03_outputs(smoke_run, smoke_cfg):
     n_seeds = len(smoke_cfg.stage1.seeds)
     assert len(m["td3_1"]["origin"]["gp"]["settling_steps"]) == n_seeds  # one run per seed
     assert len(m["td3_1"]["origin"]["plant"]["settling_steps"]) == n_seeds * smoke_cfg.stage1.eval_plant_episodes
+    for fam in learned[1:]:  # the residual and the dynamics variants run on the variant seeds
+        assert len(m[fam]["origin"]["gp"]["settling_steps"]) == len(smoke_cfg.stage1.variant_seeds), fam
+    # the training-dynamics choice, made on validation scenarios, with its numbers
+    sel = m["train_dynamics"]
+    assert sel["mode"] == "select" and sel["chosen"] == sel["best_on_validation"] in sel["variants"]
+    assert set(sel["variants"]) == {"mean", "posterior", "randomised"}
+    for v, d in sel["variants"].items():
+        assert list(d["per_seed"]) == [f"td3_1_{v}_s{s}" for s in smoke_cfg.stage1.variant_seeds]
+    chosen = (
+        smoke_run / "models" / "stage1" / "variants" / f"td3_1_{sel['chosen']}_s{smoke_cfg.stage1.variant_seeds[0]}.zip"
+    )
+    default = smoke_run / "models" / "stage1" / f"td3_1_s{smoke_cfg.stage1.variant_seeds[0]}.zip"
+    assert chosen.read_bytes() == default.read_bytes()  # the default TD3_1 of a variant seed is that variant's
     assert len(m["pid"]["origin"]["gp"]["settling_steps"]) == 1  # deterministic: one run
     assert len(m["mppi"]["origin"]["gp"]["settling_steps"]) == 1  # seeded per episode: one run
     assert len(m["mppi"]["origin"]["kinematic"]["settling_steps"]) == smoke_cfg.stage1.eval_plant_episodes
@@ -181,7 +195,7 @@ def test_stage05_and_report_outputs(smoke_run, smoke_cfg):
 
     ev = _metrics(smoke_run, "evaluate")
     for path in smoke_cfg.evaluate.paths:
-        assert list(ev["generalisation"]["paths"][path]) == ["pid", "kanayama", "mppi", "td3_1"]
+        assert list(ev["generalisation"]["paths"][path]) == ["pid", "kanayama", "mppi", "td3_1", "td3_residual"]
     rob = ev["robustness"]["stage1"]
     assert set(rob) == {"noise", "change", "hardest"}
     assert set(rob["change"]) == set(smoke_cfg.evaluate.robustness.changes)
@@ -197,6 +211,7 @@ def test_stage05_and_report_outputs(smoke_run, smoke_cfg):
     report = (smoke_run / "reports" / "REPORT.md").read_text()
     assert "GP fit MSE (Table 3)" in report and "figures/stage1_fig7.png" in report
     assert "## The settling definition" in report
+    assert "### What TD3_1 trains in: the training-dynamics ablation" in report
     assert (smoke_run / "reports" / "recordings" / "evaluate.rrd").stat().st_size > 0
 
 

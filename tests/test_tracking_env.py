@@ -115,5 +115,7 @@ def test_gp_backend_is_deterministic_plant_is_noisy(cfg, predictor):
 def test_unknown_robot_or_backend(cfg, predictor):
     with pytest.raises(ValueError, match="not in the dynamics backend"):
         TrackingEnv(cfg, make_dynamics("gp", cfg, ["follower_1"], predictor), ["follower_2"])
-    with pytest.raises(ValueError, match="backend: expected one of gp, plant, mujoco, kinematic, nominal"):
+    with pytest.raises(
+        ValueError, match="backend: expected one of gp, gp_posterior, gp_randomised, plant, mujoco, kinematic, nominal"
+    ):
         make_dynamics("webots", cfg, ["follower_1"])

@@ -93,7 +93,7 @@ def test_stage1_fingerprints_cover_every_training_setting(cfg, all_gps, tmp_path
     save_models(all_gps, paths.gp_models)
 
     def fp(c):
-        return [j.fingerprint for j in tracking_jobs(c, paths)]
+        return [j.fingerprint for j in tracking_jobs(c, paths, "mean")]
 
     base = fp(cfg)
     for key, value in [
@@ -101,6 +101,7 @@ def test_stage1_fingerprints_cover_every_training_setting(cfg, all_gps, tmp_path
         ("stage1.validation_episodes", 2),
         ("stage1.reward.k_e", 3.0),
         ("scenario.paths.circle.radius_m", 0.7),
+        ("stage1.randomisation.wheel_gain", [0.7, 1.0]),
     ]:
         assert fp(with_overrides(cfg, {key: value})) != base, key
     for key, value in [
@@ -108,10 +109,17 @@ def test_stage1_fingerprints_cover_every_training_setting(cfg, all_gps, tmp_path
         ("stage1.workers", 1),
         ("scenario.settle_dwell_s", 4.0),
         ("evaluate.grid.n", 3),
+        ("stage1.train_dynamics", "posterior"),  # which variant becomes the default, not what one produces
+        ("stage1.selection_episodes", 4),
     ]:
         assert fp(with_overrides(cfg, {key: value})) == base, key
-    more = fp(with_overrides(cfg, {"stage1.seeds": [*cfg.stage1.seeds, 9]}))
+    more = fp(with_overrides(cfg, {"stage1.variant_seeds": [*cfg.stage1.variant_seeds, 5]}))
     assert more[: len(base)] == base and more[-1] not in base  # adding a seed leaves the others' jobs alone
+    # the variants differ in what they train in, so none shares a fingerprint with another
+    every = [
+        j.fingerprint for v in ("mean", "posterior", "randomised", "nominal") for j in tracking_jobs(cfg, paths, v)
+    ]
+    assert len(set(every)) == len(every)
 
 
 def test_fingerprint_covers_the_code_training_imports(cfg, tmp_path):

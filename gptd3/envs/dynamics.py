@@ -1,6 +1,8 @@
 """Dynamics backends an environment can run on, behind one interface.
 
 * ``gp``: the fitted GP posterior mean, the paper's noise-free virtual environment.
+* ``gp_posterior`` / ``gp_randomised``: what the TD3_1 training variants train in (one GP posterior
+  function per episode, and randomised actuators: :class:`TrainingGPDynamics`).
 * ``mujoco``: the physics plant (:class:`~gptd3.plant.PhysicsPlant`): it holds the robots' state (wheel
   and body velocities carry over from one control step to the next), with relative noise on the wheel
   set-points at every step and pose-measurement noise on what the controller observes.
@@ -23,11 +25,11 @@ from typing import Protocol
 import numpy as np
 
 from gptd3.config import Config, PlantChange
-from gptd3.gp import FastGPPredictor
+from gptd3.gp import FastGPPredictor, PosteriorSample
 from gptd3.kinematics import integrate_substeps, wheels_to_twist
 from gptd3.plant import NO_CHANGE, PhysicsPlant, TruePlant
 
-BACKENDS = ("gp", "plant", "mujoco", "kinematic", "nominal")
+BACKENDS = ("gp", "gp_posterior", "gp_randomised", "plant", "mujoco", "kinematic", "nominal")
 PLANT_BACKENDS = ("mujoco", "kinematic")
 
 
@@ -92,6 +94,51 @@ class GPDynamics(Stateless):
 
     def observe(self, pose, rng=None):
         return pose
+
+
+class TrainingGPDynamics(GPDynamics):
+    """The GP models as the ``posterior`` and ``randomised`` TD3_1 variants train in.
+
+    At every :meth:`resample` (the environment calls it when an episode begins) it draws one function
+    from each robot's GP posterior (:class:`~gptd3.gp.PosteriorSample`) and, with ``randomisation``, a
+    gain per wheel and a command delay: the commands reach the GP multiplied by the gains, and for the
+    first ``delay`` physics steps of a control period the previous command's twist stays on.
+
+    Args:
+        predictor: The fitted GPs.
+        names: Robots.
+        randomisation: The ``randomised`` variant's ranges, or None for posterior samples alone.
+    """
+
+    def __init__(self, predictor: FastGPPredictor, names: Sequence[str], randomisation=None) -> None:
+        super().__init__(predictor, names)
+        self.randomisation = randomisation
+        self.sample = None
+        self.gain = np.ones((len(self.names), 2))
+        self.delay = 0
+        self._prev = None
+
+    def resample(self, rng: np.random.Generator) -> None:
+        """Draw this episode's GP functions (and actuator, with ``randomisation``)."""
+        self.sample = PosteriorSample(self.predictor, rng)
+        rz = self.randomisation
+        if rz is not None:
+            self.gain = rng.uniform(*rz.wheel_gain, size=(len(self.names), 2))
+            self.delay = int(rng.integers(rz.delay_steps[0], rz.delay_steps[1] + 1))
+
+    def reset(self, pose, idx, leader_pose=None) -> None:
+        self._prev = np.zeros((len(idx), 2))  # at rest: the "previous command" moves nothing
+
+    def rollout(self, pose, u, idx, n_sub, dt, rng=None, leader_xy=None):
+        if self.sample is None:
+            raise RuntimeError("TrainingGPDynamics: call resample(rng) before the first rollout")
+        vw = self.sample.mean(u * self.gain[idx], self._map[idx])  # (B, 2)
+        prev = vw if self._prev is None else self._prev
+        d = min(self.delay, n_sub)
+        v = np.concatenate([np.repeat(prev[:, None, 0], d, 1), np.repeat(vw[:, None, 0], n_sub - d, 1)], axis=1)
+        om = np.concatenate([np.repeat(prev[:, None, 1], d, 1), np.repeat(vw[:, None, 1], n_sub - d, 1)], axis=1)
+        self._prev = vw
+        return integrate_substeps(pose, v, om, dt)
 
 
 class PlantDynamics(Stateless):
@@ -172,10 +219,15 @@ def make_dynamics(
     if backend == "plant":
         backend = cfg.plant.backend
     change = change or NO_CHANGE
-    if backend == "gp":
+    if backend.startswith("gp"):
         if predictor is None:
-            raise ValueError("backend 'gp' needs the fitted GP predictor (models/gp/gp_models.pt)")
-        return GPDynamics(predictor, names)
+            raise ValueError(f"backend {backend!r} needs the fitted GP predictor (models/gp/gp_models.pt)")
+        if backend == "gp_posterior":
+            return TrainingGPDynamics(predictor, names)
+        if backend == "gp_randomised":
+            return TrainingGPDynamics(predictor, names, cfg.stage1.randomisation)
+        if backend == "gp":
+            return GPDynamics(predictor, names)
     if backend == "mujoco":
         return PhysicsDynamics(PhysicsPlant(cfg, names, change, leader=leader))
     if backend == "kinematic":

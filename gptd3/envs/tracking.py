@@ -22,11 +22,11 @@ import gymnasium as gym
 import numpy as np
 
 from gptd3 import gp as gp_mod
-from gptd3.config import Config, ObservationConfig, RewardConfig, StartDistribution
+from gptd3.config import Config, ObservationConfig, RandomisationConfig, RewardConfig, StartDistribution
 from gptd3.envs.dynamics import Dynamics, make_dynamics
 from gptd3.kinematics import mix, to_robot_frame, wrap_angle
 from gptd3.rewards import StepErrors, dual_layer_reward
-from gptd3.scenario import Trajectory, slot_trajectory, stage1_target
+from gptd3.scenario import Trajectory, path_trajectory, sample_path, slot_trajectory, stage1_target
 
 OBS_LABELS = ("e_x", "sum_e_x", "delta_e_x", "e_y", "sum_e_y", "delta_e_y")
 VALIDATION_SEED = 10_000  # validation episodes use seeds 10000, 10001, ...
@@ -123,8 +123,10 @@ class TrackingEnv(gym.Env):
         slot: tuple[float, float] = (0.0, 0.0),
         reward: RewardConfig | None = None,
         record: bool = False,
+        path_family: RandomisationConfig | None = None,
     ) -> None:
         super().__init__()
+        self.path_family = path_family
         self.cfg = cfg
         self.dyn = dynamics
         self.robots = tuple(robots or cfg.stage1.train_robots)
@@ -135,16 +137,13 @@ class TrackingEnv(gym.Env):
         self.reward_cfg = reward or cfg.stage1.reward
         self.record = record
         sc = cfg.scenario
-        leader = stage1_target(cfg, path)
-        self.target: Trajectory = slot_trajectory(leader, slot, sc.dt_s)
+        self.slot = slot
+        self._set_target(stage1_target(cfg, path))
         self.n_sub = sc.control_every
         self.dt = sc.dt_s
         self.max_k = sc.episode_steps
         self.action_range = cfg.stage1.action_range
         self.limit = cfg.robot.wheel_limit_rad_s
-        # cumulative path length of the target, for the moved-distance reward term
-        seg = np.linalg.norm(np.diff(self.target.pos, axis=0), axis=1)
-        self._target_arc = np.concatenate([[0.0], np.cumsum(seg)])
         self.tracker = ErrorTracker(cfg.stage1.observation)
         clip = cfg.stage1.observation.clip
         self.observation_space = gym.spaces.Box(-clip, clip, shape=(6,), dtype=np.float32)
@@ -156,6 +155,12 @@ class TrackingEnv(gym.Env):
         self.trace: Trace | None = None
 
     # ------------------------------------------------------------------ helpers
+    def _set_target(self, leader: Trajectory) -> None:
+        self.target: Trajectory = slot_trajectory(leader, self.slot, self.cfg.scenario.dt_s)
+        # cumulative path length of the target, for the moved-distance reward term
+        seg = np.linalg.norm(np.diff(self.target.pos, axis=0), axis=1)
+        self._target_arc = np.concatenate([[0.0], np.cumsum(seg)])
+
     def _info(self, raw: np.ndarray, measured: np.ndarray) -> dict:
         k = self.k
         tgt = self.target.pos[k]
@@ -199,6 +204,8 @@ class TrackingEnv(gym.Env):
         options = options or {}
         self.robot = options.get("robot") or self.robots[int(self.np_random.integers(len(self.robots)))]
         self._idx = np.array([self.dyn.names.index(self.robot)])
+        if self.path_family is not None:  # the randomised variant: a new leader path per episode
+            self._set_target(path_trajectory(self.cfg.scenario, sample_path(self.path_family, self.np_random)))
         start = options.get("start", self.fixed_start)
         self.pose = (
             np.asarray(start, dtype=float).copy()
@@ -206,6 +213,8 @@ class TrackingEnv(gym.Env):
             else sample_start(self.cfg.stage1.train_starts, self.np_random)
         )
         self.k = 0
+        if hasattr(self.dyn, "resample"):  # training variants: this episode's GP functions and actuators
+            self.dyn.resample(self.np_random)
         self.dyn.reset(self.pose[None], self._idx)
         self._e_true = to_robot_frame(self.pose, self.target.pos[0])  # true robot-frame error at step k
         self.tracker.reset()
@@ -249,6 +258,27 @@ class TrackingEnv(gym.Env):
         return obs, reward, False, truncated, info
 
 
+class ResidualTrackingEnv(TrackingEnv):
+    """``TrackingEnv`` whose action is a correction to Kanayama's law (see :class:`gptd3.control.Residual`):
+    the residual TD3_1 learns in it, with the same observation, reward and limits."""
+
+    def __init__(self, cfg: Config, dynamics: Dynamics, robots: Sequence[str] | None = None, **kw) -> None:
+        from gptd3.control import Residual
+
+        super().__init__(cfg, dynamics, robots, **kw)
+        self.residual = Residual(cfg)
+        self._last_info: dict = {}
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        obs, self._last_info = super().reset(seed=seed, options=options)
+        return obs, self._last_info
+
+    def step(self, action):
+        obs, r, terminated, truncated, info = super().step(self.residual.compose(self._last_info, action))
+        self._last_info = info
+        return obs, r, terminated, truncated, info
+
+
 # Training factories: they live in this module (one of gptd3.rl.train.TRAINING_SOURCES) because what they
 # build decides what training produces, so editing them moves the checkpoint fingerprints.
 
@@ -259,19 +289,34 @@ def make_tracking_env(
     backend: str,
     robots: tuple[str, ...],
     reward: RewardConfig | None = None,
+    residual: bool = False,
     **kw,
 ) -> TrackingEnv:
-    """A tracking environment from picklable arguments (what a training job's ``functools.partial`` holds)."""
-    predictor = gp_mod.FastGPPredictor(gp_mod.load_models(gp_path), robots) if backend == "gp" else None
-    return TrackingEnv(cfg, make_dynamics(backend, cfg, robots, predictor), robots, reward=reward, **kw)
+    """A tracking environment from picklable arguments (what a training job's ``functools.partial`` holds).
+
+    ``backend`` ``gp_randomised`` also draws a leader path per episode (``stage1.randomisation``);
+    ``residual`` makes the action a correction to Kanayama's (:class:`ResidualTrackingEnv`).
+    """
+    gp_backend = backend.startswith("gp")
+    predictor = gp_mod.FastGPPredictor(gp_mod.load_models(gp_path), robots) if gp_backend else None
+    if backend == "gp_randomised":
+        kw.setdefault("path_family", cfg.stage1.randomisation)
+    env_cls = ResidualTrackingEnv if residual else TrackingEnv
+    return env_cls(cfg, make_dynamics(backend, cfg, robots, predictor), robots, reward=reward, **kw)
 
 
 def validation_return(
-    cfg: Config, gp_path: str | None, backend: str, robots: tuple[str, ...], reward: RewardConfig | None, model
+    cfg: Config,
+    gp_path: str | None,
+    backend: str,
+    robots: tuple[str, ...],
+    reward: RewardConfig | None,
+    model,
+    residual: bool = False,
 ) -> float:
     """Model selection score: mean return of ``stage1.validation_episodes`` fixed episodes from random
     training-distribution starts (so never the untrained test start) on the training backend."""
-    env = make_tracking_env(cfg, gp_path, backend, robots, reward)
+    env = make_tracking_env(cfg, gp_path, backend, robots, reward, residual)
     total = 0.0
     for i in range(cfg.stage1.validation_episodes):
         obs, _ = env.reset(seed=VALIDATION_SEED + i)

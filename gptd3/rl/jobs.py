@@ -13,6 +13,7 @@ from pathlib import Path
 
 from gptd3.config import Config, training_settings
 from gptd3.envs.tracking import make_tracking_env, validation_return
+from gptd3.io import read_json
 from gptd3.paths import Paths
 from gptd3.rl.adapters import make_formation_vec
 from gptd3.rl.policies import DualPathTD3Policy
@@ -21,13 +22,22 @@ from gptd3.rl.train import TrainJob, content_digest
 TRACKING_SECTIONS = ("robot", "scenario", "stage1")
 FORMATION_SECTIONS = ("robot", "scenario", "stage1", "formation", "stage2")
 
+DYNAMICS_BACKENDS = {"mean": "gp", "posterior": "gp_posterior", "randomised": "gp_randomised"}
+"""The backend each training-dynamics variant (``stage1.train_dynamics``) trains in."""
+
 TRACKING_VARIANTS = {
-    # variant: (backend, reward variant or None for stage1.reward, name prefix)
-    "default": ("gp", None, "td3_1"),
-    "nominal": ("nominal", None, "td3_1_nominal"),
-    "literal": ("gp", "literal", "td3_1_literal"),
+    # variant: (training dynamics, or None for the selected one; reward variant or None for stage1.reward;
+    #           residual on Kanayama; name prefix)
+    "default": (None, None, False, "td3_1"),
+    "residual": (None, None, True, "td3_residual"),
+    "mean": ("mean", None, False, "td3_1_mean"),
+    "posterior": ("posterior", None, False, "td3_1_posterior"),
+    "randomised": ("randomised", None, False, "td3_1_randomised"),
+    "nominal": ("nominal", None, False, "td3_1_nominal"),
+    "literal": ("mean", "literal", False, "td3_1_literal"),
 }
-"""TD3_1 variants: the default (in the GP models), and the ablations of stage 05."""
+"""TD3_1 variants: the default and the residual TD3_1 (trained in the selected dynamics), the training-
+dynamics variants of the ablation table (stage 03), and the ablations of stage 05."""
 
 
 def td3_1_path(paths: Paths, seed: int) -> Path:
@@ -35,24 +45,49 @@ def td3_1_path(paths: Paths, seed: int) -> Path:
     return paths.stage1_dir / f"td3_1_s{seed}.zip"
 
 
+def selection_path(paths: Paths) -> Path:
+    """Stage 03's choice of training dynamics for the default TD3_1 (written before it trains)."""
+    return paths.stage1_dir / "selection.json"
+
+
+def selected_dynamics(cfg: Config, paths: Paths) -> str:
+    """The training dynamics of the default TD3_1: ``stage1.train_dynamics`` or, for ``select``, what
+    stage 03 chose on validation (:func:`selection_path`)."""
+    if cfg.stage1.train_dynamics != "select":
+        return cfg.stage1.train_dynamics
+    f = selection_path(paths)
+    if not f.is_file():
+        raise FileNotFoundError(paths.missing(f, "train_stage1", "the selected training dynamics"))
+    return read_json(f)["chosen"]
+
+
 def tracking_jobs(cfg: Config, paths: Paths, variant: str = "default") -> list[TrainJob]:
     """One TD3_1 training job per seed of ``variant`` (see :data:`TRACKING_VARIANTS`).
 
-    The default trains in the GP models with ``stage1.reward`` on ``stage1.seeds`` into ``models/stage1``;
-    ``nominal`` trains in the nominal kinematic model and ``literal`` with the literal reward reading, on
-    the ablation seeds, into ``models/ablations``.
+    The default trains in the selected dynamics (:func:`selected_dynamics`) with ``stage1.reward`` on
+    ``stage1.seeds`` into ``models/stage1``; the residual TD3_1 and the three dynamics variants train on
+    ``stage1.variant_seeds`` (the variants into ``models/stage1/variants``); ``nominal`` trains in the
+    nominal kinematic model and ``literal`` with the literal reward reading, on the ablation seeds, into
+    ``models/ablations``.
     """
     s1 = cfg.stage1
-    backend, reward_variant, prefix = TRACKING_VARIANTS[variant]
+    dynamics, reward_variant, residual, prefix = TRACKING_VARIANTS[variant]
+    dynamics = dynamics or selected_dynamics(cfg, paths)
+    backend = DYNAMICS_BACKENDS.get(dynamics, dynamics)
     reward = None if reward_variant is None else s1.reward.model_copy(update={"variant": reward_variant})
-    seeds = s1.seeds if variant == "default" else getattr(cfg.evaluate.ablations, f"{variant}_seeds")
-    out_dir = paths.stage1_dir if variant == "default" else paths.ablation_dir
-    gp_path = str(paths.gp_models) if backend == "gp" else None
+    if variant == "default":
+        seeds, out_dir = s1.seeds, paths.stage1_dir
+    elif variant in ("nominal", "literal"):
+        seeds, out_dir = getattr(cfg.evaluate.ablations, f"{variant}_seeds"), paths.ablation_dir
+    else:
+        seeds = s1.variant_seeds
+        out_dir = paths.stage1_dir if residual else paths.stage1_dir / "variants"
+    gp_path = str(paths.gp_models) if backend.startswith("gp") else None
     robots = tuple(s1.train_robots)
-    factory = functools.partial(make_tracking_env, cfg, gp_path, backend, robots, reward)
-    val = functools.partial(validation_return, cfg, gp_path, backend, robots, reward)
-    settings = training_settings(cfg, TRACKING_SECTIONS)
-    if backend == "gp":
+    factory = functools.partial(make_tracking_env, cfg, gp_path, backend, robots, reward, residual)
+    val = functools.partial(validation_return, cfg, gp_path, backend, robots, reward, residual=residual)
+    settings = training_settings(cfg, TRACKING_SECTIONS) | {"train_dynamics": dynamics, "residual": residual}
+    if gp_path is not None:
         settings["gp_models"] = content_digest(paths.gp_models)
     return [
         TrainJob(

@@ -1,55 +1,112 @@
-"""Run many training jobs: parallel worker processes (one per core) behind one progress bar.
+"""Run many training jobs behind one progress bar, on this machine's cores or on a Ray cluster.
 
 Kept apart from :mod:`gptd3.rl.train` so that how jobs are scheduled and displayed is not part of what
-they produce (the training code's import closure is in every checkpoint fingerprint).
+they produce (the training code's import closure is in every checkpoint fingerprint). Either runner calls
+the same :func:`~gptd3.rl.train.train_job` on the same jobs, so the results are the same.
+
+Runners (:func:`resolve_runner` picks one):
+
+* ``local`` (the default): parallel worker processes (``spawn``, one per core) on this machine.
+* ``ray``: one Ray task per job (``num_cpus=1``), on the cluster at ``RAY_ADDRESS`` or on a Ray instance
+  started here for the call. A task trains into a temporary folder on its node and sends the exported
+  files back; the driver writes them into ``job.out_dir`` (atomically), so results need no shared
+  filesystem. A task whose worker dies (a lost node, a killed process) is retried up to
+  :data:`MAX_RETRIES` times, and the retry resumes from the job's last checkpoint when ``job.ckpt_dir``
+  is on a filesystem its node sees (always so on one machine). See ``docs/sweeps.md``.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import logging
 import multiprocessing as mp
 import os
 import queue
+import tempfile
 from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
 
+from gptd3.io import atomic_path
 from gptd3.progress import Progress
 from gptd3.rl.train import TrainJob, train_job
 
+RUNNERS = ("local", "ray")
+RUNNER_ENV = "GPTD3_RUNNER"
+"""Environment variable choosing the runner when ``run_jobs`` is not told (``local`` or ``ray``)."""
+MAX_RETRIES = 3
+"""How often Ray reruns a job whose worker process or node was lost (not a job that raised)."""
 
-def run_jobs(jobs: Sequence[TrainJob], workers: int, desc: str = "training") -> list[dict]:
-    """Run jobs on ``workers`` processes (capped by the cores available) with one progress bar that
-    shows steps, jobs done and the time left. Returns the jobs' summaries in job order.
+
+def resolve_runner(runner: str | None = None, configured: str = "local") -> str:
+    """The runner to use: ``runner`` if given, else ``$GPTD3_RUNNER``, else ``ray`` when ``$RAY_ADDRESS``
+    names a cluster, else ``configured`` (``runner`` in params.yaml)."""
+    choice = runner or os.environ.get(RUNNER_ENV) or ("ray" if os.environ.get("RAY_ADDRESS") else configured)
+    if choice not in RUNNERS:
+        raise ValueError(f"runner: {choice!r}: unknown runner (expected one of: {', '.join(RUNNERS)})")
+    return choice
+
+
+def run_jobs(
+    jobs: Sequence[TrainJob],
+    workers: int,
+    desc: str = "training",
+    runner: str | None = None,
+    configured: str = "local",
+) -> list[dict]:
+    """Run jobs with one progress bar that shows steps, jobs done and the time left. Returns the jobs'
+    summaries in job order.
+
+    Args:
+        jobs: The jobs; their names must be unique.
+        workers: Parallel jobs on this machine (capped by its cores): the ``local`` runner's processes, or
+            the CPUs of a Ray instance started here. On a Ray cluster the cluster's CPUs decide.
+        desc: The progress bar's label.
+        runner: ``local`` or ``ray``; None: see :func:`resolve_runner`.
+        configured: The runner params.yaml names (``runner``), used when nothing overrides it.
 
     A failed job raises in the caller after the others finish; finished models stay valid.
     """
     names = [j.name for j in jobs]
     if len(set(names)) != len(names):
         raise ValueError(f"job names must be unique, got {names}")
+    runner = resolve_runner(runner, configured)
     workers = max(1, min(workers, len(jobs), os.cpu_count() or 1))
     for j in jobs:
         _ = j.fingerprint  # fix it now, before the job is pickled to a worker
     with Progress(sum(j.total_steps for j in jobs), desc) as bar:
         bar.note(f"0/{len(jobs)} jobs done")
-        if workers == 1:
-            out = []
-            for j in jobs:
-                out.append(train_job(j, _LocalQueue(bar)))
-                bar.note(f"{len(out)}/{len(jobs)} jobs done")
-            return out
-        ctx = mp.get_context("spawn")
-        with ctx.Manager() as manager:
-            q = manager.Queue()
-            with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-                futures = [pool.submit(train_job, j, q) for j in jobs]
-                done = 0
-                while done < len(futures):
-                    _drain(q, bar, timeout=1.0)
-                    now = sum(f.done() for f in futures)
-                    if now != done:
-                        done = now
-                        bar.note(f"{done}/{len(jobs)} jobs done")
-                _drain(q, bar, timeout=0.0)
-                return [f.result() for f in futures]
+        if runner == "ray":
+            return _run_ray(jobs, workers, bar)
+        return _run_local(jobs, workers, bar)
+
+
+# --------------------------------------------------------------------------------------------------
+# local: worker processes on this machine
+# --------------------------------------------------------------------------------------------------
+
+
+def _run_local(jobs: Sequence[TrainJob], workers: int, bar: Progress) -> list[dict]:
+    if workers == 1:
+        out = []
+        for j in jobs:
+            out.append(train_job(j, _LocalQueue(bar)))
+            bar.note(f"{len(out)}/{len(jobs)} jobs done")
+        return out
+    ctx = mp.get_context("spawn")
+    with ctx.Manager() as manager:
+        q = manager.Queue()
+        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+            futures = [pool.submit(train_job, j, q) for j in jobs]
+            done = 0
+            while done < len(futures):
+                _drain(q, bar, timeout=1.0)
+                now = sum(f.done() for f in futures)
+                if now != done:
+                    done = now
+                    bar.note(f"{done}/{len(jobs)} jobs done")
+            _drain(q, bar, timeout=0.0)
+            return [f.result() for f in futures]
 
 
 class _LocalQueue:
@@ -70,3 +127,113 @@ def _drain(q, bar: Progress, timeout: float) -> None:
             bar.update(q.get_nowait()[1])
     except queue.Empty:
         pass
+
+
+# --------------------------------------------------------------------------------------------------
+# ray: one task per job, outputs sent back to the driver
+# --------------------------------------------------------------------------------------------------
+
+
+def _run_ray(jobs: Sequence[TrainJob], workers: int, bar: Progress) -> list[dict]:
+    """Submit every job as a Ray task, show their progress, write each finished job's files as it comes."""
+    import ray
+    from ray.util.queue import Queue
+
+    started_here = _connect_ray(workers)
+    progress, pending = None, {}
+    try:
+        # The tasks put (job name, steps) increments into this queue (an actor); the driver polls it.
+        progress = Queue(actor_options={"num_cpus": 0})
+        task = ray.remote(num_cpus=1, max_retries=MAX_RETRIES)(_train_on_worker)
+        pending = {task.remote(job, progress, os.getcwd()): job for job in jobs}
+        counter = _StepCounter(jobs, bar)
+        summaries: dict[str, dict] = {}
+        errors: list[BaseException] = []
+        while pending:
+            ready, _ = ray.wait(list(pending), num_returns=len(pending), timeout=1.0)
+            counter.drain(progress)
+            for ref in ready:
+                job = pending.pop(ref)
+                try:
+                    summary, files = ray.get(ref)
+                except Exception as exc:  # the others go on; raised below, as the local runner does
+                    errors.append(exc)
+                    continue
+                _write_outputs(job, files)
+                summaries[job.name] = summary
+                bar.note(f"{len(summaries) + len(errors)}/{len(jobs)} jobs done")
+        counter.drain(progress)
+        if errors:
+            raise errors[0]
+        return [summaries[j.name] for j in jobs]
+    finally:  # normally nothing is pending here; after Ctrl-C the tasks stop (their checkpoints stay)
+        for ref in pending:
+            ray.cancel(ref)
+        if progress is not None:
+            progress.shutdown(force=True)
+        if started_here:
+            ray.shutdown()
+
+
+def _connect_ray(workers: int) -> bool:
+    """Connect to the cluster at ``$RAY_ADDRESS``, or start a Ray instance with ``workers`` CPUs here,
+    unless this process is connected already. True if this call did it (the caller shuts it down)."""
+    import ray
+
+    if ray.is_initialized():
+        return False
+    address = os.environ.get("RAY_ADDRESS")
+    if address:
+        ray.init(address=address, logging_level=logging.WARNING)
+    else:
+        ray.init(num_cpus=workers, include_dashboard=False, logging_level=logging.WARNING)
+    return True
+
+
+def _train_on_worker(job: TrainJob, progress, cwd: str) -> tuple[dict, dict[str, bytes]]:
+    """The Ray task: train ``job`` exporting into a temporary folder; return its summary and the exported
+    files (``<name>.zip`` and ``<name>.curve.json``) as ``{file name: bytes}``.
+
+    Runs in the driver's working directory ``cwd`` where the node has it (a checkout every node mounts at
+    the same path), so the jobs' relative paths (the GP models, ``job.ckpt_dir``) mean what they mean to
+    the driver. Checkpoints go to ``job.ckpt_dir`` as with the local runner, so a retried task resumes.
+    """
+    if os.path.isdir(cwd):
+        os.chdir(cwd)
+    with tempfile.TemporaryDirectory(prefix=f"gptd3-{job.name}-") as tmp:
+        summary = train_job(_exporting_to(job, Path(tmp)), progress)
+        files = {p.name: p.read_bytes() for p in sorted(Path(tmp).iterdir()) if p.is_file()}
+    return summary, files
+
+
+def _exporting_to(job: TrainJob, out_dir: Path) -> TrainJob:
+    """``job`` with another ``out_dir`` (not part of the fingerprint) and the fingerprint the driver fixed."""
+    moved = dataclasses.replace(job, out_dir=out_dir)
+    moved.__dict__["fingerprint"] = job.fingerprint  # the cached_property's slot: not recomputed on the worker
+    return moved
+
+
+def _write_outputs(job: TrainJob, files: dict[str, bytes]) -> None:
+    """Write a finished job's exported files into ``job.out_dir``, each atomically, the model first."""
+    for name in sorted(files, key=lambda n: n != job.model_path.name):
+        with atomic_path(job.out_dir / name) as tmp:
+            tmp.write_bytes(files[name])
+
+
+class _StepCounter:
+    """Moves the tasks' step increments from the Ray queue to the bar.
+
+    A retried job reports again from its checkpoint, so each job's count is capped at its total steps.
+    """
+
+    def __init__(self, jobs: Sequence[TrainJob], bar: Progress) -> None:
+        self.bar = bar
+        self.left = {j.name: j.total_steps for j in jobs}
+
+    def drain(self, progress) -> None:
+        n = progress.qsize()
+        if n:
+            for name, steps in progress.get_nowait_batch(n):
+                steps = min(steps, self.left[name])
+                self.left[name] -= steps
+                self.bar.update(steps)

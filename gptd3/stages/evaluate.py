@@ -40,7 +40,7 @@ def ablations(cfg: Config, paths: Paths, stage1: dict, stage2: dict) -> tuple[di
     abl_fams = families("ablation")
     jobs = [j for f in abl_fams for j in f.jobs(cfg, paths)]
     jobs += [j for js in learned_jobs(cfg, paths, "ablation").values() for j in js]
-    train_summary = run_jobs(jobs, cfg.evaluate.workers, desc="ablations")
+    train_summary = run_jobs(jobs, cfg.evaluate.workers, desc="ablations", configured=cfg.runner)
     save_resolved(cfg, paths.ablation_dir / "config.json")
     predictor = gp_mod.FastGPPredictor(gp_mod.load_models(paths.gp_models))
     rows = tracking.evaluate(cfg, {f.name: f.build(cfg, paths) for f in abl_fams}, predictor, keep_traces=False)

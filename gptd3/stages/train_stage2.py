@@ -27,7 +27,7 @@ def run(cfg: Config, paths: Paths) -> StageResult:
     paths.require(paths.gp_models, "fit_gp", "GP models")
     jobs_of = learned_jobs(cfg, paths, "learned")
     jobs = [j for js in jobs_of.values() for j in js]
-    train_summary = run_jobs(jobs, s2.workers, desc="TD3_2 + DDPG/TD3 baselines")
+    train_summary = run_jobs(jobs, s2.workers, desc="TD3_2 + DDPG/TD3 baselines", configured=cfg.runner)
     t_train = time.perf_counter() - t0
     save_resolved(cfg, paths.stage2_dir / "config.json")
 

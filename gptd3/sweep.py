@@ -1,0 +1,336 @@
+"""Sweeps: train TD3_1 for every combination of config values and seeds, evaluate, summarise over seeds.
+
+    python -m gptd3.sweep --profile smoke --seeds 0,1,2 --set stage1.td3.learning_rate=0.001,0.0003 --name lr
+
+Every ``--set key=v1,v2,...`` (a dotted key of ``params.yaml``; values are read as YAML, so ``3``, ``0.5``,
+``true`` and ``[64,64]`` are an int, a float, a bool and a list) adds an axis; the settings are their
+cartesian product. All jobs (settings x seeds) go to the runner (:func:`gptd3.rl.runner.run_jobs`, local
+processes or Ray, see ``docs/sweeps.md``) in one call. Models go to ``models/sweeps/<name>/<setting>/`` and
+checkpoints to ``checkpoints/sweeps/<name>/`` (never the pipeline's ``models/stage1``), and an interrupted
+sweep resumes from its checkpoints when rerun. Each trained policy is then evaluated from both test starts
+on the GP backend, as stage 03 does, and ``reports/sweeps/<name>/summary.json`` and ``summary.md`` get, per
+setting, the per-seed settling step, settled flag and IAE and their medians with bootstrap 95 % intervals
+over seeds.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import itertools
+import json
+import re
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from gptd3.config import Config, ConfigError, load_config, with_overrides
+from gptd3.paths import Paths, find_repo
+from gptd3.rl.train import TrainJob
+
+STAGES = ("stage1",)
+"""The stages a sweep can run (stage 1: TD3_1 in the GP virtual environment)."""
+
+
+class SweepError(ValueError):
+    """A one-line error in the sweep's arguments (which argument, what was expected)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Setting:
+    """One point of the sweep: its overrides, a short label for file and job names, the resulting config."""
+
+    label: str
+    overrides: dict[str, Any]
+    cfg: Config
+
+
+# --------------------------------------------------------------------------------------------------
+# Arguments -> settings
+# --------------------------------------------------------------------------------------------------
+
+
+def parse_seeds(text: str) -> list[int]:
+    """``"0,1,2"`` -> ``[0, 1, 2]``."""
+    try:
+        seeds = [int(s) for s in text.split(",")]
+    except ValueError:
+        raise SweepError(f"--seeds {text!r}: expected comma-separated integers, e.g. 0,1,2") from None
+    if len(set(seeds)) != len(seeds):
+        raise SweepError(f"--seeds {text!r}: expected distinct seeds")
+    return seeds
+
+
+def parse_set(text: str) -> tuple[str, list[Any]]:
+    """``"stage1.reward.k_e=2,3.5"`` -> ``("stage1.reward.k_e", [2, 3.5])``; commas inside ``[...]`` do not
+    split, so ``stage1.td3.actor_hidden=[64,64],[128,128]`` gives two lists."""
+    key, eq, values = text.partition("=")
+    key = key.strip()
+    if not eq or not key or not values.strip():
+        raise SweepError(f"--set {text!r}: expected key=value[,value...], e.g. stage1.reward.k_e=2,3")
+    parsed = []
+    for v in _split_top_level(values):
+        try:
+            parsed.append(yaml.safe_load(v))
+        except yaml.YAMLError:
+            raise SweepError(
+                f"--set {key}: {v!r}: not a value (expected a number, word, true/false or [list])"
+            ) from None
+    return key, parsed
+
+
+def _split_top_level(values: str) -> list[str]:
+    parts, depth, cur = [], 0, ""
+    for ch in values:
+        depth += {"[": 1, "{": 1, "]": -1, "}": -1}.get(ch, 0)
+        if ch == "," and depth == 0:
+            parts.append(cur.strip())
+            cur = ""
+        else:
+            cur += ch
+    return [*parts, cur.strip()]
+
+
+def make_settings(cfg: Config, axes: Sequence[tuple[str, list[Any]]]) -> list[Setting]:
+    """Every combination of the axes' values applied to ``cfg`` (validated: ConfigError names a bad key or
+    value)."""
+    keys = [k for k, _ in axes]
+    if len(set(keys)) != len(keys):
+        raise SweepError(f"--set: each key at most once, got {keys}")
+    if "stage1.seeds" in keys:
+        raise SweepError("--set stage1.seeds: use --seeds for the seeds")
+    combos = [dict(zip(keys, values, strict=True)) for values in itertools.product(*(v for _, v in axes))]
+    labels = _labels(combos)
+    return [Setting(lab, combo, with_overrides(cfg, combo)) for lab, combo in zip(labels, combos, strict=True)]
+
+
+def _labels(combos: list[dict[str, Any]]) -> list[str]:
+    """Short, file-name-safe and unique labels: ``k_e=2_lr=0.001`` (last key parts), ``base`` for none."""
+
+    def label(combo: dict, full: bool) -> str:
+        parts = [
+            f"{k if full else k.rsplit('.', 1)[-1]}={v if isinstance(v, str) else json.dumps(v)}"
+            for k, v in combo.items()
+        ]
+        return re.sub(r"[^A-Za-z0-9_.=+-]+", "-", "_".join(parts)).strip("-") or "base"
+
+    for full in (False, True):
+        labels = [label(c, full) for c in combos]
+        if len(set(labels)) == len(labels):
+            return labels
+    return [f"{i}_{lab}" for i, lab in enumerate(labels)]
+
+
+# --------------------------------------------------------------------------------------------------
+# Jobs, evaluation, summary
+# --------------------------------------------------------------------------------------------------
+
+
+def sweep_dirs(paths: Paths, name: str) -> dict[str, Path]:
+    """Where a sweep writes: its models, its checkpoints and its reports."""
+    return {
+        "models": paths.root / "models" / "sweeps" / name,
+        "checkpoints": paths.checkpoints / "sweeps" / name,
+        "reports": paths.reports / "sweeps" / name,
+    }
+
+
+def stage1_jobs(setting: Setting, paths: Paths, name: str, seeds: Sequence[int] | None = None) -> list[TrainJob]:
+    """The setting's TD3_1 jobs as stage 03 builds them, renamed and moved into the sweep, one per seed of
+    ``seeds`` (default ``stage1.seeds``).
+
+    Other seeds than the profile's are set on the jobs rather than in the config: ``stage1.seeds`` is
+    checked against other seed lists (stage 2 builds on them), and a stage-1 job depends on its seed only
+    through its ``seed`` (the seeds are not in the jobs' settings)."""
+    from gptd3.rl.jobs import tracking_jobs
+
+    built = tracking_jobs(setting.cfg, paths)
+    if seeds is not None:
+        built = [dataclasses.replace(built[0], seed=s) for s in seeds]
+    dirs = sweep_dirs(paths, name)
+    return [
+        dataclasses.replace(
+            job,
+            name=f"td3_1_{setting.label}_s{job.seed}",
+            out_dir=dirs["models"] / setting.label,
+            ckpt_dir=dirs["checkpoints"],
+        )
+        for job in built
+    ]
+
+
+def evaluate_setting(setting: Setting, jobs: Sequence[TrainJob], predictor) -> dict:
+    """Each seed's policy from both test starts on the GP backend; per-seed metrics and medians with
+    bootstrap 95 % intervals over seeds."""
+    from gptd3.control import PolicyController
+    from gptd3.evaluation import tracking
+    from gptd3.evaluation.metrics import bootstrap_ci, median_or_none, settled_fraction, settling_ci
+    from gptd3.rl.train import load_model
+
+    ctrls = {"td3_1": {j.name: PolicyController(load_model(j.model_path), j.name) for j in jobs}}
+    rows = tracking.evaluate(setting.cfg, ctrls, predictor, backends=("gp",), keep_traces=False)
+    by = {(r["controller"], r["start"]): r for r in rows}
+    per_seed = []
+    for j in jobs:
+        entry: dict[str, Any] = {"seed": j.seed, "job": j.name}
+        for start in tracking.STARTS:
+            r = by[(j.name, start)]
+            step = None if r["settling_step"] is None else int(r["settling_step"])
+            entry[start] = {"settling_step": step, "settled": step is not None, "iae": float(r["iae"])}
+        per_seed.append(entry)
+    starts = {}
+    horizon = setting.cfg.scenario.episode_steps
+    for start in tracking.STARTS:
+        steps = [e[start]["settling_step"] for e in per_seed]
+        iaes = [e[start]["iae"] for e in per_seed]
+        starts[start] = {
+            "settling_step_median": median_or_none(steps),
+            "settling_step_ci95": settling_ci(steps, horizon),
+            "settled_fraction": settled_fraction(steps),
+            "iae_median": float(median_or_none(iaes)),
+            "iae_ci95": bootstrap_ci(iaes),
+        }
+    return {
+        "label": setting.label,
+        "overrides": setting.overrides,
+        "seeds": [j.seed for j in jobs],
+        "per_seed": per_seed,
+        "starts": starts,
+    }
+
+
+def summary_markdown(summary: dict) -> str:
+    """A table: one row per setting and start (settling median [CI], settled fraction, IAE median [CI])."""
+
+    def num(x: float | None, fmt: str = "{:.0f}") -> str:
+        return "never" if x is None else fmt.format(x)
+
+    def ci(pair: list, fmt: str = "{:.0f}") -> str:
+        return f"[{num(pair[0], fmt)}, {num(pair[1], fmt)}]"
+
+    lines = [
+        f"# Sweep `{summary['name']}` ({summary['stage']}, {summary['profile']} profile)",
+        "",
+        f"Seeds {summary['seeds']}; GP backend; medians over seeds with bootstrap 95 % intervals. Settling in "
+        f"physics steps (median over the seeds that settled; 'never': past the episode).",
+        "",
+        "| setting | start | settling step | 95 % CI | settled | IAE (m s) | 95 % CI |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for s in summary["settings"]:
+        for start, m in s["starts"].items():
+            lines.append(
+                f"| {s['label']} | {start} | {num(m['settling_step_median'])} | {ci(m['settling_step_ci95'])} | "
+                f"{m['settled_fraction']:.0%} | {m['iae_median']:.3f} | {ci(m['iae_ci95'], '{:.3f}')} |"
+            )
+    return "\n".join(lines) + "\n"
+
+
+def run_sweep(
+    cfg: Config,
+    paths: Paths,
+    name: str,
+    axes: Sequence[tuple[str, list[Any]]] = (),
+    seeds: Sequence[int] | None = None,
+    stage: str = "stage1",
+    runner: str | None = None,
+    workers: int | None = None,
+) -> dict:
+    """Train every setting x seed in one :func:`~gptd3.rl.runner.run_jobs` call, evaluate, write the
+    summary (JSON and Markdown, each atomically). Returns the summary."""
+    from gptd3 import gp
+    from gptd3.io import atomic_path, write_json
+    from gptd3.rl.runner import resolve_runner, run_jobs
+
+    if stage not in STAGES:
+        raise SweepError(f"--stage {stage!r}: unknown stage (expected one of: {', '.join(STAGES)})")
+    if not re.fullmatch(r"[A-Za-z0-9_.-]+", name):
+        raise SweepError(f"--name {name!r}: expected letters, digits, '_', '.' or '-' (it names folders)")
+    try:
+        runner = resolve_runner(runner, cfg.runner)
+    except ValueError as exc:
+        raise SweepError(f"--{exc}") from None
+    settings = make_settings(cfg, axes)  # every setting validated before anything trains
+    paths.require(paths.gp_models, "fit_gp", "GP models")
+    t0 = time.perf_counter()
+    jobs = {s.label: stage1_jobs(s, paths, name, seeds) for s in settings}
+    all_jobs = [j for js in jobs.values() for j in js]
+    training = run_jobs(
+        all_jobs, workers or cfg.stage1.workers, desc=f"sweep {name}", runner=runner, configured=cfg.runner
+    )
+    t_train = time.perf_counter() - t0
+    predictor = gp.FastGPPredictor(gp.load_models(paths.gp_models))
+    summary = {
+        "name": name,
+        "stage": stage,
+        "profile": cfg.profile,
+        "runner": runner,
+        "keys": [k for k, _ in axes],
+        "seeds": sorted({j.seed for j in all_jobs}),
+        "settings": [evaluate_setting(s, jobs[s.label], predictor) for s in settings],
+        "training": training,
+        "train_seconds": round(t_train, 1),
+        "wall_seconds": round(time.perf_counter() - t0, 1),
+    }
+    out = sweep_dirs(paths, name)["reports"]
+    write_json(out / "summary.json", summary)
+    with atomic_path(out / "summary.md") as tmp:
+        tmp.write_text(summary_markdown(summary))
+    return summary
+
+
+# --------------------------------------------------------------------------------------------------
+# Command line
+# --------------------------------------------------------------------------------------------------
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m gptd3.sweep", description=__doc__.split("\n")[0])
+    ap.add_argument("--stage", default="stage1", help=f"what to train: {', '.join(STAGES)} (default stage1)")
+    ap.add_argument("--seeds", help="comma-separated seeds (default: the profile's stage1.seeds)")
+    ap.add_argument(
+        "--set",
+        dest="sets",
+        action="append",
+        default=[],
+        metavar="KEY=V1,V2",
+        help="a dotted params.yaml key and the values to sweep; repeat for more axes (their product is swept)",
+    )
+    ap.add_argument("--profile", default="default", help="params.yaml profile (default, smoke, ...)")
+    ap.add_argument("--name", default="sweep", help="names reports/sweeps/<name>/ and the models' folder")
+    ap.add_argument(
+        "--runner", help="local or ray (default: $GPTD3_RUNNER, else ray if $RAY_ADDRESS is set, else local)"
+    )
+    ap.add_argument("--workers", type=int, help="parallel jobs on this machine (default stage1.workers)")
+    ap.add_argument("--params", default=None, help="the params file (default: the repository's params.yaml)")
+    ap.add_argument("--root", default=None, help="where models/, checkpoints/ and reports/ live (default: the repo)")
+    args = ap.parse_args(argv)
+    try:
+        root = Path(args.root).resolve() if args.root else find_repo()
+        cfg = load_config(args.params or find_repo() / "params.yaml", args.profile)
+        summary = run_sweep(
+            cfg,
+            Paths(root),
+            args.name,
+            axes=[parse_set(s) for s in args.sets],
+            seeds=parse_seeds(args.seeds) if args.seeds else None,
+            stage=args.stage,
+            runner=args.runner,
+            workers=args.workers,
+        )
+    except ConfigError as exc:
+        print(f"ConfigError: {exc}", file=sys.stderr)
+        return 2
+    except (SweepError, FileNotFoundError) as exc:
+        print(f"sweep: {exc}", file=sys.stderr)
+        return 2
+    print(f"{sweep_dirs(Paths(root), args.name)['reports'] / 'summary.md'}: {len(summary['settings'])} settings")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

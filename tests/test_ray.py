@@ -1,0 +1,166 @@
+"""The Ray runner on a real (local) Ray instance: same results as the local runner, a killed worker's job
+is retried and resumes from its checkpoint; and the sweep command."""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import json
+import os
+import signal
+import sys
+from pathlib import Path
+
+import pytest
+
+ray = pytest.importorskip("ray")
+
+from gptd3.config import with_overrides  # noqa: E402
+from gptd3.gp import save_models  # noqa: E402
+from gptd3.paths import Paths  # noqa: E402
+from gptd3.rl.jobs import tracking_jobs  # noqa: E402
+from gptd3.rl.runner import resolve_runner, run_jobs  # noqa: E402
+from gptd3.rl.train import content_digest  # noqa: E402
+from gptd3.sweep import main as sweep_main  # noqa: E402
+from gptd3.sweep import make_settings, parse_set, stage1_jobs  # noqa: E402
+
+# Ray workers cannot import this test module: ship its functions (the killing validator) by value.
+ray.cloudpickle.register_pickle_by_value(sys.modules[__name__])
+
+
+@pytest.fixture(scope="module")
+def ray_instance():
+    ray.init(num_cpus=2, include_dashboard=False, logging_level="WARNING")
+    yield
+    ray.shutdown()
+
+
+@pytest.fixture(scope="module")
+def gp_root(all_gps, tmp_path_factory):
+    root = tmp_path_factory.mktemp("root")
+    save_models(all_gps, Paths(root).gp_models)
+    return root
+
+
+def _fixed_dynamics(cfg):
+    """Overrides that train in the GP mean without stage 03's choice of training dynamics (where the config
+    has ``stage1.train_dynamics``, whose ``select`` reads that choice from an earlier stage-03 run)."""
+    return {"stage1.train_dynamics": "mean"} if "train_dynamics" in type(cfg.stage1).model_fields else {}
+
+
+def _smoke_jobs(smoke_cfg, gp_root, where: Path):
+    """The smoke profile's stage-1 jobs (2 seeds x 600 steps), with models and checkpoints under ``where``."""
+    cfg = with_overrides(smoke_cfg, _fixed_dynamics(smoke_cfg))
+    return [
+        dataclasses.replace(j, out_dir=where / "models", ckpt_dir=where / "ckpt")
+        for j in tracking_jobs(cfg, Paths(gp_root))
+    ]
+
+
+def _same_results(a, b):
+    assert content_digest(a.model_path) == content_digest(b.model_path)  # zip bytes carry time stamps
+    ca, cb = (json.loads(j.curve_path.read_text()) for j in (a, b))
+    assert ca["episode_return"] == cb["episode_return"] and ca["steps"] == cb["steps"]
+    assert ca["validation"] == cb["validation"]
+
+
+@pytest.fixture(scope="module")
+def local_run(smoke_cfg, gp_root, tmp_path_factory):
+    jobs = _smoke_jobs(smoke_cfg, gp_root, tmp_path_factory.mktemp("local"))
+    return jobs, run_jobs(jobs, workers=1, runner="local")
+
+
+def _timeless(summary):
+    return {k: v for k, v in summary.items() if k not in ("wall_seconds", "steps_per_s")}
+
+
+def test_ray_runner_matches_local(ray_instance, local_run, smoke_cfg, gp_root, tmp_path):
+    local_jobs, local_out = local_run
+    jobs = _smoke_jobs(smoke_cfg, gp_root, tmp_path)
+    out = run_jobs(jobs, workers=2, runner="ray")
+    assert [_timeless(s) for s in out] == [_timeless(s) for s in local_out]
+    assert all(s["resumed_from"] == 0 and not s["reused"] for s in out)
+    for a, b in zip(local_jobs, jobs, strict=True):
+        _same_results(a, b)
+        assert a.curve_path.read_bytes() == b.curve_path.read_bytes()  # same name, settings and fingerprint
+    assert not list(tmp_path.glob("models/.*"))  # no temporary files left beside the outputs
+
+
+def _die_once(marker: str, ckpt_dir: str, validate, model) -> float:
+    """A validator that kills its own process once, the first time it runs after a checkpoint exists."""
+    if not Path(marker).exists() and list(Path(ckpt_dir).glob("*/state.json")):
+        Path(marker).write_text(str(os.getpid()))
+        os.kill(os.getpid(), signal.SIGKILL)
+    return validate(model)
+
+
+def test_killed_worker_is_retried_from_its_checkpoint(ray_instance, local_run, smoke_cfg, gp_root, tmp_path):
+    ref_job = local_run[0][0]
+    job = _smoke_jobs(smoke_cfg, gp_root, tmp_path)[0]
+    marker = tmp_path / "killed"
+    job = dataclasses.replace(job, validate=functools.partial(_die_once, str(marker), str(job.ckpt_dir), job.validate))
+    (summary,) = run_jobs([job], workers=1, runner="ray")
+    assert marker.is_file()  # the first attempt died (at the final validation, after the checkpoint at 300)
+    assert summary["resumed_from"] == smoke_cfg.stage1.checkpoint_every > 0
+    _same_results(ref_job, job)
+
+
+def test_runner_choice(monkeypatch):
+    monkeypatch.delenv("GPTD3_RUNNER", raising=False)
+    monkeypatch.delenv("RAY_ADDRESS", raising=False)
+    assert resolve_runner() == "local"
+    monkeypatch.setenv("RAY_ADDRESS", "head:6379")
+    assert resolve_runner() == "ray"
+    monkeypatch.setenv("GPTD3_RUNNER", "local")
+    assert resolve_runner() == "local" and resolve_runner("ray") == "ray"
+    with pytest.raises(ValueError, match="expected one of: local, ray"):
+        resolve_runner("slurm")
+
+
+def test_parse_set():
+    assert parse_set("stage1.reward.k_e=2,3.5") == ("stage1.reward.k_e", [2, 3.5])
+    assert parse_set("stage1.td3.actor_hidden=[8,8],[16,16]") == ("stage1.td3.actor_hidden", [[8, 8], [16, 16]])
+
+
+def test_sweep_seeds_are_the_stage_seeds(smoke_cfg, gp_root):
+    """--seeds set on the jobs give the jobs stage 03 builds for those seeds (same fingerprints)."""
+    cfg = with_overrides(smoke_cfg, _fixed_dynamics(smoke_cfg))
+    (setting,) = make_settings(cfg, [])
+    ours = stage1_jobs(setting, Paths(gp_root), "t", seeds=[1, 0])
+    theirs = {j.seed: j for j in tracking_jobs(cfg, Paths(gp_root))}
+    assert [j.name for j in ours] == ["td3_1_base_s1", "td3_1_base_s0"]
+    for j in ours:
+        assert dataclasses.replace(j, name=theirs[j.seed].name).fingerprint == theirs[j.seed].fingerprint
+
+
+def test_sweep_cli(smoke_cfg, gp_root, capsys):
+    args = ["--profile", "smoke", "--root", str(gp_root), "--runner", "local", "--workers", "1", "--name", "t"]
+    fixed = [a for k, v in _fixed_dynamics(smoke_cfg).items() for a in ("--set", f"{k}={v}")]
+    label = "total_steps=300" + "".join(f"_{k.rsplit('.', 1)[-1]}={v}" for k, v in _fixed_dynamics(smoke_cfg).items())
+    rc = sweep_main([*args, "--seeds", "0,1", "--set", "stage1.total_steps=300", *fixed])
+    assert rc == 0, capsys.readouterr().err
+    out = Paths(gp_root).reports / "sweeps" / "t"
+    s = json.loads((out / "summary.json").read_text())
+    (setting,) = s["settings"]
+    assert setting["label"] == label and setting["seeds"] == [0, 1]
+    for start in ("origin", "untrained"):
+        m = setting["starts"][start]
+        lo, hi = m["iae_ci95"]
+        assert lo <= m["iae_median"] <= hi
+        assert len(m["settling_step_ci95"]) == 2
+        assert {"settling_step", "settled", "iae"} <= set(setting["per_seed"][0][start])
+    assert f"| {label} | origin |" in (out / "summary.md").read_text()
+    models = sorted(p.name for p in (gp_root / "models" / "sweeps" / "t" / label).glob("*.zip"))
+    assert models == [f"td3_1_{label}_s0.zip", f"td3_1_{label}_s1.zip"]
+    assert not (gp_root / "models" / "stage1").exists()  # never the pipeline's models
+
+    capsys.readouterr()
+    for bad, expected in [
+        (["--set", "stage1.no_such_key=1"], "stage1.no_such_key: unknown key"),
+        (["--set", "stage1.total_steps=abc"], "stage1.total_steps"),
+        (["--stage", "stage9"], "stage9"),
+        (["--set", "stage1.total_steps"], "expected key=value"),
+    ]:
+        assert sweep_main([*args, *bad]) == 2
+        err = capsys.readouterr().err.strip()
+        assert expected in err and "\n" not in err and "Traceback" not in err, err
