@@ -213,7 +213,7 @@ def training_dynamics(run: Run) -> str:
     best = [f for f in variants if plant_score(f) == top]
     chosen = f"td3_1_{sel['chosen']}"
     if len(best) > 1:
-        verdict = f"{' and '.join(best)} settle equally often there (validation chose {chosen})"
+        verdict = f"{', '.join(best[:-1])} and {best[-1]} settle equally often there (validation chose {chosen})"
     else:
         agree = "the variant validation chose" if best[0] == chosen else f"not the one validation chose ({chosen})"
         verdict = f"{best[0]} settles most often there, {agree}"
@@ -232,6 +232,52 @@ def training_dynamics(run: Run) -> str:
     return out
 
 
+def learned_vs_kanayama(run: Run) -> str:
+    """How much slower (or faster) the learned controllers settle than Kanayama on the true plant, and where
+    they are better instead: integrated error, error after settling, robustness conditions."""
+    s1 = run.stage1
+    fams = [f for f in ("td3_1", "td3_residual") if f in s1["families"]]
+    if "kanayama" not in s1["families"] or not fams:
+        return ""
+    k = s1["kanayama"]
+    conds = {}
+    rob = run.evaluate.get("robustness", {}).get("stage1", {})
+    for group in ("change", "noise", "hardest"):
+        for label, d in rob.get(group, {}).items():
+            conds[label if group != "noise" else f"noise {label}"] = d
+
+    def ratio(f: str, start: str) -> str:
+        a, b = s1[f][start]["plant"]["settling_step_median"], k[start]["plant"]["settling_step_median"]
+        if a is None or b is None:
+            return f"{steps(a)} vs {steps(b)}"
+        return f"{steps(a)} vs {steps(b)} ({a / b:.2f}×)"
+
+    def settled(d: dict, f: str) -> float:
+        return sum(d[f][s]["settled_fraction"] for s in STARTS)
+
+    def better(f: str) -> str:
+        where = []
+        for start, name in zip(STARTS, ("(0, 0)", "(2.2, 0.1)"), strict=True):
+            d, kd = s1[f][start]["plant"], k[start]["plant"]
+            if d["iae_median"] < kd["iae_median"]:
+                where.append(f"lower IAE from {name} ({d['iae_median']:.2f} vs {kd['iae_median']:.2f} m·s)")
+            r, kr = d["rmse_median"], kd["rmse_median"]
+            if r is not None and kr is not None and r < kr:
+                where.append(f"lower RMSE after settling from {name} ({r:.4f} vs {kr:.4f} m)")
+        wins = [c for c, d in conds.items() if f in d and "kanayama" in d and settled(d, f) > settled(d, "kanayama")]
+        if wins:
+            where.append("settles more often under " + ", ".join(f"{c} ({_both(conds[c][f])})" for c in wins))
+        return "; ".join(where) if where else "nowhere in these metrics"
+
+    parts = [
+        f"{f}: median settling {ratio(f, 'origin')} from (0, 0) and {ratio(f, 'untrained')} from (2.2, 0.1) "
+        f"against Kanayama, settled {_both({s: s1[f][s]['plant'] for s in STARTS})} against "
+        f"{_both({s: k[s]['plant'] for s in STARTS})}; better than Kanayama: {better(f)}"
+        for f in fams
+    ]
+    return f"* **Learned controllers against Kanayama on the {run.cfg.plant.backend} plant.** " + ". ".join(parts) + "."
+
+
 def findings(run: Run) -> str:
     """Every finding bullet of the report, in order."""
     res = run.evaluate["residual"]
@@ -240,6 +286,7 @@ def findings(run: Run) -> str:
         kanayama_vs_td3_1(run),
         model_based(run),
         training_dynamics(run),
+        learned_vs_kanayama(run),
         value_of_gp(run),
         residual_finding(w, wo) if w and wo else "",
         classical_formation(run),

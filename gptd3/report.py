@@ -92,6 +92,19 @@ def plants_text(run: Run) -> str:
     )
 
 
+def td3_1_text(run: Run) -> str:
+    """Which TD3_1 the claims judge: the dynamics it trained in and how that was chosen."""
+    sel = run.stage1.get("train_dynamics")
+    if not sel:
+        return ""
+    how = "chosen on validation scenarios" if sel["mode"] == "select" else "set in params.yaml"
+    paper = "" if sel["chosen"] == "mean" else "; the paper's TD3_1, trained in the GP means, is `td3_1_mean`"
+    return (
+        f"TD3_1 below is the default TD3_1: trained in the GP **{sel['chosen']}** dynamics ({how}, see the "
+        f"report's training-dynamics ablation{paper}).\n\n"
+    )
+
+
 def render_results(run: Run, claims: list[dict], timings: dict) -> str:
     """The README's results section (copied there between markers by ``make readme``)."""
     s = run.evaluate["seeds"]
@@ -102,6 +115,7 @@ def render_results(run: Run, claims: list[dict], timings: dict) -> str:
         f"position error stays below {sc.settle_tol_m:g} m from the settling step to the end of the episode, for at "
         f"least {sc.settle_dwell_s:g} s.\n\n"
         + plants_text(run)
+        + td3_1_text(run)
         + claims_markdown(claims)
         + "\n\n"
         + plant_change_text(claims, run.cfg.plant.backend)
