@@ -18,6 +18,11 @@ def _both(d: dict) -> str:
     return f"{pct(d['origin']['settled_fraction'])} / {pct(d['untrained']['settled_fraction'])}"
 
 
+def _settled(per_family: dict, fam: str) -> float:
+    """Settled fractions from both starts, summed: how often ``fam`` settles under one condition."""
+    return sum(per_family[fam][s]["settled_fraction"] for s in STARTS)
+
+
 def kanayama_vs_td3_1(run: Run) -> str:
     s1 = run.stage1
     if not {"td3_1", "kanayama", "pid"} <= set(s1["families"]):
@@ -158,14 +163,11 @@ def robustness(run: Run) -> str:
         vals = [v[fam][s]["settled_fraction"] for v in s1["noise"].values() for s in STARTS]
         return f"{pct(min(vals))}–{pct(max(vals))}"
 
-    def settled(fam: str, d: dict) -> float:
-        return sum(d[fam][s]["settled_fraction"] for s in STARTS)
-
     others = [f for f in fams if f != "td3_1"]
     learned_wins = [
         label
         for label, d in s1["change"].items()
-        if "td3_1" in d and all(settled("td3_1", d) > settled(f, d) for f in others)
+        if "td3_1" in d and all(_settled(d, "td3_1") > _settled(d, f) for f in others)
     ]
     wins = (
         " TD3_1 settles more often than every other controller under: "
@@ -200,7 +202,7 @@ def training_dynamics(run: Run) -> str:
     whether the validation choice is the one the plant favours."""
     s1 = run.stage1
     sel = s1.get("train_dynamics")
-    fams = [f for f in ("td3_1_mean", "td3_1_posterior", "td3_1_randomised", "td3_residual", "kanayama")]
+    fams = ("td3_1_mean", "td3_1_posterior", "td3_1_randomised", "td3_residual", "kanayama")
     if not sel or not set(fams) <= set(s1["families"]):
         return ""
 
@@ -252,9 +254,6 @@ def learned_vs_kanayama(run: Run) -> str:
             return f"{steps(a)} vs {steps(b)}"
         return f"{steps(a)} vs {steps(b)} ({a / b:.2f}×)"
 
-    def settled(d: dict, f: str) -> float:
-        return sum(d[f][s]["settled_fraction"] for s in STARTS)
-
     def better(f: str) -> str:
         where = []
         for start, name in zip(STARTS, ("(0, 0)", "(2.2, 0.1)"), strict=True):
@@ -264,7 +263,7 @@ def learned_vs_kanayama(run: Run) -> str:
             r, kr = d["rmse_median"], kd["rmse_median"]
             if r is not None and kr is not None and r < kr:
                 where.append(f"lower RMSE after settling from {name} ({r:.4f} vs {kr:.4f} m)")
-        wins = [c for c, d in conds.items() if f in d and "kanayama" in d and settled(d, f) > settled(d, "kanayama")]
+        wins = [c for c, d in conds.items() if f in d and "kanayama" in d and _settled(d, f) > _settled(d, "kanayama")]
         if wins:
             where.append("settles more often under " + ", ".join(f"{c} ({_both(conds[c][f])})" for c in wins))
         return "; ".join(where) if where else "nowhere in these metrics"
