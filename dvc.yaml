@@ -88,6 +88,7 @@ stages:
       - gptd3/config.py
       - gptd3/control.py
       - gptd3/envs/__init__.py
+      - gptd3/envs/batch.py
       - gptd3/envs/dynamics.py
       - gptd3/envs/formation.py
       - gptd3/envs/tracking.py
@@ -128,6 +129,7 @@ stages:
       - scenario
       - stage1
       - baselines
+      - evaluate.ablations
     outs:
       - models/stage1
       - reports/notebooks/03_train_stage1.ipynb
@@ -198,6 +200,7 @@ stages:
       - baselines
       - formation
       - stage2
+      - evaluate.ablations
     outs:
       - models/stage2
       - reports/notebooks/04_train_stage2.ipynb
@@ -231,6 +234,7 @@ stages:
       - gptd3/config.py
       - gptd3/control.py
       - gptd3/envs/__init__.py
+      - gptd3/envs/batch.py
       - gptd3/envs/dynamics.py
       - gptd3/envs/formation.py
       - gptd3/envs/tracking.py
@@ -262,7 +266,6 @@ stages:
       - gptd3/rl/adapters.py
       - gptd3/rl/jobs.py
       - gptd3/rl/policies.py
-      - gptd3/rl/runner.py
       - gptd3/rl/train.py
       - gptd3/run.py
       - gptd3/scenario.py
@@ -279,7 +282,6 @@ stages:
       - stage2
       - evaluate
     outs:
-      - models/ablations
       - reports/notebooks/05_evaluate.ipynb
       - reports/figures/evaluate_generalisation.png:
           cache: false

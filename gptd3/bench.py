@@ -41,6 +41,8 @@ BENCHMARKS = (
     "decision_us_td3_1",
     "decision_us_td3_residual",
     "decision_us_mppi",
+    "eval_episodes_per_s_alone",
+    "eval_episodes_per_s_batched",
 )
 """Every number ``make bench`` reports (microseconds per call, or steps per second)."""
 
@@ -141,6 +143,7 @@ def bench_stage1(cfg: Config, paths: Paths, quick: bool = False) -> dict[str, fl
     )
     model = build_model(job, env)
     out.update(bench_decisions(cfg, env, predictor, model, quick))
+    out.update(bench_evaluation(cfg, predictor, model, quick))
     model.learn(hp.learning_starts + 200)  # past the random-action warm-up: every step now trains
     steps = 300 if quick else 3000
     t0 = time.perf_counter()
@@ -149,20 +152,54 @@ def bench_stage1(cfg: Config, paths: Paths, quick: bool = False) -> dict[str, fl
     return out
 
 
-def bench_decisions(cfg: Config, env, predictor: gp.FastGPPredictor, model, quick: bool = False) -> dict[str, float]:
-    """One control decision of each stage-1 controller: PID, Kanayama, TD3_1 (the actor of ``model``,
-    whose cost does not depend on its weights), the residual TD3_1 (the same actor on Kanayama) and
-    GP-MPPI, on observations along a GP-model episode."""
+def _controllers(cfg: Config, predictor: gp.FastGPPredictor, model) -> dict:
+    """PID, Kanayama, TD3_1 (the actor of ``model``, whose cost does not depend on its weights), the
+    residual TD3_1 (the same actor on Kanayama) and GP-MPPI."""
     from gptd3.control import PID, Kanayama, PolicyController, ResidualController
     from gptd3.mppi import GPMPPI
 
-    ctrls = {
+    return {
         "pid": PID.from_config(cfg),
         "kanayama": Kanayama.from_config(cfg),
         "td3_1": PolicyController(model, "td3_1"),
         "td3_residual": ResidualController(model, "td3_residual", cfg),
         "mppi": GPMPPI(cfg, predictor),
     }
+
+
+def bench_evaluation(cfg: Config, predictor: gp.FastGPPredictor, model, quick: bool = False) -> dict[str, float]:
+    """Evaluated episodes per second on the GP backend, one block of the generalisation grid (10 start
+    poses around the figure-eight, every controller of :func:`_controllers`): one episode at a time
+    (:func:`~gptd3.evaluation.tracking.rollout`) and batched (:func:`~gptd3.evaluation.tracking.evaluate`,
+    one batch per controller)."""
+    from gptd3.envs.dynamics import make_dynamics
+    from gptd3.envs.tracking import TrackingEnv
+    from gptd3.evaluation import tracking
+    from gptd3.evaluation.generalisation import GRID_BLOCK, grid_starts
+
+    ctrls = {name: {name: c} for name, c in _controllers(cfg, predictor, model).items()}
+    starts = grid_starts(cfg)[: 2 if quick else GRID_BLOCK]
+    robot, path = cfg.stage1.eval_robot, "figure_eight"
+    n = len(starts) * len(ctrls)
+    t0 = time.perf_counter()
+    for start in starts:
+        env = TrackingEnv(
+            cfg, make_dynamics("gp", cfg, [robot], predictor), [robot], path=path, start=start, record=True
+        )
+        for runs in ctrls.values():
+            for c in runs.values():
+                tracking.rollout(env, c, seed=tracking.NOISE_SEED)
+    alone = n / (time.perf_counter() - t0)
+    t0 = time.perf_counter()
+    rows = tracking.evaluate(cfg, ctrls, predictor, starts=starts, backends=("gp",), path=path, keep_traces=False)
+    batched = len(rows) / (time.perf_counter() - t0)
+    return {"eval_episodes_per_s_alone": alone, "eval_episodes_per_s_batched": batched}
+
+
+def bench_decisions(cfg: Config, env, predictor: gp.FastGPPredictor, model, quick: bool = False) -> dict[str, float]:
+    """One control decision of each stage-1 controller (:func:`_controllers`) on observations along a
+    GP-model episode."""
+    ctrls = _controllers(cfg, predictor, model)
     obs, info = env.reset(seed=1, options={"robot": cfg.stage1.eval_robot})
     seen = []
     for _ in range(20):  # a few real (observation, info) pairs to decide on
@@ -193,7 +230,7 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
     width = max(map(len, results))
     print(f"{'benchmark':<{width}}  {'median':>12}")
     for k, v in results.items():
-        unit = "steps/s" if k.endswith("per_s") else "us"
+        unit = ("episodes/s" if k.startswith("eval_") else "steps/s") if k.endswith("per_s") else "us"
         print(f"{k:<{width}}  {v:>12.1f} {unit}")
     payload = dict(results)
     payload["machine"] = {

@@ -678,7 +678,8 @@ class RobustnessConfig(Section):
 
 
 class AblationConfig(Section):
-    """Seeds of the ablation trainings of stage 05 (each a subset of the stage-1 seeds)."""
+    """Seeds of the ablations of the evaluate stage's table (each a subset of the stage-1 seeds); stage 03
+    trains the TD3_1 ablations and stage 04 the TD3_2 one."""
 
     nominal_seeds: Seeds = Field(min_length=1)
     """TD3_1 trained in the nominal kinematic model (ideal actuators, no GP)."""

@@ -14,15 +14,18 @@ factory from the configuration and its kind:
   and the residual TD3_1 on Kanayama);
 * ``variant``: trained by stage 03 for the ablation of the training dynamics (the paper's GP means,
   posterior function samples, randomised actuators and paths), evaluated in the stage-1 tables only;
-* ``ablation``: trained by stage 05 for the ablation table only (TD3_1 in the nominal model, with the
-  literal reward).
+* ``ablation``: trained by stage 03 for the evaluate stage's ablation table only (TD3_1 in the nominal
+  model, with the literal reward).
 
-Adding a baseline: a class here, its config block (a model in :mod:`gptd3.config` and its values in
+Adding a baseline: a class here (``reset()`` and ``act(obs, info)`` are enough; evaluation runs such a
+controller one copy per episode, and an ``act_batch`` of its own makes it decide for a whole batch at
+once), its config block (a model in :mod:`gptd3.config` and its values in
 params.yaml under ``baselines``) and one :func:`register` line.
 """
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Literal, Protocol
@@ -38,25 +41,91 @@ if TYPE_CHECKING:
 
 
 class Controller(Protocol):
-    """A feedback law: ``reset`` at the start of an episode, then one ``act`` per control step."""
+    """A feedback law: ``reset`` at the start of an episode (or of a batch of ``n`` episodes run in
+    lockstep), then one ``act`` per control step (``act_batch`` for the batch)."""
 
     name: str
 
-    def reset(self) -> None: ...
+    def reset(self, n: int = 1) -> None: ...
 
     def act(self, obs: np.ndarray, info: dict) -> np.ndarray:
         """Normalised action ``(2,)``."""
         ...
 
+    def act_batch(self, obs: np.ndarray, info: dict) -> np.ndarray:
+        """``(B, 6)`` observations and a batch info (:func:`stack_infos`) -> ``(B, 2)`` actions."""
+        ...
 
-class PID:
+
+INFO_KEYS = ("ref_e_x", "ref_e_y", "ref_e_theta", "ref_v", "ref_omega")
+"""The step-info entries a controller may read, besides ``raw_obs`` and ``robot``."""
+
+
+def stack_infos(infos) -> dict:
+    """Step infos of B episodes -> one batch info: every :data:`INFO_KEYS` entry an array ``(B,)``,
+    ``raw_obs`` ``(B, 6)`` and ``robot`` a tuple of names (the entries the infos have)."""
+    first = infos[0]
+    out = {k: np.array([i[k] for i in infos], dtype=float) for k in INFO_KEYS if k in first}
+    if "raw_obs" in first:
+        out["raw_obs"] = np.stack([np.asarray(i["raw_obs"], dtype=float) for i in infos])
+    if "robot" in first:
+        out["robot"] = tuple(i["robot"] for i in infos)
+    return out
+
+
+def unstack_info(info: dict, i: int) -> dict:
+    """Episode ``i``'s step info from a batch info (the inverse of :func:`stack_infos`)."""
+    return {k: v[i] for k, v in info.items()}
+
+
+def batched(controller) -> Batched:
+    """``controller`` itself if it decides for a batch (``act_batch``), else :class:`PerEpisode` of it."""
+    return controller if hasattr(controller, "act_batch") else PerEpisode(controller)
+
+
+class Batched:
+    """Base of the controllers: one episode is a batch of one, so ``act`` and ``act_batch`` are the same
+    computation and a batched evaluation gives every episode exactly what it gets alone."""
+
+    name = ""
+
+    def reset(self, n: int = 1) -> None:
+        pass
+
+    def act(self, obs: np.ndarray, info: dict) -> np.ndarray:
+        return self.act_batch(np.asarray(obs)[None], stack_infos([info]))[0]
+
+    def act_batch(self, obs: np.ndarray, info: dict) -> np.ndarray:
+        raise NotImplementedError
+
+
+class PerEpisode(Batched):
+    """A controller with only ``reset()`` and ``act(obs, info)`` (say, a new baseline's first draft) run
+    on a batch: one copy per episode, each reset and called as alone."""
+
+    def __init__(self, controller) -> None:
+        self.controller = controller
+        self.name = getattr(controller, "name", "")
+        self.copies: list = []
+
+    def reset(self, n: int = 1) -> None:
+        self.copies = [copy.deepcopy(self.controller) for _ in range(n)]
+        for c in self.copies:
+            c.reset()
+
+    def act_batch(self, obs: np.ndarray, info: dict) -> np.ndarray:
+        return np.stack([c.act(obs[i], unstack_info(info, i)) for i, c in enumerate(self.copies)])
+
+
+class PID(Batched):
     """The paper's PID on robot-frame errors (paper 5.3), x and y channels independent.
 
     ``u_x = Kp_x e_x + Ki_x int(e_x) dt + Kd_x d(e_x)/dt`` and the same for y, computed from the raw
     TD3_1 inputs (the same numbers TD3_1 sees, before normalisation): the integral is the running sum
     times the control period, the derivative the one-step change over it. Gains are in continuous-time
     units (our reading: with per-step sums the paper gains wind up and the loop oscillates). Outputs are
-    clipped to the TD3_1 action range.
+    clipped to the TD3_1 action range. (The integral lives in the environment's running sums, so the law
+    itself keeps no state.)
     """
 
     name = "pid"
@@ -72,17 +141,13 @@ class PID:
     def from_config(cls, cfg: Config) -> PID:
         return cls(cfg.baselines.pid, cfg.stage1.action_range, cfg.scenario.control_dt_s)
 
-    def reset(self) -> None:  # the integral lives in the environment's running sums
-        pass
-
-    def act(self, obs: np.ndarray, info: dict) -> np.ndarray:
-        raw = np.asarray(info["raw_obs"], dtype=float)
-        terms = self.k * raw
-        u = np.array([terms[:3].sum(), terms[3:].sum()])
+    def act_batch(self, obs: np.ndarray, info: dict) -> np.ndarray:
+        t = self.k * info["raw_obs"]
+        u = np.stack([t[:, 0] + t[:, 1] + t[:, 2], t[:, 3] + t[:, 4] + t[:, 5]], axis=-1)
         return np.clip(u / self.action_range, -1.0, 1.0)
 
 
-class Kanayama:
+class Kanayama(Batched):
     """Kanayama et al. (1990) trajectory-tracking law, converted to the (u_x, u_y) channels.
 
     ``v = v_r cos(e_th) + K_x e_x`` and ``omega = omega_r + v_r (K_y e_y + K_th sin(e_th))`` with
@@ -109,15 +174,12 @@ class Kanayama:
     def from_config(cls, cfg: Config) -> Kanayama:
         return cls(cfg.baselines.kanayama, cfg.robot, cfg.stage1.action_range)
 
-    def reset(self) -> None:
-        pass
-
-    def act(self, obs: np.ndarray, info: dict) -> np.ndarray:
+    def act_batch(self, obs: np.ndarray | None, info: dict) -> np.ndarray:
         ex, ey, eth = info["ref_e_x"], info["ref_e_y"], info["ref_e_theta"]
         vr, wr = info["ref_v"], info["ref_omega"]
         v = vr * np.cos(eth) + self.g.k_x * ex
         w = wr + vr * (self.g.k_y * ey + self.g.k_theta * np.sin(eth))
-        u = np.array([v / self.r, w * self.half_axle / self.r])
+        u = np.stack([v / self.r, w * self.half_axle / self.r], axis=-1)
         return np.clip(u / self.action_range, -1.0, 1.0)
 
 
@@ -131,23 +193,30 @@ class Residual:
         self.bound = cfg.stage1.residual_bound
 
     def compose(self, info: dict, action: np.ndarray) -> np.ndarray:
-        correction = self.bound * np.clip(np.asarray(action, dtype=float).reshape(2), -1.0, 1.0)
-        return np.clip(self.base.act(None, info) + correction, -1.0, 1.0)
+        """One episode's applied action (the residual training environment)."""
+        return self.compose_batch(stack_infos([info]), np.asarray(action, dtype=float).reshape(1, 2))[0]
+
+    def compose_batch(self, info: dict, action: np.ndarray) -> np.ndarray:
+        correction = self.bound * np.clip(np.asarray(action, dtype=float), -1.0, 1.0)
+        return np.clip(self.base.act_batch(None, info) + correction, -1.0, 1.0)
 
 
-class PolicyController:
-    """A trained stable-baselines3 policy (deterministic) behind the controller interface."""
+class PolicyController(Batched):
+    """A trained stable-baselines3 policy (deterministic) behind the controller interface.
+
+    Decisions come from :class:`gptd3.rl.policies.NumpyActor`, the same actor network evaluated so
+    that each row of a batch is computed exactly as alone (a batched torch product is not: its rows
+    differ from the single-row result in the last bits)."""
 
     def __init__(self, model, name: str) -> None:
+        from gptd3.rl.policies import NumpyActor
+
         self.model = model
         self.name = name
+        self.actor = NumpyActor(model)
 
-    def reset(self) -> None:
-        pass
-
-    def act(self, obs: np.ndarray, info: dict) -> np.ndarray:
-        action, _ = self.model.predict(obs, deterministic=True)
-        return action
+    def act_batch(self, obs: np.ndarray, info: dict) -> np.ndarray:
+        return self.actor(obs)
 
 
 class ResidualController(PolicyController):
@@ -157,8 +226,8 @@ class ResidualController(PolicyController):
         super().__init__(model, name)
         self.residual = Residual(cfg)
 
-    def act(self, obs: np.ndarray, info: dict) -> np.ndarray:
-        return self.residual.compose(info, super().act(obs, info))
+    def act_batch(self, obs: np.ndarray, info: dict) -> np.ndarray:
+        return self.residual.compose_batch(info, super().act_batch(obs, info))
 
 
 # --------------------------------------------------------------------------------------------------

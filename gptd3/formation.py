@@ -127,7 +127,7 @@ class FormationMethod:
     Attributes:
         name: Method name, the key of every stage-2 metrics table.
         kind: ``baseline`` (nothing trained in stage 04), ``learned`` (trained in stage 04) or
-            ``ablation`` (trained in stage 05 for the ablation table only).
+            ``ablation`` (trained in stage 04 for the evaluate stage's ablation table only).
         runs: ``(cfg, paths) -> [FormationRun]``.
         improves_on: The method its paired per-seed improvement is measured against, if any.
         robustness: Whether the robustness sweeps evaluate it.

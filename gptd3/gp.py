@@ -251,6 +251,7 @@ class FastGPPredictor:
         self._ym, self._ys = np.stack(ym), np.stack(ysd)  # (R, O)
         self._noise = np.stack(noises)  # (R, O) likelihood noise variance (standardised units)
         self._cache: dict[bytes, tuple[np.ndarray, ...]] = {}
+        self._planning: dict[int, tuple] = {}
 
     def __len__(self) -> int:
         return len(self.names)
@@ -305,12 +306,62 @@ class FastGPPredictor:
             k = self._kernel(u, idx)  # (B, O, Q, N)
             mu = np.einsum("boqn,bon->bqo", k, self._alpha_sf2[idx]) + self._m[idx][:, None, :]
             return mu * self._ys[idx][:, None, :] + self._ym[idx][:, None, :]
+        if len(idx) > self.CHUNK and np.all(idx == idx[0]):
+            return self._mean_one_robot(u, int(idx[0]))
         x0, x1, a, b, w, const = self._gathered(idx)
         z = u[:, None, :] * a + b  # (B, O, D) scaled query
         d0 = x0 - z[:, :, 0:1]
         d1 = x1 - z[:, :, 1:2]
         k = np.exp(-(d0 * d0 + d1 * d1))  # (B, O, N)
         return np.einsum("bon,bon->bo", k, w) + const
+
+    CHUNK = 128
+    """Query rows per block of :meth:`_mean_one_robot` (its temporaries then stay in the CPU cache)."""
+
+    def _mean_one_robot(self, u: np.ndarray, r: int) -> np.ndarray:
+        """:meth:`mean` of many ``(B, 2)`` queries of one robot (MPPI's samples, a batch of episodes): the
+        robot's constants broadcast instead of gathered B times, in cache-sized blocks. Every row is
+        computed with the same operations in the same order as by the general path, so the result is
+        the same to the bit (tests/test_batch.py)."""
+        x0, x1, a, b, w, const = self._gathered(np.array([r]))  # (1, O, N) ...
+        out = np.empty((len(u), len(OUTPUTS)))
+        for s in range(0, len(u), self.CHUNK):
+            z = u[s : s + self.CHUNK, None, :] * a + b
+            d0 = x0 - z[:, :, 0:1]
+            d1 = x1 - z[:, :, 1:2]
+            d0 *= d0
+            d1 *= d1
+            d0 += d1
+            np.negative(d0, out=d0)
+            np.exp(d0, out=d0)
+            out[s : s + self.CHUNK] = np.einsum("bon,on->bo", d0, w[0]) + const
+        return out
+
+    def planning_mean(self, u: np.ndarray, r: int) -> np.ndarray:
+        """Posterior mean of (v, omega) of robot ``r`` at ``(Q, 2)`` queries, for a planner's rollouts.
+
+        The squared distance is expanded, ``-|z - x|^2 = 2 z.x - |x|^2 - |z|^2``, so that its cross term is
+        one matrix product per output: about twice as fast as :meth:`mean` at a few hundred queries and
+        equal to it to about 1e-12 (m/s, rad/s). Deterministic for a given ``u`` (call it once per
+        episode's samples and a batch of episodes plans as each alone)."""
+        c = self._planning.get(r)
+        if c is None:
+            x0, x1, a, b, w, const = self._gathered(np.array([r]))
+            xt = [
+                np.vstack([2 * x0[0, o], 2 * x1[0, o], -(x0[0, o] ** 2 + x1[0, o] ** 2)]) for o in range(len(OUTPUTS))
+            ]
+            c = self._planning[r] = (a[0], b[0], xt, w[0], const[0])
+        a, b, xt, w, const = c
+        z = u[:, None, :] * a + b  # (Q, O, D) scaled queries
+        out = np.empty((len(u), len(OUTPUTS)))
+        ones = np.ones((len(u), 1))
+        for o in range(len(OUTPUTS)):
+            zo = z[:, o, :]
+            e = np.hstack([zo, ones]) @ xt[o]  # (Q, N): 2 z.x - |x|^2
+            e -= (zo**2).sum(1)[:, None]
+            np.exp(e, out=e)
+            out[:, o] = e @ w[o]
+        return out + const
 
     def mean_var(self, u: np.ndarray, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Posterior mean and latent variance, both ``(B, Q, 2)`` in physical units (see :meth:`mean`)."""

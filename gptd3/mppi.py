@@ -7,7 +7,8 @@ the reference rather than towards standing still), rolls each through the GP pos
 ``(u_x, u_y)`` channels, +-``stage1.action_range``, the same mixing to wheel commands and the same wheel
 limit as the environment), scores them and applies the first action of the cost-weighted mean
 (Williams et al. 2017, model predictive path integral control; ``pytorch-mppi`` does the sampling and
-weighting).
+weighting; its ``MPPI_Batched`` plans a batch of episodes run in lockstep in one dynamics call per
+horizon step, every episode with the same noise sequence, so an episode plans the same alone or in a batch).
 
 Its state is the robot and the target in the frame of the robot's *measured* pose at decision time:
 ``(x, y, theta)`` of the robot (zero at the start of the plan) and of the target, which is extrapolated with
@@ -21,68 +22,82 @@ from __future__ import annotations
 
 import numpy as np
 import torch
-from pytorch_mppi import MPPI
+from pytorch_mppi.mppi import MPPI_Batched
 
-from gptd3.config import Config, MPPIConfig
+from gptd3.config import Config
+from gptd3.control import Batched
 from gptd3.gp import FastGPPredictor
 from gptd3.kinematics import integrate_arc, mix
 
 
-class GPMPPI:
+class GPMPPI(Batched):
     """The ``mppi`` controller family (one deterministic run: its sampling noise is re-seeded with
     ``baselines.mppi.seed`` at every episode, without touching torch's global generator).
 
+    ``reset(n)`` starts ``n`` episodes in lockstep; ``act_batch`` plans all of them together. The noise
+    is shared by the episodes of a batch and the initial plan is the same for each, so an episode gets
+    the same actions alone as in any batch (tests/test_batch.py).
+
     Args:
         cfg: The configuration (``baselines.mppi``, the robot, the action range and the control period).
-        predictor: The fitted GPs; the controller plans on the one of ``info["robot"]``.
+        predictor: The fitted GPs; the controller plans on the one of each episode's ``info["robot"]``.
     """
 
     name = "mppi"
 
     def __init__(self, cfg: Config, predictor: FastGPPredictor) -> None:
-        self.p: MPPIConfig = cfg.baselines.mppi
+        self.p = cfg.baselines.mppi
         self.predictor = predictor
         self.robot = cfg.robot
         self.limit = cfg.robot.wheel_limit_rad_s
         self.action_range = cfg.stage1.action_range
         self.dt = cfg.scenario.dt_s * cfg.scenario.control_every
         self.seed = self.p.seed
-        self._ref = (0.0, 0.0)
-        self._ff = np.zeros(2)
-        self._idx = np.zeros(self.p.samples, dtype=int)
+        self._var = None
         sigma = torch.eye(2, dtype=torch.float64) * self.p.noise_std_rad_s**2
         bound = torch.full((2,), 2 * self.action_range, dtype=torch.float64)  # corrections; totals are clipped
-        self.mppi = MPPI(
-            self._dynamics,
-            self._cost,
-            nx=6,
-            noise_sigma=sigma,
-            num_samples=self.p.samples,
-            horizon=self.p.horizon_steps,
-            lambda_=self.p.temperature,
-            u_min=-bound,
-            u_max=bound,
-        )
+        with torch.random.fork_rng(devices=[]):
+            self.mppi = MPPI_Batched(
+                self._dynamics,
+                self._cost,
+                nx=6,
+                noise_sigma=sigma,
+                num_envs=1,
+                num_samples=self.p.samples,
+                horizon=self.p.horizon_steps,
+                lambda_=self.p.temperature,
+                u_min=-bound,
+                u_max=bound,
+            )
         self.reset()
 
-    def reset(self) -> None:
+    def reset(self, n: int = 1) -> None:
+        """Start ``n`` episodes: the same seeded initial plan for each."""
+        m = self.mppi
         with torch.random.fork_rng(devices=[]):
             torch.manual_seed(self.seed)
-            self.mppi.reset()
+            first = m._sample_noise((1, m.T))
+            m.N = n
+            m.U = first.expand(n, -1, -1).clone()
             self._rng = torch.random.get_rng_state()
+        self.n = n
 
     def _total(self, a: np.ndarray) -> np.ndarray:
-        """Planned corrections ``(K, 2)`` -> actions (u_x, u_y): the feedforward plus the correction, clipped."""
-        return np.clip(self._ff + a, -self.action_range, self.action_range)
+        """Planned corrections ``(N K, 2)`` -> actions (u_x, u_y): each episode's feedforward plus the
+        correction, clipped."""
+        return np.clip(self._ff_rows + a, -self.action_range, self.action_range)
 
-    def _twist(self, a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """GP posterior mean (and variance) of (v, omega) for corrections ``a`` ``(K, 2)`` in rad/s."""
+    def _twist(self, a: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+        """GP posterior mean (and variance) of (v, omega) for corrections ``a`` ``(N K, 2)`` in rad/s."""
         u = self._total(a)
         wheels = mix(u[:, 0], u[:, 1], self.limit)
         if self.p.variance_weight > 0:
-            mean, var = self.predictor.mean_var(wheels[None], self._idx[:1])
-            return mean[0], var[0]
-        return self.predictor.mean(wheels, self._idx[: len(u)]), None
+            k = self.p.samples
+            mean, var = self.predictor.mean_var(wheels.reshape(self.n, k, 2), self._idx)
+            return mean.reshape(-1, 2), var.reshape(-1, 2)
+        k = self.p.samples
+        mean = [self.predictor.planning_mean(wheels[i * k : (i + 1) * k], int(r)) for i, r in enumerate(self._idx)]
+        return np.concatenate(mean), None
 
     def _dynamics(self, state: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
         s = state.numpy()
@@ -90,8 +105,7 @@ class GPMPPI:
         self._var = var
         out = np.empty_like(s)
         out[:, 0:3] = integrate_arc(s[:, 0:3], vw[:, 0], vw[:, 1], self.dt)
-        v_r, w_r = self._ref
-        out[:, 3:6] = integrate_arc(s[:, 3:6], v_r, w_r, self.dt)
+        out[:, 3:6] = integrate_arc(s[:, 3:6], self._ref_rows[:, 0], self._ref_rows[:, 1], self.dt)
         return torch.from_numpy(out)
 
     def _cost(self, state: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
@@ -101,15 +115,20 @@ class GPMPPI:
             cost = cost + self.p.variance_weight * self._var.sum(axis=1)
         return torch.from_numpy(cost)
 
-    def act(self, obs: np.ndarray, info: dict) -> np.ndarray:
-        self._idx[:] = self.predictor.index([info["robot"]])[0]
-        self._ref = (info["ref_v"], info["ref_omega"])
+    def act_batch(self, obs: np.ndarray, info: dict) -> np.ndarray:
+        if len(info["robot"]) != self.n:
+            raise ValueError(f"GPMPPI: reset for {self.n} episodes, got a batch of {len(info['robot'])}")
+        k = self.p.samples
+        self._idx = self.predictor.index(info["robot"])
+        ref = np.stack([info["ref_v"], info["ref_omega"]], axis=-1)  # (N, 2)
+        self._ref_rows = np.repeat(ref, k, axis=0)
         r, half_axle = self.robot.wheel_radius_m, self.robot.axle_length_m / 2
-        self._ff = np.array([info["ref_v"] / r, info["ref_omega"] * half_axle / r])
-        target = [info["ref_e_x"], info["ref_e_y"], info["ref_e_theta"]]
-        state = torch.tensor([0.0, 0.0, 0.0, *target], dtype=torch.float64)
+        ff = np.stack([info["ref_v"] / r, info["ref_omega"] * half_axle / r], axis=-1)  # (N, 2)
+        self._ff_rows = np.repeat(ff, k, axis=0)
+        target = np.stack([info["ref_e_x"], info["ref_e_y"], info["ref_e_theta"]], axis=-1)
+        state = torch.from_numpy(np.concatenate([np.zeros((self.n, 3)), target], axis=1))
         with torch.random.fork_rng(devices=[]):
             torch.random.set_rng_state(self._rng)
-            a = self.mppi.command(state).numpy()
+            a = self.mppi.command(state).numpy()  # (N, 2)
             self._rng = torch.random.get_rng_state()
-        return self._total(a[None])[0] / self.action_range
+        return np.clip(ff + a, -self.action_range, self.action_range) / self.action_range

@@ -131,10 +131,6 @@ class Paths:
         return self.root / "models" / "stage2"
 
     @property
-    def ablation_dir(self) -> Path:
-        return self.root / "models" / "ablations"
-
-    @property
     def checkpoints(self) -> Path:
         """Resumable training checkpoints (git-ignored, not a DVC output, so a rerun can resume)."""
         return self.root / "checkpoints"

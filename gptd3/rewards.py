@@ -96,6 +96,29 @@ def dual_layer_reward(s: StepErrors, rc) -> tuple[float, dict[str, float]]:
     return float(sum(terms.values())), terms
 
 
+def dual_layer_reward_batch(s: dict[str, np.ndarray], rc) -> np.ndarray:
+    """:func:`dual_layer_reward` of B control steps at once: ``s`` holds every :class:`StepErrors` field
+    as an array ``(B,)``. The terms are the same functions, summed in the same order, so each entry
+    equals the one-step result exactly. Returns the ``(B,)`` rewards."""
+    zero = np.zeros_like(s["e_d"])
+    terms = [zero] * 7  # r_dphi, r_a, r_dp, r_dphi_x, r_dphi_y, r_theta, r_dense (dual_layer_reward's order)
+    if rc.variant in ("literal", "dense"):
+        far = s["e_d_prev"] > rc.p_threshold_m
+        terms[0] = np.where(far, potential_change(s["e_d_prev"], s["e_d"], rc.k_d), 0.0)
+        terms[1] = np.where(far, action_reward(s["u_norm"], rc.u_min_rad_s, rc.r1, rc.action_penalty), 0.0)
+        terms[2] = np.where(far, progress_reward(s["dp_follower"], s["dp_target"], rc.k_p), 0.0)
+        near = ~far
+        terms[3] = np.where(near, potential_change(np.abs(s["e_x_prev"]), np.abs(s["e_x"]), rc.k_dx), 0.0)
+        terms[4] = np.where(near, potential_change(np.abs(s["e_y_prev"]), np.abs(s["e_y"]), rc.k_dy), 0.0)
+        terms[5] = np.where(near, heading_reward(s["theta"]), 0.0)
+    if rc.variant in ("dense", "distance"):
+        terms[6] = -rc.k_e * s["e_d"]
+    total = terms[0]
+    for t in terms[1:]:
+        total = total + t
+    return total
+
+
 def formation_reward(
     e_d_prev: np.ndarray, e_d: np.ndarray, e_c_prev: np.ndarray, e_c: np.ndarray, k_d2: float, k_c: float
 ) -> np.ndarray:

@@ -1,5 +1,6 @@
 """Generalisation: every compared stage-1 controller from a grid of start poses around each leader path
-(GP backend), in parallel over (path, start) tasks."""
+(GP backend), in parallel over (path, block of starts) tasks, each block one batch of episodes per
+controller."""
 
 from __future__ import annotations
 
@@ -33,13 +34,17 @@ def compared(cfg: Config, root: str) -> tuple[gp_mod.FastGPPredictor, dict]:
     return worker_cached(("compared", root), build)
 
 
-def _grid_task(cfg: Config, root: str, path_name: str, start: tuple) -> list[dict]:
+GRID_BLOCK = 10
+"""Start poses per grid task (one batch of episodes per controller)."""
+
+
+def _grid_task(cfg: Config, root: str, path_name: str, starts: list[tuple]) -> list[dict]:
     predictor, ctrls = compared(cfg, root)
-    rows = tracking.evaluate(cfg, ctrls, predictor, starts=[start], backends=("gp",), path=path_name, keep_traces=False)
+    rows = tracking.evaluate(cfg, ctrls, predictor, starts=starts, backends=("gp",), path=path_name, keep_traces=False)
     for r in rows:
         r.pop("trace")
         r["path"] = path_name
-        r["start"] = list(start)
+        r["start"] = list(r["start"])
     return rows
 
 
@@ -74,7 +79,8 @@ def generalisation(cfg: Config, paths: Paths) -> dict:
     """``evaluate.json``'s ``generalisation`` section: the grid and, per path and family, its summary."""
     starts = grid_starts(cfg)
     ev = cfg.evaluate
-    tasks = [(cfg, str(paths.root), p, s) for p in ev.paths for s in starts]
+    blocks = [starts[i : i + GRID_BLOCK] for i in range(0, len(starts), GRID_BLOCK)]
+    tasks = [(cfg, str(paths.root), p, b) for p in ev.paths for b in blocks]
     rows = [r for chunk in pmap(_grid_task, tasks, ev.workers, desc="start grid") for r in chunk]
     g = ev.grid
     meta = {

@@ -3,6 +3,17 @@
 Deterministic backends (``gp``, ``nominal``) run one episode per (controller, start); the noisy plants
 (``plant`` and its ``kinematic`` counterpart) run ``stage1.eval_plant_episodes`` noise realisations with
 seeds 1000, 1001, ..., the same for every controller, so controllers are compared on the same noise.
+
+Episodes run batched, one controller call per control step for the whole batch of a controller:
+
+* on the deterministic backends (``gp``, ``nominal``) every start in one
+  :class:`~gptd3.envs.batch.BatchTrackingEnv` (one dynamics call per step, :func:`rollout_vectorised`);
+* on the noisy or stateful plants every (start, noise realisation) in its own ``TrackingEnv``, with its
+  own generator and (for the physics) its own scene, stepped in lockstep (:func:`rollout_batch`).
+
+Every controller computes a batch row exactly as alone and both environments compute each episode as
+``TrackingEnv`` does alone, so the metrics equal one-at-a-time :func:`rollout` episodes
+(tests/test_batch.py).
 """
 
 from __future__ import annotations
@@ -13,7 +24,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from gptd3.config import Config, PlantChange, ScenarioConfig
-from gptd3.control import Controller
+from gptd3.control import Controller, batched, stack_infos
+from gptd3.envs.batch import DETERMINISTIC, BatchTrackingEnv
 from gptd3.envs.dynamics import NOISY, evaluated_backends, make_dynamics
 from gptd3.envs.tracking import TrackingEnv
 from gptd3.evaluation.metrics import iae, median_or_none, rmse_after, settled_fraction, settling_step
@@ -41,6 +53,43 @@ def rollout(env: TrackingEnv, controller: Controller, seed: int, options: dict |
         total += float(r)
         done = terminated or truncated
     return Episode(env.trace.arrays(), total)
+
+
+def rollout_batch(envs: Sequence[TrackingEnv], controller: Controller, seeds: Sequence[int]) -> list[Episode]:
+    """Run one episode on each of ``envs`` (recording) under ``controller``, all in lockstep: the
+    controller decides for the whole batch at once (``act_batch``), each environment steps its own
+    episode. The same episodes as ``[rollout(env, controller, seed) ...]``."""
+    controller = batched(controller)
+    controller.reset(len(envs))
+    first = [env.reset(seed=int(s)) for env, s in zip(envs, seeds, strict=True)]
+    obs = np.stack([o for o, _ in first])
+    infos = [i for _, i in first]
+    totals = [0.0] * len(envs)
+    done = False
+    while not done:
+        actions = controller.act_batch(obs, stack_infos(infos))
+        steps = [env.step(a) for env, a in zip(envs, actions, strict=True)]
+        obs = np.stack([st[0] for st in steps])
+        infos = [st[4] for st in steps]
+        totals = [t + float(st[1]) for t, st in zip(totals, steps, strict=True)]
+        ended = [st[2] or st[3] for st in steps]
+        if any(ended) and not all(ended):
+            raise RuntimeError("rollout_batch: the episodes of a batch must end at the same step")
+        done = all(ended)
+    return [Episode(env.trace.arrays(), t) for env, t in zip(envs, totals, strict=True)]
+
+
+def rollout_vectorised(env: BatchTrackingEnv, controller: Controller) -> list[Episode]:
+    """Run the B episodes of ``env`` under ``controller`` (one ``act_batch`` per control step)."""
+    controller = batched(controller)
+    controller.reset(env.n)
+    obs, info = env.reset()
+    totals = np.zeros(env.n)
+    done = False
+    while not done:
+        obs, reward, done, info = env.step(controller.act_batch(obs, info))
+        totals = totals + reward
+    return [Episode(t.arrays(), float(total)) for t, total in zip(env.traces(), totals, strict=True)]
 
 
 def episode_metrics(ep: Episode, sc: ScenarioConfig) -> dict[str, float | int | None]:
@@ -85,26 +134,38 @@ def evaluate(
     robot = cfg.stage1.eval_robot
     rows = []
     for backend in evaluated_backends(cfg) if backends is None else backends:
-        dyn = make_dynamics(backend, cfg, [robot], predictor, change)
         n_eps = cfg.stage1.eval_plant_episodes if backend in NOISY else 1
-        for start in starts:
-            pose = cfg.scenario.starts[start] if isinstance(start, str) else start
-            env = TrackingEnv(cfg, dyn, [robot], path=path, start=pose, record=True)
-            for family, runs in controllers.items():
-                for name, ctrl in runs.items():
-                    for ep in range(n_eps):
-                        episode = rollout(env, ctrl, seed=NOISE_SEED + ep)
-                        rows.append(
-                            {
-                                "family": family,
-                                "controller": name,
-                                "start": start,
-                                "backend": backend,
-                                "episode": ep,
-                                **episode_metrics(episode, cfg.scenario),
-                                "trace": episode.arrays if keep_traces else None,
-                            }
-                        )
+        shared = make_dynamics(backend, cfg, [robot], predictor, change)
+        poses = [cfg.scenario.starts[s] if isinstance(s, str) else s for s in starts]
+        runs = [(f, n, c) for f, by_name in controllers.items() for n, c in by_name.items()]
+        if backend in DETERMINISTIC and change is None:
+            env = BatchTrackingEnv(cfg, shared, robot, poses, path=path)
+            episodes = {(f, n): rollout_vectorised(env, c) for f, n, c in runs}
+        else:
+            envs = []  # one environment per (start, noise realisation), a stateful scene each
+            for pose in poses:
+                for _ in range(n_eps):
+                    dyn = (
+                        make_dynamics(backend, cfg, [robot], predictor, change) if shared.stateful and envs else shared
+                    )
+                    envs.append(TrackingEnv(cfg, dyn, [robot], path=path, start=pose, record=True))
+            seeds = [NOISE_SEED + ep for _ in starts for ep in range(n_eps)]
+            episodes = {(f, n): rollout_batch(envs, c, seeds) for f, n, c in runs}
+        for si, start in enumerate(starts):
+            for (family, name), eps in episodes.items():
+                for ep in range(n_eps):
+                    episode = eps[si * n_eps + ep]
+                    rows.append(
+                        {
+                            "family": family,
+                            "controller": name,
+                            "start": start,
+                            "backend": backend,
+                            "episode": ep,
+                            **episode_metrics(episode, cfg.scenario),
+                            "trace": episode.arrays if keep_traces else None,
+                        }
+                    )
     return rows
 
 

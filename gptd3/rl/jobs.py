@@ -37,7 +37,8 @@ TRACKING_VARIANTS = {
     "literal": ("mean", "literal", False, "td3_1_literal"),
 }
 """TD3_1 variants: the default and the residual TD3_1 (trained in the selected dynamics), the training-
-dynamics variants of the ablation table (stage 03), and the ablations of stage 05."""
+dynamics variants of the ablation table, and the ablations of the evaluate stage's ablation table (all
+trained by stage 03)."""
 
 
 def td3_1_path(paths: Paths, seed: int) -> Path:
@@ -68,7 +69,7 @@ def tracking_jobs(cfg: Config, paths: Paths, variant: str = "default") -> list[T
     ``stage1.seeds`` into ``models/stage1``; the residual TD3_1 and the three dynamics variants train on
     ``stage1.variant_seeds`` (the variants into ``models/stage1/variants``); ``nominal`` trains in the
     nominal kinematic model and ``literal`` with the literal reward reading, on the ablation seeds, into
-    ``models/ablations``.
+    ``models/stage1/ablations``.
     """
     s1 = cfg.stage1
     dynamics, reward_variant, residual, prefix = TRACKING_VARIANTS[variant]
@@ -78,7 +79,7 @@ def tracking_jobs(cfg: Config, paths: Paths, variant: str = "default") -> list[T
     if variant == "default":
         seeds, out_dir = s1.seeds, paths.stage1_dir
     elif variant in ("nominal", "literal"):
-        seeds, out_dir = getattr(cfg.evaluate.ablations, f"{variant}_seeds"), paths.ablation_dir
+        seeds, out_dir = getattr(cfg.evaluate.ablations, f"{variant}_seeds"), paths.stage1_dir / "ablations"
     else:
         seeds = s1.variant_seeds
         out_dir = paths.stage1_dir if residual else paths.stage1_dir / "variants"
@@ -150,7 +151,7 @@ def formation_jobs(cfg: Config, paths: Paths, method: str, seeds: Sequence[int] 
                 ),
                 policy="MlpPolicy",
                 hp=s2.td3,
-                out_dir=paths.ablation_dir if method == "gptd3_no_action" else paths.stage2_dir,
+                out_dir=paths.stage2_dir,
                 ckpt_dir=paths.checkpoints,
                 settings=settings | ({"td3_1": content_digest(t1)} if t1 else {}),
             )

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import torch
 from stable_baselines3.td3.policies import Actor, TD3Policy
 from torch import nn
@@ -74,3 +75,65 @@ class DualPathTD3Policy(TD3Policy):
     def make_actor(self, features_extractor=None) -> DualPathActor:
         actor_kwargs = self._update_features_extractor(self.actor_kwargs, features_extractor)
         return DualPathActor(**actor_kwargs).to(self.device)
+
+
+class NumpyActor:
+    """A trained TD3 actor evaluated in NumPy for deterministic decisions, batch-invariant.
+
+    ``actor(obs)`` maps ``(B, 6)`` observations to ``(B, 2)`` actions as ``model.predict(obs,
+    deterministic=True)`` does (float32, tanh output rescaled to the action space), with the layer
+    products written as ``np.einsum`` sums: each row of a batch is then computed with the same
+    operations in the same order as alone, so a batched evaluation reproduces one-at-a-time episodes to
+    the bit. (Batched BLAS/torch products are not batch-invariant; they agree only to about 1e-7.)
+    It reads :class:`DualPathMLP` actors and plain ``nn.Sequential`` MLPs of ``Linear``, ``ReLU`` and
+    ``Tanh`` layers.
+    """
+
+    def __init__(self, model) -> None:
+        mu = model.policy.actor.mu
+        space = model.action_space
+        self.low, self.high = space.low.astype(np.float32), space.high.astype(np.float32)
+        if isinstance(mu, DualPathMLP):
+            self.dual = True
+            self.order = mu.order.numpy()
+            self.layers = [
+                (w.detach().numpy().copy(), b.detach().numpy().copy())
+                for w, b in zip(mu.weights, mu.biases, strict=True)
+            ]
+            self.acts = [_activation(mu.activation)] * (len(self.layers) - 1) + [np.tanh]
+        elif isinstance(mu, nn.Sequential):
+            self.dual = False
+            self.layers, self.acts = [], []
+            for m in mu:
+                if isinstance(m, nn.Linear):
+                    self.layers.append((m.weight.detach().numpy().T.copy(), m.bias.detach().numpy().copy()))
+                    self.acts.append(None)
+                else:
+                    if not self.acts or self.acts[-1] is not None:
+                        raise TypeError(f"NumpyActor: two activations in a row in {mu}")
+                    self.acts[-1] = _activation(m)
+            self.acts = [a or (lambda h: h) for a in self.acts]
+        else:
+            raise TypeError(f"NumpyActor: unsupported actor network {type(mu).__name__}")
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        h = np.asarray(obs, dtype=np.float32).reshape(-1, len(X_INPUTS) + len(Y_INPUTS))
+        if self.dual:
+            h = h[:, self.order].reshape(-1, 2, len(X_INPUTS)).transpose(1, 0, 2)  # (2, B, 3)
+            for (w, b), act in zip(self.layers, self.acts, strict=True):
+                h = act(np.einsum("pbi,pio->pbo", h, w) + b)
+            a = h[..., 0].T  # (B, 2)
+        else:
+            for (w, b), act in zip(self.layers, self.acts, strict=True):
+                h = act(np.einsum("bi,io->bo", h, w) + b)
+            a = h
+        a = self.low + (np.float32(0.5) * (a + np.float32(1.0)) * (self.high - self.low))
+        return np.clip(a, self.low, self.high)
+
+
+def _activation(module: nn.Module):
+    if isinstance(module, nn.ReLU):
+        return lambda h: np.maximum(h, np.float32(0.0))
+    if isinstance(module, nn.Tanh):
+        return np.tanh
+    raise TypeError(f"NumpyActor: unsupported activation {type(module).__name__}")

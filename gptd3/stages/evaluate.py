@@ -1,7 +1,8 @@
 """Stage 05 ``evaluate``: the ablations, generalisation and robustness, in ``evaluate.json``.
 
-Trains the ablation families and methods of the registries (TD3_1 in the nominal kinematic model,
-TD3_1 with the literal reward reading, TD3_2 without the TD3_1 action), then evaluates:
+Evaluates (training is done: the ablation families and methods of the registries, TD3_1 in the nominal
+kinematic model, TD3_1 with the literal reward reading and TD3_2 without the TD3_1 action, are trained
+by stages 03 and 04):
 
 * generalisation: a grid of start poses around several leader paths (GP backend), every compared
   stage-1 controller;
@@ -19,29 +20,24 @@ from __future__ import annotations
 import time
 
 from gptd3 import gp as gp_mod
-from gptd3.config import Config, save_resolved
+from gptd3.config import Config
 from gptd3.control import families
 from gptd3.evaluation import formation as feval
 from gptd3.evaluation import tracking
 from gptd3.evaluation.generalisation import generalisation
 from gptd3.evaluation.robustness import formation_robustness, tracking_robustness
 from gptd3.figures import evaluation as figs
-from gptd3.formation import METHODS, learned_jobs, method_runs, methods
+from gptd3.formation import METHODS, method_runs, methods
 from gptd3.io import write_json
 from gptd3.paths import Paths
 from gptd3.recording import record_hardest
-from gptd3.rl.runner import run_jobs
 from gptd3.scenario import leader_trajectory
 from gptd3.stages.common import StageResult, save_figures
 
 
-def ablations(cfg: Config, paths: Paths, stage1: dict, stage2: dict) -> tuple[dict, dict, list]:
-    """Train and evaluate the ablations: ``stage1_ablations``, ``residual`` and the training summaries."""
+def ablations(cfg: Config, paths: Paths, stage1: dict, stage2: dict) -> tuple[dict, dict]:
+    """Evaluate the ablations: ``stage1_ablations`` and ``residual``."""
     abl_fams = families("ablation")
-    jobs = [j for f in abl_fams for j in f.jobs(cfg, paths)]
-    jobs += [j for js in learned_jobs(cfg, paths, "ablation").values() for j in js]
-    train_summary = run_jobs(jobs, cfg.evaluate.workers, desc="ablations", configured=cfg.runner)
-    save_resolved(cfg, paths.ablation_dir / "config.json")
     predictor = gp_mod.FastGPPredictor(gp_mod.load_models(paths.gp_models))
     rows = tracking.evaluate(cfg, {f.name: f.build(cfg, paths) for f in abl_fams}, predictor, keep_traces=False)
     stage1_ablations = {"td3_1": {s: stage1["td3_1"][s] for s in tracking.STARTS}, **tracking.summarise(rows)}
@@ -52,7 +48,7 @@ def ablations(cfg: Config, paths: Paths, stage1: dict, stage2: dict) -> tuple[di
         base = [r for r in METHODS[m.improves_on].runs(cfg, paths) if r.seed in seeds]
         summ = feval.summarise(feval.evaluate(cfg, paths, base + ablated, keep_traces=False))
         residual["without_action"] = summ["improvements"][m.name]
-    return stage1_ablations, residual, train_summary
+    return stage1_ablations, residual
 
 
 def run(cfg: Config, paths: Paths) -> StageResult:
@@ -60,7 +56,7 @@ def run(cfg: Config, paths: Paths) -> StageResult:
     t0 = time.perf_counter()
     ev = cfg.evaluate
     stage1, stage2 = paths.read_metric("stage1"), paths.read_metric("stage2")
-    stage1_ablations, residual, train_summary = ablations(cfg, paths, stage1, stage2)
+    stage1_ablations, residual = ablations(cfg, paths, stage1, stage2)
     gen = generalisation(cfg, paths)
     rob1, hardest1 = tracking_robustness(cfg, paths)
     rob_runs = [r for r in method_runs(cfg, paths) if METHODS[r.method].robustness]
@@ -75,7 +71,6 @@ def run(cfg: Config, paths: Paths) -> StageResult:
             "baselines": list(cfg.stage2.baseline_seeds),
             "ablations": ev.ablations.model_dump(mode="json"),
         },
-        "ablation_training": train_summary,
         "stage1_ablations": stage1_ablations,
         "residual": residual,
         "generalisation": gen,

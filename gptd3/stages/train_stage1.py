@@ -3,10 +3,11 @@ every compared controller (baselines, learned and the training-dynamics variants
 on every backend: recordings, figures and ``stage1.json``.
 
 Training runs in two rounds. First the three training-dynamics variants (GP means, posterior function
-samples, randomised actuators and paths) on ``stage1.variant_seeds``; the default TD3_1's dynamics is
-then chosen on validation scenarios (:mod:`gptd3.evaluation.selection`) unless ``stage1.train_dynamics``
-names one. Second, the default TD3_1 on the remaining ``stage1.seeds`` and the residual TD3_1 (Kanayama
-plus a bounded learned correction) in the chosen dynamics."""
+samples, randomised actuators and paths) on ``stage1.variant_seeds``, with the TD3_1 ablations of the
+evaluate stage's table (nominal-model and literal-reward TD3_1, into ``models/stage1/ablations``); the
+default TD3_1's dynamics is then chosen on validation scenarios (:mod:`gptd3.evaluation.selection`)
+unless ``stage1.train_dynamics`` names one. Second, the default TD3_1 on the remaining ``stage1.seeds``
+and the residual TD3_1 (Kanayama plus a bounded learned correction) in the chosen dynamics."""
 
 from __future__ import annotations
 
@@ -46,15 +47,20 @@ def bounds(cfg: Config) -> dict[str, dict[str, int]]:
 
 
 def train_all(cfg: Config, paths: Paths, predictor) -> tuple[dict, list[dict], list]:
-    """Train the training-dynamics variants, choose the default TD3_1's dynamics on validation, then train
-    the default TD3_1 (its seeds that the chosen variant has not trained already) and the residual TD3_1.
+    """Train the training-dynamics variants and the ablations, choose the default TD3_1's dynamics on
+    validation, then train the default TD3_1 (its seeds that the chosen variant has not trained already)
+    and the residual TD3_1.
 
     Returns the selection (as in ``stage1.json``), the training summaries and every job.
     """
     s1 = cfg.stage1
     variants = {v: tracking_jobs(cfg, paths, v) for v in TRAIN_DYNAMICS}
+    ablations = [j for f in families("ablation") for j in f.jobs(cfg, paths)]  # their dynamics are fixed
     summary = run_jobs(
-        [j for js in variants.values() for j in js], s1.workers, desc="TD3_1 dynamics variants", configured=cfg.runner
+        [j for js in variants.values() for j in js] + ablations,
+        s1.workers,
+        desc="TD3_1 dynamics variants and ablations",
+        configured=cfg.runner,
     )
     selection = select_dynamics(cfg, predictor, variants)
     write_json(selection_path(paths), selection)
@@ -70,7 +76,7 @@ def train_all(cfg: Config, paths: Paths, predictor) -> tuple[dict, list[dict], l
     residual = tracking_jobs(cfg, paths, "residual")
     rest = [j for j in default if j.seed not in trained] + residual
     summary += run_jobs(rest, s1.workers, desc="TD3_1 and residual TD3_1 seeds", configured=cfg.runner)
-    return selection, summary, [j for js in variants.values() for j in js] + default + residual
+    return selection, summary, [j for js in variants.values() for j in js] + ablations + default + residual
 
 
 def run(cfg: Config, paths: Paths) -> StageResult:

@@ -1,5 +1,6 @@
 """Stage 04 ``train_stage2``: the learned formation methods (TD3_2 shared by the followers on the frozen
-TD3_1, DDPG and TD3 from scratch), then every method (with TD3_1 alone and the classical law) on both
+TD3_1, DDPG and TD3 from scratch) and the ablation of the evaluate stage's table (TD3_2 without the TD3_1
+action), then every method (with TD3_1 alone and the classical law) on both
 backends: recordings, figures and ``stage2.json``."""
 
 from __future__ import annotations
@@ -26,8 +27,9 @@ def run(cfg: Config, paths: Paths) -> StageResult:
     s2 = cfg.stage2
     paths.require(paths.gp_models, "fit_gp", "GP models")
     jobs_of = learned_jobs(cfg, paths, "learned")
-    jobs = [j for js in jobs_of.values() for j in js]
-    train_summary = run_jobs(jobs, s2.workers, desc="TD3_2 + DDPG/TD3 baselines", configured=cfg.runner)
+    ablations = [j for js in learned_jobs(cfg, paths, "ablation").values() for j in js]  # the evaluate stage's table
+    jobs = [j for js in jobs_of.values() for j in js] + ablations
+    train_summary = run_jobs(jobs, s2.workers, desc="TD3_2, DDPG/TD3 baselines, ablation", configured=cfg.runner)
     t_train = time.perf_counter() - t0
     save_resolved(cfg, paths.stage2_dir / "config.json")
 
