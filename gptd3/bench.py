@@ -230,7 +230,7 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
     width = max(map(len, results))
     print(f"{'benchmark':<{width}}  {'median':>12}")
     for k, v in results.items():
-        unit = ("episodes/s" if k.startswith("eval_") else "steps/s") if k.endswith("per_s") else "us"
+        unit = "episodes/s" if k.startswith("eval_episodes_per_s") else ("steps/s" if k.endswith("per_s") else "us")
         print(f"{k:<{width}}  {v:>12.1f} {unit}")
     payload = dict(results)
     payload["machine"] = {
