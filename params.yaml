@@ -186,6 +186,21 @@ evaluate:                    # stage 05
     literal_seeds: [0, 1]
     no_action_seeds: [0, 1, 2]
 
+adapt:                       # stage 06: a changed robot, new data, refit, fine-tune (on stage1.eval_robot)
+  workers: 2
+  changes:
+    motor_one_0.7: {motor_strength: [0.7, 1.0]}
+    tyre_-5%: {tyre_radius: [0.95, 0.95]}
+    payload_+50%: {payload_frac: 0.5}
+    combined: {motor_strength: [0.7, 1.0], tyre_radius: [0.95, 0.95], payload_frac: 0.5}
+  new_samples: [0, 25, 50, 100, 200]
+  finetune_steps: [0, 2000, 5000]
+  refit_iterations: 60
+  keep_old: 100
+  test_grid_n: 12
+  seed: 606
+  paths: [figure_eight]
+
 runner: local                # where training jobs run: local processes or ray (docs/sweeps.md; $RAY_ADDRESS picks ray)
 
 profiles:
@@ -217,3 +232,8 @@ profiles:
       grid: {n: 2, headings_rad: [0.0]}
       robustness: {noise_fracs: [0.0, 0.1]}
       ablations: {nominal_seeds: [0], literal_seeds: [0], no_action_seeds: [0]}
+    adapt:
+      new_samples: [0, 25]
+      finetune_steps: [0, 200]
+      refit_iterations: 20
+      test_grid_n: 4

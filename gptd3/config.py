@@ -689,6 +689,39 @@ class AblationConfig(Section):
     """TD3_2 without the TD3_1 action in its input (on TD3_1 of the same seed)."""
 
 
+class AdaptConfig(Section):
+    """Stage 06 ``adapt``: robots changed in service (on ``stage1.eval_robot``), new samples collected on
+    them with the stage-01 protocol, the robot's GP refitted warm from its old hyperparameters, TD3_1
+    fine-tuned in the refitted GP, all measured against the number of new samples."""
+
+    workers: Int(gt=0)
+    """Parallel processes (one per changed robot and sample budget)."""
+    changes: dict[Name, PlantChange] = Field(min_length=1)
+    """The changed robots (label -> change of the true robot)."""
+    new_samples: tuple[Int(ge=0), ...] = Field(min_length=1)
+    """Budgets N of new samples (0 = no new data: the old GP and the un-adapted TD3_1)."""
+    finetune_steps: tuple[Int(ge=0), ...] = Field(min_length=1)
+    """Budgets M of TD3_1 fine-tuning steps in the refitted GP (0 = the refitted GP alone, for MPPI)."""
+    refit_iterations: Int(gt=0)
+    """Adam iterations of a warm-started refit (from the old hyperparameters)."""
+    keep_old: Int(ge=0)
+    """The windowed refit keeps this many of the robot's most recent old samples beside the new ones."""
+    test_grid_n: Int(gt=1)
+    """Held-out accuracy on the changed robot: an n x n command grid, driven as stage 01's test set."""
+    seed: Int(ge=0)
+    """Seed of the new samples' commands and sensor noise."""
+    paths: tuple[Name, ...] = Field(min_length=1)
+    """Leader paths of the evaluation besides the test starts on ``scenario.path`` (keys of scenario.paths)."""
+
+    @model_validator(mode="after")
+    def _budgets(self) -> AdaptConfig:
+        for key in ("new_samples", "finetune_steps"):
+            v = list(getattr(self, key))
+            if 0 not in v or v != sorted(set(v)):
+                raise _cross(key, "increasing distinct budgets starting at 0", v)
+        return self
+
+
 class EvaluateConfig(Section):
     """Stage 05: generalisation, robustness and ablations."""
 
@@ -717,6 +750,7 @@ class Config(Section):
     formation: FormationConfig
     stage2: Stage2Config
     evaluate: EvaluateConfig
+    adapt: AdaptConfig
     runner: Literal["local", "ray"]
     """Where training jobs run: ``local`` worker processes or ``ray`` tasks (docs/sweeps.md); ``$GPTD3_RUNNER``
     overrides it and ``$RAY_ADDRESS`` selects ``ray``. It never changes what a job produces."""

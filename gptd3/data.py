@@ -21,8 +21,8 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from gptd3.config import Config
-from gptd3.plant import PhysicsPlant, TruePlant
+from gptd3.config import Config, PlantChange
+from gptd3.plant import NO_CHANGE, PhysicsPlant, TruePlant
 
 SAMPLE_COLUMNS = ("robot", "sample", "t_s", "u_l", "u_r", "v_meas", "omega_meas", "x", "y", "theta")
 TEST_COLUMNS = (
@@ -40,21 +40,23 @@ STEADY_HOLDS = 2
 """The steady response of a command: measured on the last of this many holds of it, from rest."""
 
 
-def _drive(cfg: Config, name: str, u: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Drive robot ``name`` through commands ``u`` ``(n, 2)`` from rest at the origin, each held for
-    ``data.hold_s``; returns the noise-free measured ``v``, ``omega`` ``(n,)`` and the pose ``(n, 3)`` at the
-    end of each hold."""
+def drive(
+    cfg: Config, name: str, u: np.ndarray, change: PlantChange = NO_CHANGE
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Drive robot ``name`` (as ``change`` leaves it) through commands ``u`` ``(n, 2)`` from rest at the
+    origin, each held for ``data.hold_s``; returns the noise-free measured ``v``, ``omega`` ``(n,)`` and the
+    pose ``(n, 3)`` at the end of each hold."""
     dt = cfg.scenario.dt_s
     n_sub = max(1, round(cfg.data.hold_s / dt))
     v, om, poses = np.empty(len(u)), np.empty(len(u)), np.empty((len(u), 3))
     if cfg.plant.backend == "mujoco":
-        plant = PhysicsPlant(cfg, [name])
+        plant = PhysicsPlant(cfg, [name], change)
         plant.reset(np.zeros((1, 3)))
         for k in range(len(u)):
             vk, omk, pk = plant.measure_hold(u[k : k + 1], n_sub, dt)
             v[k], om[k], poses[k] = vk[0], omk[0], pk[0]
         return v, om, poses
-    kin = TruePlant(cfg, [name])
+    kin = TruePlant(cfg, [name], change)
     v, om = kin.twist(u)
     pose = np.zeros((1, 3))
     for k in range(len(u)):
@@ -63,13 +65,13 @@ def _drive(cfg: Config, name: str, u: np.ndarray) -> tuple[np.ndarray, np.ndarra
     return v, om, poses
 
 
-def _steady(cfg: Config, name: str, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _steady(cfg: Config, name: str, u: np.ndarray, change: PlantChange = NO_CHANGE) -> tuple[np.ndarray, np.ndarray]:
     """Each command's steady response: held from rest for :data:`STEADY_HOLDS` holds, the last measured."""
     if cfg.plant.backend != "mujoco":
-        return TruePlant(cfg, [name]).twist(u)
+        return TruePlant(cfg, [name], change).twist(u)
     dt = cfg.scenario.dt_s
     n_sub = max(1, round(cfg.data.hold_s / dt))
-    plant = PhysicsPlant(cfg, [name])
+    plant = PhysicsPlant(cfg, [name], change)
     v, om = np.empty(len(u)), np.empty(len(u))
     for k in range(len(u)):
         plant.reset(np.zeros((1, 3)))
@@ -80,34 +82,38 @@ def _steady(cfg: Config, name: str, u: np.ndarray) -> tuple[np.ndarray, np.ndarr
     return v, om
 
 
+def robot_samples(
+    cfg: Config, name: str, rng: np.random.Generator, n: int | None = None, change: PlantChange = NO_CHANGE
+) -> pd.DataFrame:
+    """``n`` (default ``data.n_samples``) noisy samples of robot ``name`` by the stage-01 protocol, on the
+    robot as ``change`` leaves it (the adapt stage's new data); commands and sensor noise from ``rng``."""
+    d = cfg.data
+    n = d.n_samples if n is None else n
+    noise = TruePlant(cfg, [name])  # the sensor model (the same on both plants)
+    hold = max(1, round(d.hold_s / cfg.scenario.dt_s)) * cfg.scenario.dt_s
+    u = rng.uniform(-d.command_limit_rad_s, d.command_limit_rad_s, size=(n, 2))
+    v, om, poses = drive(cfg, name, u, change)
+    v_meas, om_meas = noise.add_speed_noise(v, om, rng)
+    return pd.DataFrame(
+        {
+            "robot": name,
+            "sample": np.arange(n),
+            "t_s": (np.arange(n) + 1) * hold,
+            "u_l": u[:, 0],
+            "u_r": u[:, 1],
+            "v_meas": v_meas,
+            "omega_meas": om_meas,
+            "x": poses[:, 0],
+            "y": poses[:, 1],
+            "theta": poses[:, 2],
+        }
+    )
+
+
 def synthesize_samples(cfg: Config) -> pd.DataFrame:
     """Noisy training samples for every robot (columns :data:`SAMPLE_COLUMNS`)."""
-    d = cfg.data
-    rng = np.random.default_rng(d.seed)
-    noise = TruePlant(cfg, cfg.robot_names)  # the sensor model (the same on both plants)
-    hold = max(1, round(d.hold_s / cfg.scenario.dt_s)) * cfg.scenario.dt_s
-    frames = []
-    for name in cfg.robot_names:
-        u = rng.uniform(-d.command_limit_rad_s, d.command_limit_rad_s, size=(d.n_samples, 2))
-        v, om, poses = _drive(cfg, name, u)
-        v_meas, om_meas = noise.add_speed_noise(v, om, rng)
-        frames.append(
-            pd.DataFrame(
-                {
-                    "robot": name,
-                    "sample": np.arange(d.n_samples),
-                    "t_s": (np.arange(d.n_samples) + 1) * hold,
-                    "u_l": u[:, 0],
-                    "u_r": u[:, 1],
-                    "v_meas": v_meas,
-                    "omega_meas": om_meas,
-                    "x": poses[:, 0],
-                    "y": poses[:, 1],
-                    "theta": poses[:, 2],
-                }
-            )
-        )
-    return pd.concat(frames, ignore_index=True)
+    rng = np.random.default_rng(cfg.data.seed)
+    return pd.concat([robot_samples(cfg, name, rng) for name in cfg.robot_names], ignore_index=True)
 
 
 def command_grid(cfg: Config, n: int | None = None) -> np.ndarray:
@@ -134,7 +140,7 @@ def synthesize_test_set(cfg: Config) -> pd.DataFrame:
     frames = []
     for name in cfg.robot_names:
         v, om = np.empty(len(u)), np.empty(len(u))
-        v[order], om[order], _ = _drive(cfg, name, u[order])
+        v[order], om[order], _ = drive(cfg, name, u[order])
         v_st, om_st = _steady(cfg, name, u)
         frames.append(
             pd.DataFrame(

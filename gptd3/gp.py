@@ -152,19 +152,29 @@ def fit_one(u: np.ndarray, y: np.ndarray, gcfg: GPConfig) -> FittedGP:
     xs, ys = (x - x_mean) / x_std, (t - y_mean) / y_std
     lik = make_likelihood(gcfg.noise_floor).to(DTYPE)
     model = BatchIndependentGP(xs, ys, lik, ard=gcfg.ard).to(DTYPE)
+    mll = optimise(model, lik, xs, ys, gcfg.learning_rate, gcfg.iterations)
+    return FittedGP(model, lik, x_mean, x_std, y_mean, y_std, gcfg.ard, gcfg.noise_floor, mll)
+
+
+def optimise(model, lik, xs, ys, learning_rate: float, iterations: int, seed: int | None = None) -> float:
+    """Maximise the exact marginal log-likelihood of ``model`` (and ``lik``'s noise) on standardised data
+    with Adam from wherever its hyperparameters are; leaves both in eval mode and returns the final
+    marginal log-likelihood."""
+    if seed is not None:
+        torch.manual_seed(seed)
     model.train()
     lik.train()
-    opt = torch.optim.Adam(model.parameters(), lr=gcfg.learning_rate)  # includes the likelihood's noise
+    opt = torch.optim.Adam(model.parameters(), lr=learning_rate)  # includes the likelihood's noise
     mll = gpytorch.mlls.ExactMarginalLogLikelihood(lik, model)
     loss = torch.tensor(float("nan"))
-    for _ in range(gcfg.iterations):
+    for _ in range(iterations):
         opt.zero_grad()
         loss = -mll(model(xs), ys)
         loss.backward()
         opt.step()
     model.eval()
     lik.eval()
-    return FittedGP(model, lik, x_mean, x_std, y_mean, y_std, gcfg.ard, gcfg.noise_floor, -float(loss.detach()))
+    return -float(loss.detach())
 
 
 def fit_all(samples: pd.DataFrame, gcfg: GPConfig, robots: Sequence[str]) -> tuple[dict[str, FittedGP], float]:

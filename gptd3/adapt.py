@@ -1,0 +1,117 @@
+"""Adapting to a robot that changed in service: new samples on it, a warm refit of its GP, TD3_1 fine-tuned.
+
+The loop of model-based learning (collect, refit, replan or retrain; PILCO, PETS, MBPO) brought to GPTD3:
+
+1. :func:`collect`: ``max(adapt.new_samples)`` samples on the changed robot with the stage-01 protocol
+   (random wheel commands held one control period, mean speeds over the second half of the hold, 3 %
+   sensor noise); a budget N uses the first N, as if collection stopped there.
+2. :func:`refit_candidates`: the robot's GP refitted warm, from its old standardisation and
+   hyperparameters, on the new samples alone and on the new samples beside a window of the most recent
+   old ones; :func:`choose` keeps the one with the lower error on a held-out grid measured on the
+   changed robot (:func:`heldout`), never on the evaluation.
+3. :func:`finetune`: TD3_1 from its trained weights for M learning steps in the refitted GP (the
+   default TD3_1's training dynamics, on the changed robot only).
+
+The stage that runs the grid of changes, budgets and seeds and evaluates on the true plant is not wired
+into the pipeline yet (see the branch's notes).
+"""
+
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+import pandas as pd
+import torch
+from stable_baselines3.common.noise import NormalActionNoise
+
+from gptd3 import data
+from gptd3 import gp as gp_mod
+from gptd3.config import Config, PlantChange
+
+REFITS = ("new_only", "windowed")
+"""The refit candidates: the new samples alone, or beside the ``adapt.keep_old`` most recent old ones."""
+
+
+def collect(cfg: Config, label: str, change: PlantChange) -> pd.DataFrame:
+    """The largest budget of new samples on ``stage1.eval_robot`` as ``change`` leaves it; seeded from
+    ``adapt.seed`` and the change's position in ``adapt.changes``, so every change gets its own commands."""
+    labels = list(cfg.adapt.changes)
+    if label not in labels:
+        raise KeyError(f"adapt.changes: no change named {label!r} (have {labels})")
+    rng = np.random.default_rng([cfg.adapt.seed, labels.index(label)])
+    return data.robot_samples(cfg, cfg.stage1.eval_robot, rng, max(cfg.adapt.new_samples), change)
+
+
+def heldout(cfg: Config, change: PlantChange) -> pd.DataFrame:
+    """Noise-free truth of the changed robot on an ``adapt.test_grid_n`` command grid, driven one command
+    after the other in a fixed random order as stage 01's test set (columns u_l, u_r, v_true, omega_true)."""
+    u = data.command_grid(cfg, cfg.adapt.test_grid_n)
+    order = np.random.default_rng([cfg.data.seed, 1]).permutation(len(u))
+    v, om = np.empty(len(u)), np.empty(len(u))
+    v[order], om[order], _ = data.drive(cfg, cfg.stage1.eval_robot, u[order], change)
+    return pd.DataFrame({"u_l": u[:, 0], "u_r": u[:, 1], "v_true": v, "omega_true": om})
+
+
+def refit(old: gp_mod.FittedGP, u: np.ndarray, y: np.ndarray, cfg: Config) -> gp_mod.FittedGP:
+    """The GP of ``old``'s robot refitted on ``(u, y)``: its standardisation kept (so the hyperparameters
+    mean the same), its hyperparameters the start of ``adapt.refit_iterations`` Adam iterations."""
+    if len(u) == 0:
+        raise ValueError("refit: no samples")
+    x = (torch.tensor(u, dtype=gp_mod.DTYPE) - old.x_mean) / old.x_std
+    t = (torch.tensor(y, dtype=gp_mod.DTYPE) - old.y_mean) / old.y_std
+    lik = gp_mod.make_likelihood(old.noise_floor).to(gp_mod.DTYPE)
+    model = gp_mod.BatchIndependentGP(x, t, lik, ard=old.ard).to(gp_mod.DTYPE)
+    model.load_state_dict(old.model.state_dict())
+    lik.load_state_dict(old.likelihood.state_dict())
+    loss = gp_mod.optimise(model, lik, x, t, cfg.gp.learning_rate, cfg.adapt.refit_iterations, cfg.gp.seed)
+    return gp_mod.FittedGP(model, lik, old.x_mean, old.x_std, old.y_mean, old.y_std, old.ard, old.noise_floor, loss)
+
+
+def _xy(df: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
+    return df[["u_l", "u_r"]].to_numpy(), df[["v_meas", "omega_meas"]].to_numpy()
+
+
+def refit_candidates(
+    cfg: Config, old: gp_mod.FittedGP, old_samples: pd.DataFrame, new: pd.DataFrame
+) -> dict[str, gp_mod.FittedGP]:
+    """:data:`REFITS` for the new samples ``new`` (one robot's rows); ``old_samples`` are its stage-01 rows
+    in the order they were driven."""
+    window = old_samples.tail(cfg.adapt.keep_old) if cfg.adapt.keep_old else old_samples.iloc[:0]
+    return {
+        "new_only": refit(old, *_xy(new), cfg),
+        "windowed": refit(old, *_xy(pd.concat([window, new], ignore_index=True)), cfg),
+    }
+
+
+def heldout_error(fg: gp_mod.FittedGP, test: pd.DataFrame) -> dict[str, float]:
+    """RMSE of the posterior mean on the held-out truth: v (m/s), omega (rad/s), and their sum in units of
+    the robot's old output spread (the score :func:`choose` ranks by)."""
+    mean = fg.predict_mean(test[["u_l", "u_r"]].to_numpy())
+    err = mean - test[["v_true", "omega_true"]].to_numpy()
+    rmse = np.sqrt(np.mean(err**2, axis=0))
+    return {"rmse_v": float(rmse[0]), "rmse_omega": float(rmse[1]), "score": float(np.sum(rmse / fg.y_std.numpy()))}
+
+
+def choose(candidates: dict[str, gp_mod.FittedGP], test: pd.DataFrame) -> tuple[str, dict[str, dict]]:
+    """The candidate with the lowest held-out score (ties: the first), and every candidate's errors."""
+    errors = {name: heldout_error(fg, test) for name, fg in candidates.items()}
+    return min(errors, key=lambda n: errors[n]["score"]), errors
+
+
+def finetune(model, env, steps: int, cfg: Config, seed: int):
+    """A copy of the SB3 ``model`` trained ``steps`` more learning steps in ``env``: its replay buffer starts
+    empty and it acts with its trained policy and stage 03's exploration noise from the first step (no
+    random warm-up, which would throw the trained behaviour away), updating as in stage 03 from the
+    first transition on. ``steps == 0`` returns the copy untouched."""
+    tuned = copy.deepcopy(model)
+    if steps == 0:
+        return tuned
+    hp = cfg.stage1.td3
+    n_act = env.action_space.shape[0]
+    tuned.set_env(env)
+    tuned.set_random_seed(seed)
+    tuned.action_noise = NormalActionNoise(np.zeros(n_act), hp.action_noise_std * np.ones(n_act))
+    tuned.learning_starts = 0
+    tuned.learn(steps, reset_num_timesteps=True, progress_bar=False)
+    return tuned

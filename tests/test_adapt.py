@@ -1,0 +1,85 @@
+"""Adapting to a changed robot: new samples by the stage-01 protocol, a warm refit that learns the change,
+the choice between refits on held-out data, and fine-tuning that starts from the trained policy."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from stable_baselines3 import TD3
+
+from gptd3 import adapt
+from gptd3.config import PlantChange, with_overrides
+from gptd3.envs.dynamics import make_dynamics
+from gptd3.envs.tracking import TrackingEnv
+from gptd3.gp import FastGPPredictor
+from gptd3.rl.policies import DualPathTD3Policy, NumpyActor
+
+
+@pytest.fixture(scope="module")
+def acfg(cfg):
+    return with_overrides(cfg, {"adapt.new_samples": [0, 40, 80], "adapt.test_grid_n": 6, "adapt.refit_iterations": 40})
+
+
+@pytest.fixture(scope="module")
+def weak(acfg):
+    return acfg.adapt.changes["motor_one_0.7"]
+
+
+def test_collect_is_seeded_per_change_and_sees_the_change(acfg, weak):
+    a = adapt.collect(acfg, "motor_one_0.7", weak)
+    assert len(a) == 80 and set(a["robot"]) == {acfg.stage1.eval_robot}
+    assert a.equals(adapt.collect(acfg, "motor_one_0.7", weak))
+    other = adapt.collect(acfg, "tyre_-5%", acfg.adapt.changes["tyre_-5%"])
+    assert not np.allclose(a[["u_l", "u_r"]], other[["u_l", "u_r"]])
+    with pytest.raises(KeyError, match="no change named"):
+        adapt.collect(acfg, "nope", weak)
+
+
+def test_warm_refit_learns_the_weak_motor(acfg, weak, all_gps, samples_and_test):
+    robot = acfg.stage1.eval_robot
+    old = all_gps[robot]
+    samples, _ = samples_and_test
+    new = adapt.collect(acfg, "motor_one_0.7", weak)
+    test = adapt.heldout(acfg, weak)
+    before = adapt.heldout_error(old, test)
+    cands = adapt.refit_candidates(acfg, old, samples[samples["robot"] == robot], new)
+    assert set(cands) == set(adapt.REFITS)
+    chosen, errors = adapt.choose(cands, test)
+    assert errors[chosen]["score"] == min(e["score"] for e in errors.values())
+    # the change is learned: on the weakened robot the refit is at least as accurate as the old GP was on
+    # the robot before the change (the held-out error that is left is the commands' transients)
+    floor = adapt.heldout_error(old, adapt.heldout(acfg, PlantChange()))
+    assert before["score"] > floor["score"]
+    assert errors[chosen]["score"] <= floor["score"]
+    # and the unchanged robot's old GP is not touched
+    assert adapt.heldout_error(old, test) == before
+
+
+def test_refit_needs_samples(acfg, all_gps):
+    with pytest.raises(ValueError, match="no samples"):
+        adapt.refit(all_gps["follower_1"], np.zeros((0, 2)), np.zeros((0, 2)), acfg)
+
+
+def test_finetune_starts_from_the_trained_policy(acfg, all_gps):
+    robot = acfg.stage1.eval_robot
+    env = TrackingEnv(acfg, make_dynamics("gp", acfg, [robot], FastGPPredictor(all_gps)), [robot])
+    model = TD3(DualPathTD3Policy, env, policy_kwargs={"net_arch": {"pi": [16, 16], "qf": [16, 16]}}, seed=0)
+    obs = np.random.default_rng(0).uniform(-1, 1, (20, 6)).astype(np.float32)
+    before = NumpyActor(model)(obs)
+    same = adapt.finetune(model, env, 0, acfg, seed=0)
+    assert np.array_equal(NumpyActor(same)(obs), before)
+    tuned = adapt.finetune(model, env, 300, acfg, seed=0)
+    assert not np.array_equal(NumpyActor(tuned)(obs), before)
+    assert np.array_equal(NumpyActor(model)(obs), before)  # the original is left alone
+
+
+def test_budgets_must_start_at_zero_and_increase(cfg):
+    from gptd3.config import ConfigError, parse_config, read_params
+
+    raw = read_params("params.yaml")
+    raw.pop("profiles")
+    for bad in ([25, 50], [0, 50, 25], [0, 25, 25]):
+        raw["adapt"]["new_samples"] = bad
+        with pytest.raises(ConfigError, match=r"adapt.new_samples: expected increasing distinct budgets starting at 0"):
+            parse_config(raw)
+    assert isinstance(cfg.adapt.changes["combined"], PlantChange)
