@@ -285,7 +285,8 @@ stages:
       - reports/notebooks/05_evaluate.ipynb
       - reports/figures/evaluate_generalisation.png:
           cache: false
-      - reports/figures/evaluate_robustness.png:
+      - reports/figures/evaluate_robustness.png
+  - reports/figures/adapt_data_efficiency.png:
           cache: false
       - reports/figures/evaluate_gp_value.png:
           cache: false
@@ -295,27 +296,102 @@ stages:
       - reports/metrics/evaluate.json:
           cache: false
 
+  adapt:
+    cmd: python -m gptd3.run adapt
+    deps:
+      - notebooks/06_adapt.ipynb
+      - data/samples.csv
+      - models/gp
+      - models/stage1
+      - reports/metrics/stage1.json
+      - gptd3/__init__.py
+      - gptd3/adapt.py
+      - gptd3/codebase.py
+      - gptd3/config.py
+      - gptd3/control.py
+      - gptd3/data.py
+      - gptd3/envs/__init__.py
+      - gptd3/envs/batch.py
+      - gptd3/envs/dynamics.py
+      - gptd3/envs/formation.py
+      - gptd3/envs/tracking.py
+      - gptd3/evaluation/__init__.py
+      - gptd3/evaluation/metrics.py
+      - gptd3/evaluation/parallel.py
+      - gptd3/evaluation/tracking.py
+      - gptd3/figures/__init__.py
+      - gptd3/figures/adapt.py
+      - gptd3/figures/common.py
+      - gptd3/gp.py
+      - gptd3/io.py
+      - gptd3/kinematics.py
+      - gptd3/mppi.py
+      - gptd3/notebook.py
+      - gptd3/palette.py
+      - gptd3/paths.py
+      - gptd3/physics.py
+      - gptd3/plant.py
+      - gptd3/progress.py
+      - gptd3/registry.py
+      - gptd3/rewards.py
+      - gptd3/rl/__init__.py
+      - gptd3/rl/adapters.py
+      - gptd3/rl/jobs.py
+      - gptd3/rl/policies.py
+      - gptd3/rl/train.py
+      - gptd3/run.py
+      - gptd3/scenario.py
+      - gptd3/stages/__init__.py
+      - gptd3/stages/adapt.py
+      - gptd3/stages/common.py
+    params:
+      - robot
+      - plant
+      - data
+      - gp
+      - scenario
+      - stage1
+      - baselines
+      - adapt
+    outs:
+      - models/adapt
+      - reports/notebooks/06_adapt.ipynb
+      - reports/figures/adapt_data_efficiency.png:
+          cache: false
+      - reports/recordings/adapt.rrd:
+          cache: false
+    metrics:
+      - reports/metrics/adapt.json:
+          cache: false
+
   report:
     cmd: python -m gptd3.run report
     deps:
-      - notebooks/06_report.ipynb
+      - notebooks/07_report.ipynb
       - reports/metrics/data.json
       - reports/metrics/gp.json
       - reports/metrics/stage1.json
       - reports/metrics/stage2.json
       - reports/metrics/evaluate.json
+      - reports/metrics/adapt.json
       - gptd3/__init__.py
+      - gptd3/adapt.py
       - gptd3/claims.py
       - gptd3/config.py
+      - gptd3/data.py
       - gptd3/evaluation/__init__.py
       - gptd3/evaluation/metrics.py
       - gptd3/figures/__init__.py
       - gptd3/figures/common.py
       - gptd3/findings.py
+      - gptd3/gp.py
       - gptd3/io.py
+      - gptd3/kinematics.py
       - gptd3/notebook.py
       - gptd3/palette.py
       - gptd3/paths.py
+      - gptd3/physics.py
+      - gptd3/plant.py
       - gptd3/progress.py
       - gptd3/report.py
       - gptd3/run.py
@@ -330,7 +406,7 @@ stages:
       - stage1
       - stage2
     outs:
-      - reports/notebooks/06_report.ipynb
+      - reports/notebooks/07_report.ipynb
       - reports/REPORT.md:
           cache: false
       - reports/results.md:

@@ -115,3 +115,43 @@ def finetune(model, env, steps: int, cfg: Config, seed: int):
     tuned.learning_starts = 0
     tuned.learn(steps, reset_num_timesteps=True, progress_bar=False)
     return tuned
+
+
+STARTS = ("origin", "untrained")
+
+
+def recovery(metrics: dict, label: str, max_n: int = 100, max_m: int = 5000, ratio: float = 1.2) -> dict:
+    """How the adapted TD3_1 of ``adapt.json`` stands on changed robot ``label``: for every (N, M) with
+    N <= ``max_n`` and 0 < M <= ``max_m``, the settled fraction from each test start and the median
+    settling step over the unchanged robot's (the same seeds, stage 1). ``first`` is the cheapest budget
+    (fewest samples, then fewest steps) that settles in at least 95 % of runs from both starts with medians
+    within ``ratio`` of the unchanged robot's, or None; ``best`` the budget with the highest settled
+    fraction from both starts."""
+    per_f = metrics["controllers"][label]
+    unchanged = metrics["unchanged_td3_1"]
+    grid = []
+    for m in metrics["finetune_steps"]:
+        if not 0 < m <= max_m:
+            continue
+        for n_str, conds in per_f.get(f"td3_1_m{m}", {}).items():
+            n = int(n_str)
+            if n > max_n:
+                continue
+            frac = {s: conds[s]["settled_fraction"] for s in STARTS}
+            rel = {
+                s: None
+                if conds[s]["settling_step_median"] is None or not unchanged[s]
+                else conds[s]["settling_step_median"] / unchanged[s]
+                for s in STARTS
+            }
+            ok = all(frac[s] >= 0.95 for s in STARTS) and all(rel[s] is not None and rel[s] <= ratio for s in STARTS)
+            grid.append({"n": n, "m": m, "settled": frac, "median_over_unchanged": rel, "met": ok})
+    met = sorted((g for g in grid if g["met"]), key=lambda g: (g["n"], g["m"]))
+    best = max(grid, key=lambda g: (min(g["settled"].values()), -g["n"], -g["m"])) if grid else None
+    base = per_f["td3_1"]["0"]
+    return {
+        "grid": grid,
+        "first": met[0] if met else None,
+        "best": best,
+        "unadapted": {s: base[s]["settled_fraction"] for s in STARTS},
+    }

@@ -26,6 +26,7 @@ class Run:
     stage1: dict
     stage2: dict
     evaluate: dict
+    adapt: dict
     cfg: Config
 
     def get(self, path: str) -> Any:
@@ -99,6 +100,9 @@ def judge_all(run: Run) -> list[dict]:
     return [c.judge(run) for c in CLAIMS if c.requires is None or run.has(c.requires)]
 
 
+STAGE_METRICS = ("data", "gp", "stage1", "stage2", "evaluate", "adapt")
+"""The metrics files of the stages a :class:`Run` holds (``reports/metrics/<name>.json``)."""
+
 ALT_PLANT = "kinematic"
 """The second true plant every claim is also judged on when the run's true plant is the physics."""
 
@@ -119,7 +123,7 @@ def _swap(node: Any, backend: str) -> Any:
 def on_plant(run: Run, backend: str = ALT_PLANT) -> Run:
     """The same run read as if ``backend`` had been its true plant: every claim that reads a true-plant
     metric then reads that backend's (the GP models, data and training are the same)."""
-    swapped = {k: _swap(getattr(run, k), backend) for k in ("data", "gp", "stage1", "stage2", "evaluate")}
+    swapped = {k: _swap(getattr(run, k), backend) for k in STAGE_METRICS}
     return Run(**swapped, cfg=run.cfg)
 
 
@@ -439,6 +443,32 @@ def _plant_settling(claim_id: str, fam: str, text: str, seeds: Callable[[Run], s
     )
 
 
+ADAPT_CHANGE = "motor_one_0.7"
+"""The changed robot the adaptation claim is judged on (one motor at 70 % strength)."""
+
+
+def _adapt_values(run: Run) -> dict:
+    from gptd3.adapt import recovery
+
+    r = recovery(run.adapt, ADAPT_CHANGE)
+    shown = r["first"] or r["best"]
+    return {
+        "met": r["first"] is not None,
+        "n": shown["n"],
+        "m": shown["m"],
+        "origin": shown["settled"]["origin"],
+        "untrained": shown["settled"]["untrained"],
+        "rel_origin": shown["median_over_unchanged"]["origin"],
+        "rel_untrained": shown["median_over_unchanged"]["untrained"],
+        "before_origin": r["unadapted"]["origin"],
+        "before_untrained": r["unadapted"]["untrained"],
+    }
+
+
+def _ratio(x: float | None) -> str:
+    return "never" if x is None else f"{x:.2f}x"
+
+
 def _gptd3_plant_values(run: Run) -> dict:
     ip = run.stage2["improvement"]["plant"]
     return {
@@ -620,6 +650,29 @@ CLAIMS: list[Claim] = [
         "mppi",
         "(ours) GP-MPPI (MPC on the same GP models) on the true plant",
         lambda r: f"1 planner (seeded) × {r.cfg.stage1.eval_plant_episodes} noise runs",
+    ),
+    Claim(
+        id="adapt_motor",
+        claim="(ours) After one motor weakens to 70 %, a little new data brings TD3_1 back",
+        paper="not tested",
+        metric=f"adapt.controllers.{ADAPT_CHANGE}",
+        values=_adapt_values,
+        requires=f"adapt.controllers.{ADAPT_CHANGE}",
+        ours=lambda v, r: (
+            f"{'first met' if v['met'] else 'best'} at N = {v['n']} samples, M = {v['m']} steps: settles in "
+            f"{pct(v['origin'])} / {pct(v['untrained'])} of runs (un-adapted {pct(v['before_origin'])} / "
+            f"{pct(v['before_untrained'])}), median {_ratio(v['rel_origin'])} / {_ratio(v['rel_untrained'])} "
+            "of the unchanged robot's"
+        ),
+        criterion="with N <= 100 new samples and M <= 5000 steps: >= 95 % settled from both starts, medians "
+        "within 1.2x of the unchanged robot's",
+        held=lambda v, t: bool(v["met"]),
+        seeds=lambda r: f"{len(r.adapt['seeds'])} seeds × {r.cfg.stage1.eval_plant_episodes} noise runs",
+        why_not=lambda v, r, t: (
+            f"The best budget within N <= 100, M <= 5000 (N = {v['n']}, M = {v['m']}) settles in "
+            f"{pct(v['origin'])} / {pct(v['untrained'])} of runs, medians {_ratio(v['rel_origin'])} / "
+            f"{_ratio(v['rel_untrained'])} of the unchanged robot's."
+        ),
     ),
     Claim(
         id="gptd3_plant",

@@ -277,6 +277,34 @@ def learned_vs_kanayama(run: Run) -> str:
     return f"* **Learned controllers against Kanayama on the {run.cfg.plant.backend} plant.** " + ". ".join(parts) + "."
 
 
+def adaptation(run: Run) -> str:
+    """Which budget of new data and fine-tuning brings TD3_1 back on each changed robot (if any)."""
+    from gptd3.adapt import recovery
+
+    parts = []
+    for label in run.adapt["controllers"]:
+        r = recovery(run.adapt, label)
+        before = _both(r["unadapted"])
+        if r["first"] is not None:
+            f = r["first"]
+            parts.append(
+                f"`{label}`: N = {f['n']} samples and M = {f['m']} steps bring TD3_1 to "
+                f"{_both(f['settled'])} settled (un-adapted {before})"
+            )
+        elif r["best"] is not None:
+            b = r["best"]
+            parts.append(
+                f"`{label}`: not recovered within N <= 100, M <= 5000; the best, N = {b['n']}, M = {b['m']}, "
+                f"settles {_both(b['settled'])} (un-adapted {before})"
+            )
+    if not parts:
+        return ""
+    return (
+        "- **When a robot changes** (95 % settled from both starts, median within 1.2x of the unchanged "
+        "robot): " + "; ".join(parts) + "."
+    )
+
+
 def findings(run: Run) -> str:
     """Every finding bullet of the report, in order."""
     res = run.evaluate["residual"]
@@ -292,5 +320,6 @@ def findings(run: Run) -> str:
         generalisation(run),
         robustness(run),
         hardest_formation(run),
+        adaptation(run),
     ]
     return "\n".join(i for i in items if i)

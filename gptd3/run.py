@@ -27,7 +27,8 @@ STAGES = {
     "train_stage1": "03_train_stage1",
     "train_stage2": "04_train_stage2",
     "evaluate": "05_evaluate",
-    "report": "06_report",
+    "adapt": "06_adapt",
+    "report": "07_report",
 }
 """Pipeline stage -> its notebook under ``notebooks/`` (one stage = one notebook = one dvc.yaml stage)."""
 

@@ -190,6 +190,30 @@ def test_stage04_outputs(smoke_run, smoke_cfg):
     assert "/metrics/formation/gp/td3_1/e_d_follower_4" in rows and "/metrics/formation/gp/td3_1/e_c_mean" in rows
 
 
+def test_stage06_adapt_outputs(smoke_run, smoke_cfg):
+    from gptd3.adapt import REFITS, recovery
+
+    a = _metrics(smoke_run, "adapt")
+    ad = smoke_cfg.adapt
+    assert set(a["controllers"]) == set(ad.changes) == set(a["gp"])
+    for label, per_f in a["controllers"].items():
+        # N-independent controllers once, at N = 0; the adapted TD3_1 of every M > 0 at every N > 0
+        assert set(per_f["td3_1"]) == set(per_f["kanayama"]) == {"0"}
+        assert set(per_f["mppi"]) == {str(n) for n in ad.new_samples}
+        for m in ad.finetune_steps[1:]:
+            assert set(per_f[f"td3_1_m{m}"]) == {str(n) for n in ad.new_samples if n}
+            runs = per_f[f"td3_1_m{m}"][str(ad.new_samples[1])]["all"]["n_runs"]
+            assert runs == len(smoke_cfg.stage1.seeds) * smoke_cfg.stage1.eval_plant_episodes * (2 + len(ad.paths))
+        for n, b in a["gp"][label]["budgets"].items():
+            assert b["chosen"] in REFITS and set(b["errors"]) == set(REFITS)
+            assert (smoke_run / "models" / "adapt" / label / f"gp_n{n}.pt").is_file()
+        r = recovery(a, label)
+        assert len(r["grid"]) == sum(1 for n in ad.new_samples if 0 < n <= 100) * sum(
+            1 for m in ad.finetune_steps if 0 < m <= 5000
+        )
+    assert (smoke_run / "reports" / "figures" / "adapt_data_efficiency.png").is_file()
+
+
 def test_stage05_and_report_outputs(smoke_run, smoke_cfg):
     from gptd3.claims import PAPER_CLAIMS
 

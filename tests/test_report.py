@@ -10,11 +10,9 @@ import re
 import pytest
 
 from gptd3 import report
-from gptd3.claims import CLAIMS, PAPER_CLAIMS, Run, judge_all, judge_both, on_plant
+from gptd3.claims import CLAIMS, PAPER_CLAIMS, STAGE_METRICS, Run, judge_all, judge_both, on_plant
 from gptd3.config import load_config
 from gptd3.findings import residual_finding
-
-STAGE_METRICS = ("data", "gp", "stage1", "stage2", "evaluate")
 
 
 def _load(repo, name):

@@ -1,4 +1,4 @@
-"""Stage 06 ``adapt`` (work in progress: the logic, not yet a notebook and a dvc.yaml stage).
+"""Stage 06 ``adapt``: a robot that changed in service, new samples, a refitted GP and a fine-tuned TD3_1.
 
 For each changed robot of ``adapt.changes`` (on ``stage1.eval_robot``) and each budget N of new samples
 (``adapt.new_samples``):
@@ -29,13 +29,15 @@ from gptd3.config import Config, PlantChange
 from gptd3.control import Kanayama, PolicyController
 from gptd3.envs.tracking import make_tracking_env
 from gptd3.evaluation import tracking
-from gptd3.evaluation.metrics import median_or_none
+from gptd3.evaluation.metrics import bootstrap_ci, median_or_none
 from gptd3.evaluation.parallel import one_thread, pmap
+from gptd3.figures.adapt import plot_data_efficiency
 from gptd3.io import read_json, write_json
 from gptd3.mppi import GPMPPI
 from gptd3.paths import Paths
 from gptd3.rl.jobs import DYNAMICS_BACKENDS, selected_dynamics, tracking_jobs
 from gptd3.rl.train import load_model
+from gptd3.stages.common import StageResult, save_figures
 
 
 def adapt_dir(paths: Paths, label: str) -> Path:
@@ -100,8 +102,17 @@ def _conditions(cfg: Config) -> list[tuple[str, str | tuple, str | None]]:
     return [(s, s, None) for s in tracking.STARTS] + [(p, "origin", p) for p in cfg.adapt.paths]
 
 
+RECORDED = "motor_one_0.7"
+"""The change whose adaptation goes into the recording (if it is in ``adapt.changes``; else the first)."""
+
+
+def recorded_change(cfg: Config) -> str:
+    return RECORDED if RECORDED in cfg.adapt.changes else next(iter(cfg.adapt.changes))
+
+
 def evaluate_task(cfg: Config, root: str, label: str, change: PlantChange, n: int) -> list[dict]:
-    """Every compared controller on the changed robot after N samples (plant, dwell settling)."""
+    """Every compared controller on the changed robot after N samples (plant, dwell settling); the rows of
+    the recorded change from the origin keep their traces."""
     one_thread()
     paths = Paths(root)
     predictor = gp_mod.FastGPPredictor(gp_mod.load_models(gp_path(paths, label, n)))
@@ -119,42 +130,71 @@ def evaluate_task(cfg: Config, root: str, label: str, change: PlantChange, n: in
                 }
     rows = []
     for name, start, path in _conditions(cfg):
+        keep = label == recorded_change(cfg) and name == "origin"
         for r in tracking.evaluate(
-            cfg, ctrls, predictor, starts=[start], backends=("plant",), path=path, change=change, keep_traces=False
+            cfg, ctrls, predictor, starts=[start], backends=("plant",), path=path, change=change, keep_traces=keep
         ):
-            rows.append({**{k: v for k, v in r.items() if k != "trace"}, "change": label, "n": n, "condition": name})
+            rows.append({**r, "change": label, "n": n, "condition": name})
     return rows
 
 
-def summarise(cfg: Config, rows: list[dict]) -> dict:
-    """``{change: {family: {N: {condition: {settled_fraction, settling_step_median, n_runs}}}}}``; the
-    families that do not change with N appear under N = 0 only."""
-    out: dict = {}
+def record_adaptation(cfg: Config, rows: list[dict], path: Path) -> None:
+    """The recorded change's first TD3_1 seed from the origin on the true plant, one tab per N: un-adapted
+    (N = 0) and after the largest fine-tuning budget (N > 0), each with Kanayama and MPPI beside it."""
+    from gptd3.recording import Recording, tracking_layout
+
+    label = recorded_change(cfg)
+    seed0 = f"td3_1_s{cfg.stage1.seeds[0]}"
+    m_max = f"td3_1_m{max(cfg.adapt.finetune_steps)}"
+    shown = []
     for r in rows:
-        out.setdefault(r["change"], {}).setdefault(r["family"], {}).setdefault(str(r["n"]), {}).setdefault(
-            r["condition"], []
-        ).append(r["settling_step"])
+        if r["change"] != label or r["condition"] != "origin" or r["episode"] != 0 or r["trace"] is None:
+            continue
+        if r["family"].startswith("td3_1") and (r["controller"] != seed0 or r["family"] not in ("td3_1", m_max)):
+            continue
+        shown.append({**r, "backend": f"N = {r['n']}"})
+    # the N-independent controllers (un-adapted TD3_1, Kanayama) beside every N
+    fixed = [r for r in shown if r["n"] == 0 and r["family"] != "mppi"]
+    for n in cfg.adapt.new_samples[1:]:
+        shown += [{**r, "backend": f"N = {n}"} for r in fixed]
+    with Recording(path, "adapt") as rec:
+        tracking_layout(rec, shown, cfg)
+
+
+def summarise(cfg: Config, rows: list[dict]) -> dict:
+    """``{change: {family: {N: {condition | "all": summary}}}}``: settled fraction (with a bootstrap
+    interval over the runs' seeds), median settling step and the number of runs; "all" pools the
+    conditions. The families that do not change with N appear under N = 0 only."""
+    groups: dict = {}
+    for r in rows:
+        per_n = groups.setdefault(r["change"], {}).setdefault(r["family"], {}).setdefault(str(r["n"]), {})
+        per_n.setdefault(r["condition"], []).append(r)
+        per_n.setdefault("all", []).append(r)
+
+    def summary(rs: list[dict]) -> dict:
+        steps = [r["settling_step"] for r in rs]
+        by_run: dict = {}
+        for r in rs:
+            by_run.setdefault(r["controller"], []).append(r["settling_step"] is not None)
+        per_run = [float(np.mean(v)) for v in by_run.values()]
+        return {
+            "settled_fraction": float(np.mean([s is not None for s in steps])),
+            "settled_fraction_ci95": bootstrap_ci(per_run, np.mean),
+            "settling_step_median": median_or_none(steps),
+            "n_runs": len(steps),
+        }
+
     return {
         c: {
-            f: {
-                n: {
-                    cond: {
-                        "settled_fraction": float(np.mean([s is not None for s in steps])),
-                        "settling_step_median": median_or_none(steps),
-                        "n_runs": len(steps),
-                    }
-                    for cond, steps in per_cond.items()
-                }
-                for n, per_cond in per_n.items()
-            }
+            f: {n: {k: summary(rs) for k, rs in per_k.items()} for n, per_k in per_n.items()}
             for f, per_n in per_f.items()
         }
-        for c, per_f in out.items()
+        for c, per_f in groups.items()
     }
 
 
-def run(cfg: Config, paths: Paths) -> dict:
-    """The whole adaptation grid; writes ``reports/metrics/adapt.json`` and returns its metrics."""
+def run(cfg: Config, paths: Paths) -> StageResult:
+    """The whole adaptation grid; writes ``reports/metrics/adapt.json`` and the data-efficiency figure."""
     t0 = time.perf_counter()
     ad = cfg.adapt
     paths.require(paths.gp_models, "fit_gp", "GP models")
@@ -166,6 +206,7 @@ def run(cfg: Config, paths: Paths) -> dict:
     tuned = pmap(finetune_task, tasks, ad.workers, desc="fine-tune TD3_1")
     ev = [(cfg, root, lb, ch, n) for lb, ch in ad.changes.items() for n in ad.new_samples]
     rows = [r for chunk in pmap(evaluate_task, ev, ad.workers, desc="evaluate on the changed robots") for r in chunk]
+    record_adaptation(cfg, rows, paths.recordings / "adapt.rrd")
     stage1 = read_json(paths.metric("stage1"))
     metrics = {
         "profile": cfg.profile,
@@ -180,5 +221,7 @@ def run(cfg: Config, paths: Paths) -> dict:
         "unchanged_td3_1": {s: stage1["td3_1"][s]["plant"]["settling_step_median"] for s in tracking.STARTS},
         "wall_seconds": round(time.perf_counter() - t0, 1),
     }
+    figures = {"adapt_data_efficiency": plot_data_efficiency(metrics)}
+    save_figures(figures, paths)
     write_json(paths.metric("adapt"), metrics)
-    return metrics
+    return StageResult(metrics, {}, figures, metrics["wall_seconds"])

@@ -1,23 +1,21 @@
-"""Stage 06 ``report``: the claims table, ``reports/REPORT.md``, the README's results section and the
-stage wall times, rendered from the metrics of stages 01-05 (seconds, no training or evaluation)."""
+"""Stage 07 ``report``: the claims table, ``reports/REPORT.md``, the README's results section and the
+stage wall times, rendered from the metrics of stages 01-06 (seconds, no training or evaluation)."""
 
 from __future__ import annotations
 
 import pandas as pd
 
-from gptd3.claims import Run, judge_both
+from gptd3.claims import STAGE_METRICS, Run, judge_both
 from gptd3.config import Config
 from gptd3.io import atomic_path, write_json
 from gptd3.paths import Paths
 from gptd3.report import render_report, render_results, stage_timings
 from gptd3.stages.common import StageResult
 
-METRICS = ("data", "gp", "stage1", "stage2", "evaluate")
-
 
 def load_run(cfg: Config, paths: Paths) -> Run:
-    """The metrics of stages 01-05 in ``paths`` with the configuration they were run with."""
-    return Run(**{name: paths.read_metric(name) for name in METRICS}, cfg=cfg)
+    """The metrics of stages 01-06 in ``paths`` with the configuration they were run with."""
+    return Run(**{name: paths.read_metric(name) for name in STAGE_METRICS}, cfg=cfg)
 
 
 def run(cfg: Config, paths: Paths) -> StageResult:

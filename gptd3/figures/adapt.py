@@ -1,0 +1,58 @@
+"""Figure of stage 06: how much new data a changed robot needs (data efficiency of the adaptation)."""
+
+from __future__ import annotations
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from gptd3 import palette
+from gptd3.figures.common import new_figure
+
+
+def plot_data_efficiency(metrics: dict) -> Figure:
+    """Per changed robot (rows): settled fraction (with its interval over seeds) and median settling step
+    against the number N of new samples, one line per controller and fine-tuning budget M (pooled over
+    both test starts and the extra paths), and the refitted GP's held-out error against N.
+
+    Controllers that do not change with N (the un-adapted TD3_1, Kanayama) are drawn flat at their value.
+    """
+    ns = [int(n) for n in metrics["new_samples"]]
+    changes = list(metrics["controllers"])
+    fig = new_figure(figsize=(13, 3.2 * len(changes)), layout="constrained")
+    axes = fig.subplots(len(changes), 3, squeeze=False)
+    for i, label in enumerate(changes):
+        per_f = metrics["controllers"][label]
+        for fam, per_n in per_f.items():
+            xs = [n for n in ns if str(n) in per_n]
+            flat = xs == [0]
+            xs = ns if flat else xs
+            pick = [per_n["0" if flat else str(n)]["all"] for n in xs]
+            color = palette.color_of(fam.split("_m")[0]) if fam.startswith("td3_1_m") else palette.color_of(fam)
+            style = "--" if flat else "-"
+            alpha = 0.55 if fam == "td3_1_m2000" else 1.0
+            frac = [p["settled_fraction"] for p in pick]
+            ax = axes[i, 0]
+            ax.plot(xs, frac, style, marker="o", color=color, alpha=alpha, label=fam)
+            lo = [p["settled_fraction_ci95"][0] for p in pick]
+            hi = [p["settled_fraction_ci95"][1] for p in pick]
+            ax.fill_between(xs, lo, hi, color=color, alpha=0.12)
+            med = [np.nan if p["settling_step_median"] is None else p["settling_step_median"] for p in pick]
+            axes[i, 1].plot(xs, med, style, marker="o", color=color, alpha=alpha, label=fam)
+        axes[i, 0].set_ylim(-0.05, 1.05)
+        axes[i, 0].set_ylabel(f"{label}\nsettled fraction")
+        axes[i, 1].set_ylabel("median settling step")
+        gp = metrics["gp"][label]
+        score = [gp["old"]["score"]] + [
+            gp["budgets"][str(n)]["errors"][gp["budgets"][str(n)]["chosen"]]["score"] for n in ns if n
+        ]
+        axes[i, 2].plot(ns, score, "k-o")
+        axes[i, 2].set_ylabel("GP held-out error (sum of RMSE / output spread)")
+        for ax in axes[i]:
+            ax.set_xlabel("new samples N")
+            ax.grid(alpha=0.3)
+    axes[0, 0].legend(fontsize=8, loc="lower right")
+    fig.suptitle(
+        f"Adapting to a changed {metrics['robot']}: {len(metrics['seeds'])} TD3_1 seeds, true plant, "
+        f"dwell settling ({metrics['profile']} profile)"
+    )
+    return fig
