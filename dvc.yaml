@@ -285,8 +285,7 @@ stages:
       - reports/notebooks/05_evaluate.ipynb
       - reports/figures/evaluate_generalisation.png:
           cache: false
-      - reports/figures/evaluate_robustness.png
-  - reports/figures/adapt_data_efficiency.png:
+      - reports/figures/evaluate_robustness.png:
           cache: false
       - reports/figures/evaluate_gp_value.png:
           cache: false
@@ -332,6 +331,7 @@ stages:
       - gptd3/physics.py
       - gptd3/plant.py
       - gptd3/progress.py
+      - gptd3/recording.py
       - gptd3/registry.py
       - gptd3/rewards.py
       - gptd3/rl/__init__.py
@@ -433,3 +433,4 @@ plots:
   - reports/figures/stage2_fig8.png
   - reports/figures/evaluate_generalisation.png
   - reports/figures/evaluate_robustness.png
+  - reports/figures/adapt_data_efficiency.png

@@ -281,21 +281,24 @@ def adaptation(run: Run) -> str:
     """Which budget of new data and fine-tuning brings TD3_1 back on each changed robot (if any)."""
     from gptd3.adapt import recovery
 
+    def both(frac: dict) -> str:
+        return f"{pct(frac['origin'])} / {pct(frac['untrained'])}"
+
     parts = []
     for label in run.adapt["controllers"]:
         r = recovery(run.adapt, label)
-        before = _both(r["unadapted"])
+        before = both(r["unadapted"])
         if r["first"] is not None:
             f = r["first"]
             parts.append(
                 f"`{label}`: N = {f['n']} samples and M = {f['m']} steps bring TD3_1 to "
-                f"{_both(f['settled'])} settled (un-adapted {before})"
+                f"{both(f['settled'])} settled (un-adapted {before})"
             )
         elif r["best"] is not None:
             b = r["best"]
             parts.append(
                 f"`{label}`: not recovered within N <= 100, M <= 5000; the best, N = {b['n']}, M = {b['m']}, "
-                f"settles {_both(b['settled'])} (un-adapted {before})"
+                f"settles {both(b['settled'])} (un-adapted {before})"
             )
     if not parts:
         return ""

@@ -29,15 +29,17 @@ def plot_data_efficiency(metrics: dict) -> Figure:
             pick = [per_n["0" if flat else str(n)]["all"] for n in xs]
             color = palette.color_of(fam.split("_m")[0]) if fam.startswith("td3_1_m") else palette.color_of(fam)
             style = "--" if flat else "-"
-            alpha = 0.55 if fam == "td3_1_m2000" else 1.0
+            adapted = fam.startswith("td3_1_m")
+            marker = "s" if adapted else "o"
+            alpha = 1.0 if not adapted else 0.5 + 0.5 * (fam == f"td3_1_m{max(metrics['finetune_steps'])}")
             frac = [p["settled_fraction"] for p in pick]
             ax = axes[i, 0]
-            ax.plot(xs, frac, style, marker="o", color=color, alpha=alpha, label=fam)
+            ax.plot(xs, frac, style, marker=marker, color=color, alpha=alpha, label=fam)
             lo = [p["settled_fraction_ci95"][0] for p in pick]
             hi = [p["settled_fraction_ci95"][1] for p in pick]
             ax.fill_between(xs, lo, hi, color=color, alpha=0.12)
             med = [np.nan if p["settling_step_median"] is None else p["settling_step_median"] for p in pick]
-            axes[i, 1].plot(xs, med, style, marker="o", color=color, alpha=alpha, label=fam)
+            axes[i, 1].plot(xs, med, style, marker=marker, color=color, alpha=alpha, label=fam)
         axes[i, 0].set_ylim(-0.05, 1.05)
         axes[i, 0].set_ylabel(f"{label}\nsettled fraction")
         axes[i, 1].set_ylabel("median settling step")
@@ -46,7 +48,7 @@ def plot_data_efficiency(metrics: dict) -> Figure:
             gp["budgets"][str(n)]["errors"][gp["budgets"][str(n)]["chosen"]]["score"] for n in ns if n
         ]
         axes[i, 2].plot(ns, score, "k-o")
-        axes[i, 2].set_ylabel("GP held-out error (sum of RMSE / output spread)")
+        axes[i, 2].set_ylabel("GP held-out error\n(Σ RMSE / output spread)")
         for ax in axes[i]:
             ax.set_xlabel("new samples N")
             ax.grid(alpha=0.3)

@@ -152,7 +152,8 @@ def record_adaptation(cfg: Config, rows: list[dict], path: Path) -> None:
             continue
         if r["family"].startswith("td3_1") and (r["controller"] != seed0 or r["family"] not in ("td3_1", m_max)):
             continue
-        shown.append({**r, "backend": f"N = {r['n']}"})
+        name = r["controller"] if r["family"] == "td3_1" else f"{r['controller']} {r['family'].split('_')[-1]}"
+        shown.append({**r, "controller": name, "backend": f"N = {r['n']}"})  # e.g. "td3_1_s0 m5000"
     # the N-independent controllers (un-adapted TD3_1, Kanayama) beside every N
     fixed = [r for r in shown if r["n"] == 0 and r["family"] != "mppi"]
     for n in cfg.adapt.new_samples[1:]:
