@@ -181,10 +181,10 @@ evaluate:                    # stage 05
       swapped_builds: {mismatch: true}
     mismatch: {follower_1: follower_4, follower_2: follower_3, follower_3: follower_2, follower_4: follower_1}
     hardest: {motor_strength: [0.7, 0.7], tyre_radius: [0.95, 0.95], payload_frac: 0.5, floor_friction: 0.5, speed_noise_frac: 0.1, mismatch: true}
-  ablations:
+  ablations:                 # trained by stages 03 (nominal, literal) and 04 (no_action), 2 seeds each
     nominal_seeds: [0, 1]
     literal_seeds: [0, 1]
-    no_action_seeds: [0, 1, 2]
+    no_action_seeds: [0, 1]  # stage 04 then trains 14 jobs, 7 rounds on 2 cores (15 left one core idle a round)
 
 adapt:                       # stage 06: a changed robot, new data, refit, fine-tune (on stage1.eval_robot)
   workers: 2
@@ -195,6 +195,9 @@ adapt:                       # stage 06: a changed robot, new data, refit, fine-
     combined: {motor_strength: [0.7, 1.0], tyre_radius: [0.95, 0.95], payload_frac: 0.5}
   new_samples: [0, 25, 50, 100, 200]
   finetune_steps: [0, 2000, 5000]
+  finetune_at:               # where every TD3_1 seed is fine-tuned (change: [N, ...]); the rest of the grid
+    motor_one_0.7: [25, 100, 200]   # is refit + MPPI only. Each cell costs about 70 s on 2 cores.
+  eval_episodes: 1           # noise runs per controller, start and path on the true plant
   refit_iterations: 60
   keep_old: 100
   test_grid_n: 12
@@ -235,5 +238,6 @@ profiles:
     adapt:
       new_samples: [0, 25]
       finetune_steps: [0, 200]
+      finetune_at: {motor_one_0.7: [25]}
       refit_iterations: 20
       test_grid_n: 4

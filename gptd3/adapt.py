@@ -12,8 +12,8 @@ The loop of model-based learning (collect, refit, replan or retrain; PILCO, PETS
 3. :func:`finetune`: TD3_1 from its trained weights for M learning steps in the refitted GP (the
    default TD3_1's training dynamics, on the changed robot only).
 
-The stage that runs the grid of changes, budgets and seeds and evaluates on the true plant is not wired
-into the pipeline yet (see the branch's notes).
+:mod:`gptd3.stages.adapt` (pipeline stage 06) runs the grid of changes, budgets and seeds and evaluates
+on the true plant; :func:`recovery` reads its metrics for the claim and the finding.
 """
 
 from __future__ import annotations

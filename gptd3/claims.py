@@ -667,7 +667,7 @@ CLAIMS: list[Claim] = [
         criterion="with N <= 100 new samples and M <= 5000 steps: >= 95 % settled from both starts, medians "
         "within 1.2x of the unchanged robot's",
         held=lambda v, t: bool(v["met"]),
-        seeds=lambda r: f"{len(r.adapt['seeds'])} seeds × {r.cfg.stage1.eval_plant_episodes} noise runs",
+        seeds=lambda r: f"{len(r.adapt['seeds'])} seeds × {r.adapt['eval_episodes']} noise run(s)",
         why_not=lambda v, r, t: (
             f"The best budget within N <= 100, M <= 5000 (N = {v['n']}, M = {v['m']}) settles in "
             f"{pct(v['origin'])} / {pct(v['untrained'])} of runs, medians {_ratio(v['rel_origin'])} / "

@@ -702,6 +702,12 @@ class AdaptConfig(Section):
     """Budgets N of new samples (0 = no new data: the old GP and the un-adapted TD3_1)."""
     finetune_steps: tuple[Int(ge=0), ...] = Field(min_length=1)
     """Budgets M of TD3_1 fine-tuning steps in the refitted GP (0 = the refitted GP alone, for MPPI)."""
+    finetune_at: dict[Name, tuple[Int(gt=0), ...]]
+    """The changes and sample budgets N at which every TD3_1 seed is fine-tuned (change -> N budgets). The
+    refit, MPPI, Kanayama and the un-adapted TD3_1 cover every change and N; fine-tuning, 6 seeds x 5000
+    steps, is the one costly part, so the default profile fine-tunes where the question is asked."""
+    eval_episodes: Int(gt=0)
+    """Noise realisations per controller run, start and path on the true plant."""
     refit_iterations: Int(gt=0)
     """Adam iterations of a warm-started refit (from the old hyperparameters)."""
     keep_old: Int(ge=0)
@@ -719,6 +725,11 @@ class AdaptConfig(Section):
             v = list(getattr(self, key))
             if 0 not in v or v != sorted(set(v)):
                 raise _cross(key, "increasing distinct budgets starting at 0", v)
+        for label, ns in self.finetune_at.items():
+            if label not in self.changes:
+                raise _cross(f"finetune_at.{label}", f"one of adapt.changes ({', '.join(self.changes)})", label)
+            if any(n not in self.new_samples for n in ns) or list(ns) != sorted(set(ns)):
+                raise _cross(f"finetune_at.{label}", "increasing budgets > 0 of adapt.new_samples", list(ns))
         return self
 
 

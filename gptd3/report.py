@@ -494,9 +494,12 @@ def adapt_section(run: Run) -> str:
             f"On {a['robot']}, true plant, dwell settling, {len(a['seeds'])} TD3_1 seeds "
             f"({a['profile']} profile). Changes: "
             + "; ".join(f"`{k}` = {change_text(v)}" for k, v in a["changes"].items())
-            + f". New samples N in {a['new_samples']} (the stage-01 protocol on the changed robot); fine-tuning "
-            f"budgets M in {a['finetune_steps']} learning steps. The refit is the better on a held-out grid of "
-            "the changed robot of: the new samples alone (`new_only`), or beside the most recent "
+            + f". New samples N in {a['new_samples']} (the stage-01 protocol on the changed robot). Every "
+            f"TD3_1 seed is fine-tuned for M in {a['finetune_steps']} learning steps at "
+            + "; ".join(f"N in {ns} for `{k}`" for k, ns in a["finetune_at"].items())
+            + "; elsewhere the grid has the refit, MPPI on it, Kanayama and the un-adapted TD3_1. "
+            f"{a['eval_episodes']} noise run(s) per seed, start and path. The refit is the better on a held-out "
+            "grid of the changed robot of: the new samples alone (`new_only`), or beside the most recent "
             f"{run.cfg.adapt.keep_old} old ones (`windowed`).",
             "",
             "![data efficiency](figures/adapt_data_efficiency.png)",

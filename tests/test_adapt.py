@@ -17,7 +17,15 @@ from gptd3.rl.policies import DualPathTD3Policy, NumpyActor
 
 @pytest.fixture(scope="module")
 def acfg(cfg):
-    return with_overrides(cfg, {"adapt.new_samples": [0, 40, 80], "adapt.test_grid_n": 6, "adapt.refit_iterations": 40})
+    return with_overrides(
+        cfg,
+        {
+            "adapt.new_samples": [0, 40, 80],
+            "adapt.finetune_at": {"motor_one_0.7": [40]},
+            "adapt.test_grid_n": 6,
+            "adapt.refit_iterations": 40,
+        },
+    )
 
 
 @pytest.fixture(scope="module")

@@ -193,3 +193,11 @@ def test_training_settings_leave_out_eval_only_fields(cfg):
     assert training_settings(with_overrides(cfg, {"stage1.workers": 1}), ("stage1",)) == training_settings(
         cfg, ("stage1",)
     )
+
+
+def test_adapt_finetune_grid_is_checked(raw):
+    """``adapt.finetune_at`` names changes of ``adapt.changes`` and budgets of ``adapt.new_samples``."""
+    msg = _err(raw, lambda d: d["adapt"]["finetune_at"].update(flat_tyre=[25]))
+    assert "adapt.finetune_at.flat_tyre: expected one of adapt.changes (motor_one_0.7," in msg
+    msg = _err(raw, lambda d: d["adapt"]["finetune_at"].update({"tyre_-5%": [30]}))
+    assert "adapt.finetune_at.tyre_-5%: expected increasing budgets > 0 of adapt.new_samples, got [30]" in msg

@@ -197,20 +197,24 @@ def test_stage06_adapt_outputs(smoke_run, smoke_cfg):
     ad = smoke_cfg.adapt
     assert set(a["controllers"]) == set(ad.changes) == set(a["gp"])
     for label, per_f in a["controllers"].items():
-        # N-independent controllers once, at N = 0; the adapted TD3_1 of every M > 0 at every N > 0
+        # N-independent controllers once, at N = 0; MPPI at every N; the adapted TD3_1 of every M > 0
+        # exactly where adapt.finetune_at asks
         assert set(per_f["td3_1"]) == set(per_f["kanayama"]) == {"0"}
         assert set(per_f["mppi"]) == {str(n) for n in ad.new_samples}
-        for m in ad.finetune_steps[1:]:
-            assert set(per_f[f"td3_1_m{m}"]) == {str(n) for n in ad.new_samples if n}
-            runs = per_f[f"td3_1_m{m}"][str(ad.new_samples[1])]["all"]["n_runs"]
-            assert runs == len(smoke_cfg.stage1.seeds) * smoke_cfg.stage1.eval_plant_episodes * (2 + len(ad.paths))
+        tuned = ad.finetune_at.get(label, ())
+        assert {f for f in per_f if f.startswith("td3_1_m")} == (
+            {f"td3_1_m{m}" for m in ad.finetune_steps if m} if tuned else set()
+        )
+        for m in ad.finetune_steps[1:] if tuned else ():
+            assert set(per_f[f"td3_1_m{m}"]) == {str(n) for n in tuned}
+            runs = per_f[f"td3_1_m{m}"][str(tuned[0])]["all"]["n_runs"]
+            assert runs == len(smoke_cfg.stage1.seeds) * ad.eval_episodes * (2 + len(ad.paths))
         for n, b in a["gp"][label]["budgets"].items():
             assert b["chosen"] in REFITS and set(b["errors"]) == set(REFITS)
             assert (smoke_run / "models" / "adapt" / label / f"gp_n{n}.pt").is_file()
         r = recovery(a, label)
-        assert len(r["grid"]) == sum(1 for n in ad.new_samples if 0 < n <= 100) * sum(
-            1 for m in ad.finetune_steps if 0 < m <= 5000
-        )
+        assert len(r["grid"]) == sum(1 for n in tuned if n <= 100) * sum(1 for m in ad.finetune_steps if 0 < m <= 5000)
+    assert set(ad.finetune_at) < set(ad.changes), "the smoke profile should also cover a change left un-tuned"
     assert (smoke_run / "reports" / "figures" / "adapt_data_efficiency.png").is_file()
 
 

@@ -116,6 +116,7 @@ def evaluate(
     path: str | None = None,
     change: PlantChange | None = None,
     keep_traces: bool = True,
+    noise_runs: int | None = None,
 ) -> list[dict]:
     """Every controller from every start on every backend, on ``stage1.eval_robot``.
 
@@ -127,6 +128,7 @@ def evaluate(
         path: Leader path (default ``scenario.path``).
         change: A change of the true plant (robustness conditions).
         keep_traces: Keep each episode's trace arrays in its row.
+        noise_runs: Noise realisations per start on the noisy backends (default ``stage1.eval_plant_episodes``).
 
     Returns:
         One row per episode: family, controller, start, backend, episode, metrics, trace.
@@ -134,11 +136,11 @@ def evaluate(
     robot = cfg.stage1.eval_robot
     rows = []
     for backend in evaluated_backends(cfg) if backends is None else backends:
-        n_eps = cfg.stage1.eval_plant_episodes if backend in NOISY else 1
+        n_eps = (noise_runs or cfg.stage1.eval_plant_episodes) if backend in NOISY else 1
         shared = make_dynamics(backend, cfg, [robot], predictor, change)
         poses = [cfg.scenario.starts[s] if isinstance(s, str) else s for s in starts]
         runs = [(f, n, c) for f, by_name in controllers.items() for n, c in by_name.items()]
-        if backend in DETERMINISTIC and change is None:
+        if backend in DETERMINISTIC:  # no noise, no state: one batched environment (they ignore ``change``)
             env = BatchTrackingEnv(cfg, shared, robot, poses, path=path)
             episodes = {(f, n): rollout_vectorised(env, c) for f, n, c in runs}
         else:

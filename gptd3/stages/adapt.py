@@ -5,11 +5,13 @@ For each changed robot of ``adapt.changes`` (on ``stage1.eval_robot``) and each 
 
 1. collect the samples on the changed robot, refit its GP warm and keep the better of the two refits on
    a held-out grid of the changed robot (:mod:`gptd3.adapt`); N = 0 keeps the old GP;
-2. fine-tune every TD3_1 seed from its trained weights in the refitted GP, for each budget M of
-   ``adapt.finetune_steps`` (one run per seed, saved at every budget on the way);
+2. where ``adapt.finetune_at`` asks for it, fine-tune every TD3_1 seed from its trained weights in the
+   refitted GP, for each budget M of ``adapt.finetune_steps`` (one run per seed, saved at every budget on
+   the way);
 3. evaluate on the changed robot, on the true plant, from both test starts and along each of
    ``adapt.paths`` from the origin, with dwell settling: the un-adapted TD3_1, the adapted TD3_1 of every
-   M, Kanayama (no model) and GP-MPPI on the refitted GP (it adapts the moment the GP does).
+   M (where fine-tuned), Kanayama (no model) and GP-MPPI on the refitted GP (it adapts the moment the GP
+   does).
 
 Writes ``models/adapt/<change>/`` (the refitted GPs and fine-tuned models) and returns the metrics of
 ``reports/metrics/adapt.json``.
@@ -97,6 +99,11 @@ def finetune_task(cfg: Config, root: str, label: str, n: int, seed: int) -> dict
     return {"label": label, "n": n, "seed": seed, "seconds": seconds}
 
 
+def finetuned(cfg: Config, label: str, n: int) -> bool:
+    """Whether TD3_1 is fine-tuned for change ``label`` after N new samples (``adapt.finetune_at``)."""
+    return n in cfg.adapt.finetune_at.get(label, ())
+
+
 def _conditions(cfg: Config) -> list[tuple[str, str | tuple, str | None]]:
     """(name, start, path): both test starts on ``scenario.path``, and each ``adapt.paths`` from the origin."""
     return [(s, s, None) for s in tracking.STARTS] + [(p, "origin", p) for p in cfg.adapt.paths]
@@ -121,7 +128,7 @@ def evaluate_task(cfg: Config, root: str, label: str, change: PlantChange, n: in
     if n == 0:  # the controllers that do not change with N: once per change
         ctrls["td3_1"] = {j.name: PolicyController(load_model(j.model_path), j.name) for j in tracking_jobs(cfg, paths)}
         ctrls["kanayama"] = {"kanayama": Kanayama.from_config(cfg)}
-    else:
+    elif finetuned(cfg, label, n):
         for m in cfg.adapt.finetune_steps:
             if m:
                 ctrls[f"td3_1_m{m}"] = {
@@ -132,7 +139,15 @@ def evaluate_task(cfg: Config, root: str, label: str, change: PlantChange, n: in
     for name, start, path in _conditions(cfg):
         keep = label == recorded_change(cfg) and name == "origin"
         for r in tracking.evaluate(
-            cfg, ctrls, predictor, starts=[start], backends=("plant",), path=path, change=change, keep_traces=keep
+            cfg,
+            ctrls,
+            predictor,
+            starts=[start],
+            backends=("plant",),
+            path=path,
+            change=change,
+            keep_traces=keep,
+            noise_runs=cfg.adapt.eval_episodes,
         ):
             rows.append({**r, "change": label, "n": n, "condition": name})
     return rows
@@ -152,7 +167,8 @@ def record_adaptation(cfg: Config, rows: list[dict], path: Path) -> None:
             continue
         if r["family"].startswith("td3_1") and (r["controller"] != seed0 or r["family"] not in ("td3_1", m_max)):
             continue
-        name = r["controller"] if r["family"] == "td3_1" else f"{r['controller']} {r['family'].split('_')[-1]}"
+        adapted = r["family"].startswith("td3_1_m")
+        name = f"{r['controller']} {r['family'].split('_')[-1]}" if adapted else r["controller"]
         shown.append({**r, "controller": name, "backend": f"N = {r['n']}"})  # e.g. "td3_1_s0 m5000"
     # the N-independent controllers (un-adapted TD3_1, Kanayama) beside every N
     fixed = [r for r in shown if r["n"] == 0 and r["family"] != "mppi"]
@@ -203,7 +219,7 @@ def run(cfg: Config, paths: Paths) -> StageResult:
         adapt_dir(paths, label).mkdir(parents=True, exist_ok=True)
     root = str(paths.root)
     gps = pmap(prepare, [(cfg, root, lb, ch) for lb, ch in ad.changes.items()], ad.workers, desc="refit GPs")
-    tasks = [(cfg, root, lb, n, s) for lb in ad.changes for n in ad.new_samples if n for s in cfg.stage1.seeds]
+    tasks = [(cfg, root, lb, n, s) for lb, ns in ad.finetune_at.items() for n in ns for s in cfg.stage1.seeds]
     tuned = pmap(finetune_task, tasks, ad.workers, desc="fine-tune TD3_1")
     ev = [(cfg, root, lb, ch, n) for lb, ch in ad.changes.items() for n in ad.new_samples]
     rows = [r for chunk in pmap(evaluate_task, ev, ad.workers, desc="evaluate on the changed robots") for r in chunk]
@@ -216,6 +232,8 @@ def run(cfg: Config, paths: Paths) -> StageResult:
         "changes": {lb: ch.model_dump(mode="json") for lb, ch in ad.changes.items()},
         "new_samples": list(ad.new_samples),
         "finetune_steps": list(ad.finetune_steps),
+        "finetune_at": {lb: list(ns) for lb, ns in ad.finetune_at.items()},
+        "eval_episodes": ad.eval_episodes,
         "gp": dict(zip(ad.changes, gps, strict=True)),
         "finetune_seconds": tuned,
         "controllers": summarise(cfg, rows),
