@@ -155,3 +155,15 @@ def recovery(metrics: dict, label: str, max_n: int = 100, max_m: int = 5000, rat
         "best": best,
         "unadapted": {s: base[s]["settled_fraction"] for s in STARTS},
     }
+
+
+def planner_recovery(metrics: dict, label: str, family: str = "mppi") -> dict:
+    """The settled fractions from each test start of ``family`` (MPPI on the refitted GP) on changed robot
+    ``label`` for every N, and ``first``: the fewest new samples N > 0 from which on it settles in at least
+    95 % of runs from both starts (at that N and every larger one), or None."""
+    per_n = metrics["controllers"][label][family]
+    frac = {int(n): {s: conds[s]["settled_fraction"] for s in STARTS} for n, conds in per_n.items()}
+    ok = {n: all(v >= 0.95 for v in f.values()) for n, f in frac.items()}
+    ns = sorted(n for n in ok if n > 0)
+    first = next((n for i, n in enumerate(ns) if all(ok[k] for k in ns[i:])), None)
+    return {"settled": frac, "first": first}

@@ -278,34 +278,56 @@ def learned_vs_kanayama(run: Run) -> str:
 
 
 def adaptation(run: Run) -> str:
-    """Which budget of new data and fine-tuning brings TD3_1 back on each changed robot (if any)."""
-    from gptd3.adapt import recovery
+    """Which budget of new data and fine-tuning brings TD3_1 back on each changed robot (if any), how soon
+    MPPI on the refitted GP is back, and from those two which part limits TD3_1: the model or the policy."""
+    from gptd3.adapt import STARTS, planner_recovery, recovery
 
     def both(frac: dict) -> str:
         return f"{pct(frac['origin'])} / {pct(frac['untrained'])}"
 
-    parts = []
-    for label in run.adapt["controllers"]:
-        r = recovery(run.adapt, label)
-        before = both(r["unadapted"])
+    a = run.adapt
+    parts, limits = [], []
+    for label, per_f in a["controllers"].items():
+        r = recovery(a, label)
+        p = planner_recovery(a, label)
+        kan = {s: per_f["kanayama"]["0"][s]["settled_fraction"] for s in STARTS}
+        planner = (
+            f"MPPI on the refitted GP from N = {p['first']} on (on the old GP {both(p['settled'][0])})"
+            if p["first"] is not None
+            else f"MPPI on the refitted GP at most {both(max(p['settled'].values(), key=lambda f: min(f.values())))}"
+        )
+        text = f"`{label}`: Kanayama {both(kan)}, un-adapted TD3_1 {both(r['unadapted'])}, {planner}"
         if r["first"] is not None:
             f = r["first"]
-            parts.append(
-                f"`{label}`: N = {f['n']} samples and M = {f['m']} steps bring TD3_1 to "
-                f"{both(f['settled'])} settled (un-adapted {before})"
-            )
+            text += f"; N = {f['n']} samples and M = {f['m']} steps bring TD3_1 to {both(f['settled'])}"
         elif r["best"] is not None:
             b = r["best"]
-            parts.append(
-                f"`{label}`: not recovered within N <= 100, M <= 5000; the best, N = {b['n']}, M = {b['m']}, "
-                f"settles {both(b['settled'])} (un-adapted {before})"
+            text += (
+                f"; TD3_1 not recovered within N <= 100, M <= 5000 (best: N = {b['n']}, M = {b['m']}, "
+                f"{both(b['settled'])})"
             )
+            if p["first"] is not None and p["first"] <= b["n"]:
+                limits.append(label)
+        parts.append(text)
     if not parts:
         return ""
-    return (
-        "- **When a robot changes** (95 % settled from both starts, median within 1.2x of the unchanged "
-        "robot): " + "; ".join(parts) + "."
+    out = (
+        "- **When a robot changes** (settled from (0, 0) / (2.2, 0.1) on the true plant; recovered = 95 % from "
+        "both starts, median within 1.2x of the unchanged robot's): " + "; ".join(parts) + "."
     )
+    if limits:
+        unchanged = {s: run.stage1["td3_1"][s]["plant"]["settled_fraction"] for s in STARTS}
+        out += (
+            f" On {', '.join(f'`{lb}`' for lb in limits)} the refitted GP is good enough to plan on, so what limits "
+            "TD3_1 is its policy, not the model"
+            + (
+                f": it settles in only {both(unchanged)} of runs on the unchanged robot"
+                if min(unchanged.values()) < 0.95
+                else ""
+            )
+            + "."
+        )
+    return out
 
 
 def findings(run: Run) -> str:

@@ -339,12 +339,14 @@ def _shaded(rows: list[dict], key: str) -> dict[str, str]:
     return out
 
 
-def tracking_layout(rec: Recording, rows: list[dict], cfg) -> None:
+def tracking_layout(rec: Recording, rows: list[dict], cfg, titles: dict[str, str] | None = None) -> None:
     """Stage-1 episodes: one tab per backend, a top-down view and an error plot per start.
 
     ``rows``: episode rows of :func:`gptd3.evaluation.tracking.evaluate` with traces; the first noise
-    realisation of each controller is recorded.
+    realisation of each controller is recorded. ``titles``: tab titles of ``backend`` keys that are not
+    backends (entity paths need plain names, tab titles may read ``N = 100``).
     """
+    titles = {**BACKEND_TITLES, **(titles or {})}
     rows = [r for r in rows if r["episode"] == 0]  # one noise realisation per controller is enough to look at
     k, floor = _scene(rec, rows[0]["trace"]["target"], *(r["trace"]["pose"] for r in rows))
     shade = _shaded(rows, "controller")
@@ -354,8 +356,8 @@ def tracking_layout(rec: Recording, rows: list[dict], cfg) -> None:
         tr, c = r["trace"], _rgba(shade[r["controller"]])
         rec.body(f"world/{run}/{r['controller']}", k, tr["pose"][k], c)
         rec.scalars(f"metrics/error/{run}/{r['controller']}", k, tr["e_d"][k], c, name=r["controller"])
-        views = tabs.setdefault(BACKEND_TITLES.get(r["backend"], r["backend"]), [])
-        title = f"{_start_title(r['start'], cfg)} · {BACKEND_TITLES.get(r['backend'], r['backend'])}"
+        views = tabs.setdefault(titles.get(r["backend"], r["backend"]), [])
+        title = f"{_start_title(r['start'], cfg)} · {titles.get(r['backend'], r['backend'])}"
         if all(v.name != title for v in views):
             views.append(top_down(title, ["world/leader/**", f"world/{run}/**"], floor))
             views.append(plot(f"position error (m) {title}", f"metrics/error/{run}", cfg.scenario.episode_steps))

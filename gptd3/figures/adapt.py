@@ -47,12 +47,15 @@ def plot_data_efficiency(metrics: dict) -> Figure:
         score = [gp["old"]["score"]] + [
             gp["budgets"][str(n)]["errors"][gp["budgets"][str(n)]["chosen"]]["score"] for n in ns if n
         ]
-        axes[i, 2].plot(ns, score, "k-o")
+        axes[i, 2].plot(ns, score, "k-o", label="refitted GP")
+        floor = metrics["gp_unchanged"]["score"]
+        axes[i, 2].axhline(floor, color="0.5", ls=":", label="old GP, unchanged robot")
         axes[i, 2].set_ylabel("GP held-out error\n(Σ RMSE / output spread)")
         for ax in axes[i]:
             ax.set_xlabel("new samples N")
             ax.grid(alpha=0.3)
     axes[0, 0].legend(fontsize=8, loc="lower right")
+    axes[0, 2].legend(fontsize=8)
     fig.suptitle(
         f"Adapting to a changed {metrics['robot']}: {len(metrics['seeds'])} TD3_1 seeds, true plant, "
         f"dwell settling ({metrics['profile']} profile)"

@@ -37,6 +37,7 @@ from gptd3.figures.adapt import plot_data_efficiency
 from gptd3.io import read_json, write_json
 from gptd3.mppi import GPMPPI
 from gptd3.paths import Paths
+from gptd3.plant import NO_CHANGE
 from gptd3.rl.jobs import DYNAMICS_BACKENDS, selected_dynamics, tracking_jobs
 from gptd3.rl.train import load_model
 from gptd3.stages.common import StageResult, save_figures
@@ -168,14 +169,14 @@ def record_adaptation(cfg: Config, rows: list[dict], path: Path) -> None:
         if r["family"].startswith("td3_1") and (r["controller"] != seed0 or r["family"] not in ("td3_1", m_max)):
             continue
         adapted = r["family"].startswith("td3_1_m")
-        name = f"{r['controller']} {r['family'].split('_')[-1]}" if adapted else r["controller"]
-        shown.append({**r, "controller": name, "backend": f"N = {r['n']}"})  # e.g. "td3_1_s0 m5000"
+        name = f"{r['controller']}_{r['family'].split('_')[-1]}" if adapted else r["controller"]
+        shown.append({**r, "controller": name, "backend": f"n{r['n']}"})  # e.g. "td3_1_s0_m5000" in tab "N = 100"
     # the N-independent controllers (un-adapted TD3_1, Kanayama) beside every N
     fixed = [r for r in shown if r["n"] == 0 and r["family"] != "mppi"]
     for n in cfg.adapt.new_samples[1:]:
-        shown += [{**r, "backend": f"N = {n}"} for r in fixed]
+        shown += [{**r, "backend": f"n{n}"} for r in fixed]
     with Recording(path, "adapt") as rec:
-        tracking_layout(rec, shown, cfg)
+        tracking_layout(rec, shown, cfg, titles={f"n{n}": f"N = {n}" for n in cfg.adapt.new_samples})
 
 
 def summarise(cfg: Config, rows: list[dict]) -> dict:
@@ -225,6 +226,7 @@ def run(cfg: Config, paths: Paths) -> StageResult:
     rows = [r for chunk in pmap(evaluate_task, ev, ad.workers, desc="evaluate on the changed robots") for r in chunk]
     record_adaptation(cfg, rows, paths.recordings / "adapt.rrd")
     stage1 = read_json(paths.metric("stage1"))
+    old = gp_mod.load_models(paths.gp_models)[cfg.stage1.eval_robot]
     metrics = {
         "profile": cfg.profile,
         "robot": cfg.stage1.eval_robot,
@@ -235,6 +237,8 @@ def run(cfg: Config, paths: Paths) -> StageResult:
         "finetune_at": {lb: list(ns) for lb, ns in ad.finetune_at.items()},
         "eval_episodes": ad.eval_episodes,
         "gp": dict(zip(ad.changes, gps, strict=True)),
+        # the floor a refit can reach: the stage-02 GP on the same held-out grid of the unchanged robot
+        "gp_unchanged": adapt.heldout_error(old, adapt.heldout(cfg, NO_CHANGE)),
         "finetune_seconds": tuned,
         "controllers": summarise(cfg, rows),
         "unchanged_td3_1": {s: stage1["td3_1"][s]["plant"]["settling_step_median"] for s in tracking.STARTS},
