@@ -315,6 +315,7 @@ stages:
       - gptd3/envs/formation.py
       - gptd3/envs/tracking.py
       - gptd3/evaluation/__init__.py
+      - gptd3/evaluation/adaptation.py
       - gptd3/evaluation/metrics.py
       - gptd3/evaluation/parallel.py
       - gptd3/evaluation/tracking.py

@@ -130,6 +130,19 @@ class Paths:
     def stage2_dir(self) -> Path:
         return self.root / "models" / "stage2"
 
+    # ------------------------------------------------------------------ stage 06
+    def adapt_dir(self, change: str) -> Path:
+        """Refitted GPs and fine-tuned TD3_1 models of one changed robot."""
+        return self.root / "models" / "adapt" / change
+
+    def adapt_gp(self, change: str, n: int) -> Path:
+        """The changed robot's GP after N new samples (N = 0: the stage-02 GPs)."""
+        return self.gp_models if n == 0 else self.adapt_dir(change) / f"gp_n{n}.pt"
+
+    def adapt_model(self, change: str, n: int, m: int, seed: int) -> Path:
+        """TD3_1 of ``seed`` fine-tuned M steps in the GP after N new samples."""
+        return self.adapt_dir(change) / f"td3_1_s{seed}_n{n}_m{m}.zip"
+
     @property
     def checkpoints(self) -> Path:
         """Resumable training checkpoints (git-ignored, not a DVC output, so a rerun can resume)."""
