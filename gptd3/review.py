@@ -19,7 +19,7 @@ import time
 import urllib.request
 from pathlib import Path
 
-STEPS = {"stage1": 600, "stage2": 960, "evaluate": 900}
+STEPS = {"stage1": 600, "stage2": 960, "evaluate": 900, "adapt": 900}
 """The physics step each recording's screenshot shows (mid-transient: the robots are still converging)."""
 VIEWPORT = {"width": 1600, "height": 1000}
 TIME_FIELD_XY = (437, 864)
