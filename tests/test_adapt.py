@@ -91,3 +91,42 @@ def test_budgets_must_start_at_zero_and_increase(cfg):
         with pytest.raises(ConfigError, match=r"adapt.new_samples: expected increasing distinct budgets starting at 0"):
             parse_config(raw)
     assert isinstance(cfg.adapt.changes["combined"], PlantChange)
+
+
+def _cond(origin: float, untrained: float, med_o: int | None, med_u: int | None) -> dict:
+    return {
+        "origin": {"settled_fraction": origin, "settling_step_median": med_o},
+        "untrained": {"settled_fraction": untrained, "settling_step_median": med_u},
+    }
+
+
+def test_recovery_picks_the_cheapest_budget_that_meets_the_criterion():
+    """Fewest samples first, then fewest steps; 95 % from both starts and medians within 1.2x; N > 100 and
+    M > 5000 are outside the question; MPPI counts as recovered from the N after which it always settles."""
+    metrics = {
+        "finetune_steps": [0, 2000, 5000],
+        "unchanged_td3_1": {"origin": 1000, "untrained": 500},
+        "controllers": {
+            "weak": {
+                "td3_1": {"0": _cond(0.5, 0.5, 1300, 700)},
+                "td3_1_m2000": {"25": _cond(0.9, 1.0, 1100, 550), "100": _cond(1.0, 1.0, 1150, 590)},
+                "td3_1_m5000": {"25": _cond(1.0, 1.0, 1250, 560), "200": _cond(1.0, 1.0, 1000, 500)},
+                "mppi": {
+                    "0": _cond(0.0, 0.0, None, None),
+                    "25": _cond(1.0, 1.0, 900, 400),
+                    "50": _cond(1.0, 0.5, 900, 400),
+                    "100": _cond(1.0, 1.0, 900, 400),
+                    "200": _cond(0.95, 1.0, 900, 400),
+                },
+            }
+        },
+    }
+    r = adapt.recovery(metrics, "weak")
+    assert {(g["n"], g["m"]) for g in r["grid"]} == {(25, 2000), (100, 2000), (25, 5000)}  # N = 200 is out
+    assert (r["first"]["n"], r["first"]["m"]) == (100, 2000)  # (25, 5000) settles but 1.25x slower
+    assert r["first"]["median_over_unchanged"]["origin"] == pytest.approx(1.15)
+    assert r["unadapted"] == {"origin": 0.5, "untrained": 0.5}
+    p = adapt.planner_recovery(metrics, "weak")
+    assert p["first"] == 100 and p["settled"][50] == {"origin": 1.0, "untrained": 0.5}
+    metrics["controllers"]["weak"]["mppi"]["200"] = _cond(0.9, 1.0, 900, 400)
+    assert adapt.planner_recovery(metrics, "weak")["first"] is None
