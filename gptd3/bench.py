@@ -43,8 +43,9 @@ BENCHMARKS = (
     "decision_us_mppi",
     "eval_episodes_per_s_alone",
     "eval_episodes_per_s_batched",
+    "adapt_seconds_n100_m5000",
 )
-"""Every number ``make bench`` reports (microseconds per call, or steps per second)."""
+"""Every number ``make bench`` reports (microseconds per call, steps or episodes per second, or seconds)."""
 
 
 def median_us(fn: Callable[[], object], number: int, repeat: int) -> float:
@@ -149,7 +150,30 @@ def bench_stage1(cfg: Config, paths: Paths, quick: bool = False) -> dict[str, fl
     t0 = time.perf_counter()
     model.learn(steps, reset_num_timesteps=False)
     out["train_steps_per_s"] = steps / (time.perf_counter() - t0)
+    out["adapt_seconds_n100_m5000"] = bench_adaptation(cfg, paths, models, model, quick)
     return out
+
+
+def bench_adaptation(cfg: Config, paths: Paths, models: dict, model, quick: bool = False) -> float:
+    """Wall seconds of one adaptation of stage 06 on one core: both warm refits of the evaluation robot's GP
+    on N = 100 new samples of the weak-motor robot, then M = 5000 fine-tuning steps of a TD3_1 (``model``;
+    the cost does not depend on its weights) in the refitted GP. Collecting the samples is not timed."""
+    from gptd3 import adapt
+    from gptd3.config import PlantChange
+    from gptd3.envs.dynamics import make_dynamics
+    from gptd3.envs.tracking import TrackingEnv
+
+    n, m = (20, 200) if quick else (100, 5000)
+    robot = cfg.stage1.eval_robot
+    weak = PlantChange(motor_strength=(0.7, 1.0))
+    new = data.robot_samples(cfg, robot, np.random.default_rng(0), n, weak)
+    old = data.robot_samples(cfg, robot, np.random.default_rng(1), cfg.adapt.keep_old)
+    t0 = time.perf_counter()
+    refits = adapt.refit_candidates(cfg, models[robot], old, new)
+    predictor = gp.FastGPPredictor({robot: refits["windowed"]})
+    env = TrackingEnv(cfg, make_dynamics("gp", cfg, [robot], predictor), [robot])
+    adapt.finetune(model, env, m, cfg, seed=0)
+    return time.perf_counter() - t0
 
 
 def _controllers(cfg: Config, predictor: gp.FastGPPredictor, model) -> dict:
@@ -231,6 +255,7 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
     print(f"{'benchmark':<{width}}  {'median':>12}")
     for k, v in results.items():
         unit = "episodes/s" if k.startswith("eval_episodes_per_s") else ("steps/s" if k.endswith("per_s") else "us")
+        unit = "s" if "_seconds_" in k else unit
         print(f"{k:<{width}}  {v:>12.1f} {unit}")
     payload = dict(results)
     payload["machine"] = {
