@@ -30,10 +30,19 @@ class Run:
     cfg: Config
 
     def get(self, path: str) -> Any:
-        """A value by dotted path, e.g. ``stage1.td3_1.origin.gp.settling_step_median``."""
-        node: Any = self
-        for part in path.split("."):
-            node = getattr(node, part) if node is self else node[part]
+        """A value by dotted path, e.g. ``stage1.td3_1.origin.gp.settling_step_median``. A key may hold dots
+        itself (``adapt.controllers.motor_one_0.7``): the shortest key that exists is taken at each level."""
+        first, *rest = path.split(".")
+        node: Any = getattr(self, first)
+        i = 0
+        while i < len(rest):
+            for j in range(i + 1, len(rest) + 1):
+                key = ".".join(rest[i:j])
+                if isinstance(node, dict) and key in node:
+                    node, i = node[key], j
+                    break
+            else:
+                raise KeyError(f"{path}: no key {rest[i]!r}")
         return node
 
     def has(self, path: str) -> bool:
@@ -61,6 +70,8 @@ class Claim:
         seeds: ``(run) -> str``: the seeds and runs behind the numbers.
         why_not: ``(values, run, thresholds) -> str``: what the numbers show when the claim does not hold.
         requires: A metric path that must exist for the claim to be reported (e.g. an ablation).
+        true_plant_only: Its numbers exist on the run's true plant only (nothing of it runs on the
+            kinematic plant), so the kinematic column says so instead of "same".
     """
 
     id: str
@@ -75,6 +86,7 @@ class Claim:
     why_not: Callable[[dict, Run, dict], str] = lambda v, r, t: ""
     thresholds: dict = field(default_factory=dict)
     requires: str | None = None
+    true_plant_only: bool = False
 
     def judge(self, run: Run) -> dict:
         """This claim's row of the claims table."""
@@ -134,9 +146,12 @@ def judge_both(run: Run) -> list[dict]:
     rows = judge_all(run)
     has_alt = ALT_PLANT in run.stage1["td3_1"]["origin"]
     alt = {c["id"]: c for c in judge_all(on_plant(run))} if has_alt else {}
+    only = {c.id for c in CLAIMS if c.true_plant_only}
     for r in rows:
         a = alt.get(r["id"])
         r[ALT_PLANT] = a and {"held": a["held"], "ours": a["ours"], "same": a["values"] == r["values"]}
+        if a and r["id"] in only:
+            r[ALT_PLANT] = {"held": None, "ours": f"not evaluated on the {ALT_PLANT} plant", "same": False}
     return rows
 
 
@@ -658,6 +673,7 @@ CLAIMS: list[Claim] = [
         metric=f"adapt.controllers.{ADAPT_CHANGE}",
         values=_adapt_values,
         requires=f"adapt.controllers.{ADAPT_CHANGE}",
+        true_plant_only=True,
         ours=lambda v, r: (
             f"{'first met' if v['met'] else 'best'} at N = {v['n']} samples, M = {v['m']} steps: settles in "
             f"{pct(v['origin'])} / {pct(v['untrained'])} of runs (un-adapted {pct(v['before_origin'])} / "

@@ -502,9 +502,10 @@ def adapt_section(run: Run) -> str:
             "grid of the changed robot of: the new samples alone (`new_only`), or beside the most recent "
             f"{run.cfg.adapt.keep_old} old ones (`windowed`).",
             "",
-            "For reference, the stage-02 GP on the same held-out grid of the unchanged robot has error "
+            "For reference, the stage-02 GP has error "
             f"{a['gp_unchanged']['score']:.3f} (RMSE {a['gp_unchanged']['rmse_v']:.3f} m/s, "
-            f"{a['gp_unchanged']['rmse_omega']:.2f} rad/s): the floor a refit can reach with this model.",
+            f"{a['gp_unchanged']['rmse_omega']:.2f} rad/s) on the same held-out grid driven on the unchanged "
+            "robot, the one it was fitted to.",
             "",
             "![data efficiency](figures/adapt_data_efficiency.png)",
             "",

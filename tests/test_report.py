@@ -55,6 +55,19 @@ def test_every_paper_claim_has_a_row(committed):
     assert len({c.id for c in CLAIMS}) == len(CLAIMS)
 
 
+def test_the_committed_run_judges_every_claim(committed):
+    """No claim drops out of the table for want of its metrics on the default run (its ``requires`` path
+    resolves, also where a key holds a dot, as ``adapt.controllers.motor_one_0.7`` does)."""
+    run = committed["run"]
+    assert [c["id"] for c in judge_all(run)] == [c.id for c in CLAIMS]
+    assert run.get("adapt.controllers.motor_one_0.7.mppi.0.origin.n_runs") > 0
+    with pytest.raises(KeyError, match="no key 'motor_two'"):
+        run.get("adapt.controllers.motor_two.mppi")
+    # the adaptation runs on the true plant only: the kinematic column must not read "same"
+    row = next(c for c in committed["claims"]["claims"] if c["id"] == "adapt_motor")
+    assert row["kinematic"] == {"held": None, "ours": "not evaluated on the kinematic plant", "same": False}
+
+
 def _with(run: Run, path: str, value) -> Run:
     """A copy of ``run`` with one metric replaced."""
     parts = path.split(".")

@@ -48,8 +48,8 @@ def plot_data_efficiency(metrics: dict) -> Figure:
             gp["budgets"][str(n)]["errors"][gp["budgets"][str(n)]["chosen"]]["score"] for n in ns if n
         ]
         axes[i, 2].plot(ns, score, "k-o", label="refitted GP")
-        floor = metrics["gp_unchanged"]["score"]
-        axes[i, 2].axhline(floor, color="0.5", ls=":", label="old GP, unchanged robot")
+        reference = metrics["gp_unchanged"]["score"]
+        axes[i, 2].axhline(reference, color="0.5", ls=":", label="old GP on the unchanged robot")
         axes[i, 2].set_ylabel("GP held-out error\n(Σ RMSE / output spread)")
         for ax in axes[i]:
             ax.set_xlabel("new samples N")

@@ -112,7 +112,7 @@ def run(cfg: Config, paths: Paths) -> StageResult:
         "finetune_at": {lb: list(ns) for lb, ns in ad.finetune_at.items()},
         "eval_episodes": ad.eval_episodes,
         "gp": dict(zip(ad.changes, gps, strict=True)),
-        # the floor a refit can reach: the stage-02 GP on the same held-out grid of the unchanged robot
+        # a reference: the stage-02 GP on the same held-out grid driven on the unchanged robot
         "gp_unchanged": adapt.heldout_error(old, adapt.heldout(cfg, NO_CHANGE)),
         "finetune_seconds": tuned,
         "controllers": adaptation.summarise(cfg, rows),
