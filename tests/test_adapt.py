@@ -130,3 +130,12 @@ def test_recovery_picks_the_cheapest_budget_that_meets_the_criterion():
     assert p["first"] == 100 and p["settled"][50] == {"origin": 1.0, "untrained": 0.5}
     metrics["controllers"]["weak"]["mppi"]["200"] = _cond(0.9, 1.0, 900, 400)
     assert adapt.planner_recovery(metrics, "weak")["first"] is None
+
+
+def test_the_stage_names_a_missing_input_before_it_writes_anything(tmp_path, cfg):
+    from gptd3.paths import Paths
+    from gptd3.stages import adapt as stage
+
+    with pytest.raises(FileNotFoundError, match=r"samples.*python -m gptd3.run synthesize"):
+        stage.run(cfg, Paths(tmp_path))
+    assert not (tmp_path / "models").exists()

@@ -30,7 +30,7 @@ from gptd3.envs.tracking import make_tracking_env
 from gptd3.evaluation import adaptation, tracking
 from gptd3.evaluation.parallel import one_thread, pmap
 from gptd3.figures.adapt import plot_data_efficiency
-from gptd3.io import read_json, write_json
+from gptd3.io import write_json
 from gptd3.paths import Paths
 from gptd3.plant import NO_CHANGE
 from gptd3.rl.jobs import DYNAMICS_BACKENDS, selected_dynamics, tracking_jobs
@@ -44,7 +44,7 @@ def prepare(cfg: Config, root: str, label: str, change: PlantChange) -> dict:
     paths = Paths(root)
     robot = cfg.stage1.eval_robot
     old = gp_mod.load_models(paths.gp_models)[robot]
-    samples = pd.read_csv(paths.root / "data" / "samples.csv")
+    samples = pd.read_csv(paths.samples)
     old_rows = samples[samples["robot"] == robot]
     new = adapt.collect(cfg, label, change)
     test = adapt.heldout(cfg, change)
@@ -86,7 +86,9 @@ def run(cfg: Config, paths: Paths) -> StageResult:
     """The whole adaptation grid; writes ``reports/metrics/adapt.json`` and the data-efficiency figure."""
     t0 = time.perf_counter()
     ad = cfg.adapt
+    paths.require(paths.samples, "synthesize", "samples")
     paths.require(paths.gp_models, "fit_gp", "GP models")
+    stage1 = paths.read_metric("stage1")  # stage 03 has run: its TD3_1 models are there
     for label in ad.changes:
         paths.adapt_dir(label).mkdir(parents=True, exist_ok=True)
     root = str(paths.root)
@@ -100,7 +102,6 @@ def run(cfg: Config, paths: Paths) -> StageResult:
         for r in chunk
     ]
     adaptation.record_adaptation(cfg, rows, paths.recordings / "adapt.rrd")
-    stage1 = read_json(paths.metric("stage1"))
     old = gp_mod.load_models(paths.gp_models)[cfg.stage1.eval_robot]
     metrics = {
         "profile": cfg.profile,
