@@ -28,6 +28,7 @@ from stable_baselines3.common.noise import NormalActionNoise
 from gptd3 import data
 from gptd3 import gp as gp_mod
 from gptd3.config import Config, PlantChange
+from gptd3.evaluation.tracking import STARTS
 
 REFITS = ("new_only", "windowed")
 """The refit candidates: the new samples alone, or beside the ``adapt.keep_old`` most recent old ones."""
@@ -117,10 +118,13 @@ def finetune(model, env, steps: int, cfg: Config, seed: int):
     return tuned
 
 
-STARTS = ("origin", "untrained")
+MAX_N, MAX_M, SETTLED, RATIO = 100, 5000, 0.95, 1.2
+"""What "recovered" means (:func:`recovery`, the claim and the finding): within N <= MAX_N new samples and
+M <= MAX_M fine-tuning steps, at least SETTLED of the runs settle from both test starts, with medians within
+RATIO of the unchanged robot's."""
 
 
-def recovery(metrics: dict, label: str, max_n: int = 100, max_m: int = 5000, ratio: float = 1.2) -> dict:
+def recovery(metrics: dict, label: str, max_n: int = MAX_N, max_m: int = MAX_M, ratio: float = RATIO) -> dict:
     """How the adapted TD3_1 of ``adapt.json`` stands on changed robot ``label``: for every (N, M) with
     N <= ``max_n`` and 0 < M <= ``max_m``, the settled fraction from each test start and the median
     settling step over the unchanged robot's (the same seeds, stage 1). ``first`` is the cheapest budget
@@ -144,7 +148,7 @@ def recovery(metrics: dict, label: str, max_n: int = 100, max_m: int = 5000, rat
                 else conds[s]["settling_step_median"] / unchanged[s]
                 for s in STARTS
             }
-            ok = all(frac[s] >= 0.95 for s in STARTS) and all(rel[s] is not None and rel[s] <= ratio for s in STARTS)
+            ok = all(frac[s] >= SETTLED for s in STARTS) and all(rel[s] is not None and rel[s] <= ratio for s in STARTS)
             grid.append({"n": n, "m": m, "settled": frac, "median_over_unchanged": rel, "met": ok})
     met = sorted((g for g in grid if g["met"]), key=lambda g: (g["n"], g["m"]))
     best = max(grid, key=lambda g: (min(g["settled"].values()), -g["n"], -g["m"])) if grid else None
@@ -163,7 +167,7 @@ def planner_recovery(metrics: dict, label: str, family: str = "mppi") -> dict:
     95 % of runs from both starts (at that N and every larger one), or None."""
     per_n = metrics["controllers"][label][family]
     frac = {int(n): {s: conds[s]["settled_fraction"] for s in STARTS} for n, conds in per_n.items()}
-    ok = {n: all(v >= 0.95 for v in f.values()) for n, f in frac.items()}
+    ok = {n: all(v >= SETTLED for v in f.values()) for n, f in frac.items()}
     ns = sorted(n for n in ok if n > 0)
     first = next((n for i, n in enumerate(ns) if all(ok[k] for k in ns[i:])), None)
     return {"settled": frac, "first": first}

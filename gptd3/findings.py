@@ -280,7 +280,7 @@ def learned_vs_kanayama(run: Run) -> str:
 def adaptation(run: Run) -> str:
     """Which budget of new data and fine-tuning brings TD3_1 back on each changed robot (if any), how soon
     MPPI on the refitted GP is back, and from those two which part limits TD3_1: the model or the policy."""
-    from gptd3.adapt import STARTS, planner_recovery, recovery
+    from gptd3.adapt import MAX_M, MAX_N, RATIO, SETTLED, STARTS, planner_recovery, recovery
 
     def both(frac: dict) -> str:
         return f"{pct(frac['origin'])} / {pct(frac['untrained'])}"
@@ -303,7 +303,7 @@ def adaptation(run: Run) -> str:
         elif r["best"] is not None:
             b = r["best"]
             text += (
-                f"; TD3_1 not recovered within N <= 100, M <= 5000 (best: N = {b['n']}, M = {b['m']}, "
+                f"; TD3_1 not recovered within N <= {MAX_N}, M <= {MAX_M} (best: N = {b['n']}, M = {b['m']}, "
                 f"{both(b['settled'])})"
             )
             if p["first"] is not None and p["first"] <= b["n"]:
@@ -312,8 +312,10 @@ def adaptation(run: Run) -> str:
     if not parts:
         return ""
     out = (
-        "- **When a robot changes** (settled from (0, 0) / (2.2, 0.1) on the true plant; recovered = 95 % from "
-        "both starts, median within 1.2x of the unchanged robot's): " + "; ".join(parts) + "."
+        "- **When a robot changes** (settled from (0, 0) / (2.2, 0.1) on the true plant; recovered = "
+        f"{SETTLED * 100:.0f} % from both starts, median within {RATIO}x of the unchanged robot's): "
+        + "; ".join(parts)
+        + "."
     )
     if limits:
         unchanged = {s: run.stage1["td3_1"][s]["plant"]["settled_fraction"] for s in STARTS}
@@ -322,7 +324,7 @@ def adaptation(run: Run) -> str:
             "TD3_1 is its policy, not the model"
             + (
                 f": it settles in only {both(unchanged)} of runs on the unchanged robot"
-                if min(unchanged.values()) < 0.95
+                if min(unchanged.values()) < SETTLED
                 else ""
             )
             + "."

@@ -15,7 +15,7 @@ from gptd3 import gp as gp_mod
 from gptd3.config import Config, PlantChange
 from gptd3.control import Kanayama, PolicyController
 from gptd3.evaluation import tracking
-from gptd3.evaluation.metrics import bootstrap_ci, median_or_none
+from gptd3.evaluation.metrics import bootstrap_ci, median_or_none, settled_fraction
 from gptd3.evaluation.parallel import one_thread
 from gptd3.mppi import GPMPPI
 from gptd3.paths import Paths
@@ -119,7 +119,7 @@ def summarise(cfg: Config, rows: list[dict]) -> dict:
             by_run.setdefault(r["controller"], []).append(r["settling_step"] is not None)
         per_run = [float(np.mean(v)) for v in by_run.values()]
         return {
-            "settled_fraction": float(np.mean([s is not None for s in steps])),
+            "settled_fraction": settled_fraction(steps),
             "settled_fraction_ci95": bootstrap_ci(per_run, np.mean),
             "settling_step_median": median_or_none(steps),
             "n_runs": len(steps),

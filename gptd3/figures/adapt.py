@@ -27,9 +27,9 @@ def plot_data_efficiency(metrics: dict) -> Figure:
             flat = xs == [0]
             xs = ns if flat else xs
             pick = [per_n["0" if flat else str(n)]["all"] for n in xs]
-            color = palette.color_of(fam.split("_m")[0]) if fam.startswith("td3_1_m") else palette.color_of(fam)
-            style = "--" if flat else "-"
             adapted = fam.startswith("td3_1_m")
+            color = palette.color_of("td3_1" if adapted else fam)
+            style = "--" if flat else "-"
             marker = "s" if adapted else "o"
             alpha = 1.0 if not adapted else 0.5 + 0.5 * (fam == f"td3_1_m{max(metrics['finetune_steps'])}")
             frac = [p["settled_fraction"] for p in pick]
