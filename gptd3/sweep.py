@@ -11,6 +11,11 @@ sweep resumes from its checkpoints when rerun. Each trained policy is then evalu
 on the GP backend, as stage 03 does, and ``reports/sweeps/<name>/summary.json`` and ``summary.md`` get, per
 setting, the per-seed settling step, settled flag and IAE and their medians with bootstrap 95 % intervals
 over seeds.
+
+Each sweep's models folder is then one DVC-tracked output (``dvc add models/sweeps/<name>``, which writes
+the pointer ``models/sweeps/<name>.dvc`` to commit): DVC runs only for that step, after the training, and
+waits for the repository's lock if another sweep holds it, so sweeps run side by side and DVC itself never
+runs concurrently. Outside a DVC repository (``--root`` elsewhere) or with ``--no-dvc`` this step is skipped.
 """
 
 from __future__ import annotations
@@ -19,7 +24,9 @@ import argparse
 import dataclasses
 import itertools
 import json
+import os
 import re
+import subprocess
 import sys
 import time
 from collections.abc import Sequence
@@ -203,6 +210,20 @@ def evaluate_setting(setting: Setting, jobs: Sequence[TrainJob], predictor) -> d
     }
 
 
+def track_with_dvc(paths: Paths, folder: Path) -> Path:
+    """``dvc add`` one sweep's models folder: its content goes to the DVC cache (``dvc push`` shares it) and
+    ``<folder>.dvc``, the pointer to commit, records its hash. Waits for the repository's lock instead of
+    failing when another DVC command (another sweep's) holds it. Returns the pointer's path."""
+    cmd = [sys.executable, "-m", "dvc", "--wait-for-lock", "add", "--quiet", str(folder.relative_to(paths.root))]
+    done = subprocess.run(
+        cmd, cwd=paths.root, env=os.environ | {"DVC_NO_ANALYTICS": "1"}, capture_output=True, text=True
+    )
+    if done.returncode != 0:
+        lines = [ln.strip() for ln in (done.stderr or done.stdout).splitlines() if ln.strip()]
+        raise SweepError(f"dvc add {folder.relative_to(paths.root)}: {lines[-1] if lines else 'failed'}")
+    return folder.with_name(folder.name + ".dvc")
+
+
 def summary_markdown(summary: dict) -> str:
     """A table: one row per setting and start (settling median [CI], settled fraction, IAE median [CI])."""
 
@@ -218,6 +239,11 @@ def summary_markdown(summary: dict) -> str:
         f"Seeds {summary['seeds']}; GP backend; medians over seeds with bootstrap 95 % intervals. Settling in "
         f"physics steps (median over the seeds that settled; 'never': past the episode).",
         "",
+        *(
+            [f"Models: `{summary['models_dvc'][: -len('.dvc')]}`, tracked by DVC (`{summary['models_dvc']}`).", ""]
+            if summary.get("models_dvc")
+            else []
+        ),
         "| setting | start | settling step | 95 % CI | settled | IAE (m s) | 95 % CI |",
         "|---|---|---|---|---|---|---|",
     ]
@@ -239,9 +265,11 @@ def run_sweep(
     stage: str = "stage1",
     runner: str | None = None,
     workers: int | None = None,
+    dvc: bool = True,
 ) -> dict:
-    """Train every setting x seed in one :func:`~gptd3.rl.runner.run_jobs` call, evaluate, write the
-    summary (JSON and Markdown, each atomically). Returns the summary."""
+    """Train every setting x seed in one :func:`~gptd3.rl.runner.run_jobs` call, evaluate, track the models
+    with DVC (:func:`track_with_dvc`; when ``dvc`` and the root is a DVC repository), write the summary (JSON
+    and Markdown, each atomically). Returns the summary."""
     from gptd3 import gp
     from gptd3.io import atomic_path, write_json
     from gptd3.rl.runner import resolve_runner, run_jobs
@@ -264,6 +292,9 @@ def run_sweep(
     )
     t_train = time.perf_counter() - t0
     predictor = gp.FastGPPredictor(gp.load_models(paths.gp_models))
+    evaluated = [evaluate_setting(s, jobs[s.label], predictor) for s in settings]
+    models = sweep_dirs(paths, name)["models"]
+    pointer = track_with_dvc(paths, models) if dvc and (paths.root / ".dvc").is_dir() else None
     summary = {
         "name": name,
         "stage": stage,
@@ -271,7 +302,8 @@ def run_sweep(
         "runner": runner,
         "keys": [k for k, _ in axes],
         "seeds": sorted({j.seed for j in all_jobs}),
-        "settings": [evaluate_setting(s, jobs[s.label], predictor) for s in settings],
+        "settings": evaluated,
+        "models_dvc": None if pointer is None else str(pointer.relative_to(paths.root)),
         "training": training,
         "train_seconds": round(t_train, 1),
         "wall_seconds": round(time.perf_counter() - t0, 1),
@@ -308,6 +340,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--workers", type=int, help="parallel jobs on this machine (default stage1.workers)")
     ap.add_argument("--params", default=None, help="the params file (default: the repository's params.yaml)")
     ap.add_argument("--root", default=None, help="where models/, checkpoints/ and reports/ live (default: the repo)")
+    ap.add_argument("--no-dvc", action="store_true", help="do not track the sweep's models with DVC (dvc add)")
     args = ap.parse_args(argv)
     try:
         root = Path(args.root).resolve() if args.root else find_repo()
@@ -321,6 +354,7 @@ def main(argv: list[str] | None = None) -> int:
             stage=args.stage,
             runner=args.runner,
             workers=args.workers,
+            dvc=not args.no_dvc,
         )
     except ConfigError as exc:
         print(f"ConfigError: {exc}", file=sys.stderr)

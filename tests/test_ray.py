@@ -164,3 +164,29 @@ def test_sweep_cli(smoke_cfg, gp_root, capsys):
         assert sweep_main([*args, *bad]) == 2
         err = capsys.readouterr().err.strip()
         assert expected in err and "\n" not in err and "Traceback" not in err, err
+
+
+def test_sweep_models_are_one_dvc_output(smoke_cfg, gp_root, tmp_path, capsys):
+    """In a DVC repository a sweep's models folder becomes one DVC-tracked output, its pointer named in the
+    summary, and DVC sees it unchanged afterwards."""
+    import shutil
+    import subprocess
+
+    import yaml
+
+    root = tmp_path / "repo"
+    shutil.copytree(gp_root / "models" / "gp", root / "models" / "gp")
+    dvc = [sys.executable, "-m", "dvc"]
+    env = os.environ | {"DVC_NO_ANALYTICS": "1"}
+    subprocess.run([*dvc, "init", "--no-scm", "--quiet"], cwd=root, check=True, env=env)
+    fixed = [a for k, v in _fixed_dynamics(smoke_cfg).items() for a in ("--set", f"{k}={v}")]
+    args = ["--profile", "smoke", "--root", str(root), "--runner", "local", "--workers", "1", "--name", "d"]
+    assert sweep_main([*args, "--seeds", "0", "--set", "stage1.total_steps=200", *fixed]) == 0, capsys.readouterr()
+    summary = json.loads((root / "reports" / "sweeps" / "d" / "summary.json").read_text())
+    assert summary["models_dvc"] == "models/sweeps/d.dvc"
+    (out,) = yaml.safe_load((root / "models" / "sweeps" / "d.dvc").read_text())["outs"]
+    files = [p for p in (root / "models" / "sweeps" / "d").rglob("*") if p.is_file()]
+    assert out["path"] == "d" and out["md5"].endswith(".dir") and out["nfiles"] == len(files) >= 2
+    status = subprocess.run([*dvc, "status", "--json"], cwd=root, env=env, capture_output=True, text=True, check=True)
+    assert json.loads(status.stdout) == {}
+    assert "tracked by DVC (`models/sweeps/d.dvc`)" in (root / "reports" / "sweeps" / "d" / "summary.md").read_text()
