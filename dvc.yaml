@@ -244,6 +244,7 @@ stages:
       - gptd3/evaluation/metrics.py
       - gptd3/evaluation/parallel.py
       - gptd3/evaluation/robustness.py
+      - gptd3/evaluation/selection.py
       - gptd3/evaluation/tracking.py
       - gptd3/figures/__init__.py
       - gptd3/figures/common.py

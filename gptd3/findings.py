@@ -149,6 +149,32 @@ def generalisation(run: Run) -> str:
     )
 
 
+def validation(run: Run) -> str:
+    """How every compared controller settles on the validation scenarios (the training distribution, with
+    randomised actuators), and whether the residual TD3_1 settles more often than Kanayama, the law it
+    corrects."""
+    val = run.evaluate.get("validation")
+    if not val:
+        return ""
+    fams = val["families"]
+    cells = ", ".join(f"{f} {pct(d['settled_fraction'])}" for f, d in fams.items())
+    best = max(fams, key=lambda f: fams[f]["settled_fraction"])
+    out = (
+        f"* **The training distribution** ({val['episodes']} validation scenarios: random starts, circles and "
+        f"lines, GP posterior functions, randomised wheel gains and delays): settled {cells}. Most often "
+        f"settled: {best}."
+    )
+    if {"td3_residual", "kanayama"} <= set(fams):
+        diff = 100 * (fams["td3_residual"]["settled_fraction"] - fams["kanayama"]["settled_fraction"])
+        if diff > 0:
+            out += f" The learned correction settles {diff:.0f} points more often than Kanayama alone."
+        elif diff < 0:
+            out += f" The learned correction settles {-diff:.0f} points less often than Kanayama alone."
+        else:
+            out += " The learned correction settles as often as Kanayama alone."
+    return out
+
+
 def robustness(run: Run) -> str:
     rob = run.evaluate["robustness"]
     s1 = rob["stage1"]
@@ -345,6 +371,7 @@ def findings(run: Run) -> str:
         residual_finding(w, wo) if w and wo else "",
         classical_formation(run),
         generalisation(run),
+        validation(run),
         robustness(run),
         hardest_formation(run),
         adaptation(run),

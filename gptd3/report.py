@@ -460,6 +460,33 @@ def generalisation_section(run: Run) -> str:
             "",
             "![generalisation heat maps](figures/evaluate_generalisation.png)",
             "",
+            validation_text(run),
+        ]
+    )
+
+
+def validation_text(run: Run) -> str:
+    """Every compared controller on the validation scenarios that chose TD3_1's training dynamics."""
+    val = run.evaluate.get("validation")
+    if not val:
+        return ""
+    rows = [
+        [fam, pct(d["settled_fraction"]), fmt(d["settling_step_median"]), str(d["n_runs"])]
+        for fam, d in val["families"].items()
+    ]
+    return "\n".join(
+        [
+            "### The training distribution: the validation scenarios",
+            "",
+            f"The {val['episodes']} validation scenarios that chose TD3_1's training dynamics (a random training "
+            "start, a random circle or line, one GP posterior function of a random training robot, a random gain "
+            "per wheel and command delay, with the ranges of the randomised variant; never the test starts or the "
+            "figure-eight), driven by every compared controller. Selection used them for the three variants only; "
+            "here they show where each controller stands on the conditions the learned ones trained for. A learned "
+            "family counts every seed.",
+            "",
+            _table(["controller", "settled", "median settling step", "runs"], rows),
+            "",
         ]
     )
 

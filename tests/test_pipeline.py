@@ -224,6 +224,14 @@ def test_stage05_and_report_outputs(smoke_run, smoke_cfg):
     ev = _metrics(smoke_run, "evaluate")
     for path in smoke_cfg.evaluate.paths:
         assert list(ev["generalisation"]["paths"][path]) == ["pid", "kanayama", "mppi", "td3_1", "td3_residual"]
+    # every compared controller on the validation scenarios; the default TD3_1's seeds that the chosen
+    # variant trained score exactly what they scored when the selection chose it (the same scenarios)
+    val = ev["validation"]["families"]
+    assert list(val) == ["pid", "kanayama", "mppi", "td3_1", "td3_residual"]
+    assert all(d["n_runs"] == smoke_cfg.stage1.selection_episodes * len(d["per_run"]) for d in val.values())
+    sel = _metrics(smoke_run, "stage1")["train_dynamics"]
+    for run, score in sel["variants"][sel["chosen"]]["per_seed"].items():
+        assert val["td3_1"]["per_run"][run.replace(f"_{sel['chosen']}", "")] == score
     rob = ev["robustness"]["stage1"]
     assert set(rob) == {"noise", "change", "hardest"}
     assert set(rob["change"]) == set(smoke_cfg.evaluate.robustness.changes)
@@ -240,6 +248,7 @@ def test_stage05_and_report_outputs(smoke_run, smoke_cfg):
     assert "GP fit MSE (Table 3)" in report and "figures/stage1_fig7.png" in report
     assert "## The settling definition" in report
     assert "### What TD3_1 trains in: the training-dynamics ablation" in report
+    assert "### The training distribution: the validation scenarios" in report
     assert (smoke_run / "reports" / "recordings" / "evaluate.rrd").stat().st_size > 0
 
 

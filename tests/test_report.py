@@ -135,3 +135,18 @@ def test_residual_finding_pairs_seeds_and_only_concludes_on_agreement():
     assert "with the action input TD3_2 does better on every seed" in residual_finding(with_action, worse)
     better = {"seeds": [0, 1], "e_c_reduction_pct": [14.0, 22.0]}
     assert "without the action input TD3_2 does better on every seed" in residual_finding(with_action, better)
+
+
+def test_validation_finding_is_worded_by_the_numbers(committed):
+    from gptd3 import findings
+
+    run = copy.deepcopy(committed["run"])
+    fams = run.evaluate["validation"]["families"]
+    assert findings.validation(run).count("%") == len(fams)
+    fams["kanayama"]["settled_fraction"], fams["td3_residual"]["settled_fraction"] = 0.25, 0.75
+    text = findings.validation(run)
+    assert "settles 50 points more often than Kanayama alone" in text
+    fams["td3_residual"]["settled_fraction"] = 0.0
+    assert "settles 25 points less often than Kanayama alone" in findings.validation(run)
+    fams["mppi"]["settled_fraction"] = 1.0
+    assert "Most often settled: mppi." in findings.validation(run)

@@ -1,6 +1,7 @@
 """Generalisation: every compared stage-1 controller from a grid of start poses around each leader path
 (GP backend), in parallel over (path, block of starts) tasks, each block one batch of episodes per
-controller."""
+controller; and every compared controller on the validation scenarios that chose TD3_1's training
+dynamics (the training distribution, with randomised actuators)."""
 
 from __future__ import annotations
 
@@ -10,8 +11,9 @@ from gptd3 import gp as gp_mod
 from gptd3.config import Config
 from gptd3.control import build_controllers
 from gptd3.evaluation import tracking
-from gptd3.evaluation.metrics import median_or_none, settled_fraction
+from gptd3.evaluation.metrics import median_or_none, settled_fraction, settling_step
 from gptd3.evaluation.parallel import pmap, worker_cached
+from gptd3.evaluation.selection import SELECTION_SEED, validation_env
 from gptd3.paths import Paths
 
 
@@ -91,3 +93,42 @@ def generalisation(cfg: Config, paths: Paths) -> dict:
         "n_starts": len(starts),
     }
     return {"grid": meta, "paths": {p: grid_summary(cfg, [r for r in rows if r["path"] == p]) for p in ev.paths}}
+
+
+def _validation_task(cfg: Config, root: str, family: str, name: str) -> list[int | None]:
+    """Settling steps of one controller on the validation scenarios, all of them one batch."""
+    predictor, ctrls = compared(cfg, root)
+    n = cfg.stage1.selection_episodes
+    envs = [validation_env(cfg, predictor) for _ in range(n)]
+    episodes = tracking.rollout_batch(envs, ctrls[family][name], [SELECTION_SEED + i for i in range(n)])
+    sc = cfg.scenario
+    return [settling_step(ep.arrays["e_d"], sc.settle_tol_m, sc.settle_dwell_steps) for ep in episodes]
+
+
+def validation(cfg: Config, paths: Paths) -> dict:
+    """``evaluate.json``'s ``validation`` section: every compared controller (baselines and learned
+    families) on the ``stage1.selection_episodes`` validation scenarios of :mod:`gptd3.evaluation.selection`:
+    random training starts, random circles and lines, one GP posterior function of a random training robot,
+    randomised wheel gains and command delay. The same scenarios scored the training-dynamics variants, so a
+    seed of the default TD3_1 scores here what it scored in the selection.
+
+    Returns ``{family: {settled_fraction, settling_step_median, settling_step_median_unsettled_as_never,
+    n_runs, per_run: {run: settled fraction}}}``.
+    """
+    root = str(paths.root)
+    _, ctrls = compared(cfg, root)
+    runs = [(f, n) for f, by_name in ctrls.items() for n in by_name]
+    results = pmap(_validation_task, [(cfg, root, f, n) for f, n in runs], cfg.evaluate.workers, desc="validation")
+    never = cfg.scenario.episode_steps + 1
+    out: dict = {}
+    for fam in ctrls:
+        per_run = {n: steps for (f, n), steps in zip(runs, results, strict=True) if f == fam}
+        steps = [s for run_steps in per_run.values() for s in run_steps]
+        out[fam] = {
+            "settled_fraction": settled_fraction(steps),
+            "settling_step_median": median_or_none(steps),
+            "settling_step_median_unsettled_as_never": float(np.median([never if s is None else s for s in steps])),
+            "n_runs": len(steps),
+            "per_run": {n: settled_fraction(s) for n, s in per_run.items()},
+        }
+    return out

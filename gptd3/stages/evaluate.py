@@ -5,7 +5,8 @@ kinematic model, TD3_1 with the literal reward reading and TD3_2 without the TD3
 by stages 03 and 04):
 
 * generalisation: a grid of start poses around several leader paths (GP backend), every compared
-  stage-1 controller;
+  stage-1 controller; and every compared controller on the validation scenarios of TD3_1's selection
+  (the training distribution, randomised actuators included);
 * robustness on the true plant: a sensor-noise sweep and named physical changes (weaker motors, worn
   tyres, payload, a slippery floor, swapped builds) and their hardest combination, for the stage-1
   controllers and the formation methods marked for it;
@@ -24,7 +25,7 @@ from gptd3.config import Config
 from gptd3.control import families
 from gptd3.evaluation import formation as feval
 from gptd3.evaluation import tracking
-from gptd3.evaluation.generalisation import generalisation
+from gptd3.evaluation.generalisation import generalisation, validation
 from gptd3.evaluation.robustness import formation_robustness, tracking_robustness
 from gptd3.figures import evaluation as figs
 from gptd3.formation import METHODS, method_runs, methods
@@ -58,6 +59,7 @@ def run(cfg: Config, paths: Paths) -> StageResult:
     stage1, stage2 = paths.read_metric("stage1"), paths.read_metric("stage2")
     stage1_ablations, residual = ablations(cfg, paths, stage1, stage2)
     gen = generalisation(cfg, paths)
+    val = validation(cfg, paths)
     rob1, hardest1 = tracking_robustness(cfg, paths)
     rob_runs = [r for r in method_runs(cfg, paths) if METHODS[r.method].robustness]
     rob2, hardest2 = formation_robustness(cfg, paths, rob_runs)
@@ -74,6 +76,7 @@ def run(cfg: Config, paths: Paths) -> StageResult:
         "stage1_ablations": stage1_ablations,
         "residual": residual,
         "generalisation": gen,
+        "validation": {"episodes": cfg.stage1.selection_episodes, "families": val},
         "robustness": {
             "stage1": rob1,
             "stage2": rob2,
