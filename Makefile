@@ -20,8 +20,8 @@ lint: setup  ## ruff over package, tests and notebooks (style: ruff format)
 	$(PY) -m ruff check gptd3 tests notebooks
 	$(PY) -m ruff format --check --quiet gptd3 tests
 
-test: lint  ## the test suite (what CI runs)
-	$(PY) -m pytest
+test: lint  ## the test suite (what CI runs), its files spread over every core (pytest-xdist)
+	$(PY) -m pytest -n auto --dist loadfile
 
 reproduce: setup  ## check params.yaml, run the whole DVC pipeline on the default profile, refresh the README
 	@$(PY) -m gptd3.config params.yaml

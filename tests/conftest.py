@@ -54,3 +54,9 @@ def all_gps(cfg, samples_and_test):
     g = cfg.gp.model_copy(update={"iterations": 80})
     models, _ = gp.fit_all(samples, g, cfg.robot_names)
     return models
+
+
+def pytest_collection_modifyitems(items):
+    """The pipeline's smoke run (``test_pipeline.py``) first: it is the longest file, so under pytest-xdist
+    (``make test`` spreads the files over the cores) the other files run beside it instead of after it."""
+    items.sort(key=lambda item: item.path.name != "test_pipeline.py")
