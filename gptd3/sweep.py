@@ -1,4 +1,5 @@
-"""Sweeps: train TD3_1 for every combination of config values and seeds, evaluate, summarise over seeds.
+"""Sweeps: train TD3_1 (or the residual TD3_1, ``--family td3_residual``) for every combination of config
+values and seeds, evaluate, summarise over seeds.
 
     python -m gptd3.sweep --profile smoke --seeds 0,1,2 --set stage1.td3.learning_rate=0.001,0.0003 --name lr
 
@@ -8,9 +9,10 @@ cartesian product. All jobs (settings x seeds) go to the runner (:func:`gptd3.rl
 processes or Ray, see ``docs/sweeps.md``) in one call. Models go to ``models/sweeps/<name>/<setting>/`` and
 checkpoints to ``checkpoints/sweeps/<name>/`` (never the pipeline's ``models/stage1``), and an interrupted
 sweep resumes from its checkpoints when rerun. Each trained policy is then evaluated from both test starts
-on the GP backend, as stage 03 does, and ``reports/sweeps/<name>/summary.json`` and ``summary.md`` get, per
-setting, the per-seed settling step, settled flag and IAE and their medians with bootstrap 95 % intervals
-over seeds.
+on the GP backend, as stage 03 does, and on the validation scenarios stage 03 selects on, and
+``reports/sweeps/<name>/summary.json`` and ``summary.md`` get, per setting, the per-seed settling step,
+settled flag, IAE and validation settled fraction, and their medians (the validation's mean) with bootstrap
+95 % intervals over seeds.
 
 Each sweep's models folder is then one DVC-tracked output (``dvc add models/sweeps/<name>``, which writes
 the pointer ``models/sweeps/<name>.dvc`` to commit): DVC runs only for that step, after the training, and
@@ -33,6 +35,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import yaml
 
 from gptd3.config import Config, ConfigError, load_config, with_overrides
@@ -41,6 +44,10 @@ from gptd3.rl.train import TrainJob
 
 STAGES = ("stage1",)
 """The stages a sweep can run (stage 1: TD3_1 in the GP virtual environment)."""
+
+FAMILIES = {"td3_1": "default", "td3_residual": "residual"}
+"""The learned stage-1 families a sweep can train, and their job variant (:data:`gptd3.rl.jobs.TRACKING_VARIANTS`):
+the default TD3_1 and the residual TD3_1 on Kanayama."""
 
 
 class SweepError(ValueError):
@@ -146,23 +153,26 @@ def sweep_dirs(paths: Paths, name: str) -> dict[str, Path]:
     }
 
 
-def stage1_jobs(setting: Setting, paths: Paths, name: str, seeds: Sequence[int] | None = None) -> list[TrainJob]:
-    """The setting's TD3_1 jobs as stage 03 builds them, renamed and moved into the sweep, one per seed of
-    ``seeds`` (default ``stage1.seeds``).
+def stage1_jobs(
+    setting: Setting, paths: Paths, name: str, seeds: Sequence[int] | None = None, family: str = "td3_1"
+) -> list[TrainJob]:
+    """The setting's jobs of ``family`` (:data:`FAMILIES`) as stage 03 builds them, renamed and moved into
+    the sweep, one per seed of ``seeds`` (default: the family's seeds in stage 03, ``stage1.seeds`` for TD3_1,
+    ``stage1.variant_seeds`` for the residual).
 
     Other seeds than the profile's are set on the jobs rather than in the config: ``stage1.seeds`` is
     checked against other seed lists (stage 2 builds on them), and a stage-1 job depends on its seed only
     through its ``seed`` (the seeds are not in the jobs' settings)."""
     from gptd3.rl.jobs import tracking_jobs
 
-    built = tracking_jobs(setting.cfg, paths)
+    built = tracking_jobs(setting.cfg, paths, FAMILIES[family])
     if seeds is not None:
         built = [dataclasses.replace(built[0], seed=s) for s in seeds]
     dirs = sweep_dirs(paths, name)
     return [
         dataclasses.replace(
             job,
-            name=f"td3_1_{setting.label}_s{job.seed}",
+            name=f"{family}_{setting.label}_s{job.seed}",
             out_dir=dirs["models"] / setting.label,
             ckpt_dir=dirs["checkpoints"],
         )
@@ -170,16 +180,23 @@ def stage1_jobs(setting: Setting, paths: Paths, name: str, seeds: Sequence[int] 
     ]
 
 
-def evaluate_setting(setting: Setting, jobs: Sequence[TrainJob], predictor) -> dict:
-    """Each seed's policy from both test starts on the GP backend; per-seed metrics and medians with
-    bootstrap 95 % intervals over seeds."""
-    from gptd3.control import PolicyController
+def evaluate_setting(setting: Setting, jobs: Sequence[TrainJob], predictor, family: str = "td3_1") -> dict:
+    """Each seed's policy from both test starts on the GP backend and on the validation scenarios (the
+    training distribution stage 03 selects on); per-seed metrics and medians with bootstrap 95 % intervals
+    over seeds."""
+    from gptd3.control import PolicyController, ResidualController
     from gptd3.evaluation import tracking
+    from gptd3.evaluation.generalisation import validation_steps
     from gptd3.evaluation.metrics import bootstrap_ci, median_or_none, settled_fraction, settling_ci
     from gptd3.rl.train import load_model
 
-    ctrls = {"td3_1": {j.name: PolicyController(load_model(j.model_path), j.name) for j in jobs}}
-    rows = tracking.evaluate(setting.cfg, ctrls, predictor, backends=("gp",), keep_traces=False)
+    def controller(j: TrainJob):
+        if family == "td3_residual":
+            return ResidualController(load_model(j.model_path), j.name, setting.cfg)
+        return PolicyController(load_model(j.model_path), j.name)
+
+    policies = {j.name: controller(j) for j in jobs}
+    rows = tracking.evaluate(setting.cfg, {family: policies}, predictor, backends=("gp",), keep_traces=False)
     by = {(r["controller"], r["start"]): r for r in rows}
     per_seed = []
     for j in jobs:
@@ -188,6 +205,9 @@ def evaluate_setting(setting: Setting, jobs: Sequence[TrainJob], predictor) -> d
             r = by[(j.name, start)]
             step = None if r["settling_step"] is None else int(r["settling_step"])
             entry[start] = {"settling_step": step, "settled": step is not None, "iae": float(r["iae"])}
+        entry["validation_settled_fraction"] = settled_fraction(
+            validation_steps(setting.cfg, predictor, policies[j.name])
+        )
         per_seed.append(entry)
     starts = {}
     horizon = setting.cfg.scenario.episode_steps
@@ -201,12 +221,18 @@ def evaluate_setting(setting: Setting, jobs: Sequence[TrainJob], predictor) -> d
             "iae_median": float(median_or_none(iaes)),
             "iae_ci95": bootstrap_ci(iaes),
         }
+    fractions = [e["validation_settled_fraction"] for e in per_seed]
     return {
         "label": setting.label,
         "overrides": setting.overrides,
         "seeds": [j.seed for j in jobs],
         "per_seed": per_seed,
         "starts": starts,
+        "validation": {
+            "episodes": setting.cfg.stage1.selection_episodes,
+            "settled_fraction_mean": float(sum(fractions) / len(fractions)),
+            "settled_fraction_ci95": bootstrap_ci(fractions, stat=np.mean),
+        },
     }
 
 
@@ -233,8 +259,9 @@ def summary_markdown(summary: dict) -> str:
     def ci(pair: list, fmt: str = "{:.0f}") -> str:
         return f"[{num(pair[0], fmt)}, {num(pair[1], fmt)}]"
 
+    family = summary.get("family", "td3_1")
     lines = [
-        f"# Sweep `{summary['name']}` ({summary['stage']}, {summary['profile']} profile)",
+        f"# Sweep `{summary['name']}` ({summary['stage']}, {family}, {summary['profile']} profile)",
         "",
         f"Seeds {summary['seeds']}; GP backend; medians over seeds with bootstrap 95 % intervals. Settling in "
         f"physics steps (median over the seeds that settled; 'never': past the episode).",
@@ -253,6 +280,22 @@ def summary_markdown(summary: dict) -> str:
                 f"| {s['label']} | {start} | {num(m['settling_step_median'])} | {ci(m['settling_step_ci95'])} | "
                 f"{m['settled_fraction']:.0%} | {m['iae_median']:.3f} | {ci(m['iae_ci95'], '{:.3f}')} |"
             )
+    if all("validation" in s for s in summary["settings"]):
+        n = summary["settings"][0]["validation"]["episodes"]
+        lines += [
+            "",
+            f"On the {n} validation scenarios of stage 03's selection (the training distribution: random starts, "
+            "circles and lines, GP posterior functions, randomised wheel gains and delays): the settled fraction, "
+            "its mean over seeds with a bootstrap 95 % interval.",
+            "",
+            "| setting | validation: settled (mean over seeds) | 95 % CI | per seed |",
+            "|---|---|---|---|",
+        ]
+        for s in summary["settings"]:
+            v = s["validation"]
+            per = ", ".join(f"{e['validation_settled_fraction']:.0%}" for e in s["per_seed"])
+            lo, hi = v["settled_fraction_ci95"]
+            lines.append(f"| {s['label']} | {v['settled_fraction_mean']:.0%} | [{lo:.0%}, {hi:.0%}] | {per} |")
     return "\n".join(lines) + "\n"
 
 
@@ -266,6 +309,7 @@ def run_sweep(
     runner: str | None = None,
     workers: int | None = None,
     dvc: bool = True,
+    family: str = "td3_1",
 ) -> dict:
     """Train every setting x seed in one :func:`~gptd3.rl.runner.run_jobs` call, evaluate, track the models
     with DVC (:func:`track_with_dvc`; when ``dvc`` and the root is a DVC repository), write the summary (JSON
@@ -276,6 +320,8 @@ def run_sweep(
 
     if stage not in STAGES:
         raise SweepError(f"--stage {stage!r}: unknown stage (expected one of: {', '.join(STAGES)})")
+    if family not in FAMILIES:
+        raise SweepError(f"--family {family!r}: unknown family (expected one of: {', '.join(FAMILIES)})")
     if not re.fullmatch(r"[A-Za-z0-9_.-]+", name):
         raise SweepError(f"--name {name!r}: expected letters, digits, '_', '.' or '-' (it names folders)")
     try:
@@ -285,19 +331,20 @@ def run_sweep(
     settings = make_settings(cfg, axes)  # every setting validated before anything trains
     paths.require(paths.gp_models, "fit_gp", "GP models")
     t0 = time.perf_counter()
-    jobs = {s.label: stage1_jobs(s, paths, name, seeds) for s in settings}
+    jobs = {s.label: stage1_jobs(s, paths, name, seeds, family) for s in settings}
     all_jobs = [j for js in jobs.values() for j in js]
     training = run_jobs(
         all_jobs, workers or cfg.stage1.workers, desc=f"sweep {name}", runner=runner, configured=cfg.runner
     )
     t_train = time.perf_counter() - t0
     predictor = gp.FastGPPredictor(gp.load_models(paths.gp_models))
-    evaluated = [evaluate_setting(s, jobs[s.label], predictor) for s in settings]
+    evaluated = [evaluate_setting(s, jobs[s.label], predictor, family) for s in settings]
     models = sweep_dirs(paths, name)["models"]
     pointer = track_with_dvc(paths, models) if dvc and (paths.root / ".dvc").is_dir() else None
     summary = {
         "name": name,
         "stage": stage,
+        "family": family,
         "profile": cfg.profile,
         "runner": runner,
         "keys": [k for k, _ in axes],
@@ -323,7 +370,12 @@ def run_sweep(
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m gptd3.sweep", description=__doc__.split("\n")[0])
     ap.add_argument("--stage", default="stage1", help=f"what to train: {', '.join(STAGES)} (default stage1)")
-    ap.add_argument("--seeds", help="comma-separated seeds (default: the profile's stage1.seeds)")
+    ap.add_argument(
+        "--family", default="td3_1", help=f"the learned family to train: {', '.join(FAMILIES)} (default td3_1)"
+    )
+    ap.add_argument(
+        "--seeds", help="comma-separated seeds (default: the family's in stage 03, stage1.seeds or variant_seeds)"
+    )
     ap.add_argument(
         "--set",
         dest="sets",
@@ -355,6 +407,7 @@ def main(argv: list[str] | None = None) -> int:
             runner=args.runner,
             workers=args.workers,
             dvc=not args.no_dvc,
+            family=args.family,
         )
     except ConfigError as exc:
         print(f"ConfigError: {exc}", file=sys.stderr)

@@ -150,6 +150,12 @@ def test_sweep_cli(smoke_cfg, gp_root, capsys):
         assert len(m["settling_step_ci95"]) == 2
         assert {"settling_step", "settled", "iae"} <= set(setting["per_seed"][0][start])
     assert f"| {label} | origin |" in (out / "summary.md").read_text()
+    # each seed on the validation scenarios of stage 03's selection, and the mean over seeds with its interval
+    val = setting["validation"]
+    fractions = [e["validation_settled_fraction"] for e in setting["per_seed"]]
+    assert val["episodes"] == smoke_cfg.stage1.selection_episodes and all(0 <= f <= 1 for f in fractions)
+    assert val["settled_fraction_mean"] == pytest.approx(sum(fractions) / len(fractions))
+    assert val["settled_fraction_ci95"][0] <= val["settled_fraction_mean"] <= val["settled_fraction_ci95"][1]
     models = sorted(p.name for p in (gp_root / "models" / "sweeps" / "t" / label).glob("*.zip"))
     assert models == [f"td3_1_{label}_s0.zip", f"td3_1_{label}_s1.zip"]
     assert not (gp_root / "models" / "stage1").exists()  # never the pipeline's models
@@ -160,6 +166,7 @@ def test_sweep_cli(smoke_cfg, gp_root, capsys):
         (["--set", "stage1.total_steps=abc"], "stage1.total_steps"),
         (["--stage", "stage9"], "stage9"),
         (["--set", "stage1.total_steps"], "expected key=value"),
+        (["--family", "td3_9"], "td3_9"),
     ]:
         assert sweep_main([*args, *bad]) == 2
         err = capsys.readouterr().err.strip()
@@ -190,3 +197,26 @@ def test_sweep_models_are_one_dvc_output(smoke_cfg, gp_root, tmp_path, capsys):
     status = subprocess.run([*dvc, "status", "--json"], cwd=root, env=env, capture_output=True, text=True, check=True)
     assert json.loads(status.stdout) == {}
     assert "tracked by DVC (`models/sweeps/d.dvc`)" in (root / "reports" / "sweeps" / "d" / "summary.md").read_text()
+
+
+def test_sweep_trains_the_residual_family(smoke_cfg, gp_root, capsys):
+    """--family td3_residual sweeps the residual TD3_1: its jobs are stage 03's residual jobs (same
+    fingerprints), on the residual's seeds unless --seeds says otherwise."""
+    cfg = with_overrides(smoke_cfg, _fixed_dynamics(smoke_cfg))
+    (setting,) = make_settings(cfg, [])
+    ours = stage1_jobs(setting, Paths(gp_root), "r", family="td3_residual")
+    theirs = tracking_jobs(cfg, Paths(gp_root), "residual")
+    assert [j.seed for j in ours] == list(cfg.stage1.variant_seeds)
+    for a, b in zip(ours, theirs, strict=True):
+        assert a.name == f"td3_residual_base_s{a.seed}"
+        assert dataclasses.replace(a, name=b.name).fingerprint == b.fingerprint
+
+    fixed = [a for k, v in _fixed_dynamics(smoke_cfg).items() for a in ("--set", f"{k}={v}")]
+    args = ["--profile", "smoke", "--root", str(gp_root), "--runner", "local", "--workers", "1", "--name", "r"]
+    rc = sweep_main([*args, "--family", "td3_residual", "--seeds", "0", "--set", "stage1.total_steps=200", *fixed])
+    assert rc == 0, capsys.readouterr().err
+    s = json.loads((Paths(gp_root).reports / "sweeps" / "r" / "summary.json").read_text())
+    assert s["family"] == "td3_residual" and [e["job"] for e in s["settings"][0]["per_seed"]][0].startswith(
+        "td3_residual_"
+    )
+    assert "td3_residual" in (Paths(gp_root).reports / "sweeps" / "r" / "summary.md").read_text()

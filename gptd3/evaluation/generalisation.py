@@ -95,14 +95,20 @@ def generalisation(cfg: Config, paths: Paths) -> dict:
     return {"grid": meta, "paths": {p: grid_summary(cfg, [r for r in rows if r["path"] == p]) for p in ev.paths}}
 
 
-def _validation_task(cfg: Config, root: str, family: str, name: str) -> list[int | None]:
-    """Settling steps of one controller on the validation scenarios, all of them one batch."""
-    predictor, ctrls = compared(cfg, root)
+def validation_steps(cfg: Config, predictor: gp_mod.FastGPPredictor, controller) -> list[int | None]:
+    """Settling steps (dwell definition; None = never) of one controller on the ``stage1.selection_episodes``
+    validation scenarios of :mod:`gptd3.evaluation.selection`, all of them one batch: the same episodes as
+    the selection's one-at-a-time :func:`~gptd3.evaluation.selection.validate_policy`."""
     n = cfg.stage1.selection_episodes
     envs = [validation_env(cfg, predictor) for _ in range(n)]
-    episodes = tracking.rollout_batch(envs, ctrls[family][name], [SELECTION_SEED + i for i in range(n)])
+    episodes = tracking.rollout_batch(envs, controller, [SELECTION_SEED + i for i in range(n)])
     sc = cfg.scenario
     return [settling_step(ep.arrays["e_d"], sc.settle_tol_m, sc.settle_dwell_steps) for ep in episodes]
+
+
+def _validation_task(cfg: Config, root: str, family: str, name: str) -> list[int | None]:
+    predictor, ctrls = compared(cfg, root)
+    return validation_steps(cfg, predictor, ctrls[family][name])
 
 
 def validation(cfg: Config, paths: Paths) -> dict:
