@@ -259,9 +259,8 @@ def summary_markdown(summary: dict) -> str:
     def ci(pair: list, fmt: str = "{:.0f}") -> str:
         return f"[{num(pair[0], fmt)}, {num(pair[1], fmt)}]"
 
-    family = summary.get("family", "td3_1")
     lines = [
-        f"# Sweep `{summary['name']}` ({summary['stage']}, {family}, {summary['profile']} profile)",
+        f"# Sweep `{summary['name']}` ({summary['stage']}, {summary['family']}, {summary['profile']} profile)",
         "",
         f"Seeds {summary['seeds']}; GP backend; medians over seeds with bootstrap 95 % intervals. Settling in "
         f"physics steps (median over the seeds that settled; 'never': past the episode).",
@@ -280,22 +279,21 @@ def summary_markdown(summary: dict) -> str:
                 f"| {s['label']} | {start} | {num(m['settling_step_median'])} | {ci(m['settling_step_ci95'])} | "
                 f"{m['settled_fraction']:.0%} | {m['iae_median']:.3f} | {ci(m['iae_ci95'], '{:.3f}')} |"
             )
-    if all("validation" in s for s in summary["settings"]):
-        n = summary["settings"][0]["validation"]["episodes"]
-        lines += [
-            "",
-            f"On the {n} validation scenarios of stage 03's selection (the training distribution: random starts, "
-            "circles and lines, GP posterior functions, randomised wheel gains and delays): the settled fraction, "
-            "its mean over seeds with a bootstrap 95 % interval.",
-            "",
-            "| setting | validation: settled (mean over seeds) | 95 % CI | per seed |",
-            "|---|---|---|---|",
-        ]
-        for s in summary["settings"]:
-            v = s["validation"]
-            per = ", ".join(f"{e['validation_settled_fraction']:.0%}" for e in s["per_seed"])
-            lo, hi = v["settled_fraction_ci95"]
-            lines.append(f"| {s['label']} | {v['settled_fraction_mean']:.0%} | [{lo:.0%}, {hi:.0%}] | {per} |")
+    n = summary["settings"][0]["validation"]["episodes"]
+    lines += [
+        "",
+        f"On the {n} validation scenarios of stage 03's selection (the training distribution: random starts, "
+        "circles and lines, GP posterior functions, randomised wheel gains and delays): the settled fraction, "
+        "its mean over seeds with a bootstrap 95 % interval.",
+        "",
+        "| setting | validation: settled (mean over seeds) | 95 % CI | per seed |",
+        "|---|---|---|---|",
+    ]
+    for s in summary["settings"]:
+        v = s["validation"]
+        per = ", ".join(f"{e['validation_settled_fraction']:.0%}" for e in s["per_seed"])
+        lo, hi = v["settled_fraction_ci95"]
+        lines.append(f"| {s['label']} | {v['settled_fraction_mean']:.0%} | [{lo:.0%}, {hi:.0%}] | {per} |")
     return "\n".join(lines) + "\n"
 
 
