@@ -243,6 +243,7 @@ stages:
       - gptd3/evaluation/generalisation.py
       - gptd3/evaluation/metrics.py
       - gptd3/evaluation/parallel.py
+      - gptd3/evaluation/reachability.py
       - gptd3/evaluation/robustness.py
       - gptd3/evaluation/selection.py
       - gptd3/evaluation/tracking.py

@@ -170,6 +170,8 @@ evaluate:                    # stage 05
     y_m: [-0.4, 2.0]
     n: 5
     headings_rad: [0.0, 3.14159]
+    plant_paths: [figure_eight]   # this path's grid also on the true plant (the GP backend alone misjudges it: REPORT)
+    plant_noise_runs: 1
   robustness:                # changes of the true plant (multipliers of the hidden values)
     noise_fracs: [0.0, 0.03, 0.06, 0.1]
     changes:

@@ -637,6 +637,10 @@ class GridConfig(Section):
     """Positions per axis."""
     headings_rad: tuple[Num(), ...] = Field(min_length=1)
     """Start headings tried at every position (rad)."""
+    plant_paths: tuple[Name, ...] = ()
+    """Leader paths whose grid is also driven on the true plant (``plant.backend``; keys of scenario.paths)."""
+    plant_noise_runs: Int(gt=0) = 1
+    """Noise realisations per start on the true-plant grid."""
 
 
 class PlantChange(Section):
@@ -812,6 +816,9 @@ class Config(Section):
         for i, p in enumerate(ev.paths):
             if p not in sc.paths:
                 raise _cross(f"evaluate.paths[{i}]", f"one of {', '.join(sc.paths)}", p)
+        for i, p in enumerate(ev.grid.plant_paths):
+            if p not in sc.paths:
+                raise _cross(f"evaluate.grid.plant_paths[{i}]", f"one of {', '.join(sc.paths)}", p)
         for need in (s1.eval_robot, *self.formation.slots_m):
             if need not in ev.robustness.mismatch:
                 raise PydanticCustomError(

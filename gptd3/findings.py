@@ -149,6 +149,49 @@ def generalisation(run: Run) -> str:
     )
 
 
+def reachability(run: Run) -> str:
+    """Which paths outrun the evaluated robot on its GP model but not as the true robot, and how the
+    controllers settle on such a path on the true plant."""
+    r = run.evaluate.get("reachability")
+    if not r:
+        return ""
+    top, tol = r["top_speed_m_s"], r["settle_tol_m"]
+    out = (
+        f"* **Keeping up with the path:** within the ±{r['action_range']:g} rad/s range {r['robot']} drives at most "
+        f"{top['gp']:.3f} m/s on its GP model and {top['true_steady_state']:.3f} m/s as the true robot"
+    )
+    out += (
+        " (the GP models one control period from wherever the previous command left the robot, so it "
+        "underestimates speeds held for longer)."
+        if top["gp"] < top["true_steady_state"]
+        else "."
+    )
+    gen = run.evaluate["generalisation"]
+    plant = gen.get("plant", {"paths": {}})
+    for p, d in r["paths"].items():
+        b_gp, b_true = d["gp"]["lag_bound_m"], d["true_steady_state"]["lag_bound_m"]
+        if b_gp <= tol:
+            continue
+        out += (
+            f" The `{p}` target reaches {d['peak_speed_m_s']:.3f} m/s: on the GP it outruns the robot for "
+            f"{d['gp']['outrun_s']:.1f} s and opens a gap of {100 * b_gp:.1f} cm, more than the "
+            f"{100 * tol:g} cm tolerance, so a controller on the target when that stretch begins leaves the "
+            "tolerance before it ends"
+        )
+        out += (
+            "; the true robot keeps up with it" + (f" (gap bound {100 * b_true:.1f} cm)." if b_true > 0 else ".")
+            if b_true <= tol
+            else f"; even the true robot falls {100 * b_true:.1f} cm behind."
+        )
+        if p in plant["paths"] and p in gen["paths"]:
+            cells = ", ".join(
+                f"{fam} {pct(gen['paths'][p][fam]['settled_fraction'])} → {pct(dd['settled_fraction'])}"
+                for fam, dd in plant["paths"][p].items()
+            )
+            out += f" Settled on its start grid, GP backend → true plant ({plant['backend']}): {cells}."
+    return out
+
+
 def validation(run: Run) -> str:
     """How every compared controller settles on the validation scenarios (the training distribution, with
     randomised actuators), and whether the residual TD3_1 settles more often than Kanayama, the law it
@@ -371,6 +414,7 @@ def findings(run: Run) -> str:
         residual_finding(w, wo) if w and wo else "",
         classical_formation(run),
         generalisation(run),
+        reachability(run),
         validation(run),
         robustness(run),
         hardest_formation(run),

@@ -458,9 +458,65 @@ def generalisation_section(run: Run) -> str:
             "",
             _table(["path", "controller", "settled", "median settling step", "runs"], rows),
             "",
+            plant_grid_text(gen),
+            reachability_text(run),
             "![generalisation heat maps](figures/evaluate_generalisation.png)",
             "",
             validation_text(run),
+        ]
+    )
+
+
+def plant_grid_text(gen: dict) -> str:
+    """The start grid of ``evaluate.grid.plant_paths`` on the true plant (empty when there are none)."""
+    plant = gen.get("plant")
+    if not plant or not plant["paths"]:
+        return ""
+    rows = [
+        [p, fam, pct(d["settled_fraction"]), fmt(d["settling_step_median"]), str(d["n_runs"])]
+        for p, per in plant["paths"].items()
+        for fam, d in per.items()
+    ]
+    runs = "one noise realisation" if plant["noise_runs"] == 1 else f"{plant['noise_runs']} noise realisations"
+    return "\n".join(
+        [
+            f"The same starts on the true plant ({plant['backend']}), {runs} per start:",
+            "",
+            _table(["path", "controller", "settled", "median settling step", "runs"], rows),
+            "",
+        ]
+    )
+
+
+def reachability_text(run: Run) -> str:
+    """Whether the evaluated robot can keep up with each path, on its GP model and as the true robot."""
+    r = run.evaluate.get("reachability")
+    if not r:
+        return ""
+    top = r["top_speed_m_s"]
+    rows = [
+        [
+            p,
+            f"{d['peak_speed_m_s']:.3f}",
+            f"{d['gp']['outrun_s']:.1f} s, {100 * d['gp']['lag_bound_m']:.1f} cm",
+            f"{d['true_steady_state']['outrun_s']:.1f} s, {100 * d['true_steady_state']['lag_bound_m']:.1f} cm",
+        ]
+        for p, d in r["paths"].items()
+    ]
+    return "\n".join(
+        [
+            "### Can the robot keep up with the path?",
+            "",
+            f"Within the ±{r['action_range']:g} rad/s action range, {r['robot']} drives at most "
+            f"{top['gp']:.3f} m/s on its GP model and {top['true_steady_state']:.3f} m/s as the true robot "
+            "(the steady state of the plant's actuators, which the physics reaches when a command is held). "
+            "Where the target moves faster, every controller falls behind. The *outrun bound* B is the largest "
+            "gap the target opens over any time window, |p(t1) − p(t0)| − v_max (t1 − t0): whatever the "
+            "controller, some error reaches at least B / 2, and a controller that is on the target when the "
+            f"window opens ends it at least B behind (the settling tolerance is {100 * r['settle_tol_m']:g} cm).",
+            "",
+            _table(["path", "peak target speed (m/s)", "outrun on the GP: time, B", "outrun as the true robot: time, B"], rows),
+            "",
         ]
     )
 

@@ -136,6 +136,9 @@ def test_stage_sections_are_checked(raw):
         raw, lambda d: d["stage1"].update(checkpoint_every=1000)
     )
     assert "evaluate.paths[1]: expected one of" in _err(raw, lambda d: d["evaluate"].update(paths=["circle", "spiral"]))
+    assert "evaluate.grid.plant_paths[0]: expected one of" in _err(
+        raw, lambda d: d["evaluate"]["grid"].update(plant_paths=["spiral"])
+    )
     assert "stage1.reward.variant: expected one of literal, dense, distance" in _err(
         raw, lambda d: d["stage1"]["reward"].update(variant="shaped")
     )

@@ -64,3 +64,34 @@ def test_settling_ci_counts_never_as_later_than_any():
     assert settling_ci([None] * 6, 3000) == [None, None]
     lo, hi = settling_ci([400, 410, 420, None, None, None], 3000)
     assert 400 <= lo <= 420 and hi is None  # half never settle: the upper end is "never"
+
+
+def test_outrun_bound_of_a_line_faster_than_the_robot(cfg):
+    """A straight target at v > v_max opens (v - v_max) T over the whole episode: the bound, and the
+    outrun time is the whole episode; a robot at least as fast as the target has bound 0."""
+    from gptd3.config import PathConfig
+    from gptd3.evaluation.reachability import outrun
+    from gptd3.scenario import path_trajectory
+
+    line = PathConfig(kind="line", center_m=(0.0, 0.0), radius_m=0.0, period_s=30.0, heading_rad=0.3, speed_m_s=0.2)
+    target = path_trajectory(cfg.scenario, line)
+    duration = target.t[-1] - target.t[0]
+    fast = outrun(target, 0.15)
+    assert fast["lag_bound_m"] == pytest.approx(0.05 * duration, rel=1e-6)
+    assert fast["outrun_s"] == pytest.approx(duration + cfg.scenario.dt_s, abs=1e-9)  # every sample of the path
+    assert outrun(target, 0.2 + 1e-9) == {"lag_bound_m": 0.0, "outrun_s": 0.0}
+
+
+def test_top_speed_is_the_action_range_for_an_ideal_robot(cfg):
+    """An ideal differential drive (v = r (w_l + w_r) / 2) is fastest driving straight at the action range,
+    whatever the mixing clips; a robot that loses half its speed has half the top speed."""
+    from gptd3.evaluation.reachability import top_speed
+
+    r = cfg.robot.wheel_radius_m
+
+    def ideal(u):
+        return np.stack([r * u.sum(axis=1) / 2, np.zeros(len(u))], axis=1)
+
+    expected = r * min(cfg.stage1.action_range, cfg.robot.wheel_limit_rad_s)
+    assert top_speed(cfg, ideal) == pytest.approx(expected, rel=1e-12)
+    assert top_speed(cfg, lambda u: ideal(u) / 2) == pytest.approx(expected / 2, rel=1e-12)

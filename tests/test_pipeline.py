@@ -222,8 +222,21 @@ def test_stage05_and_report_outputs(smoke_run, smoke_cfg):
     from gptd3.claims import PAPER_CLAIMS
 
     ev = _metrics(smoke_run, "evaluate")
+    compared = ["pid", "kanayama", "mppi", "td3_1", "td3_residual"]
+    n_starts = ev["generalisation"]["grid"]["n_starts"]
     for path in smoke_cfg.evaluate.paths:
-        assert list(ev["generalisation"]["paths"][path]) == ["pid", "kanayama", "mppi", "td3_1", "td3_residual"]
+        assert list(ev["generalisation"]["paths"][path]) == compared
+    # the true-plant grid: every compared controller from every start, each noise run
+    plant = ev["generalisation"]["plant"]
+    g = smoke_cfg.evaluate.grid
+    assert plant["backend"] == smoke_cfg.plant.backend and list(plant["paths"]) == list(g.plant_paths)
+    for per in plant["paths"].values():
+        assert list(per) == compared
+        assert per["kanayama"]["n_runs"] == n_starts * g.plant_noise_runs
+        assert per["td3_1"]["n_runs"] == n_starts * g.plant_noise_runs * len(smoke_cfg.stage1.seeds)
+    reach = ev["reachability"]
+    assert set(reach["paths"]) == {smoke_cfg.scenario.path, *smoke_cfg.evaluate.paths}
+    assert 0 < reach["top_speed_m_s"]["gp"] and 0 < reach["top_speed_m_s"]["true_steady_state"]
     # every compared controller on the validation scenarios; the default TD3_1's seeds that the chosen
     # variant trained score exactly what they scored when the selection chose it (the same scenarios)
     val = ev["validation"]["families"]
@@ -249,6 +262,7 @@ def test_stage05_and_report_outputs(smoke_run, smoke_cfg):
     assert "## The settling definition" in report
     assert "### What TD3_1 trains in: the training-dynamics ablation" in report
     assert "### The training distribution: the validation scenarios" in report
+    assert "### Can the robot keep up with the path?" in report
     assert (smoke_run / "reports" / "recordings" / "evaluate.rrd").stat().st_size > 0
 
 

@@ -1,6 +1,6 @@
 """Generalisation: every compared stage-1 controller from a grid of start poses around each leader path
-(GP backend), in parallel over (path, block of starts) tasks, each block one batch of episodes per
-controller; and every compared controller on the validation scenarios that chose TD3_1's training
+(GP backend, and the true plant for ``evaluate.grid.plant_paths``), in parallel over (path, backend, block
+of starts) tasks, each block one batch of episodes per controller; and every compared controller on the validation scenarios that chose TD3_1's training
 dynamics (the training distribution, with randomised actuators)."""
 
 from __future__ import annotations
@@ -37,12 +37,24 @@ def compared(cfg: Config, root: str) -> tuple[gp_mod.FastGPPredictor, dict]:
 
 
 GRID_BLOCK = 10
-"""Start poses per grid task (one batch of episodes per controller)."""
+"""Start poses per grid task on the GP backend (one batch of episodes per controller)."""
+
+PLANT_BLOCK = 5
+"""Start poses per grid task on the true plant (stateful scenes: smaller tasks balance the workers)."""
 
 
-def _grid_task(cfg: Config, root: str, path_name: str, starts: list[tuple]) -> list[dict]:
+def _grid_task(cfg: Config, root: str, path_name: str, backend: str, starts: list[tuple]) -> list[dict]:
     predictor, ctrls = compared(cfg, root)
-    rows = tracking.evaluate(cfg, ctrls, predictor, starts=starts, backends=("gp",), path=path_name, keep_traces=False)
+    rows = tracking.evaluate(
+        cfg,
+        ctrls,
+        predictor,
+        starts=starts,
+        backends=(backend,),
+        path=path_name,
+        keep_traces=False,
+        noise_runs=cfg.evaluate.grid.plant_noise_runs,
+    )
     for r in rows:
         r.pop("trace")
         r["path"] = path_name
@@ -52,7 +64,7 @@ def _grid_task(cfg: Config, root: str, path_name: str, starts: list[tuple]) -> l
 
 def grid_summary(cfg: Config, rows: list[dict]) -> dict:
     """Per family: settled fraction and median settling over the grid, and the settled fraction of each
-    grid cell (over headings and seeds)."""
+    grid cell (over headings, seeds and noise realisations)."""
     g = cfg.evaluate.grid
     xs, ys = np.linspace(*g.x_m, g.n), np.linspace(*g.y_m, g.n)
     out: dict = {}
@@ -78,11 +90,18 @@ def grid_summary(cfg: Config, rows: list[dict]) -> dict:
 
 
 def generalisation(cfg: Config, paths: Paths) -> dict:
-    """``evaluate.json``'s ``generalisation`` section: the grid and, per path and family, its summary."""
+    """``evaluate.json``'s ``generalisation`` section: the grid and, per path and family, its summary on the
+    GP backend (``paths``) and, for ``evaluate.grid.plant_paths``, on the true plant (``plant``)."""
     starts = grid_starts(cfg)
     ev = cfg.evaluate
-    blocks = [starts[i : i + GRID_BLOCK] for i in range(0, len(starts), GRID_BLOCK)]
-    tasks = [(cfg, str(paths.root), p, b) for p in ev.paths for b in blocks]
+    root = str(paths.root)
+    tasks = [(cfg, root, p, "gp", starts[i : i + GRID_BLOCK]) for p in ev.paths for i in range(0, len(starts), GRID_BLOCK)]
+    tasks += [
+        (cfg, root, p, "plant", starts[i : i + PLANT_BLOCK])
+        for p in ev.grid.plant_paths
+        for i in range(0, len(starts), PLANT_BLOCK)
+    ]
+    tasks.sort(key=lambda t: t[3] != "plant")  # the long plant tasks first, so that no worker idles at the end
     rows = [r for chunk in pmap(_grid_task, tasks, ev.workers, desc="start grid") for r in chunk]
     g = ev.grid
     meta = {
@@ -92,7 +111,17 @@ def generalisation(cfg: Config, paths: Paths) -> dict:
         "headings_rad": list(g.headings_rad),
         "n_starts": len(starts),
     }
-    return {"grid": meta, "paths": {p: grid_summary(cfg, [r for r in rows if r["path"] == p]) for p in ev.paths}}
+
+    def on(p: str, backend: str) -> dict:
+        return grid_summary(cfg, [r for r in rows if r["path"] == p and r["backend"] == backend])
+
+    gp_rows = {p: on(p, "gp") for p in ev.paths}
+    plant = {p: on(p, "plant") for p in g.plant_paths}
+    return {
+        "grid": meta,
+        "paths": gp_rows,
+        "plant": {"backend": cfg.plant.backend, "noise_runs": g.plant_noise_runs, "paths": plant},
+    }
 
 
 def validation_steps(cfg: Config, predictor: gp_mod.FastGPPredictor, controller) -> list[int | None]:

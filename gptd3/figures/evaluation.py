@@ -15,28 +15,32 @@ STARTS = ("origin", "untrained")
 
 
 def plot_generalisation(gen: dict, path_xy: dict[str, np.ndarray] | None = None) -> Figure:
-    """Heat maps of the settled fraction over the start grid: rows = leader paths, columns = controllers.
+    """Heat maps of the settled fraction over the start grid: rows = leader paths on the GP backend, then
+    the paths also driven on the true plant; columns = controllers.
 
     Args:
         gen: The ``generalisation`` section of evaluate.json.
         path_xy: Optional leader path positions by path name, drawn over the maps.
     """
-    meta, per_path = gen["grid"], gen["paths"]
-    fams = list(next(iter(per_path.values())))
-    fig = new_figure(figsize=(3.8 * len(fams), 3.5 * len(per_path)), layout="constrained")
-    axes = fig.subplots(len(per_path), len(fams), squeeze=False)
+    meta = gen["grid"]
+    plant = gen.get("plant", {"paths": {}})
+    rows = [(p, p, per) for p, per in gen["paths"].items()]
+    rows += [(p, f"{p} ({plant['backend']})", per) for p, per in plant["paths"].items()]
+    fams = list(rows[0][2])
+    fig = new_figure(figsize=(3.8 * len(fams), 3.5 * len(rows)), layout="constrained")
+    axes = fig.subplots(len(rows), len(fams), squeeze=False)
     ext = [meta["x_m"][0], meta["x_m"][1], meta["y_m"][0], meta["y_m"][1]]
     half = (ext[1] - ext[0]) / (2 * (meta["n"] - 1))
     box = [ext[0] - half, ext[1] + half, ext[2] - half, ext[3] + half]
     im = None
-    for i, (path, per) in enumerate(per_path.items()):
+    for i, (path, label, per) in enumerate(rows):
         for j, fam in enumerate(fams):
             ax, d = axes[i, j], per[fam]
             im = ax.imshow(
                 np.asarray(d["grid_settled_fraction"]), origin="lower", vmin=0, vmax=1, cmap="viridis", extent=box
             )
             med = "never" if d["settling_step_median"] is None else int(d["settling_step_median"])
-            ax.set_title(f"{path} · {fam}: {d['settled_fraction']:.0%} settled\nmedian step {med}", fontsize=9)
+            ax.set_title(f"{label} · {fam}: {d['settled_fraction']:.0%} settled\nmedian step {med}", fontsize=9)
             if path_xy is not None and path in path_xy:
                 ax.plot(path_xy[path][:, 0], path_xy[path][:, 1], color="w", lw=1.2, alpha=0.9)
                 ax.plot(*path_xy[path][0], "w*", ms=9)
@@ -44,9 +48,10 @@ def plot_generalisation(gen: dict, path_xy: dict[str, np.ndarray] | None = None)
                 ax.set_ylim(box[2], box[3])
             ax.set_xlabel("start x (m)")
             if j == 0:
-                ax.set_ylabel(f"{path}\nstart y (m)")
-    fig.colorbar(im, ax=axes, shrink=0.6, label="settled fraction (headings × seeds)")
-    fig.suptitle(f"Generalisation over {meta['n_starts']} start poses (GP backend)")
+                ax.set_ylabel(f"{label}\nstart y (m)")
+    fig.colorbar(im, ax=axes, shrink=0.6, label="settled fraction (headings × seeds × noise runs)")
+    where = "GP backend" + (f"; last rows on the true plant ({plant['backend']})" if plant["paths"] else "")
+    fig.suptitle(f"Generalisation over {meta['n_starts']} start poses ({where})")
     return fig
 
 

@@ -4,9 +4,11 @@ Evaluates (training is done: the ablation families and methods of the registries
 kinematic model, TD3_1 with the literal reward reading and TD3_2 without the TD3_1 action, are trained
 by stages 03 and 04):
 
-* generalisation: a grid of start poses around several leader paths (GP backend), every compared
-  stage-1 controller; and every compared controller on the validation scenarios of TD3_1's selection
-  (the training distribution, randomised actuators included);
+* generalisation: a grid of start poses around several leader paths (GP backend, and the true plant for
+  the paths of ``evaluate.grid.plant_paths``), every compared stage-1 controller; whether the evaluated
+  robot can keep up with each path at all (its top speed on the GP and on the true robot); and every
+  compared controller on the validation scenarios of TD3_1's selection (the training distribution,
+  randomised actuators included);
 * robustness on the true plant: a sensor-noise sweep and named physical changes (weaker motors, worn
   tyres, payload, a slippery floor, swapped builds) and their hardest combination, for the stage-1
   controllers and the formation methods marked for it;
@@ -26,6 +28,7 @@ from gptd3.control import families
 from gptd3.evaluation import formation as feval
 from gptd3.evaluation import tracking
 from gptd3.evaluation.generalisation import generalisation, validation
+from gptd3.evaluation.reachability import reachability
 from gptd3.evaluation.robustness import formation_robustness, tracking_robustness
 from gptd3.figures import evaluation as figs
 from gptd3.formation import METHODS, method_runs, methods
@@ -60,6 +63,7 @@ def run(cfg: Config, paths: Paths) -> StageResult:
     stage1_ablations, residual = ablations(cfg, paths, stage1, stage2)
     gen = generalisation(cfg, paths)
     val = validation(cfg, paths)
+    reach = reachability(cfg, gp_mod.FastGPPredictor(gp_mod.load_models(paths.gp_models)))
     rob1, hardest1 = tracking_robustness(cfg, paths)
     rob_runs = [r for r in method_runs(cfg, paths) if METHODS[r.method].robustness]
     rob2, hardest2 = formation_robustness(cfg, paths, rob_runs)
@@ -76,6 +80,7 @@ def run(cfg: Config, paths: Paths) -> StageResult:
         "stage1_ablations": stage1_ablations,
         "residual": residual,
         "generalisation": gen,
+        "reachability": reach,
         "validation": {"episodes": cfg.stage1.selection_episodes, "families": val},
         "robustness": {
             "stage1": rob1,
@@ -91,7 +96,7 @@ def run(cfg: Config, paths: Paths) -> StageResult:
     }
     figures = {
         "evaluate_generalisation": figs.plot_generalisation(
-            gen, {p: leader_trajectory(cfg.scenario, p).pos for p in ev.paths}
+            gen, {p: leader_trajectory(cfg.scenario, p).pos for p in (*ev.paths, *ev.grid.plant_paths)}
         ),
         "evaluate_robustness": figs.plot_robustness(metrics["robustness"]),
         "evaluate_gp_value": figs.plot_gp_value(stage1_ablations),
