@@ -244,8 +244,9 @@ class PathConfig(Section):
     """A leader path. Which fields matter depends on ``kind`` (the others are ignored)."""
 
     kind: Literal["circle", "line", "figure_eight"]
-    """circle: counter-clockwise, starting at the bottom (cx, cy - R) heading +x. line: from center_m
-    along heading_rad at speed_m_s. figure_eight: x = cx + R sin(phi), y = cy + (R/2) sin(2 phi)."""
+    """circle: counter-clockwise (or ``clockwise``), starting at the bottom (cx, cy - R) heading +x (-x).
+    line: from center_m along heading_rad at speed_m_s. figure_eight: x = cx + R sin(phi),
+    y = cy + (R/2) sin(2 phi)."""
     center_m: Pair
     """Circle / figure-eight centre, or the line's start point (m)."""
     radius_m: Num(ge=0)
@@ -256,6 +257,8 @@ class PathConfig(Section):
     """Direction of the line (rad)."""
     speed_m_s: Num(ge=0)
     """Speed along the line (m/s)."""
+    clockwise: bool = False
+    """Drive the circle clockwise (circles only)."""
 
     @model_validator(mode="after")
     def _shape(self) -> PathConfig:
@@ -446,8 +449,10 @@ class RandomisationConfig(Section):
     circle_radius_m: Pair
     """Circle radius range (m)."""
     circle_speed_m_s: Pair
-    """Speed range along the circle (m/s; the lap time follows from the radius); counter-clockwise, as on
-    the test circle."""
+    """Speed range along the circle (m/s; the lap time follows from the radius)."""
+    clockwise_fraction: Num(ge=0, le=1) = 0.0
+    """Share of the circles driven clockwise (the test circle is counter-clockwise); at 0 no draw is made,
+    so the episodes are those of a family without the option."""
     line_start_m: tuple[Pair, Pair]
     """Line start point: x range, y range (m)."""
     line_speed_m_s: Pair

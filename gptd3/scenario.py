@@ -19,7 +19,8 @@ def path_positions(path: PathConfig, t: np.ndarray) -> np.ndarray:
     t = np.asarray(t, dtype=float)
     cx, cy = path.center_m
     if path.kind == "circle":
-        phi = -np.pi / 2 + 2 * np.pi * t / path.period_s  # start at the bottom, counter-clockwise
+        turn = -1.0 if path.clockwise else 1.0
+        phi = -np.pi / 2 + turn * 2 * np.pi * t / path.period_s  # start at the bottom
         return np.stack([cx + path.radius_m * np.cos(phi), cy + path.radius_m * np.sin(phi)], -1)
     if path.kind == "line":
         d = path.speed_m_s * t
@@ -76,8 +77,8 @@ def leader_trajectory(sc: ScenarioConfig, path_name: str | None = None, steps: i
 
 def sample_path(rz: RandomisationConfig, rng: np.random.Generator) -> PathConfig:
     """A training path of the ``randomised`` TD3_1 variant: a line with probability ``line_fraction``,
-    else a counter-clockwise circle, with centre, radius and speed, or start, heading and speed, uniform in
-    the ranges of ``rz`` (never a figure-eight)."""
+    else a circle, clockwise with probability ``clockwise_fraction``, with centre, radius and speed, or
+    start, heading and speed, uniform in the ranges of ``rz`` (never a figure-eight)."""
     if rng.uniform() < rz.line_fraction:
         return PathConfig(
             kind="line",
@@ -88,13 +89,17 @@ def sample_path(rz: RandomisationConfig, rng: np.random.Generator) -> PathConfig
             speed_m_s=rng.uniform(*rz.line_speed_m_s),
         )
     radius = rng.uniform(*rz.circle_radius_m)
+    center = (rng.uniform(*rz.circle_center_m[0]), rng.uniform(*rz.circle_center_m[1]))
+    period = 2.0 * np.pi * radius / rng.uniform(*rz.circle_speed_m_s)
+    clockwise = bool(rz.clockwise_fraction > 0 and rng.uniform() < rz.clockwise_fraction)
     return PathConfig(
         kind="circle",
-        center_m=(rng.uniform(*rz.circle_center_m[0]), rng.uniform(*rz.circle_center_m[1])),
+        center_m=center,
         radius_m=radius,
-        period_s=2.0 * np.pi * radius / rng.uniform(*rz.circle_speed_m_s),
+        period_s=period,
         heading_rad=0.0,
         speed_m_s=0.0,
+        clockwise=clockwise,
     )
 
 

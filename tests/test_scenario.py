@@ -49,3 +49,26 @@ def test_settling_bound(cfg):
     assert settling_bound_steps(tr, (0.8, 0.0, 0.0), v) == 0
     slow = cfg.robot.model_copy(update={"wheel_limit_rad_s": 1.0})
     assert settling_bound_steps(tr, (5.0, 5.0, 0.0), slow.v_max_m_s) == tr.steps + 1  # never within reach
+
+
+def test_clockwise_circles(cfg):
+    """A clockwise circle starts at the bottom heading -x and turns right at the same speed; the
+    randomised family draws its direction with one extra number only when clockwise_fraction > 0, so a
+    family without clockwise circles draws exactly the paths it drew before the option existed."""
+    from gptd3.scenario import path_trajectory, sample_path
+
+    ccw = cfg.scenario.paths["circle"]
+    cw = ccw.model_copy(update={"clockwise": True})
+    a, b = path_trajectory(cfg.scenario, ccw), path_trajectory(cfg.scenario, cw)
+    np.testing.assert_allclose(a.pos[0], b.pos[0])
+    assert np.cos(b.heading[1]) < -0.99 and np.all(b.omega[1:-1] < 0) and np.all(a.omega[1:-1] > 0)
+    np.testing.assert_allclose(a.speed, b.speed, rtol=1e-9)
+
+    rz0 = cfg.stage1.randomisation.model_copy(update={"line_fraction": 0.0, "clockwise_fraction": 0.0})
+    rz1 = rz0.model_copy(update={"clockwise_fraction": 1.0})
+    g0, g1 = np.random.default_rng(3), np.random.default_rng(3)
+    p0, p1 = sample_path(rz0, g0), sample_path(rz1, g1)
+    assert not p0.clockwise and p1.clockwise
+    assert (p0.center_m, p0.radius_m, p0.period_s) == (p1.center_m, p1.radius_m, p1.period_s)
+    g0.uniform()  # the one draw the direction took
+    assert g0.bit_generator.state == g1.bit_generator.state
