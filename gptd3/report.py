@@ -524,7 +524,10 @@ def reachability_text(run: Run) -> str:
             "controller, some error reaches at least B / 2, and a controller that is on the target when the "
             f"window opens ends it at least B behind (the settling tolerance is {100 * r['settle_tol_m']:g} cm).",
             "",
-            _table(["path", "peak target speed (m/s)", "outrun on the GP: time, B", "outrun as the true robot: time, B"], rows),
+            _table(
+                ["path", "peak target speed (m/s)", "outrun on the GP: time, B", "outrun as the true robot: time, B"],
+                rows,
+            ),
             "",
         ]
     )

@@ -184,18 +184,11 @@ def evaluate_setting(setting: Setting, jobs: Sequence[TrainJob], predictor, fami
     """Each seed's policy from both test starts on the GP backend and on the validation scenarios (the
     training distribution stage 03 selects on); per-seed metrics and medians with bootstrap 95 % intervals
     over seeds."""
-    from gptd3.control import PolicyController, ResidualController
     from gptd3.evaluation import tracking
     from gptd3.evaluation.generalisation import validation_steps
     from gptd3.evaluation.metrics import bootstrap_ci, median_or_none, settled_fraction, settling_ci
-    from gptd3.rl.train import load_model
 
-    def controller(j: TrainJob):
-        if family == "td3_residual":
-            return ResidualController(load_model(j.model_path), j.name, setting.cfg)
-        return PolicyController(load_model(j.model_path), j.name)
-
-    policies = {j.name: controller(j) for j in jobs}
+    policies = {j.name: _controller(setting.cfg, family, j.model_path, j.name) for j in jobs}
     rows = tracking.evaluate(setting.cfg, {family: policies}, predictor, backends=("gp",), keep_traces=False)
     by = {(r["controller"], r["start"]): r for r in rows}
     per_seed = []
@@ -234,6 +227,85 @@ def evaluate_setting(setting: Setting, jobs: Sequence[TrainJob], predictor, fami
             "settled_fraction_ci95": bootstrap_ci(fractions, stat=np.mean),
         },
     }
+
+
+TEST_STARTS = ("origin", "untrained")
+"""The stage-1 test starts (keys of ``scenario.starts``) every sweep reports."""
+
+
+def _controller(cfg: Config, family: str, model_path: Path, name: str):
+    from gptd3.control import PolicyController, ResidualController
+    from gptd3.rl.train import load_model
+
+    if family == "td3_residual":
+        return ResidualController(load_model(model_path), name, cfg)
+    return PolicyController(load_model(model_path), name)
+
+
+def plant_conditions(cfg: Config) -> list[str]:
+    """The true-plant conditions :func:`plant_scores` reports, in order: both test starts, the start grid
+    of each ``evaluate.grid.plant_paths`` path, each change of ``evaluate.robustness.changes``."""
+    return [*TEST_STARTS, *(f"{p} grid" for p in cfg.evaluate.grid.plant_paths), *cfg.evaluate.robustness.changes]
+
+
+def plant_scores(cfg: Config, gp_path: str, family: str, model_path: str, name: str) -> dict[str, float]:
+    """One policy's settled fraction on the true plant under every condition of :func:`plant_conditions`:
+    each test start (``stage1.eval_plant_episodes`` noise runs), the evaluation's start grid of each
+    ``evaluate.grid.plant_paths`` path (``evaluate.grid.plant_noise_runs`` each) and each robustness change
+    (both starts). These are the evaluate stage's test conditions: reported, never used to choose."""
+    from gptd3 import gp
+    from gptd3.evaluation import tracking
+    from gptd3.evaluation.generalisation import grid_starts
+    from gptd3.evaluation.metrics import settled_fraction
+    from gptd3.evaluation.parallel import one_thread
+
+    one_thread()
+    predictor = gp.FastGPPredictor(gp.load_models(gp_path))
+    ctrl = {family: {name: _controller(cfg, family, Path(model_path), name)}}
+
+    def frac(rows: list[dict]) -> float:
+        return settled_fraction([r["settling_step"] for r in rows])
+
+    rows = tracking.evaluate(cfg, ctrl, predictor, backends=("plant",), keep_traces=False)
+    out = {s: frac([r for r in rows if r["start"] == s]) for s in TEST_STARTS}
+    g = cfg.evaluate.grid
+    for p in g.plant_paths:
+        rows = tracking.evaluate(
+            cfg, ctrl, predictor, grid_starts(cfg), ("plant",), p, keep_traces=False, noise_runs=g.plant_noise_runs
+        )
+        out[f"{p} grid"] = frac(rows)
+    for label, change in cfg.evaluate.robustness.changes.items():
+        out[label] = frac(
+            tracking.evaluate(cfg, ctrl, predictor, backends=("plant",), change=change, keep_traces=False)
+        )
+    return out
+
+
+def add_plant_scores(
+    settings: Sequence[Setting],
+    jobs: dict[str, list[TrainJob]],
+    evaluated: list[dict],
+    paths: Paths,
+    family: str,
+    workers: int,
+) -> None:
+    """Score every trained policy with :func:`plant_scores` (in parallel over policies) and add, per setting,
+    ``plant: {condition: {settled_fraction_mean, settled_fraction_ci95, per_seed}}``."""
+    from gptd3.evaluation.metrics import bootstrap_ci
+    from gptd3.evaluation.parallel import pmap
+
+    tasks = [(s.cfg, str(paths.gp_models), family, str(j.model_path), j.name) for s in settings for j in jobs[s.label]]
+    scores = iter(pmap(plant_scores, tasks, workers, desc="true plant"))
+    for s, entry in zip(settings, evaluated, strict=True):
+        per_seed = [next(scores) for _ in jobs[s.label]]
+        entry["plant"] = {
+            c: {
+                "settled_fraction_mean": float(np.mean([p[c] for p in per_seed])),
+                "settled_fraction_ci95": bootstrap_ci([p[c] for p in per_seed], stat=np.mean),
+                "per_seed": [p[c] for p in per_seed],
+            }
+            for c in plant_conditions(s.cfg)
+        }
 
 
 def track_with_dvc(paths: Paths, folder: Path) -> Path:
@@ -294,6 +366,23 @@ def summary_markdown(summary: dict) -> str:
         per = ", ".join(f"{e['validation_settled_fraction']:.0%}" for e in s["per_seed"])
         lo, hi = v["settled_fraction_ci95"]
         lines.append(f"| {s['label']} | {v['settled_fraction_mean']:.0%} | [{lo:.0%}, {hi:.0%}] | {per} |")
+    if all("plant" in s for s in summary["settings"]):
+        lines += [
+            "",
+            "On the true plant, the evaluate stage's test conditions (`--plant`): both test starts, the start grid "
+            "of each path of `evaluate.grid.plant_paths` and each robustness change (both starts). Reported to "
+            "show where each setting stands; never a score to choose by (that is the validation above).",
+            "",
+            "| setting | condition | settled (mean over seeds) | 95 % CI | per seed |",
+            "|---|---|---|---|---|",
+        ]
+        for s in summary["settings"]:
+            for cond, v in s["plant"].items():
+                per = ", ".join(f"{x:.0%}" for x in v["per_seed"])
+                lo, hi = v["settled_fraction_ci95"]
+                lines.append(
+                    f"| {s['label']} | {cond} | {v['settled_fraction_mean']:.0%} | [{lo:.0%}, {hi:.0%}] | {per} |"
+                )
     return "\n".join(lines) + "\n"
 
 
@@ -308,6 +397,7 @@ def run_sweep(
     workers: int | None = None,
     dvc: bool = True,
     family: str = "td3_1",
+    plant: bool = False,
 ) -> dict:
     """Train every setting x seed in one :func:`~gptd3.rl.runner.run_jobs` call, evaluate, track the models
     with DVC (:func:`track_with_dvc`; when ``dvc`` and the root is a DVC repository), write the summary (JSON
@@ -337,6 +427,8 @@ def run_sweep(
     t_train = time.perf_counter() - t0
     predictor = gp.FastGPPredictor(gp.load_models(paths.gp_models))
     evaluated = [evaluate_setting(s, jobs[s.label], predictor, family) for s in settings]
+    if plant:
+        add_plant_scores(settings, jobs, evaluated, paths, family, workers or cfg.evaluate.workers)
     models = sweep_dirs(paths, name)["models"]
     pointer = track_with_dvc(paths, models) if dvc and (paths.root / ".dvc").is_dir() else None
     summary = {
@@ -391,6 +483,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--params", default=None, help="the params file (default: the repository's params.yaml)")
     ap.add_argument("--root", default=None, help="where models/, checkpoints/ and reports/ live (default: the repo)")
     ap.add_argument("--no-dvc", action="store_true", help="do not track the sweep's models with DVC (dvc add)")
+    ap.add_argument(
+        "--plant",
+        action="store_true",
+        help="also score every policy on the true plant under the evaluate stage's test conditions (reported, "
+        "never for choosing)",
+    )
     args = ap.parse_args(argv)
     try:
         root = Path(args.root).resolve() if args.root else find_repo()
@@ -406,6 +504,7 @@ def main(argv: list[str] | None = None) -> int:
             workers=args.workers,
             dvc=not args.no_dvc,
             family=args.family,
+            plant=args.plant,
         )
     except ConfigError as exc:
         print(f"ConfigError: {exc}", file=sys.stderr)

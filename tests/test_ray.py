@@ -16,13 +16,16 @@ import pytest
 ray = pytest.importorskip("ray")
 
 from gptd3.config import with_overrides  # noqa: E402
-from gptd3.gp import save_models  # noqa: E402
+from gptd3.control import ResidualController  # noqa: E402
+from gptd3.evaluation import tracking  # noqa: E402
+from gptd3.evaluation.metrics import settled_fraction  # noqa: E402
+from gptd3.gp import FastGPPredictor, load_models, save_models  # noqa: E402
 from gptd3.paths import Paths  # noqa: E402
 from gptd3.rl.jobs import tracking_jobs  # noqa: E402
 from gptd3.rl.runner import resolve_runner, run_jobs  # noqa: E402
-from gptd3.rl.train import content_digest  # noqa: E402
+from gptd3.rl.train import content_digest, load_model  # noqa: E402
 from gptd3.sweep import main as sweep_main  # noqa: E402
-from gptd3.sweep import make_settings, parse_set, stage1_jobs  # noqa: E402
+from gptd3.sweep import make_settings, parse_set, plant_conditions, stage1_jobs  # noqa: E402
 
 # Ray workers cannot import this test module: ship its functions (the killing validator) by value.
 ray.cloudpickle.register_pickle_by_value(sys.modules[__name__])
@@ -213,10 +216,29 @@ def test_sweep_trains_the_residual_family(smoke_cfg, gp_root, capsys):
 
     fixed = [a for k, v in _fixed_dynamics(smoke_cfg).items() for a in ("--set", f"{k}={v}")]
     args = ["--profile", "smoke", "--root", str(gp_root), "--runner", "local", "--workers", "1", "--name", "r"]
-    rc = sweep_main([*args, "--family", "td3_residual", "--seeds", "0", "--set", "stage1.total_steps=200", *fixed])
+    rc = sweep_main(
+        [*args, "--family", "td3_residual", "--seeds", "0", "--set", "stage1.total_steps=200", "--plant", *fixed]
+    )
     assert rc == 0, capsys.readouterr().err
     s = json.loads((Paths(gp_root).reports / "sweeps" / "r" / "summary.json").read_text())
     assert s["family"] == "td3_residual" and [e["job"] for e in s["settings"][0]["per_seed"]][0].startswith(
         "td3_residual_"
     )
-    assert "td3_residual" in (Paths(gp_root).reports / "sweeps" / "r" / "summary.md").read_text()
+    md = (Paths(gp_root).reports / "sweeps" / "r" / "summary.md").read_text()
+    assert "td3_residual" in md
+    # --plant: every test condition of the true plant, per seed; the test starts agree with the evaluate
+    # stage's own rollout of the same policy
+    plant = s["settings"][0]["plant"]
+    assert list(plant) == plant_conditions(cfg)
+    assert all(len(v["per_seed"]) == 1 and 0 <= v["settled_fraction_mean"] <= 1 for v in plant.values())
+    label = s["settings"][0]["label"]
+    assert f"| {label} | {cfg.evaluate.grid.plant_paths[0]} grid |" in md
+    job = s["settings"][0]["per_seed"][0]["job"]
+    model = Paths(gp_root).root / "models" / "sweeps" / "r" / label / f"{job}.zip"
+    run_cfg = with_overrides(cfg, {"stage1.total_steps": 200})
+    ctrl = ResidualController(load_model(model), job, run_cfg)
+    predictor = FastGPPredictor(load_models(Paths(gp_root).gp_models))
+    rows = tracking.evaluate(run_cfg, {"r": {job: ctrl}}, predictor, backends=("plant",), keep_traces=False)
+    for start in ("origin", "untrained"):
+        steps = [r["settling_step"] for r in rows if r["start"] == start]
+        assert plant[start]["per_seed"] == [settled_fraction(steps)]

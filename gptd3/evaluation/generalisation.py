@@ -1,7 +1,8 @@
 """Generalisation: every compared stage-1 controller from a grid of start poses around each leader path
 (GP backend, and the true plant for ``evaluate.grid.plant_paths``), in parallel over (path, backend, block
-of starts) tasks, each block one batch of episodes per controller; and every compared controller on the validation scenarios that chose TD3_1's training
-dynamics (the training distribution, with randomised actuators)."""
+of starts) tasks, each block one batch of episodes per controller; and every compared controller on the
+validation scenarios that chose TD3_1's training dynamics (the training distribution, with randomised
+actuators)."""
 
 from __future__ import annotations
 
@@ -95,7 +96,9 @@ def generalisation(cfg: Config, paths: Paths) -> dict:
     starts = grid_starts(cfg)
     ev = cfg.evaluate
     root = str(paths.root)
-    tasks = [(cfg, root, p, "gp", starts[i : i + GRID_BLOCK]) for p in ev.paths for i in range(0, len(starts), GRID_BLOCK)]
+    tasks = [
+        (cfg, root, p, "gp", starts[i : i + GRID_BLOCK]) for p in ev.paths for i in range(0, len(starts), GRID_BLOCK)
+    ]
     tasks += [
         (cfg, root, p, "plant", starts[i : i + PLANT_BLOCK])
         for p in ev.grid.plant_paths
