@@ -180,15 +180,26 @@ def stage1_jobs(
     ]
 
 
-def evaluate_setting(setting: Setting, jobs: Sequence[TrainJob], predictor, family: str = "td3_1") -> dict:
+def validation_config(setting: Setting, base: Config) -> Config:
+    """The config a setting's policies are validated under: the setting's, with the randomisation of the
+    profile (``base``), so that every setting of a sweep meets the same validation scenarios, those stage 03
+    selects on, even when the sweep changes the training randomisation."""
+    s1 = setting.cfg.stage1.model_copy(update={"randomisation": base.stage1.randomisation})
+    return setting.cfg.model_copy(update={"stage1": s1})
+
+
+def evaluate_setting(
+    setting: Setting, jobs: Sequence[TrainJob], predictor, family: str = "td3_1", base: Config | None = None
+) -> dict:
     """Each seed's policy from both test starts on the GP backend and on the validation scenarios (the
-    training distribution stage 03 selects on); per-seed metrics and medians with bootstrap 95 % intervals
-    over seeds."""
+    training distribution stage 03 selects on: :func:`validation_config` of ``base``, default the setting's
+    own config); per-seed metrics and medians with bootstrap 95 % intervals over seeds."""
     from gptd3.evaluation import tracking
     from gptd3.evaluation.generalisation import validation_steps
     from gptd3.evaluation.metrics import bootstrap_ci, median_or_none, settled_fraction, settling_ci
 
     policies = {j.name: _controller(setting.cfg, family, j.model_path, j.name) for j in jobs}
+    val_cfg = setting.cfg if base is None else validation_config(setting, base)
     rows = tracking.evaluate(setting.cfg, {family: policies}, predictor, backends=("gp",), keep_traces=False)
     by = {(r["controller"], r["start"]): r for r in rows}
     per_seed = []
@@ -198,9 +209,7 @@ def evaluate_setting(setting: Setting, jobs: Sequence[TrainJob], predictor, fami
             r = by[(j.name, start)]
             step = None if r["settling_step"] is None else int(r["settling_step"])
             entry[start] = {"settling_step": step, "settled": step is not None, "iae": float(r["iae"])}
-        entry["validation_settled_fraction"] = settled_fraction(
-            validation_steps(setting.cfg, predictor, policies[j.name])
-        )
+        entry["validation_settled_fraction"] = settled_fraction(validation_steps(val_cfg, predictor, policies[j.name]))
         per_seed.append(entry)
     starts = {}
     horizon = setting.cfg.scenario.episode_steps
@@ -355,8 +364,9 @@ def summary_markdown(summary: dict) -> str:
     lines += [
         "",
         f"On the {n} validation scenarios of stage 03's selection (the training distribution: random starts, "
-        "circles and lines, GP posterior functions, randomised wheel gains and delays): the settled fraction, "
-        "its mean over seeds with a bootstrap 95 % interval.",
+        "circles and lines, GP posterior functions, randomised wheel gains and delays; the profile's "
+        "randomisation for every setting): the settled fraction, its mean over seeds with a bootstrap 95 % "
+        "interval.",
         "",
         "| setting | validation: settled (mean over seeds) | 95 % CI | per seed |",
         "|---|---|---|---|",
@@ -426,7 +436,7 @@ def run_sweep(
     )
     t_train = time.perf_counter() - t0
     predictor = gp.FastGPPredictor(gp.load_models(paths.gp_models))
-    evaluated = [evaluate_setting(s, jobs[s.label], predictor, family) for s in settings]
+    evaluated = [evaluate_setting(s, jobs[s.label], predictor, family, base=cfg) for s in settings]
     if plant:
         add_plant_scores(settings, jobs, evaluated, paths, family, workers or cfg.evaluate.workers)
     models = sweep_dirs(paths, name)["models"]
