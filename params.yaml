@@ -111,7 +111,7 @@ stage1:                      # stage 03 train_stage1: TD3_1 in the GP virtual en
     circle_center_m: [[0.5, 1.1], [0.5, 1.1]]
     circle_radius_m: [0.5, 1.0]
     circle_speed_m_s: [0.08, 0.17]   # at most the test circle's 0.168 m/s (the 0.65 gain caps a robot near 0.17)
-    clockwise_fraction: 0.5          # circles turn either way (the test circle turns left)
+    clockwise_fraction: 0.0          # share of clockwise circles; the test circle turns left (0.5 is swept: README, Sweeps)
     line_start_m: [[-0.2, 1.8], [-0.2, 1.8]]
     line_speed_m_s: [0.06, 0.17]
   residual_bound: 0.25       # td3_residual: Kanayama + at most 25 % of the action range per channel
