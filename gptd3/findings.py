@@ -189,6 +189,15 @@ def reachability(run: Run) -> str:
                 for fam, dd in plant["paths"][p].items()
             )
             out += f" Settled on its start grid, GP backend → true plant ({plant['backend']}): {cells}."
+            on_plant = plant["paths"][p]
+            if {"mppi", "kanayama"} <= set(on_plant):
+                k, m = (on_plant[f]["settled_fraction"] for f in ("kanayama", "mppi"))
+                if k != m:
+                    more, less = ("kanayama", "mppi") if k > m else ("mppi", "kanayama")
+                    out += (
+                        f" On the true plant {more} settles more often than {less} ({pct(max(k, m))} against "
+                        f"{pct(min(k, m))}): MPPI plans on the GP model, Kanayama's law uses none."
+                    )
     return out
 
 

@@ -150,3 +150,27 @@ def test_validation_finding_is_worded_by_the_numbers(committed):
     assert "settles 25 points less often than Kanayama alone" in findings.validation(run)
     fams["mppi"]["settled_fraction"] = 1.0
     assert "Most often settled: mppi." in findings.validation(run)
+
+
+def test_reachability_finding_is_worded_by_the_numbers(committed):
+    """The keeping-up finding names a path only when its outrun bound exceeds the tolerance, says whether
+    the true robot keeps up, and words the Kanayama / MPPI comparison on the plant by its sign."""
+    from gptd3 import findings
+
+    run = copy.deepcopy(committed["run"])
+    reach, plant = run.evaluate["reachability"], run.evaluate["generalisation"]["plant"]["paths"]
+    tol = reach["settle_tol_m"]
+    f8 = reach["paths"]["figure_eight"]
+    f8["gp"]["lag_bound_m"], f8["true_steady_state"]["lag_bound_m"] = 2 * tol, 0.0
+    plant["figure_eight"]["kanayama"]["settled_fraction"] = 1.0
+    plant["figure_eight"]["mppi"]["settled_fraction"] = 0.25
+    text = findings.reachability(run)
+    assert f"opens a gap of {200 * tol:.1f} cm" in text and "the true robot keeps up with it." in text
+    assert "kanayama settles more often than mppi (100% against 25%)" in text
+    plant["figure_eight"]["mppi"]["settled_fraction"] = 1.0
+    assert "settles more often than" not in findings.reachability(run)
+    f8["true_steady_state"]["lag_bound_m"] = 3 * tol
+    assert f"even the true robot falls {300 * tol:.1f} cm behind" in findings.reachability(run)
+    for d in reach["paths"].values():
+        d["gp"]["lag_bound_m"] = tol  # at the tolerance: no path is named
+    assert "target reaches" not in findings.reachability(run)
