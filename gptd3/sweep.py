@@ -238,10 +238,6 @@ def evaluate_setting(
     }
 
 
-TEST_STARTS = ("origin", "untrained")
-"""The stage-1 test starts (keys of ``scenario.starts``) every sweep reports."""
-
-
 def _controller(cfg: Config, family: str, model_path: Path, name: str):
     from gptd3.control import PolicyController, ResidualController
     from gptd3.rl.train import load_model
@@ -254,7 +250,9 @@ def _controller(cfg: Config, family: str, model_path: Path, name: str):
 def plant_conditions(cfg: Config) -> list[str]:
     """The true-plant conditions :func:`plant_scores` reports, in order: both test starts, the start grid
     of each ``evaluate.grid.plant_paths`` path, each change of ``evaluate.robustness.changes``."""
-    return [*TEST_STARTS, *(f"{p} grid" for p in cfg.evaluate.grid.plant_paths), *cfg.evaluate.robustness.changes]
+    from gptd3.evaluation.tracking import STARTS
+
+    return [*STARTS, *(f"{p} grid" for p in cfg.evaluate.grid.plant_paths), *cfg.evaluate.robustness.changes]
 
 
 def plant_scores(cfg: Config, gp_path: str, family: str, model_path: str, name: str) -> dict[str, float]:
@@ -276,7 +274,7 @@ def plant_scores(cfg: Config, gp_path: str, family: str, model_path: str, name: 
         return settled_fraction([r["settling_step"] for r in rows])
 
     rows = tracking.evaluate(cfg, ctrl, predictor, backends=("plant",), keep_traces=False)
-    out = {s: frac([r for r in rows if r["start"] == s]) for s in TEST_STARTS}
+    out = {s: frac([r for r in rows if r["start"] == s]) for s in tracking.STARTS}
     g = cfg.evaluate.grid
     for p in g.plant_paths:
         rows = tracking.evaluate(
