@@ -303,7 +303,7 @@ def training_dynamics_section(run: Run) -> str:
             f"{_range(rz['wheel_gain'])}, a command delay of {_range(rz['delay_steps'])} physics steps, and a "
             f"leader path: a line with probability {rz['line_fraction']:g} (start x {_range(rz['line_start_m'][0])} m, "
             f"y {_range(rz['line_start_m'][1])} m, any heading, {_range(rz['line_speed_m_s'])} m/s), else a "
-            f"{_turns(rz.get('clockwise_fraction', 0.0))} circle (centre x {_range(rz['circle_center_m'][0])} m, "
+            f"{_turns(rz['clockwise_fraction'])} circle (centre x {_range(rz['circle_center_m'][0])} m, "
             f"y {_range(rz['circle_center_m'][1])} m, radius {_range(rz['circle_radius_m'])} m, speed "
             f"{_range(rz['circle_speed_m_s'])} m/s). The figure-eight and the test starts are never trained on.",
             "",
