@@ -1,8 +1,8 @@
 """A MuJoCo physics plant for a team of Khepera I robots, driven by wheel-speed commands.
 
 Each robot is a free-floating chassis (a primitive cylinder, frame origin on the floor midway between the two
-tyre contact lines) with two hinge-jointed primitive-cylinder wheels and two frictionless caster spheres. Each
-wheel has a velocity servo::
+tyre contact lines, most of its mass in a low disc) with two hinge-jointed primitive-cylinder wheels and two
+frictionless caster spheres. Each wheel has a velocity servo::
 
     torque = clip(kv * strength * u - kv * w, -limit, +limit)
 
@@ -58,6 +58,9 @@ WHEEL_FRICTION_SOLREF = (0.004, 1.0)
 """The wheel joint's Coulomb friction constraint. MuJoCo's friction loss is soft: under a sub-threshold torque
 the wheel creeps. With the default 0.02 s it creeps at ~8 % of the command inside the dead zone; at 0.004 s
 (two timesteps) at ~2 %."""
+WHEEL_FRICTION_SOLIMP = (0.99, 0.99, 0.001)
+"""Impedance of the wheel joint's friction constraint: with MuJoCo's default (0.9, 0.95) the stiff servo's
+sub-threshold torque made the wheel creep at ~16 % of a command inside the dead zone; at 0.99, ~2 %."""
 CASTER_SOLREF = (0.02, 1.0)
 """Caster-floor contacts: softer than the tyres, so that the two casters carry ~7 % of the weight and the tyres
 the rest (at the tyres' stiffness the casters would carry ~45 % and halve the traction)."""
@@ -130,10 +133,14 @@ def default_settings() -> SimSettings:
     * ``wheel_width_m`` 1 mm, the contact width of the O-ring tyre. A cylinder touches the floor at its two
       rims, which scrub against each other when the robot turns: 3 mm slows a spin in place by ~9 %, 1 mm by
       ~5 %.
-    * ``motor_kv_nm_s`` 1e-4 and ``armature_kg_m2`` 1e-6 (a rotor of ~1.6e-9 kg m^2 behind the 25:1 gearbox):
-      on the floor the servo moves the armature, the wheel and half the robot's mass seen through the tyre
-      (``m / 2 * r^2`` = 2e-6 kg m^2), a time constant of ~30 ms for small steps.
-    * ``back_emf_nm_s`` 2e-6: a no-load gain ``kv / (kv + damping)`` of 0.98.
+    * ``motor_kv_nm_s`` 1e-3 and ``armature_kg_m2`` 1e-6 (a rotor of ~1.6e-9 kg m^2 behind the 25:1 gearbox):
+      the paper's robots are Webots' Khepera I, whose motors take Webots' defaults (``maxTorque`` 10 N m, no
+      acceleration limit: the motor's controller reaches the set-point as fast as the torque allows). On a
+      70 g robot on 7.5 mm tyres that torque is never the limit; traction is. A servo this stiff (a 3 ms time
+      constant on the wheel, armature and half the robot's mass seen through the tyre) with torque limits
+      above what traction can use (:func:`nominal_robot`) reaches a 40 rad/s command in ~0.04 s, so a 0.2 s
+      hold measures the steady response, as in the paper's data.
+    * ``back_emf_nm_s`` 2e-5: a no-load gain ``kv / (kv + damping)`` of 0.98.
     * ``tyre_friction`` (1, 0, 0): rubber on a lab floor; no torsional or rolling friction, because the rim
       pair already resists spinning and MuJoCo's usual 0.005 m torsional coefficient (a 5 mm patch) slows
       turns by 25-45 % and costs ~60 % more time.
@@ -148,8 +155,8 @@ def default_settings() -> SimSettings:
         body_mass_kg=0.058,
         wheel_mass_kg=0.005,
         wheel_width_m=0.001,
-        motor_kv_nm_s=1.0e-4,
-        back_emf_nm_s=2.0e-6,
+        motor_kv_nm_s=1.0e-3,
+        back_emf_nm_s=2.0e-5,
         armature_kg_m2=1.0e-6,
         tyre_friction=(1.0, 0.0, 0.0),
         floor_friction_scale=1.0,
@@ -157,16 +164,17 @@ def default_settings() -> SimSettings:
 
 
 def nominal_robot() -> RobotBuild:
-    """A robot without hidden differences: full strength, a 1e-3 N m torque limit, a 1 rad/s dead zone.
+    """A robot without hidden differences: full strength, a 5e-3 N m torque limit, a 1 rad/s dead zone.
 
-    The torque limit accelerates the 70 g robot at ~2.2 m/s^2 (30 rad/s in ~0.1 s) and is five times the
-    2e-4 N m needed to hold 50 rad/s. The friction of 1e-4 N m is a dead zone of 1 rad/s at the default kv,
-    inside the 0.5-2 rad/s of the kinematic plant's robots.
+    Traction needs ~3.7e-3 N m per wheel at the friction limit (mu = 1 on the tyres' ~93 % of the weight:
+    ~2.4e-3 N m through the tyre, ~1.3e-3 N m to spin up the armature), so the torque limit lets the tyre's
+    grip, not the motor, limit the acceleration. The friction of 1e-3 N m is a dead zone of 1 rad/s at the
+    default kv, inside the 0.5-2 rad/s of the kinematic plant's robots.
     """
     return RobotBuild(
         motor_strength=(1.0, 1.0),
-        torque_limit_nm=(1.0e-3, 1.0e-3),
-        wheel_friction_nm=(1.0e-4, 1.0e-4),
+        torque_limit_nm=(5.0e-3, 5.0e-3),
+        wheel_friction_nm=(1.0e-3, 1.0e-3),
         tyre_radius_scale=(1.0, 1.0),
         payload_kg=0.0,
     )
@@ -174,8 +182,15 @@ def nominal_robot() -> RobotBuild:
 
 CASTER_RADIUS_M = 0.003
 CASTER_MASS_KG = 0.001
-CASTER_OFFSET_FRAC = 0.7
-"""Casters sit on the robot's x axis at +- this fraction of the body radius."""
+CASTER_OFFSET_FRAC = 0.85
+"""Casters sit on the robot's x axis at +- this fraction of the body radius. The robot balances on its axle
+and a caster catches it when a motor torque pitches the chassis; the further out the casters, the larger the
+torque the robot takes before the tyres unload (0.7 let the stiff motors lift the tyres off the floor)."""
+BALLAST_FRAC = 0.6
+"""Share of the chassis mass in a thin disc just above its floor plate (batteries, motors and gears sit at
+the bottom of a Khepera). A uniform cylinder put the centre of mass at mid-height, 17 mm up, where the
+accelerating robot pitched onto a caster and its tyres chattered on and off the floor."""
+BALLAST_HALF_HEIGHT_M = 0.002
 CHASSIS_CLEARANCE_M = 0.002
 """Gap between the floor and the chassis cylinder's bottom face."""
 
@@ -191,6 +206,7 @@ def _robot_xml(i: int, b: RobotBuild, sim: SimSettings) -> str:
     zc = CHASSIS_CLEARANCE_M + h / 2
     cx = CASTER_OFFSET_FRAC * rb
     fric_ref = f"{_f(WHEEL_FRICTION_SOLREF[0])} {_f(WHEEL_FRICTION_SOLREF[1])}"
+    fric_imp = " ".join(_f(x) for x in WHEEL_FRICTION_SOLIMP)
     caster = (
         f'type="sphere" size="{_f(CASTER_RADIUS_M)}" mass="{_f(CASTER_MASS_KG)}" condim="1" friction="0 0 0" '
         f'priority="1" solref="{_f(CASTER_SOLREF[0])} {_f(CASTER_SOLREF[1])}" {_CASTER_BITS}'
@@ -199,8 +215,11 @@ def _robot_xml(i: int, b: RobotBuild, sim: SimSettings) -> str:
         f'<body name="r{i}">',
         f'<freejoint name="r{i}_root"/>',
         f'<geom name="r{i}_chassis" type="cylinder" size="{_f(rb)} {_f(h / 2)}" pos="0 0 {_f(zc)}" '
-        f'mass="{_f(sim.body_mass_kg)}" solref="{_f(CHASSIS_SOLREF[0])} {_f(CHASSIS_SOLREF[1])}" '
-        f'{_CHASSIS_BITS} rgba=".3 .5 .8 1"/>',
+        f'mass="{_f(sim.body_mass_kg * (1 - BALLAST_FRAC))}" '
+        f'solref="{_f(CHASSIS_SOLREF[0])} {_f(CHASSIS_SOLREF[1])}" {_CHASSIS_BITS} rgba=".3 .5 .8 1"/>',
+        f'<geom name="r{i}_ballast" type="cylinder" size="{_f(0.8 * rb)} {_f(BALLAST_HALF_HEIGHT_M)}" '
+        f'pos="0 0 {_f(CHASSIS_CLEARANCE_M + BALLAST_HALF_HEIGHT_M)}" mass="{_f(sim.body_mass_kg * BALLAST_FRAC)}" '
+        f'{_NO_COLLISION} rgba=".3 .5 .8 1"/>',
         f'<geom name="r{i}_caster_f" pos="{_f(cx)} 0 {_f(CASTER_RADIUS_M)}" {caster}/>',
         f'<geom name="r{i}_caster_b" pos="{_f(-cx)} 0 {_f(CASTER_RADIUS_M)}" {caster}/>',
     ]
@@ -217,7 +236,7 @@ def _robot_xml(i: int, b: RobotBuild, sim: SimSettings) -> str:
         parts += [
             f'<body name="r{i}_w{side}" pos="0 {_f(sign * sim.axle_length_m / 2)} {_f(rw)}">',
             f'<joint name="r{i}_j{side}" type="hinge" axis="0 1 0" damping="{_f(sim.back_emf_nm_s)}" '
-            f'frictionloss="{_f(b.wheel_friction_nm[k])}" solreffriction="{fric_ref}" '
+            f'frictionloss="{_f(b.wheel_friction_nm[k])}" solreffriction="{fric_ref}" solimpfriction="{fric_imp}" '
             f'armature="{_f(sim.armature_kg_m2)}"/>',
             f'<geom name="r{i}_t{side}" type="cylinder" size="{_f(rw)} {_f(sim.wheel_width_m / 2)}" '
             f'zaxis="0 1 0" mass="{_f(sim.wheel_mass_kg)}" {_NO_COLLISION} rgba=".1 .1 .1 1"/>',
@@ -542,3 +561,68 @@ def step_cost_us(n_robots: int = 5, control_steps: int = 200, seed: int = 0) -> 
     for c in cmds[1:]:
         team.step(c, 20, 0.01)
     return (time.perf_counter() - t0) / control_steps * 1e6
+
+
+@dataclass(frozen=True)
+class StepResponse:
+    """How fast one robot's body follows a step of both wheel commands (see :func:`step_response`).
+
+    Attributes:
+        rise_s: Time from a 0 -> ``u`` step at rest until the forward speed is 90 % of its new steady value.
+        reversal_s: Time from a ``+u -> -u`` step until the speed has covered 90 % of the change.
+        peak_accel_m_s2: Largest acceleration of the robot's centre of mass over any 10 ms window of either
+            step (what the tyre-floor friction must supply: at most ``mu g``).
+        min_tyre_load_frac: Smallest share of the weight the tyres carry during either step (0 = a wheel hop).
+        unloaded_s: How long the tyres carry less than 5 % of the weight during the two steps (s).
+        steady_m_s: The steady forward speed at ``+u`` (m/s).
+    """
+
+    rise_s: float
+    reversal_s: float
+    peak_accel_m_s2: float
+    min_tyre_load_frac: float
+    unloaded_s: float
+    steady_m_s: float
+
+
+def _t90(v: np.ndarray, v0: float, v1: float, ts: float) -> float:
+    """First time (s, at timestep ``ts`` resolution) that ``v`` has covered 90 % of the way from v0 to v1."""
+    reached = (v - v0) / (v1 - v0) >= 0.9
+    return float((int(np.argmax(reached)) + 1) * ts) if reached.any() else math.inf
+
+
+def step_response(build: RobotBuild, sim: SimSettings, u: float = 40.0, settle_s: float = 1.0) -> StepResponse:
+    """Measure one robot's response to a step of both wheels, 0 -> ``u`` and then ``+u -> -u`` (rad/s).
+
+    The robot first comes to rest on its tyres (0.2 s at a zero command), then each step is held ``settle_s``
+    seconds, stepped one MuJoCo timestep at a time; the speed at the end of a step is its steady value.
+    """
+    team = PhysicsTeam([build], sim)
+    model, data, ts = team.model, team.data, sim.timestep_s
+    body = int(team._body[0])
+    tyres = {mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, f"r0_t{s}") for s, _ in _WHEEL_SIDES}
+    weight = float(model.body_subtreemass[body] * -model.opt.gravity[2])
+    team.step(np.zeros((1, 2)), round(0.2 / ts), ts)
+    n = round(settle_s / ts)
+    v, com, load = np.empty(2 * n), np.empty(2 * n), np.empty(2 * n)
+    force = np.zeros(6)
+    for k in range(2 * n):
+        team.step(np.array([[u, u]] if k < n else [[-u, -u]]), 1, ts)
+        v[k] = team.twist()[0, 0]
+        mujoco.mj_subtreeVel(model, data)
+        com[k] = data.subtree_linvel[body, 0]  # the robot heads along +x
+        total = 0.0
+        for c in range(data.ncon):
+            if {int(data.contact.geom1[c]), int(data.contact.geom2[c])} & tyres:
+                mujoco.mj_contactForce(model, data, c, force)
+                total += force[0]
+        load[k] = total / weight
+    window = max(1, round(0.01 / ts))
+    return StepResponse(
+        rise_s=_t90(v[:n], 0.0, v[n - 1], ts),
+        reversal_s=_t90(v[n:], v[n - 1], v[-1], ts),
+        peak_accel_m_s2=float(np.abs(com[window:] - com[:-window]).max() / (window * ts)),
+        min_tyre_load_frac=float(load.min()),
+        unloaded_s=float(np.sum(load < 0.05) * ts),
+        steady_m_s=float(v[n - 1]),
+    )

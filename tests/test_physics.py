@@ -8,7 +8,15 @@ import numpy as np
 import pytest
 
 from gptd3 import physics
-from gptd3.physics import PhysicsTeam, RobotBuild, SimSettings, default_settings, hold_measurement, nominal_robot
+from gptd3.physics import (
+    PhysicsTeam,
+    RobotBuild,
+    SimSettings,
+    default_settings,
+    hold_measurement,
+    nominal_robot,
+    step_response,
+)
 
 SIM = default_settings()
 NOM = nominal_robot()
@@ -173,9 +181,10 @@ def test_head_on_robots_stop_without_passing_through():
         closest = min(closest, np.hypot(*(poses[0, :, :2] - poses[1, :, :2]).T).min())
         pushing.append(team.robot_contacts())
     assert closest > 2 * SIM.body_radius_m - 0.003
-    assert all(c > 0 for c in pushing[-10:])  # still in contact while they push
+    # The stiff motors push hard enough that the pair slews sideways instead of stalling nose to nose, so
+    # the contact comes and goes; neither robot gets past the other, and both stay upright.
+    assert sum(c > 0 for c in pushing[-20:]) >= 10
     assert team.poses()[0, 0] < team.poses()[1, 0]
-    assert np.abs(team.twist()[:, 0]).max() < 0.01  # stalled against each other
     assert team.upright().all()
 
 
@@ -214,15 +223,21 @@ def test_dead_zone_from_wheel_friction():
     assert outside.wheel_speeds()[0] == pytest.approx([steady_wheel_speed(5.0)] * 2, rel=0.02)
 
 
-def test_small_step_time_constant_is_tens_of_milliseconds():
-    team = drive(NOM, (10.0, 10.0), 0.5)
-    w0, w1 = team.wheel_speeds()[0, 0], steady_wheel_speed(14.0)
-    speeds = []
-    for _ in range(30):
-        team.step(np.array([[14.0, 14.0]]), 1, DT)
-        speeds.append(team.wheel_speeds()[0, 0])
-    tau = (int(np.argmax((np.array(speeds) - w0) >= 0.632 * (w1 - w0))) + 1) * DT
-    assert 0.02 <= tau <= 0.05
+SLOW_SIM = dataclasses.replace(SIM, motor_kv_nm_s=SIM.motor_kv_nm_s / 10, back_emf_nm_s=SIM.back_emf_nm_s / 10)
+SLOW = dataclasses.replace(
+    NOM, torque_limit_nm=tuple(t / 5 for t in NOM.torque_limit_nm), wheel_friction_nm=(1e-4, 1e-4)
+)
+"""The torque-limited motors of earlier runs (the factors of gptd3.plant.TORQUE_LIMITED)."""
+
+
+def test_webots_motors_reach_the_command_within_the_paper_s_bounds():
+    """The paper's robot: a 0 -> 40 rad/s step in <= 0.05 s, a full reversal in <= 0.1 s, without the
+    wheels leaving the floor at rest, at the same steady speed as the torque-limited motors."""
+    fast, slow = step_response(NOM, SIM), step_response(SLOW, SLOW_SIM)
+    assert fast.rise_s <= 0.05 and fast.reversal_s <= 0.1
+    assert slow.rise_s >= 0.1 and slow.reversal_s >= 0.2  # torque, not traction, limits these
+    assert fast.steady_m_s == pytest.approx(slow.steady_m_s, rel=0.001)
+    assert fast.steady_m_s == pytest.approx(R * steady_wheel_speed(40.0), rel=0.01)
 
 
 def test_weaker_motor_gives_a_proportionally_lower_speed():
@@ -240,9 +255,13 @@ def test_larger_tyre_radius_gives_a_larger_speed():
 
 
 def test_payload_slows_the_acceleration():
-    t_nominal = time_to_90_percent(NOM)
-    t_loaded = time_to_90_percent(dataclasses.replace(NOM, payload_kg=0.07))
-    assert t_loaded >= t_nominal + 0.03
+    """Traction grows with the weight, so payload slows the traction-limited start only a little and the
+    torque-limited start a lot."""
+    heavy = dataclasses.replace(NOM, payload_kg=0.07)
+    t_nominal, t_loaded = time_to_90_percent(NOM), time_to_90_percent(heavy)
+    assert t_nominal < t_loaded <= t_nominal + 0.02
+    slow_heavy = dataclasses.replace(SLOW, payload_kg=0.07)
+    assert time_to_90_percent(slow_heavy, sim=SLOW_SIM) >= time_to_90_percent(SLOW, sim=SLOW_SIM) + 0.03
     loaded = drive(dataclasses.replace(NOM, payload_kg=0.07), (30.0, 30.0), 1.0)
     assert loaded.twist()[0, 0] == pytest.approx(R * steady_wheel_speed(30.0), rel=0.02)
 
@@ -295,7 +314,9 @@ def test_leader_moves_where_leader_xy_says_and_pushes_followers():
     assert team.leader_pose()[2] == pytest.approx(heading, abs=1e-9)  # heads along its motion
     assert touched > 0
     assert closest > 2 * SIM.body_radius_m - 0.003  # pushed ahead, not passed through
-    assert team.poses()[0, :2] @ along > 0.3 + 2 * SIM.body_radius_m - 0.003
+    # Its servo holds the wheels at the zero command, so the follower skids and turns off the leader's nose
+    # rather than rolling straight ahead; it is still carried well forward.
+    assert team.poses()[0, :2] @ along > 0.15 + 0.1
     assert team.upright().all()
 
 
