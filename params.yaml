@@ -18,16 +18,17 @@ plant:                       # the hidden "true" plant; only gptd3.plant reads t
     body_mass_kg: 0.058      # + 2 wheels of 5 g + 2 casters of 1 g = 70 g
     wheel_mass_kg: 0.005
     wheel_width_m: 0.001     # O-ring tyre contact width
-    motor_kv_nm_s: 1.0e-4    # velocity-servo gain: torque = kv * (strength * command - wheel speed)
-    back_emf_nm_s: 2.0e-6    # wheel-joint damping
+    motor_kv_nm_s: 1.0e-3    # velocity-servo gain: torque = kv * (strength * command - wheel speed); stiff, like Webots' motors
+    back_emf_nm_s: 2.0e-5    # wheel-joint damping (no-load gain kv / (kv + damping) = 0.98)
     armature_kg_m2: 1.0e-6   # rotor inertia through the gearbox
     tyre_friction: [1.0, 0.0, 0.0]   # slide, torsional, rolling
-  robots:                    # per wheel (left, right); friction / kv is the dead zone (1e-4 N m = 1 rad/s)
-    leader:     {motor_strength: [0.98, 1.00], torque_limit_nm: [1.0e-3, 1.0e-3], wheel_friction_nm: [0.6e-4, 0.8e-4], tyre_radius_scale: [1.00, 1.00], payload_kg: 0.0}
-    follower_1: {motor_strength: [0.93, 0.99], torque_limit_nm: [1.0e-3, 0.9e-3], wheel_friction_nm: [1.2e-4, 0.9e-4], tyre_radius_scale: [0.99, 1.00], payload_kg: 0.005}
-    follower_2: {motor_strength: [0.89, 0.96], torque_limit_nm: [0.9e-3, 1.0e-3], wheel_friction_nm: [0.5e-4, 1.6e-4], tyre_radius_scale: [1.00, 0.97], payload_kg: 0.010}
-    follower_3: {motor_strength: [1.00, 0.87], torque_limit_nm: [1.1e-3, 0.8e-3], wheel_friction_nm: [1.8e-4, 1.0e-4], tyre_radius_scale: [0.98, 0.99], payload_kg: 0.0}
-    follower_4: {motor_strength: [0.90, 0.92], torque_limit_nm: [0.8e-3, 0.8e-3], wheel_friction_nm: [2.0e-4, 1.9e-4], tyre_radius_scale: [0.96, 0.97], payload_kg: 0.020}   # a worn robot
+  motors: webots             # webots: the paper's Khepera motors (stiff servo, torque above what traction needs) | torque_limited: the slow motors of earlier runs (docs/method.md)
+  robots:                    # per wheel (left, right); friction / kv is the dead zone (1e-3 N m = 1 rad/s); traction needs ~3.7e-3 N m
+    leader:     {motor_strength: [0.98, 1.00], torque_limit_nm: [5.0e-3, 5.0e-3], wheel_friction_nm: [0.6e-3, 0.8e-3], tyre_radius_scale: [1.00, 1.00], payload_kg: 0.0}
+    follower_1: {motor_strength: [0.93, 0.99], torque_limit_nm: [5.0e-3, 4.5e-3], wheel_friction_nm: [1.2e-3, 0.9e-3], tyre_radius_scale: [0.99, 1.00], payload_kg: 0.005}
+    follower_2: {motor_strength: [0.89, 0.96], torque_limit_nm: [4.5e-3, 5.0e-3], wheel_friction_nm: [0.5e-3, 1.6e-3], tyre_radius_scale: [1.00, 0.97], payload_kg: 0.010}
+    follower_3: {motor_strength: [1.00, 0.87], torque_limit_nm: [5.5e-3, 4.0e-3], wheel_friction_nm: [1.8e-3, 1.0e-3], tyre_radius_scale: [0.98, 0.99], payload_kg: 0.0}
+    follower_4: {motor_strength: [0.90, 0.92], torque_limit_nm: [4.0e-3, 4.0e-3], wheel_friction_nm: [2.0e-3, 1.9e-3], tyre_radius_scale: [0.96, 0.97], payload_kg: 0.020}   # a worn robot
 
 data:                        # stage 01 synthesize
   seed: 20250514
@@ -182,6 +183,7 @@ evaluate:                    # stage 05
       payload_+50%: {payload_frac: 0.5}
       floor_friction_0.5: {floor_friction: 0.5}
       swapped_builds: {mismatch: true}
+      torque_limited: {motors: torque_limited}   # the slow motors of earlier runs
     mismatch: {follower_1: follower_4, follower_2: follower_3, follower_3: follower_2, follower_4: follower_1}
     hardest: {motor_strength: [0.7, 0.7], tyre_radius: [0.95, 0.95], payload_frac: 0.5, floor_friction: 0.5, speed_noise_frac: 0.1, mismatch: true}
   ablations:                 # trained by stages 03 (nominal, literal) and 04 (no_action), 2 seeds each
@@ -196,6 +198,7 @@ adapt:                       # stage 06: a changed robot, new data, refit, fine-
     tyre_-5%: {tyre_radius: [0.95, 0.95]}
     payload_+50%: {payload_frac: 0.5}
     combined: {motor_strength: [0.7, 1.0], tyre_radius: [0.95, 0.95], payload_frac: 0.5}
+    torque_limited: {motors: torque_limited}
   new_samples: [0, 25, 50, 100, 200]
   finetune_steps: [0, 2000, 5000]
   finetune_at:               # where every TD3_1 seed is fine-tuned (change: [N, ...]); the rest of the grid

@@ -201,6 +201,10 @@ class PlantConfig(Section):
     """Std of the pose-measurement noise on x and y seen by controllers on the plant backends (m)."""
     pose_noise_theta_rad: Num(ge=0)
     """Std of the heading-measurement noise seen by controllers on the plant backends (rad)."""
+    motors: Literal["webots", "torque_limited"]
+    """The robots' motors for the whole run: ``webots`` (the paper's Khepera motors: a stiff servo whose torque
+    limit is above what tyre traction can use) or ``torque_limited`` (the slow motors of earlier runs: servo
+    gain, back-EMF and Coulomb friction / 10, torque limits / 5; see :data:`gptd3.plant.TORQUE_LIMITED`)."""
     physics: PhysicsConfig
     """Simulator settings (the mujoco backend)."""
     robots: dict[str, RobotBuildConfig] = Field(min_length=2)
@@ -663,6 +667,8 @@ class PlantChange(Section):
     """Replaces plant.speed_noise_frac (None = unchanged)."""
     mismatch: Flag = False
     """Each robot really has the build of its evaluate.robustness.mismatch partner."""
+    motors: Literal["unchanged", "torque_limited"] = "unchanged"
+    """``torque_limited`` swaps in the slow motors of earlier runs (see plant.motors)."""
 
     @model_validator(mode="after")
     def _positive(self) -> PlantChange:
@@ -840,6 +846,14 @@ class Config(Section):
                         f"< kv x strength x wheel limit ({ph.motor_kv_nm_s * b.motor_strength[k] * limit:g} N m; "
                         "more would stop the wheel)",
                         f,
+                    )
+            for f, tau in zip(b.wheel_friction_nm, b.torque_limit_nm, strict=True):
+                hold = ph.back_emf_nm_s * limit + f
+                if tau <= hold:
+                    raise _cross(
+                        f"plant.robots.{name}.torque_limit_nm",
+                        f"> what holding full speed needs (back-EMF x wheel limit + friction = {hold:g} N m)",
+                        tau,
                     )
         substeps = sc.dt_s / ph.timestep_s
         if abs(substeps - round(substeps)) > 1e-9 or round(substeps) < 1:

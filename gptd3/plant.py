@@ -29,6 +29,19 @@ from gptd3.kinematics import integrate_substeps, wheels_to_twist
 
 NO_CHANGE = PlantChange()
 
+TORQUE_LIMITED = {"servo": 0.1, "torque_limit": 0.2, "friction": 0.1}
+"""The ``torque_limited`` motors, as factors on the default (``webots``) ones: servo gain kv and back-EMF
+damping / 10, torque limits / 5, wheel-joint Coulomb friction / 10. They give back the motors of earlier
+runs (kv 1e-4 N m s, limits 0.8-1.1e-3 N m), whose torque, not the tyres' grip, limits the acceleration: a
+0.2 s hold then measures the robot still accelerating. The steady-state map (gain kv / (kv + damping),
+dead zone friction / kv) is the same on both motors."""
+
+
+def motor_factors(cfg: Config, change: PlantChange = NO_CHANGE) -> dict[str, float]:
+    """Factors on servo gain and damping, torque limits and friction for the run's motors with ``change``."""
+    slow = cfg.plant.motors == "torque_limited" or change.motors == "torque_limited"
+    return TORQUE_LIMITED if slow else {"servo": 1.0, "torque_limit": 1.0, "friction": 1.0}
+
 
 def actuator_map(u: np.ndarray, gain: np.ndarray, dead_zone: np.ndarray, limit: float) -> np.ndarray:
     """Commanded -> effective wheel speed (rad/s) of the kinematic plant, elementwise with broadcasting.
@@ -44,8 +57,10 @@ def actuator_map(u: np.ndarray, gain: np.ndarray, dead_zone: np.ndarray, limit: 
 
 
 def sim_settings(cfg: Config, change: PlantChange = NO_CHANGE) -> physics.SimSettings:
-    """The simulator settings of ``plant.physics`` and the public geometry, with the floor of ``change``."""
+    """The simulator settings of ``plant.physics`` and the public geometry, with the floor and motors of
+    ``change``."""
     ph, rb = cfg.plant.physics, cfg.robot
+    servo = motor_factors(cfg, change)["servo"]
     return physics.SimSettings(
         timestep_s=ph.timestep_s,
         wheel_radius_m=rb.wheel_radius_m,
@@ -56,8 +71,8 @@ def sim_settings(cfg: Config, change: PlantChange = NO_CHANGE) -> physics.SimSet
         body_mass_kg=ph.body_mass_kg,
         wheel_mass_kg=ph.wheel_mass_kg,
         wheel_width_m=ph.wheel_width_m,
-        motor_kv_nm_s=ph.motor_kv_nm_s,
-        back_emf_nm_s=ph.back_emf_nm_s,
+        motor_kv_nm_s=ph.motor_kv_nm_s * servo,
+        back_emf_nm_s=ph.back_emf_nm_s * servo,
         armature_kg_m2=ph.armature_kg_m2,
         tyre_friction=tuple(ph.tyre_friction),
         floor_friction_scale=change.floor_friction,
@@ -70,14 +85,15 @@ def builds(cfg: Config, names: Sequence[str], change: PlantChange = NO_CHANGE) -
     sources = [cfg.evaluate.robustness.mismatch.get(n, n) if change.mismatch else n for n in names]
     ph = cfg.plant.physics
     nominal_mass = ph.body_mass_kg + 2 * ph.wheel_mass_kg + 2 * physics.CASTER_MASS_KG
+    motors = motor_factors(cfg, change)
     out = []
     for src in sources:
         b = cfg.plant.robots[check_robot_name(cfg, src, "robot name")]
         out.append(
             physics.RobotBuild(
                 motor_strength=tuple(s * m for s, m in zip(b.motor_strength, change.motor_strength, strict=True)),
-                torque_limit_nm=tuple(b.torque_limit_nm),
-                wheel_friction_nm=tuple(b.wheel_friction_nm),
+                torque_limit_nm=tuple(t * motors["torque_limit"] for t in b.torque_limit_nm),
+                wheel_friction_nm=tuple(f * motors["friction"] for f in b.wheel_friction_nm),
                 tyre_radius_scale=tuple(c * m for c, m in zip(b.tyre_radius_scale, change.tyre_radius, strict=True)),
                 payload_kg=b.payload_kg + change.payload_frac * nominal_mass,
             )
@@ -126,13 +142,13 @@ class TruePlant(_Sensors):
     def __init__(self, cfg: Config, names: Sequence[str], change: PlantChange = NO_CHANGE) -> None:
         self.robot = cfg.robot
         self.names = tuple(check_robot_name(cfg, n, "robot name") for n in names)
-        ph = cfg.plant.physics
+        sim = sim_settings(cfg, change)
         bs = builds(cfg, self.names, change)
         strength = np.array([b.motor_strength for b in bs], dtype=float)  # (R, 2)
         tyre = np.array([b.tyre_radius_scale for b in bs], dtype=float)
         friction = np.array([b.wheel_friction_nm for b in bs], dtype=float)
-        self._gain = strength * tyre * ph.motor_kv_nm_s / (ph.motor_kv_nm_s + ph.back_emf_nm_s)
-        self._dead_zone = friction / (ph.motor_kv_nm_s * strength)
+        self._gain = strength * tyre * sim.motor_kv_nm_s / (sim.motor_kv_nm_s + sim.back_emf_nm_s)
+        self._dead_zone = friction / (sim.motor_kv_nm_s * strength)
         self._init_sensors(cfg, change)
 
     def __len__(self) -> int:

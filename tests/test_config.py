@@ -87,8 +87,14 @@ def test_out_of_range(raw):
     assert "plant.backend: expected one of" in _err(raw, lambda d: d["plant"].update(backend="webots"))
     msg = _err(raw, lambda d: d["plant"]["physics"].update(timestep_s=0.003))
     assert "plant.physics.timestep_s: expected a divisor of scenario.dt_s (0.01 s), got 0.003" in msg
-    msg = _err(raw, lambda d: d["plant"]["robots"]["leader"].update(wheel_friction_nm=[0.01, 1e-4]))
+    msg = _err(raw, lambda d: d["plant"]["robots"]["leader"].update(wheel_friction_nm=[0.06, 1e-4]))
     assert "plant.robots.leader.wheel_friction_nm: expected < kv x strength x wheel limit" in msg
+    msg = _err(raw, lambda d: d["plant"]["robots"]["leader"].update(torque_limit_nm=[5e-3, 1e-3]))
+    assert "plant.robots.leader.torque_limit_nm: expected > what holding full speed needs" in msg
+    assert "plant.physics.motor_kv_nm_s: expected a number > 0" in _err(
+        raw, lambda d: d["plant"]["physics"].update(motor_kv_nm_s=-1e-3)
+    )
+    assert "plant.motors: expected one of" in _err(raw, lambda d: d["plant"].update(motors="fast"))
     msg = _err(raw, lambda d: d["evaluate"]["robustness"]["changes"]["tyre_-5%"].update(tyre_radius=[0.95, -1]))
     assert "evaluate.robustness.changes.tyre_-5%.tyre_radius: expected factors > 0" in msg
 

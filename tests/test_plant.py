@@ -84,19 +84,23 @@ def test_step_noise_and_changes(cfg):
 
 
 def test_physical_changes_slow_the_physics_robot(cfg):
-    """A weak motor and a worn tyre lower the steady speed; payload slows the start (the torque limit)."""
+    """A weak motor and a worn tyre lower the steady speed; payload slows the start a little (traction grows
+    with the weight), the torque-limited motors a lot; neither changes the steady speed."""
 
     def drive(change=NO_CHANGE):
         p = PhysicsPlant(cfg, ["follower_1"], change)
         p.reset(np.zeros((1, 3)))
-        x = p.step(np.array([[40.0, 40.0]]), 100, 0.01)[0, :, 0]
-        return x[9], x[-1] - x[49]  # distance after 0.1 s, distance over the last 0.5 s
+        xy = p.step(np.array([[40.0, 40.0]]), 100, 0.01)[0, :, :2]
+        s = np.r_[0.0, np.cumsum(np.hypot(*np.diff(np.vstack([np.zeros(2), xy]), axis=0).T))]  # path length
+        return s[10], s[-1] - s[50]  # distance after 0.1 s, distance over the last 0.5 s
 
     start, steady = drive()
     assert drive(PlantChange(motor_strength=(0.7, 0.7)))[1] == pytest.approx(0.7 * steady, rel=0.03)
     assert drive(PlantChange(tyre_radius=(0.95, 0.95)))[1] == pytest.approx(0.95 * steady, rel=0.01)
     heavy = drive(PlantChange(payload_frac=0.5))
-    assert heavy[0] < 0.95 * start and heavy[1] == pytest.approx(steady, rel=0.01)
+    assert heavy[0] < start and heavy[1] == pytest.approx(steady, rel=0.01)
+    slow = drive(PlantChange(motors="torque_limited"))
+    assert slow[0] < 0.8 * start and slow[1] == pytest.approx(steady, rel=0.01)
 
 
 def test_physics_backend_holds_state_and_resets(cfg):
