@@ -21,8 +21,9 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+from gptd3 import physics
 from gptd3.config import Config, PlantChange
-from gptd3.plant import NO_CHANGE, PhysicsPlant, TruePlant
+from gptd3.plant import NO_CHANGE, PhysicsPlant, TruePlant, builds, sim_settings
 
 SAMPLE_COLUMNS = ("robot", "sample", "t_s", "u_l", "u_r", "v_meas", "omega_meas", "x", "y", "theta")
 TEST_COLUMNS = (
@@ -158,3 +159,65 @@ def synthesize_test_set(cfg: Config) -> pd.DataFrame:
             )
         )
     return pd.concat(frames, ignore_index=True)
+
+
+MOTOR_CONDITIONS = {"webots": PlantChange(), "torque_limited": PlantChange(motors="torque_limited")}
+"""The two motor models every run measures (``plant.motors`` picks the one the run uses)."""
+STEP_COMMAND_RAD_S = 40.0
+"""The step of :func:`motor_response`: both wheels 0 -> 40 rad/s, the TD3_1 action range (paper 4.3)."""
+
+
+def motor_response(
+    cfg: Config, name: str, change: PlantChange = NO_CHANGE, test: pd.DataFrame | None = None
+) -> dict[str, float]:
+    """How robot ``name``'s motors serve the paper's data protocol, on the physics plant.
+
+    * ``hold_bias_v`` / ``hold_bias_omega``: mean square of the one-hold sample (driven one after the other
+      over the test grid, noise-free) minus the command's steady response, over the mean sensor-noise
+      variance: above 1, the previous command's transient is larger than the noise a GP must filter.
+    * ``rise_s``, ``reversal_s``, ``peak_accel_m_s2``, ``min_tyre_load_frac``, ``unloaded_s``: the step
+      response of :func:`gptd3.physics.step_response` at :data:`STEP_COMMAND_RAD_S`.
+    * ``steady_vs_kinematic_v`` / ``_omega``: rms of the steady response minus the kinematic map, over the
+      rms of the map (the kinematic plant is the physics' steady state).
+
+    ``test``: this robot's rows of :func:`synthesize_test_set` when they were driven with ``change``, so that
+    the grid is not driven twice.
+    """
+    u = command_grid(cfg)
+    if test is None:
+        order = np.random.default_rng([cfg.data.seed, 1]).permutation(len(u))
+        v, om = np.empty(len(u)), np.empty(len(u))
+        v[order], om[order], _ = drive(cfg, name, u[order], change)
+        v_st, om_st = _steady(cfg, name, u, change)
+    else:
+        v, om, v_st, om_st = (test[c].to_numpy() for c in ("v_true", "omega_true", "v_steady", "omega_steady"))
+    v_kin, om_kin = TruePlant(cfg, [name], change).twist(u)
+    frac2 = cfg.plant.speed_noise_frac**2
+    step = physics.step_response(builds(cfg, [name], change)[0], sim_settings(cfg, change), STEP_COMMAND_RAD_S)
+    rms = lambda x: float(np.sqrt(np.mean(np.square(x))))  # noqa: E731
+    return {
+        "hold_bias_v": float(np.mean((v - v_st) ** 2) / np.mean(frac2 * v_st**2)),
+        "hold_bias_omega": float(np.mean((om - om_st) ** 2) / np.mean(frac2 * om_st**2)),
+        "rise_s": step.rise_s,
+        "reversal_s": step.reversal_s,
+        "peak_accel_m_s2": step.peak_accel_m_s2,
+        "min_tyre_load_frac": step.min_tyre_load_frac,
+        "unloaded_s": step.unloaded_s,
+        "steady_vs_kinematic_v": rms(v_st - v_kin) / rms(v_kin),
+        "steady_vs_kinematic_omega": rms(om_st - om_kin) / rms(om_kin),
+    }
+
+
+def motor_metrics(cfg: Config, test: pd.DataFrame) -> dict[str, dict[str, dict[str, float]]]:
+    """:func:`motor_response` of every robot under each of :data:`MOTOR_CONDITIONS` (physics plant only;
+    empty on the kinematic plant, whose robots have no motors to measure); ``test`` is the run's test set,
+    driven on the run's own motors."""
+    if cfg.plant.backend != "mujoco":
+        return {}
+    return {
+        label: {
+            name: motor_response(cfg, name, change, test[test["robot"] == name] if label == cfg.plant.motors else None)
+            for name in cfg.robot_names
+        }
+        for label, change in MOTOR_CONDITIONS.items()
+    }

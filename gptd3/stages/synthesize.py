@@ -28,6 +28,9 @@ def run(cfg: Config, paths: Paths) -> StageResult:
         "robots": list(cfg.robot_names),
         "n_samples_per_robot": cfg.data.n_samples,
         "n_test_per_robot": cfg.data.test_grid_n**2,
+        "motors": cfg.plant.motors,
+        "mu_g_m_s2": round(9.81 * cfg.plant.physics.tyre_friction[0], 3),
+        "motor_response": data_mod.motor_metrics(cfg, test),
         "wall_seconds": round(time.perf_counter() - t0, 2),
     }
     write_json(paths.metric("data"), metrics)
