@@ -743,7 +743,104 @@ def not_reproduced_section(claims: list[dict]) -> str:
     return "\n".join(["## What did not reproduce, and what the numbers show", "", body, ""])
 
 
-def render_report(run: Run, claims: list[dict], timings: dict) -> str:
+MOTOR_LABELS = {"webots": "Webots motors (the paper's robot)", "torque_limited": "torque-limited motors"}
+
+
+def motors_table(run: Run) -> str:
+    """Per robot and motor model: how well a one-hold sample measures the steady response, and why."""
+    g = 9.81 * run.cfg.plant.physics.tyre_friction[0]
+    rows = [
+        [
+            MOTOR_LABELS.get(label, label) + (" (this run)" if label == run.cfg.plant.motors else ""),
+            name,
+            f"{m['hold_bias_v']:.3g}",
+            f"{m['hold_bias_omega']:.3g}",
+            f"{m['rise_s']:.3f}",
+            f"{m['reversal_s']:.3f}",
+            f"{m['peak_accel_m_s2']:.1f}",
+            f"{m['min_tyre_load_frac']:.2f} / {m['unloaded_s'] * 1000:.0f}",
+            f"{m['steady_vs_kinematic_v']:.2%} / {m['steady_vs_kinematic_omega']:.2%}",
+        ]
+        for label, per_robot in run.data["motor_response"].items()
+        for name, m in per_robot.items()
+    ]
+    head = [
+        "motors",
+        "robot",
+        "hold-sample bias v / noise var",
+        "bias ω / noise var",
+        "90 % rise 0 → 40 rad/s (s)",
+        "reversal ±40 (s)",
+        f"peak acceleration (m/s², μg = {g:.1f})",
+        "min tyre load (share of weight) / time unloaded (ms)",
+        "steady vs kinematic map (rms, v / ω)",
+    ]
+    return _table(head, rows)
+
+
+def motors_text(run: Run) -> str:
+    """A generated sentence on the motors: does a one-hold sample measure the steady response?"""
+    m = run.data["motor_response"]
+    worst = {label: max(max(r["hold_bias_v"], r["hold_bias_omega"]) for r in per.values()) for label, per in m.items()}
+    parts = [
+        f"with the {MOTOR_LABELS.get(label, label)} the largest hold-sample bias over the robots is "
+        f"{w:.3g} x the sensor-noise variance ({'below' if w < 1 else 'above'} the noise)"
+        for label, w in worst.items()
+    ]
+    text = "; ".join(parts) + "."
+    return text[0].upper() + text[1:]
+
+
+def previous_claims_table(claims: list[dict], previous: list[dict], before: str) -> str:
+    """Every claim's number and verdict in a previous run beside this run's, and a sentence on what changed."""
+    old = {c["id"]: c for c in previous}
+    rows = [
+        [c["claim"]]
+        + ([old[c["id"]]["ours"], verdict(old[c["id"]]["held"])] if c["id"] in old else ["(not judged)", ""])
+        + [c["ours"], verdict(c["held"])]
+        for c in claims
+    ]
+    table = _table(["claim", f"ours, {before}", "verdict", "ours, this run", "verdict"], rows)
+    changed = [c for c in claims if c["id"] in old and old[c["id"]]["held"] != c["held"]]
+    if not changed:
+        return table + f"\n\nNo claim changes verdict between the {before} and this run."
+    return table + (
+        f"\n\n{len(changed)} of {len(claims)} claims change verdict between the {before} and this run: "
+        + "; ".join(f"{c['claim']} ({verdict(old[c['id']]['held'])} → {verdict(c['held'])})" for c in changed)
+        + "."
+    )
+
+
+def motors_section(run: Run, claims: list[dict], previous: list[dict] | None) -> str:
+    """The plant's motors, measured, and (when a previous run is kept) every claim before and after."""
+    if not run.data.get("motor_response"):
+        return ""
+    out = [
+        "## The plant's motors",
+        "",
+        "Each robot's motors measured on the physics plant under both motor models (the run uses one, "
+        "`plant.motors`). The hold-sample bias is the mean square of a 0.2 s-hold sample, driven one after the "
+        "other over the 40 x 40 test grid, minus the command's steady response, over the sensor-noise variance.",
+        "",
+        motors_table(run),
+        "",
+        motors_text(run),
+        "",
+    ]
+    if previous:
+        before = "previous run on the torque-limited plant"
+        out += [
+            "### Every claim on the torque-limited plant of the previous run and on this one",
+            "",
+            "The previous run's metrics are kept in `reports/previous/torque_limited/`.",
+            "",
+            previous_claims_table(claims, previous, before),
+            "",
+        ]
+    return "\n".join(out)
+
+
+def render_report(run: Run, claims: list[dict], timings: dict, previous: list[dict] | None = None) -> str:
     """``reports/REPORT.md``."""
     from gptd3.findings import findings
 
@@ -756,6 +853,7 @@ def render_report(run: Run, claims: list[dict], timings: dict) -> str:
             "hand. Rerun with `dvc repro`.",
             "",
             render_results(run, claims, timings),
+            motors_section(run, claims, previous),
             gp_section(run),
             settling_section(run),
             stage1_section(run),

@@ -3,12 +3,14 @@ stage wall times, rendered from the metrics of stages 01-06 (seconds, no trainin
 
 from __future__ import annotations
 
+import json
+
 import pandas as pd
 
 from gptd3.claims import STAGE_METRICS, Run, judge_both
 from gptd3.config import Config
 from gptd3.io import atomic_path, write_json
-from gptd3.paths import Paths
+from gptd3.paths import Paths, find_repo
 from gptd3.report import render_report, render_results, stage_timings
 from gptd3.stages.common import StageResult
 
@@ -16,6 +18,16 @@ from gptd3.stages.common import StageResult
 def load_run(cfg: Config, paths: Paths) -> Run:
     """The metrics of stages 01-06 in ``paths`` with the configuration they were run with."""
     return Run(**{name: paths.read_metric(name) for name in STAGE_METRICS}, cfg=cfg)
+
+
+PREVIOUS_CLAIMS = "reports/previous/torque_limited/claims.json"
+"""The claims of the last run on the torque-limited plant, kept for the report's before / after table."""
+
+
+def previous_claims() -> list[dict] | None:
+    """The kept claims of the previous run (in the repository), or None where the file is absent."""
+    path = find_repo() / PREVIOUS_CLAIMS
+    return json.loads(path.read_text())["claims"] if path.is_file() else None
 
 
 def run(cfg: Config, paths: Paths) -> StageResult:
@@ -26,7 +38,7 @@ def run(cfg: Config, paths: Paths) -> StageResult:
     write_json(paths.metric("claims"), {"profile": cfg.profile, "claims": claims})
     write_json(paths.metric("timings"), timings)
     for target, text in (
-        (paths.reports / "REPORT.md", render_report(r, claims, timings)),
+        (paths.reports / "REPORT.md", render_report(r, claims, timings, previous_claims())),
         (paths.reports / "results.md", render_results(r, claims, timings)),
     ):
         with atomic_path(target) as tmp:
