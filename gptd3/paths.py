@@ -27,6 +27,17 @@ METRIC_STAGE = {
 }
 """Metrics file -> the stage that writes it."""
 
+MODEL_STAGE = {"gp": "fit_gp", "stage1": "train_stage1", "stage2": "train_stage2", "adapt": "adapt"}
+"""Folder under ``models/`` -> the stage that writes it."""
+
+
+class InputError(ValueError):
+    """A file a stage reads is truncated, corrupt, not one of this pipeline's or lacks a part the stage needs.
+
+    The message is one line: the file, the fault (where in the file and what was expected) and the command
+    that rebuilds the file, so the stage runner's one-line failure report says all of it.
+    """
+
 
 def find_repo(start: str | os.PathLike | None = None) -> Path:
     """The repository root: the first folder at or above ``start`` (default: the working directory)
@@ -85,6 +96,10 @@ class Paths:
         if not path.exists():
             raise FileNotFoundError(self.missing(path, stage, what))
         return path
+
+    def bad(self, path: Path, stage: str, fault: str) -> InputError:
+        """The one-line error for a file of ``stage`` that is there but wrong: ``<path>: <fault> (rerun ...)``."""
+        return InputError(f"{path}: {fault} (rerun the {stage} stage: {self.fill_command(stage)})")
 
     def read_metric(self, name: str) -> Any:
         """A metrics file of an earlier stage, e.g. ``read_metric("gp")``."""
@@ -176,3 +191,32 @@ class Paths:
     def figure(self, name: str) -> Path:
         """``reports/figures/<name>.png``."""
         return self.figures / f"{name}.png"
+
+
+def cause(exc: BaseException) -> str:
+    """``Type: first sentence of its message`` (printable characters only): a library's error, for the
+    parenthesis of an :class:`InputError` line."""
+    text = "".join(c for c in str(exc) if c.isprintable() or c == "\n").strip()
+    first = text.splitlines()[0].split(". ")[0] if text else ""
+    return f"{type(exc).__name__}: {first}" if first else type(exc).__name__
+
+
+def producer(path: str | os.PathLike) -> tuple[Paths, str] | None:
+    """The root holding ``path`` and the stage that writes it, for a file under a root's ``data/`` or
+    ``models/<gp|stage1|stage2|adapt>/``; None for any other file (a sweep's models, a file elsewhere)."""
+    parts = Path(path).parts
+    for i in range(len(parts) - 2, -1, -1):
+        if parts[i] == "data" and i == len(parts) - 2:
+            return Paths(Path(*parts[:i])), "synthesize"
+        if parts[i] == "models" and parts[i + 1] in MODEL_STAGE and i + 1 < len(parts) - 1:
+            return Paths(Path(*parts[:i])), MODEL_STAGE[parts[i + 1]]
+    return None
+
+
+def rebuild_hint(path: str | os.PathLike) -> str:
+    """How to rebuild ``path``: ``rerun the <stage> stage: <command>``, from where the file lies."""
+    found = producer(path)
+    if found is None:
+        return "rebuild it with the stage or sweep that wrote it"
+    paths, stage = found
+    return f"rerun the {stage} stage: {paths.fill_command(stage)}"
