@@ -13,6 +13,8 @@ the Cholesky factor of ``K + s^2 I``, batched over robots and query points.
 
 from __future__ import annotations
 
+import functools
+import pickle
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -25,6 +27,7 @@ import torch
 
 from gptd3.config import GPConfig
 from gptd3.io import atomic_path
+from gptd3.paths import InputError, cause, rebuild_hint
 
 OUTPUTS = ("v", "omega")
 DTYPE = torch.float64
@@ -196,13 +199,66 @@ def save_models(models: dict[str, FittedGP], path: str | Path) -> None:
         torch.save(state, tmp)
 
 
-def load_models(path: str | Path) -> dict[str, FittedGP]:
-    """Load :func:`save_models` output with ``weights_only=True``."""
+def load_models(path: str | Path, robots: Sequence[str] = ()) -> dict[str, FittedGP]:
+    """Load :func:`save_models` output with ``weights_only=True``, checked: a truncated, corrupt or foreign
+    file, a robot of ``robots`` without a GP, or a GP state whose keys or shapes are not those this code
+    saves, ends in one :class:`~gptd3.paths.InputError` line naming the file, the fault and the command
+    that rebuilds it."""
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"{path}: GP models not found (run the fit_gp stage first)")
-    state = torch.load(path, weights_only=True)
-    return {name: FittedGP.from_state(s) for name, s in state.items()}
+    try:
+        state = torch.load(path, weights_only=True)
+    except pickle.UnpicklingError:
+        raise _bad(path, "holds objects other than plain tensors (not a GP models file of this pipeline)") from None
+    except Exception as exc:  # torch raises RuntimeError, OSError, EOFError, KeyError ... by the fault
+        raise _bad(path, f"truncated or corrupt, torch.load fails ({cause(exc)})") from None
+    if not isinstance(state, dict) or not all(isinstance(s, dict) for s in state.values()):
+        raise _bad(path, f"expected a dict of robot name -> GP state, got {type(state).__name__}")
+    missing = [r for r in robots if r not in state]
+    if missing:
+        raise _bad(path, f"no GP for robot {missing[0]!r} (it holds {', '.join(map(repr, state)) or 'none'})")
+    for name, s in state.items():
+        fault = _state_fault(s)
+        if fault:
+            raise _bad(path, f"robot {name!r}: {fault}")
+    try:
+        return {name: FittedGP.from_state(s) for name, s in state.items()}
+    except Exception as exc:  # a state that passed the checks and still does not rebuild
+        raise _bad(path, f"a GP state does not rebuild ({cause(exc)})") from None
+
+
+def _bad(path: Path, fault: str) -> InputError:
+    return InputError(f"{path}: {fault} ({rebuild_hint(path)})")
+
+
+@functools.cache
+def _template_shapes(ard: bool) -> dict[str, tuple[int, ...]]:
+    """Key -> shape of a :meth:`FittedGP.state` (those that do not depend on the number of samples)."""
+    x = torch.zeros(3, 2, dtype=DTYPE)
+    lik = make_likelihood(1e-6).to(DTYPE)
+    model = BatchIndependentGP(x, torch.zeros(3, len(OUTPUTS), dtype=DTYPE), lik, ard=ard).to(DTYPE)
+    fg = FittedGP(model, lik, x[0], x[0], x[0], x[0], ard, 1e-6)
+    return {k: tuple(v.shape) for k, v in fg.state().items() if k not in ("train_x", "train_y")}
+
+
+def _state_fault(s: dict) -> str:
+    """What is wrong with one robot's saved GP state (a key, a shape, a non-finite value), or ``""``."""
+    if not isinstance(s.get("ard"), torch.Tensor):
+        return "missing tensor 'ard'"
+    expected = {**_template_shapes(bool(s["ard"])), "train_x": ("N", 2), "train_y": ("N", len(OUTPUTS))}
+    for key, shape in expected.items():
+        v = s.get(key)
+        if not isinstance(v, torch.Tensor):
+            return f"missing tensor {key!r}"
+        got = tuple(v.shape)
+        if len(got) != len(shape) or any(e not in ("N", g) for e, g in zip(shape, got, strict=True)):
+            return f"tensor {key!r}: expected shape ({', '.join(map(str, shape))}), got {got}"
+        if "_constraint." not in key and v.is_floating_point() and not bool(torch.isfinite(v).all()):
+            return f"tensor {key!r}: expected finite values"  # (constraint bounds may be infinite)
+    if len(s["train_x"]) != len(s["train_y"]) or len(s["train_x"]) == 0:
+        return f"train_x, train_y: expected the same number > 0 of rows, got {len(s['train_x'])}, {len(s['train_y'])}"
+    return ""
 
 
 class FastGPPredictor:

@@ -42,7 +42,7 @@ from gptd3.stages.common import StageResult, save_figures
 def ablations(cfg: Config, paths: Paths, stage1: dict, stage2: dict) -> tuple[dict, dict]:
     """Evaluate the ablations: ``stage1_ablations`` and ``residual``."""
     abl_fams = families("ablation")
-    predictor = gp_mod.FastGPPredictor(gp_mod.load_models(paths.gp_models))
+    predictor = gp_mod.FastGPPredictor(gp_mod.load_models(paths.gp_models, cfg.robot_names))
     rows = tracking.evaluate(cfg, {f.name: f.build(cfg, paths) for f in abl_fams}, predictor, keep_traces=False)
     stage1_ablations = {"td3_1": {s: stage1["td3_1"][s] for s in tracking.STARTS}, **tracking.summarise(rows)}
     residual = {"with_action": stage2["improvement"]}

@@ -84,7 +84,7 @@ def run(cfg: Config, paths: Paths) -> StageResult:
     t0 = time.perf_counter()
     s1 = cfg.stage1
     paths.require(paths.gp_models, "fit_gp", "GP models")
-    predictor = gp_mod.FastGPPredictor(gp_mod.load_models(paths.gp_models))
+    predictor = gp_mod.FastGPPredictor(gp_mod.load_models(paths.gp_models, cfg.robot_names))
     selection, train_summary, jobs = train_all(cfg, paths, predictor)
     t_train = time.perf_counter() - t0
     save_resolved(cfg, paths.stage1_dir / "config.json")

@@ -9,6 +9,7 @@ import time
 
 import pandas as pd
 
+from gptd3 import gp as gp_mod
 from gptd3.config import Config, save_resolved
 from gptd3.evaluation import formation as feval
 from gptd3.figures.common import plot_learning_curves
@@ -25,7 +26,7 @@ def run(cfg: Config, paths: Paths) -> StageResult:
     """Train every learned method's runs, evaluate all methods, write the outputs."""
     t0 = time.perf_counter()
     s2 = cfg.stage2
-    paths.require(paths.gp_models, "fit_gp", "GP models")
+    gp_mod.load_models(paths.require(paths.gp_models, "fit_gp", "GP models"), cfg.robot_names)  # checked first
     jobs_of = learned_jobs(cfg, paths, "learned")
     ablations = [j for js in learned_jobs(cfg, paths, "ablation").values() for j in js]  # the evaluate stage's table
     jobs = [j for js in jobs_of.values() for j in js] + ablations
