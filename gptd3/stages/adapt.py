@@ -21,8 +21,6 @@ from __future__ import annotations
 
 import time
 
-import pandas as pd
-
 from gptd3 import adapt
 from gptd3 import gp as gp_mod
 from gptd3.config import Config, PlantChange
@@ -35,7 +33,7 @@ from gptd3.paths import Paths
 from gptd3.plant import NO_CHANGE
 from gptd3.rl.jobs import DYNAMICS_BACKENDS, selected_dynamics, tracking_jobs
 from gptd3.rl.train import load_model
-from gptd3.stages.common import StageResult, save_figures
+from gptd3.stages.common import StageResult, read_samples, save_figures
 
 
 def prepare(cfg: Config, root: str, label: str, change: PlantChange) -> dict:
@@ -43,8 +41,8 @@ def prepare(cfg: Config, root: str, label: str, change: PlantChange) -> dict:
     one_thread()
     paths = Paths(root)
     robot = cfg.stage1.eval_robot
-    old = gp_mod.load_models(paths.gp_models)[robot]
-    samples = pd.read_csv(paths.samples)
+    old = gp_mod.load_models(paths.gp_models, [robot])[robot]
+    samples = read_samples(cfg, paths, [robot])
     old_rows = samples[samples["robot"] == robot]
     new = adapt.collect(cfg, label, change)
     test = adapt.heldout(cfg, change)
@@ -86,8 +84,8 @@ def run(cfg: Config, paths: Paths) -> StageResult:
     """The whole adaptation grid; writes ``reports/metrics/adapt.json`` and the data-efficiency figure."""
     t0 = time.perf_counter()
     ad = cfg.adapt
-    paths.require(paths.samples, "synthesize", "samples")
-    paths.require(paths.gp_models, "fit_gp", "GP models")
+    read_samples(cfg, paths, [cfg.stage1.eval_robot])  # the inputs are checked before anything is written
+    gp_mod.load_models(paths.require(paths.gp_models, "fit_gp", "GP models"), [cfg.stage1.eval_robot])
     stage1 = paths.read_metric("stage1")  # stage 03 has run: its TD3_1 models are there
     for label in ad.changes:
         paths.adapt_dir(label).mkdir(parents=True, exist_ok=True)

@@ -11,14 +11,14 @@ from gptd3.config import Config, save_resolved
 from gptd3.figures.models import plot_calibration, plot_gp_surface, plot_transient
 from gptd3.io import write_json
 from gptd3.paths import Paths
-from gptd3.stages.common import StageResult, read_csv, save_figures
+from gptd3.stages.common import StageResult, read_samples, read_test_set, save_figures
 
 
 def run(cfg: Config, paths: Paths) -> StageResult:
     """Stage 02: fit each robot's GP, save it, score it on the held-out set, plot Fig. 6 and calibration."""
     t0 = time.perf_counter()
-    samples = read_csv(paths, paths.samples, "synthesize")
-    test = read_csv(paths, paths.test_set, "synthesize")
+    samples = read_samples(cfg, paths)  # both checked before anything is fitted or written
+    test = read_test_set(cfg, paths)
     models, fit_seconds = gp_mod.fit_all(samples, cfg.gp, cfg.robot_names)
     gp_mod.save_models(models, paths.gp_models)
     write_json(
