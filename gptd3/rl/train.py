@@ -31,6 +31,7 @@ import pickle
 import random
 import shutil
 import time
+import zipfile
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -47,6 +48,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 from gptd3.codebase import source_digest
 from gptd3.config import Config, TD3Config
 from gptd3.io import atomic_path, write_json
+from gptd3.paths import InputError, cause, rebuild_hint
 from gptd3.rl import policies  # noqa: F401  (saved TD3_1 models name DualPathTD3Policy: loading imports it)
 
 log = logging.getLogger(__name__)
@@ -427,9 +429,49 @@ def _export(job: TrainJob, curve: list, selection: dict) -> None:
     )
 
 
+MODEL_MEMBERS = ("data", "policy.pth")
+"""What every stable-baselines3 model zip holds: its settings (JSON) and the policy's weights."""
+
+
 def load_model(path: str | Path, algo: str = "td3") -> BaseAlgorithm:
-    """Load a saved model for inference (no environment needed)."""
+    """Load a saved model for inference (no environment needed). A file that is not a whole stable-baselines3
+    model zip (truncated, corrupt, another zip, a zip without ``policy.pth``) or that does not load ends in
+    one :class:`~gptd3.paths.InputError` line naming the file, the fault and the command that rebuilds it."""
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"{path}: model not found (run the training stage first)")
-    return ALGOS[algo].load(path, device="cpu")
+    fault = model_zip_fault(path)
+    if fault:
+        raise InputError(f"{path}: {fault} ({rebuild_hint(path)})")
+    try:
+        return ALGOS[algo].load(path, device="cpu")
+    except Exception as exc:  # an archive of the right shape whose contents SB3 cannot rebuild
+        raise InputError(
+            f"{path}: not a {algo.upper()} model that loads ({cause(exc)}) ({rebuild_hint(path)})"
+        ) from None
+
+
+def model_zip_fault(path: Path) -> str:
+    """What is wrong with a model zip before stable-baselines3 opens it (the archive, its members, the
+    settings' JSON), or ``""``."""
+    if not zipfile.is_zipfile(path):
+        return "not a zip archive (truncated, or not a stable-baselines3 model)"
+    try:
+        with zipfile.ZipFile(path) as archive:
+            names = archive.namelist()
+            missing = [m for m in MODEL_MEMBERS if m not in names]
+            if missing:
+                return f"a zip without {missing[0]!r} (truncated, or not a stable-baselines3 model)"
+            bad = archive.testzip()
+            if bad is not None:
+                return f"member {bad!r} is corrupt (its CRC does not match)"
+            text = archive.read("data")
+    except (zipfile.BadZipFile, OSError, EOFError) as exc:
+        return f"a corrupt zip archive ({cause(exc)})"
+    try:
+        settings = json.loads(text)
+    except ValueError as exc:  # JSONDecodeError, UnicodeDecodeError
+        return f"its 'data' member is not JSON ({cause(exc)})"
+    if not isinstance(settings, dict) or "policy_class" not in settings:
+        return "its 'data' member has no 'policy_class' (not a stable-baselines3 model)"
+    return ""
