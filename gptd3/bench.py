@@ -20,11 +20,20 @@ os.environ.setdefault("MKL_NUM_THREADS", "1")
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
-from gptd3 import data, gp, physics  # noqa: E402
-from gptd3.config import Config, load_config  # noqa: E402
+from gptd3 import adapt, data, gp, physics  # noqa: E402
+from gptd3.config import Config, PlantChange, load_config  # noqa: E402
+from gptd3.control import PolicyController, ResidualController  # noqa: E402
+from gptd3.envs.dynamics import make_dynamics  # noqa: E402
+from gptd3.envs.tracking import TrackingEnv  # noqa: E402
+from gptd3.evaluation import tracking  # noqa: E402
+from gptd3.evaluation.generalisation import GRID_BLOCK, grid_starts  # noqa: E402
 from gptd3.io import write_json  # noqa: E402
+from gptd3.laws import PID, Kanayama  # noqa: E402
+from gptd3.mppi import GPMPPI  # noqa: E402
 from gptd3.paths import Paths  # noqa: E402
 from gptd3.plant import TruePlant  # noqa: E402
+from gptd3.rl.policies import DualPathTD3Policy  # noqa: E402
+from gptd3.rl.train import TrainJob, build_model  # noqa: E402
 
 log = logging.getLogger(__name__)
 BENCHMARKS = (
@@ -105,10 +114,6 @@ def bench_foundation(cfg: Config, paths: Paths, quick: bool = False) -> dict[str
 def bench_stage1(cfg: Config, paths: Paths, quick: bool = False) -> dict[str, float]:
     """One control step of TrackingEnv on each backend, one decision of each controller, and SB3 TD3_1
     learning steps per second."""
-    from gptd3.envs.dynamics import make_dynamics
-    from gptd3.envs.tracking import TrackingEnv
-    from gptd3.rl.train import TrainJob, build_model
-
     n, rep = (30, 3) if quick else (300, 20)
     models = _gp_models(cfg, paths)
     robots = list(cfg.stage1.train_robots)
@@ -127,7 +132,6 @@ def bench_stage1(cfg: Config, paths: Paths, quick: bool = False) -> dict[str, fl
 
         out[f"env_step_us_{backend}"] = median_us(step, n, rep)
     env = TrackingEnv(cfg, make_dynamics("gp", cfg, robots, predictor), robots)
-    from gptd3.rl.policies import DualPathTD3Policy
 
     hp = cfg.stage1.td3
     job = TrainJob(
@@ -158,11 +162,6 @@ def bench_adaptation(cfg: Config, paths: Paths, models: dict, model, quick: bool
     """Wall seconds of one adaptation of stage 06 on one core: both warm refits of the evaluation robot's GP
     on N = 100 new samples of the weak-motor robot, then M = 5000 fine-tuning steps of a TD3_1 (``model``;
     the cost does not depend on its weights) in the refitted GP. Collecting the samples is not timed."""
-    from gptd3 import adapt
-    from gptd3.config import PlantChange
-    from gptd3.envs.dynamics import make_dynamics
-    from gptd3.envs.tracking import TrackingEnv
-
     n, m = (20, 200) if quick else (100, 5000)
     robot = cfg.stage1.eval_robot
     weak = PlantChange(motor_strength=(0.7, 1.0))
@@ -179,9 +178,6 @@ def bench_adaptation(cfg: Config, paths: Paths, models: dict, model, quick: bool
 def _controllers(cfg: Config, predictor: gp.FastGPPredictor, model) -> dict:
     """PID, Kanayama, TD3_1 (the actor of ``model``, whose cost does not depend on its weights), the
     residual TD3_1 (the same actor on Kanayama) and GP-MPPI."""
-    from gptd3.control import PID, Kanayama, PolicyController, ResidualController
-    from gptd3.mppi import GPMPPI
-
     return {
         "pid": PID.from_config(cfg),
         "kanayama": Kanayama.from_config(cfg),
@@ -196,11 +192,6 @@ def bench_evaluation(cfg: Config, predictor: gp.FastGPPredictor, model, quick: b
     poses around the figure-eight, every controller of :func:`_controllers`): one episode at a time
     (:func:`~gptd3.evaluation.tracking.rollout`) and batched (:func:`~gptd3.evaluation.tracking.evaluate`,
     one batch per controller)."""
-    from gptd3.envs.dynamics import make_dynamics
-    from gptd3.envs.tracking import TrackingEnv
-    from gptd3.evaluation import tracking
-    from gptd3.evaluation.generalisation import GRID_BLOCK, grid_starts
-
     ctrls = {name: {name: c} for name, c in _controllers(cfg, predictor, model).items()}
     starts = grid_starts(cfg)[: 2 if quick else GRID_BLOCK]
     robot, path = cfg.stage1.eval_robot, "figure_eight"

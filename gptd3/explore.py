@@ -29,11 +29,17 @@ from matplotlib.figure import Figure
 from gptd3 import gp as gp_mod
 from gptd3 import palette
 from gptd3.config import Config, load_config, with_overrides
-from gptd3.control import Controller, PolicyController, build_controllers
+from gptd3.control import PolicyController, build_controllers
 from gptd3.evaluation import tracking
 from gptd3.figures.common import new_figure
+from gptd3.io import read_json
+from gptd3.laws import Controller
 from gptd3.notebook import inline_figures, resolve_params
 from gptd3.paths import Paths, find_repo, scratch_root
+from gptd3.recording import Recording, tracking_layout
+from gptd3.rl.jobs import selection_path, tracking_jobs
+from gptd3.rl.runner import run_jobs
+from gptd3.rl.train import load_model
 from gptd3.scenario import stage1_target
 
 # serve the viewer from the installed rerun-notebook (same pinned version, works offline) unless told otherwise
@@ -130,11 +136,6 @@ class Lab:
         It trains under ``workdir`` (default ``scratch/explore``), never in the repository, in the training
         dynamics the explored run's stage 03 chose (``stage1.train_dynamics`` in ``overrides`` to change it).
         """
-        from gptd3.io import read_json
-        from gptd3.rl.jobs import selection_path, tracking_jobs
-        from gptd3.rl.runner import run_jobs
-        from gptd3.rl.train import load_model
-
         one_seed = {
             k: [seed]
             for k in (
@@ -188,9 +189,9 @@ def plot_episodes(episodes: list[dict], cfg: Config, title: str = "") -> Figure:
 
 def show_rerun(episodes: list[dict], cfg: Config, height: int = 560):
     """The episodes in a Rerun viewer embedded in the notebook (the same layout as ``stage1.rrd``)."""
+    # lazy: rerun-notebook is optional and reads RERUN_NOTEBOOK_ASSET (set above) when first imported
     from rerun.notebook import Viewer
 
-    from gptd3.recording import Recording, tracking_layout
 
     rec = Recording(None, "explore")
     tracking_layout(rec, episodes, cfg)

@@ -21,10 +21,12 @@ from typing import Literal, Protocol
 import numpy as np
 
 from gptd3.config import Config
-from gptd3.control import Kanayama
 from gptd3.envs.formation import FormationEnv
+from gptd3.laws import Kanayama
 from gptd3.paths import Paths
 from gptd3.registry import Registry
+from gptd3.rl.adapters import FollowerView, FrozenActor
+from gptd3.rl.jobs import FORMATION_LEARNERS, formation_jobs, td3_1_path
 
 
 class FormationPolicy(Protocol):
@@ -110,8 +112,6 @@ def make_policy(cfg: Config, env: FormationEnv, run: FormationRun, load: Callabl
     """The policy of ``run`` acting in ``env``; ``load(path, algo)`` returns SB3 models (a cache)."""
     if run.mode == "classical":
         return ClassicalFormationLaw(cfg, env)
-    from gptd3.rl.adapters import FollowerView, FrozenActor
-
     td3_1 = FrozenActor(load(run.td3_1, "td3")) if run.td3_1 else None
     model = load(run.model, run.algo) if run.model else None
     return LearnedFormationPolicy(FollowerView(env, run.mode, td3_1), model)
@@ -154,8 +154,6 @@ def method_runs(cfg: Config, paths: Paths, kinds: tuple[Kind, ...] = ("baseline"
 
 
 def _td3_1_alone(cfg: Config, paths: Paths) -> list[FormationRun]:
-    from gptd3.rl.jobs import td3_1_path
-
     return [
         FormationRun("td3_1", f"td3_1_s{s}", s, "compensation", str(td3_1_path(paths, s))) for s in cfg.stage2.seeds
     ]
@@ -163,8 +161,6 @@ def _td3_1_alone(cfg: Config, paths: Paths) -> list[FormationRun]:
 
 def _learned(method: str) -> Callable[[Config, Paths], list[FormationRun]]:
     def runs(cfg: Config, paths: Paths) -> list[FormationRun]:
-        from gptd3.rl.jobs import FORMATION_LEARNERS, formation_jobs, td3_1_path
-
         algo, mode, on_td3_1, _ = FORMATION_LEARNERS[method]
         return [
             FormationRun(
@@ -221,6 +217,4 @@ register(
 
 def learned_jobs(cfg: Config, paths: Paths, kind: Kind) -> dict[str, list]:
     """``{method: its training jobs}`` for every method of ``kind`` that is trained."""
-    from gptd3.rl.jobs import FORMATION_LEARNERS, formation_jobs
-
     return {m.name: formation_jobs(cfg, paths, m.name) for m in methods(kind) if m.name in FORMATION_LEARNERS}

@@ -25,9 +25,9 @@ import torch
 from pytorch_mppi.mppi import MPPI_Batched
 
 from gptd3.config import Config
-from gptd3.control import Batched
 from gptd3.gp import FastGPPredictor
 from gptd3.kinematics import integrate_arc, mix
+from gptd3.laws import Batched
 
 
 class GPMPPI(Batched):

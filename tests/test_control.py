@@ -5,11 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from gptd3.control import CONTROLLERS, PID, ControllerFamily, Kanayama, build_controllers, families, register
+from gptd3.control import CONTROLLERS, ControllerFamily, build_controllers, families, register
 from gptd3.envs.dynamics import make_dynamics
 from gptd3.envs.tracking import TrackingEnv
 from gptd3.evaluation.metrics import settling_step
 from gptd3.evaluation.tracking import rollout
+from gptd3.laws import PID, Kanayama
 from gptd3.paths import Paths
 
 

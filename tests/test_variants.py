@@ -8,12 +8,12 @@ import pytest
 
 from gptd3 import gp
 from gptd3.config import ConfigError, load_config, parse_config, read_params
-from gptd3.control import Kanayama, Residual
 from gptd3.envs.dynamics import TrainingGPDynamics, make_dynamics
 from gptd3.envs.tracking import ResidualTrackingEnv, TrackingEnv
 from gptd3.evaluation.selection import best_variant
 from gptd3.evaluation.tracking import rollout
 from gptd3.kinematics import integrate_substeps
+from gptd3.laws import Kanayama, Residual
 from gptd3.scenario import sample_path
 
 U = np.array([[[10.0, 10.0], [-30.0, 20.0], [50.0, 50.0], [0.0, 0.0], [45.0, -45.0]]])
@@ -118,8 +118,8 @@ def test_residual_with_zero_correction_is_kanayama_and_stays_bounded(cfg, predic
 
     robots = ["follower_1"]
     start = cfg.scenario.starts["untrained"]
-    residual_env = ResidualTrackingEnv(cfg, make_dynamics("gp", cfg, robots, predictor), robots, start=start,
-                                       record=True)  # fmt: skip
+    residual_env = ResidualTrackingEnv(cfg, make_dynamics("gp", cfg, robots, predictor), robots,
+                                       residual=Residual(cfg), start=start, record=True)  # fmt: skip
     plain_env = TrackingEnv(cfg, make_dynamics("gp", cfg, robots, predictor), robots, start=start, record=True)
     a = rollout(residual_env, Zero(), seed=0).arrays["pose"]
     b = rollout(plain_env, kan, seed=0).arrays["pose"]

@@ -25,6 +25,7 @@ from gptd3 import gp as gp_mod
 from gptd3.config import Config, ObservationConfig, RandomisationConfig, RewardConfig, StartDistribution
 from gptd3.envs.dynamics import Dynamics, make_dynamics
 from gptd3.kinematics import mix, to_robot_frame, wrap_angle
+from gptd3.laws import Residual
 from gptd3.rewards import StepErrors, dual_layer_reward
 from gptd3.scenario import Trajectory, path_trajectory, sample_path, slot_trajectory, stage1_target
 
@@ -259,14 +260,15 @@ class TrackingEnv(gym.Env):
 
 
 class ResidualTrackingEnv(TrackingEnv):
-    """``TrackingEnv`` whose action is a correction to Kanayama's law (see :class:`gptd3.control.Residual`):
-    the residual TD3_1 learns in it, with the same observation, reward and limits."""
+    """``TrackingEnv`` whose action is a correction to a base law, ``residual`` (Kanayama's: see
+    :class:`gptd3.laws.Residual`, which :func:`make_tracking_env` gives it): the residual TD3_1 learns in
+    it, with the same observation, reward and limits."""
 
-    def __init__(self, cfg: Config, dynamics: Dynamics, robots: Sequence[str] | None = None, **kw) -> None:
-        from gptd3.control import Residual
-
+    def __init__(
+        self, cfg: Config, dynamics: Dynamics, robots: Sequence[str] | None = None, *, residual: Residual, **kw
+    ) -> None:
         super().__init__(cfg, dynamics, robots, **kw)
-        self.residual = Residual(cfg)
+        self.residual = residual
         self._last_info: dict = {}
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -301,8 +303,10 @@ def make_tracking_env(
     predictor = gp_mod.FastGPPredictor(gp_mod.load_models(gp_path), robots) if gp_backend else None
     if backend == "gp_randomised":
         kw.setdefault("path_family", cfg.stage1.randomisation)
-    env_cls = ResidualTrackingEnv if residual else TrackingEnv
-    return env_cls(cfg, make_dynamics(backend, cfg, robots, predictor), robots, reward=reward, **kw)
+    dynamics = make_dynamics(backend, cfg, robots, predictor)
+    if residual:
+        return ResidualTrackingEnv(cfg, dynamics, robots, residual=Residual(cfg), reward=reward, **kw)
+    return TrackingEnv(cfg, dynamics, robots, reward=reward, **kw)
 
 
 def validation_return(

@@ -13,12 +13,14 @@ import numpy as np
 
 from gptd3 import gp as gp_mod
 from gptd3.config import Config, PlantChange
-from gptd3.control import Kanayama, PolicyController
+from gptd3.control import PolicyController
 from gptd3.evaluation import tracking
 from gptd3.evaluation.metrics import bootstrap_ci, median_or_none, settled_fraction
 from gptd3.evaluation.parallel import one_thread
+from gptd3.laws import Kanayama
 from gptd3.mppi import GPMPPI
 from gptd3.paths import Paths
+from gptd3.recording import Recording, tracking_layout
 from gptd3.rl.jobs import tracking_jobs
 from gptd3.rl.train import load_model
 
@@ -80,8 +82,6 @@ def evaluate_task(cfg: Config, root: str, label: str, change: PlantChange, n: in
 def record_adaptation(cfg: Config, rows: list[dict], path: Path) -> None:
     """The recorded change's first TD3_1 seed from the origin on the true plant, one tab per N: un-adapted
     (N = 0) and after the largest fine-tuning budget (N > 0), each with Kanayama and MPPI beside it."""
-    from gptd3.recording import Recording, tracking_layout
-
     label = recorded_change(cfg)
     seed0 = f"td3_1_s{cfg.stage1.seeds[0]}"
     m_max = f"td3_1_m{max(cfg.adapt.finetune_steps)}"

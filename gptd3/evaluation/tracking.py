@@ -24,12 +24,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from gptd3.config import Config, PlantChange, ScenarioConfig
-from gptd3.control import Controller, batched, stack_infos
 from gptd3.envs.batch import DETERMINISTIC, BatchTrackingEnv
 from gptd3.envs.dynamics import NOISY, evaluated_backends, make_dynamics
 from gptd3.envs.tracking import TrackingEnv
 from gptd3.evaluation.metrics import iae, median_or_none, rmse_after, settled_fraction, settling_step
 from gptd3.gp import FastGPPredictor
+from gptd3.laws import Controller, batched, stack_infos
 
 STARTS = ("origin", "untrained")
 NOISE_SEED = 1000
