@@ -13,6 +13,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
+from gptd3.adapt import recovery
 from gptd3.config import Config
 from gptd3.evaluation.metrics import settling_ci
 
@@ -463,8 +464,6 @@ ADAPT_CHANGE = "motor_one_0.7"
 
 
 def _adapt_values(run: Run) -> dict:
-    from gptd3.adapt import recovery
-
     r = recovery(run.adapt, ADAPT_CHANGE)
     shown = r["first"] or r["best"]
     return {

@@ -33,6 +33,8 @@ import yaml
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError, model_validator
 from pydantic_core import PydanticCustomError
 
+from gptd3.io import write_json
+
 ROBOT_NAMES_HINT = "a robot listed under plant.robots"
 
 
@@ -976,8 +978,6 @@ def _strip_eval_only(model: BaseModel) -> dict[str, Any]:
 
 def save_resolved(cfg: Config, path: str | os.PathLike) -> None:
     """Write the resolved configuration as JSON beside a stage's outputs (atomically)."""
-    from gptd3.io import write_json
-
     write_json(path, {"profile": cfg.profile, **cfg.to_dict()})
 
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from gptd3.adapt import MAX_M, MAX_N, RATIO, SETTLED, planner_recovery, recovery
 from gptd3.claims import Run, pct, steps
 
 STARTS = ("origin", "untrained")
@@ -358,8 +359,6 @@ def learned_vs_kanayama(run: Run) -> str:
 def adaptation(run: Run) -> str:
     """Which budget of new data and fine-tuning brings TD3_1 back on each changed robot (if any), how soon
     MPPI on the refitted GP is back, and from those two which part limits TD3_1: the model or the policy."""
-    from gptd3.adapt import MAX_M, MAX_N, RATIO, SETTLED, STARTS, planner_recovery, recovery
-
     def both(frac: dict) -> str:
         return f"{pct(frac['origin'])} / {pct(frac['untrained'])}"
 

@@ -22,6 +22,7 @@ import gpytorch
 import numpy as np
 import pandas as pd
 import torch
+from scipy.linalg import cho_solve, solve_triangular
 
 from gptd3.config import GPConfig
 from gptd3.io import atomic_path
@@ -379,7 +380,6 @@ class FastGPPredictor:
         k = self._kernel(u3, idx)  # (B, O, Q, N)
         mu = np.einsum("boqn,bon->bqo", k, self._alpha_sf2[idx]) + self._m[idx][:, None, :]
         ks = k * self._sf2[idx][:, :, None, None]  # (B, O, Q, N)
-        from scipy.linalg import solve_triangular
 
         var = np.empty(mu.shape)
         for b, r in enumerate(idx):
@@ -422,7 +422,6 @@ class PosteriorSample:
         f_x = self._prior(np.broadcast_to(x[:, None], (r, o, n, d)), np.arange(r))  # (R, O, N)
         eps = rng.standard_normal((r, o, n)) * np.sqrt(p._noise)[:, :, None]
         rhs = (f_x + eps)[..., None]
-        from scipy.linalg import cho_solve
 
         beta = np.empty((r, o, n))
         for i in range(r):

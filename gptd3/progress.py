@@ -15,6 +15,7 @@ import threading
 import time
 from pathlib import Path
 
+from tqdm import tqdm as text_tqdm
 from tqdm.auto import tqdm
 
 CHANNEL_ENV = "GPTD3_PROGRESS_FILE"
@@ -80,8 +81,6 @@ class Progress:
 
 def follow(path: Path, stop: threading.Event, stream) -> None:
     """Draw the bars reported to ``path`` on ``stream`` (the runner's terminal) until ``stop`` is set."""
-    from tqdm import tqdm as text_tqdm
-
     bars: dict[str, text_tqdm] = {}
     pos = 0
     while True:

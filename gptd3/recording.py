@@ -36,6 +36,7 @@ from pathlib import Path
 import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
+from rerun.chunk import RrdReader
 
 from gptd3 import palette
 from gptd3.io import atomic_path
@@ -465,8 +466,6 @@ def read_back(path: str | Path) -> dict[str, int]:
 
 def inspect_recording(path: str | Path) -> RecordingContents:
     """Read a recording and its blueprint back without a viewer."""
-    from rerun.chunk import RrdReader
-
     reader = RrdReader(str(path))
     out = RecordingContents()
     for chunk in reader.stream():

@@ -15,6 +15,7 @@ import sys
 from pathlib import Path
 
 from gptd3.claims import Run, fmt, pct
+from gptd3.findings import findings
 
 STARTS = ("origin", "untrained")
 BACKENDS = ("gp", "plant", "kinematic")
@@ -561,8 +562,6 @@ def validation_text(run: Run) -> str:
 
 def adapt_section(run: Run) -> str:
     """When a robot changes: the GP's held-out error and the controllers' settling against the new data."""
-    from gptd3.adapt import STARTS
-
     a = run.adapt
     rows = []
     for label, per_f in a["controllers"].items():
@@ -745,8 +744,6 @@ def not_reproduced_section(claims: list[dict]) -> str:
 
 def render_report(run: Run, claims: list[dict], timings: dict) -> str:
     """``reports/REPORT.md``."""
-    from gptd3.findings import findings
-
     return "\n".join(
         [
             "# GPTD3 reproduction report",

@@ -38,9 +38,19 @@ from typing import Any
 import numpy as np
 import yaml
 
+from gptd3 import gp
 from gptd3.config import Config, ConfigError, load_config, with_overrides
+from gptd3.control import PolicyController, ResidualController
+from gptd3.evaluation import tracking
+from gptd3.evaluation.generalisation import grid_starts, validation_steps
+from gptd3.evaluation.metrics import bootstrap_ci, median_or_none, settled_fraction, settling_ci
+from gptd3.evaluation.parallel import one_thread, pmap
+from gptd3.evaluation.tracking import STARTS
+from gptd3.io import atomic_path, write_json
 from gptd3.paths import Paths, find_repo
-from gptd3.rl.train import TrainJob
+from gptd3.rl.jobs import tracking_jobs
+from gptd3.rl.runner import resolve_runner, run_jobs
+from gptd3.rl.train import TrainJob, load_model
 
 STAGES = ("stage1",)
 """The stages a sweep can run (stage 1: TD3_1 in the GP virtual environment)."""
@@ -163,8 +173,6 @@ def stage1_jobs(
     Other seeds than the profile's are set on the jobs rather than in the config: ``stage1.seeds`` is
     checked against other seed lists (stage 2 builds on them), and a stage-1 job depends on its seed only
     through its ``seed`` (the seeds are not in the jobs' settings)."""
-    from gptd3.rl.jobs import tracking_jobs
-
     built = tracking_jobs(setting.cfg, paths, FAMILIES[family])
     if seeds is not None:
         built = [dataclasses.replace(built[0], seed=s) for s in seeds]
@@ -194,10 +202,6 @@ def evaluate_setting(
     """Each seed's policy from both test starts on the GP backend and on the validation scenarios (the
     training distribution stage 03 selects on: :func:`validation_config` of ``base``, default the setting's
     own config); per-seed metrics and medians with bootstrap 95 % intervals over seeds."""
-    from gptd3.evaluation import tracking
-    from gptd3.evaluation.generalisation import validation_steps
-    from gptd3.evaluation.metrics import bootstrap_ci, median_or_none, settled_fraction, settling_ci
-
     policies = {j.name: _controller(setting.cfg, family, j.model_path, j.name) for j in jobs}
     val_cfg = setting.cfg if base is None else validation_config(setting, base)
     rows = tracking.evaluate(setting.cfg, {family: policies}, predictor, backends=("gp",), keep_traces=False)
@@ -239,9 +243,6 @@ def evaluate_setting(
 
 
 def _controller(cfg: Config, family: str, model_path: Path, name: str):
-    from gptd3.control import PolicyController, ResidualController
-    from gptd3.rl.train import load_model
-
     if family == "td3_residual":
         return ResidualController(load_model(model_path), name, cfg)
     return PolicyController(load_model(model_path), name)
@@ -250,8 +251,6 @@ def _controller(cfg: Config, family: str, model_path: Path, name: str):
 def plant_conditions(cfg: Config) -> list[str]:
     """The true-plant conditions :func:`plant_scores` reports, in order: both test starts, the start grid
     of each ``evaluate.grid.plant_paths`` path, each change of ``evaluate.robustness.changes``."""
-    from gptd3.evaluation.tracking import STARTS
-
     return [*STARTS, *(f"{p} grid" for p in cfg.evaluate.grid.plant_paths), *cfg.evaluate.robustness.changes]
 
 
@@ -260,12 +259,6 @@ def plant_scores(cfg: Config, gp_path: str, family: str, model_path: str, name: 
     each test start (``stage1.eval_plant_episodes`` noise runs), the evaluation's start grid of each
     ``evaluate.grid.plant_paths`` path (``evaluate.grid.plant_noise_runs`` each) and each robustness change
     (both starts). These are the evaluate stage's test conditions: reported, never used to choose."""
-    from gptd3 import gp
-    from gptd3.evaluation import tracking
-    from gptd3.evaluation.generalisation import grid_starts
-    from gptd3.evaluation.metrics import settled_fraction
-    from gptd3.evaluation.parallel import one_thread
-
     one_thread()
     predictor = gp.FastGPPredictor(gp.load_models(gp_path))
     ctrl = {family: {name: _controller(cfg, family, Path(model_path), name)}}
@@ -298,9 +291,6 @@ def add_plant_scores(
 ) -> None:
     """Score every trained policy with :func:`plant_scores` (in parallel over policies) and add, per setting,
     ``plant: {condition: {settled_fraction_mean, settled_fraction_ci95, per_seed}}``."""
-    from gptd3.evaluation.metrics import bootstrap_ci
-    from gptd3.evaluation.parallel import pmap
-
     tasks = [(s.cfg, str(paths.gp_models), family, str(j.model_path), j.name) for s in settings for j in jobs[s.label]]
     scores = iter(pmap(plant_scores, tasks, workers, desc="true plant"))
     for s, entry in zip(settings, evaluated, strict=True):
@@ -410,10 +400,6 @@ def run_sweep(
     """Train every setting x seed in one :func:`~gptd3.rl.runner.run_jobs` call, evaluate, track the models
     with DVC (:func:`track_with_dvc`; when ``dvc`` and the root is a DVC repository), write the summary (JSON
     and Markdown, each atomically). Returns the summary."""
-    from gptd3 import gp
-    from gptd3.io import atomic_path, write_json
-    from gptd3.rl.runner import resolve_runner, run_jobs
-
     if stage not in STAGES:
         raise SweepError(f"--stage {stage!r}: unknown stage (expected one of: {', '.join(STAGES)})")
     if family not in FAMILIES:

@@ -19,6 +19,7 @@ from gptd3.evaluation.metrics import bootstrap_ci
 from gptd3.formation import METHODS, FormationPolicy, FormationRun, make_policy
 from gptd3.paths import Paths
 from gptd3.rl.adapters import formation_dynamics, formation_env
+from gptd3.rl.train import load_model
 
 K_EARLY = 960  # the paper's "before k = 960"
 NOISE_SEED = 2000
@@ -99,8 +100,6 @@ def evaluate(
     """Evaluate formation runs on each backend (default :func:`~gptd3.envs.dynamics.evaluated_backends`),
     with an optional change of the true plant. Returns one row per (run, backend, episode) with the metrics
     and, if ``keep_traces``, the trace arrays."""
-    from gptd3.rl.train import load_model
-
     models: dict[str, object] = {}  # each TD3_1 serves a td3_1 run and a gptd3 run: load it once
 
     def load(path: str, algo: str):

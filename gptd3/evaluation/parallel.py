@@ -7,6 +7,8 @@ import os
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 
+import torch
+
 from gptd3.progress import Progress
 
 
@@ -34,8 +36,6 @@ _CACHE: dict = {}
 
 def one_thread() -> None:
     """Limit torch to one thread in this worker (the workers already use every core between them)."""
-    import torch
-
     torch.set_num_threads(1)
 
 

@@ -25,12 +25,14 @@ from __future__ import annotations
 
 import functools
 import hashlib
+import io
 import json
 import logging
 import pickle
 import random
 import shutil
 import time
+import zipfile
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -165,9 +167,6 @@ def content_digest(path: str | Path) -> str:
     time stamps, so two saves of the same weights differ. Handles GP files (``torch.save`` of tensor
     dicts) and SB3 model zips (their ``policy.pth``).
     """
-    import io
-    import zipfile
-
     path = Path(path)
     if zipfile.is_zipfile(path) and "policy.pth" in zipfile.ZipFile(path).namelist():
         state = torch.load(io.BytesIO(zipfile.ZipFile(path).read("policy.pth")), weights_only=True)

@@ -9,6 +9,7 @@ from typing import Any
 import pandas as pd
 from matplotlib.figure import Figure
 
+from gptd3.figures.common import save_figure
 from gptd3.io import atomic_path
 from gptd3.paths import Paths
 
@@ -59,8 +60,6 @@ def write_curves_csv(curves: dict[str, dict], path: Path) -> None:
 
 def save_figures(figures: dict[str, Figure], paths: Paths) -> None:
     """Every figure as ``reports/figures/<name>.png``."""
-    from gptd3.figures.common import save_figure
-
     for name, fig in figures.items():
         save_figure(fig, paths.figure(name))
 
