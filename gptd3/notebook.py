@@ -46,14 +46,14 @@ def inline_figures() -> None:
     The library builds plain :class:`~matplotlib.figure.Figure` objects outside pyplot and never picks a
     backend; this registers only IPython's display formatter for them (a no-op outside a kernel).
     """
-    try:
+    try:  # optional: IPython exists only where Jupyter is installed; outside it this is a no-op
         from IPython import get_ipython
     except ImportError:
         return
     ip = get_ipython()
     if ip is None or not hasattr(ip, "kernel"):
         return
-    from IPython.core.pylabtools import select_figure_formats
+    from IPython.core.pylabtools import select_figure_formats  # optional: as IPython above
 
     select_figure_formats(ip, {"png"})
 

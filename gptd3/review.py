@@ -55,6 +55,7 @@ def _wait_http(url: str, timeout_s: float) -> None:
 
 def shoot(rrd: Path, out: Path, step: int, rerun: str, chromium: str, load_s: float) -> None:
     """Serve ``rrd``, open it in the web viewer, set the time cursor to ``step`` and save a PNG to ``out``."""
+    # lazy: Playwright is an optional tool (the screenshot review only), not needed to import this module
     from playwright.sync_api import sync_playwright
 
     web, grpc = _free_port(), _free_port()

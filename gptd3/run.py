@@ -35,7 +35,7 @@ STAGES = {
 
 def run_stage(stage: str, params: str = "params.yaml", profile: str = "auto", root: str = ".") -> int:
     """Execute one stage; returns the process exit code (0, 1: the stage failed, 2: bad params)."""
-    import papermill as pm
+    import papermill as pm  # lazy: papermill (and Jupyter behind it) is heavy; `--help` and ConfigError need none
 
     repo = find_repo()
     try:

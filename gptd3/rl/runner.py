@@ -136,8 +136,9 @@ def _drain(q, bar: Progress, timeout: float) -> None:
 
 def _run_ray(jobs: Sequence[TrainJob], workers: int, bar: Progress) -> list[dict]:
     """Submit every job as a Ray task, show their progress, write each finished job's files as it comes."""
+    # lazy: Ray is optional and heavy; only the ray runner imports it
     import ray
-    from ray.util.queue import Queue
+    from ray.util.queue import Queue  # lazy: as ray above
 
     started_here = _connect_ray(workers)
     progress, pending = None, {}
@@ -178,7 +179,7 @@ def _run_ray(jobs: Sequence[TrainJob], workers: int, bar: Progress) -> list[dict
 def _connect_ray(workers: int) -> bool:
     """Connect to the cluster at ``$RAY_ADDRESS``, or start a Ray instance with ``workers`` CPUs here,
     unless this process is connected already. True if this call did it (the caller shuts it down)."""
-    import ray
+    import ray  # lazy: Ray is optional and heavy; only the ray runner imports it
 
     if ray.is_initialized():
         return False
