@@ -192,7 +192,6 @@ def show_rerun(episodes: list[dict], cfg: Config, height: int = 560):
     # lazy: rerun-notebook is optional and reads RERUN_NOTEBOOK_ASSET (set above) when first imported
     from rerun.notebook import Viewer
 
-
     rec = Recording(None, "explore")
     tracking_layout(rec, episodes, cfg)
     return Viewer(recording=rec.rec, width="auto", height=height)

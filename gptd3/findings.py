@@ -359,6 +359,7 @@ def learned_vs_kanayama(run: Run) -> str:
 def adaptation(run: Run) -> str:
     """Which budget of new data and fine-tuning brings TD3_1 back on each changed robot (if any), how soon
     MPPI on the refitted GP is back, and from those two which part limits TD3_1: the model or the policy."""
+
     def both(frac: dict) -> str:
         return f"{pct(frac['origin'])} / {pct(frac['untrained'])}"
 
