@@ -1,0 +1,281 @@
+"""The package's import structure: layers that import only below themselves, no import circle, and no import
+inside a function without a comment saying why.
+
+A job's training fingerprint hashes the source of the import closure of the modules it runs
+(:func:`gptd3.codebase.source_digest`, which follows imports at module level and inside functions alike),
+so an upward import, even one inside a function, puts a higher module's source into every lower
+module's closure: editing a planner or registering a baseline would then move every TD3 fingerprint.
+The scan below reads the source with ``ast`` (it imports nothing) and counts every import statement,
+wherever it sits (inside functions and under ``TYPE_CHECKING`` too), as :mod:`gptd3.codebase` does.
+"""
+
+from __future__ import annotations
+
+import ast
+import re
+from pathlib import Path
+
+import pytest
+
+PACKAGE = Path(__file__).resolve().parents[1] / "gptd3"
+
+LAYERS = {
+    # 0: foundations: configuration, paths, files, the models of the robot and the task
+    "gptd3": 0,  # the package __init__ (a docstring and the version)
+    "gptd3.config": 0,
+    "gptd3.paths": 0,
+    "gptd3.io": 0,
+    "gptd3.codebase": 0,
+    "gptd3.progress": 0,
+    "gptd3.palette": 0,
+    "gptd3.registry": 0,  # the generic Registry class (the tables that use it sit in layer 5)
+    "gptd3.kinematics": 0,
+    "gptd3.scenario": 0,
+    "gptd3.rewards": 0,
+    "gptd3.gp": 0,
+    "gptd3.physics": 0,
+    "gptd3.plant": 0,
+    "gptd3.data": 0,
+    "gptd3.notebook": 0,
+    # 1: pure control laws (PID, Kanayama, the residual composition)
+    "gptd3.laws": 1,
+    # 2: environments (given their base law; they import no controller module)
+    "gptd3.envs": 2,
+    # 3: controllers and planners
+    "gptd3.mppi": 3,
+    # 4: RL training
+    "gptd3.rl": 4,
+    # 5: the tables of controller families and formation methods (learned ones load trained policies)
+    "gptd3.control": 5,
+    "gptd3.formation": 5,
+    # 6: evaluation and what renders it
+    "gptd3.evaluation": 6,
+    "gptd3.adapt": 6,
+    "gptd3.recording": 6,
+    "gptd3.figures": 6,
+    # 7: stages, the report, sweeps and tools
+    "gptd3.stages": 7,
+    "gptd3.claims": 7,
+    "gptd3.findings": 7,
+    "gptd3.report": 7,
+    "gptd3.sweep": 7,
+    "gptd3.bench": 7,
+    "gptd3.explore": 7,
+    "gptd3.review": 7,
+    "gptd3.run": 7,
+    "gptd3.workspace": 7,
+    "gptd3.tools": 7,
+}
+"""Module prefix -> layer (bottom 0); a module's layer is that of its longest listed prefix. A module may
+import modules of its own layer or below, never above."""
+
+REASON = re.compile(r"#.*\b(lazy|optional)\b", re.IGNORECASE)
+"""What a comment on an import inside a function must say (on its line or the line above)."""
+
+
+def modules() -> dict[str, Path]:
+    """Every package module by dotted name (a package by its ``__init__``)."""
+    out = {}
+    for f in sorted(PACKAGE.rglob("*.py")):
+        parts = f.relative_to(PACKAGE.parent).with_suffix("").parts
+        out[".".join(parts[:-1] if parts[-1] == "__init__" else parts)] = f
+    return out
+
+
+MODULES = modules()
+
+
+def _resolve(name: str) -> str | None:
+    """The package module ``name`` names (a submodule, else the nearest module above it)."""
+    while name and name not in MODULES:
+        name = name.rpartition(".")[0]
+    return name or None
+
+
+def _imports(module: str, tree: ast.AST):
+    """``(node, imported package module)`` for every import in ``tree``, relative ones resolved."""
+    is_pkg = MODULES[module].name == "__init__.py"
+    package = module if is_pkg else module.rpartition(".")[0]
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            names = [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                up = package.split(".")[: len(package.split(".")) - (node.level - 1)]
+                base = ".".join(up + ([base] if base else []))
+            # `from gptd3 import gp` imports the submodule gptd3.gp; `from gptd3.gp import X` the module
+            names = [f"{base}.{a.name}" if f"{base}.{a.name}" in MODULES else base for a in node.names]
+        else:
+            continue
+        for name in names:
+            target = _resolve(name) if name.split(".")[0] == "gptd3" else None
+            if target is not None and target != module:
+                yield node, target
+
+
+def import_graph() -> dict[str, dict[str, int]]:
+    """``{module: {imported module: line}}`` over every import statement of the package."""
+    graph: dict[str, dict[str, int]] = {}
+    for m, f in MODULES.items():
+        edges = graph.setdefault(m, {})
+        for node, target in _imports(m, ast.parse(f.read_text(), str(f))):
+            edges.setdefault(target, node.lineno)
+    return graph
+
+
+def layer(module: str) -> int:
+    parts = module.split(".")
+    for i in range(len(parts), 0, -1):
+        if (prefix := ".".join(parts[:i])) in LAYERS:
+            return LAYERS[prefix]
+    raise KeyError(module)
+
+
+def find_cycle(graph: dict[str, dict[str, int]]) -> list[str] | None:
+    """One import circle as ``[a, b, ..., a]``, or None."""
+    state: dict[str, int] = {}  # 1: on the current path, 2: done
+    path: list[str] = []
+
+    def visit(m: str) -> list[str] | None:
+        state[m] = 1
+        path.append(m)
+        for t in sorted(graph.get(m, {})):
+            if state.get(t) == 1:
+                return path[path.index(t) :] + [t]
+            if t not in state and (c := visit(t)) is not None:
+                return c
+        path.pop()
+        state[m] = 2
+        return None
+
+    for m in sorted(graph):
+        if m not in state and (c := visit(m)) is not None:
+            return c
+    return None
+
+
+def test_the_scan_sees_the_package():
+    graph = import_graph()
+    assert {"gptd3.control", "gptd3.laws", "gptd3.envs.tracking", "gptd3.rl.jobs"} <= set(graph)
+    assert "gptd3.laws" in graph["gptd3.envs.tracking"]
+    assert "gptd3.gp" in graph["gptd3.control"]  # `from gptd3 import gp` counts as an edge to gptd3.gp
+
+
+def test_no_import_circle():
+    cycle = find_cycle(import_graph())
+    assert cycle is None, "import circle: " + " -> ".join(cycle or [])
+
+
+def test_find_cycle_finds_one():
+    assert find_cycle({"a": {"b": 1}, "b": {"c": 1}, "c": {"a": 1}}) == ["a", "b", "c", "a"]
+    assert find_cycle({"a": {"b": 1}, "b": {}, "c": {"a": 1}}) is None
+
+
+def test_every_module_has_a_layer():
+    missing = [m for m in MODULES if not any(m == p or m.startswith(p + ".") for p in LAYERS)]
+    assert not missing, f"modules without a layer in LAYERS: {missing}"
+
+
+def test_imports_go_down_the_layers():
+    upward = [
+        f"{MODULES[m].relative_to(PACKAGE.parent)}:{line}: {m} (layer {layer(m)}) imports {t} (layer {layer(t)})"
+        for m, edges in import_graph().items()
+        for t, line in edges.items()
+        if layer(t) > layer(m)
+    ]
+    assert not upward, "upward imports:\n" + "\n".join(upward)
+
+
+def _function_imports(tree: ast.AST):
+    for fn in ast.walk(tree):
+        if isinstance(fn, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            for node in ast.walk(fn):
+                if isinstance(node, (ast.Import, ast.ImportFrom)):
+                    yield node
+
+
+@pytest.mark.parametrize("module", sorted(MODULES))
+def test_imports_inside_functions_say_why(module):
+    """An import inside a function only keeps a heavy optional dependency out of import time, and a comment
+    on its line or the line above says so ("lazy" or "optional")."""
+    f = MODULES[module]
+    lines = f.read_text().splitlines()
+    bare = []
+    for node in _function_imports(ast.parse("\n".join(lines), str(f))):
+        around = lines[max(node.lineno - 2, 0) : node.end_lineno]
+        if not any(REASON.search(line) for line in around):
+            bare.append(f"{f.relative_to(PACKAGE.parent)}:{node.lineno}: {lines[node.lineno - 1].strip()}")
+    assert not bare, "imports inside functions without a comment saying why (lazy / optional):\n" + "\n".join(bare)
+
+
+# --------------------------------------------------------------------------------------------------
+# What the layers buy: the training fingerprints depend only on the code training runs
+# --------------------------------------------------------------------------------------------------
+
+
+def _td3_fingerprints(cfg, paths) -> dict[str, str]:
+    """Every TD3 job's fingerprint (each TD3_1 variant, TD3_2 and the other formation learners), from fresh
+    jobs (a job computes its fingerprint once)."""
+    from gptd3.rl.jobs import FORMATION_LEARNERS, TRACKING_VARIANTS, formation_jobs, tracking_jobs
+
+    jobs = [j for v in TRACKING_VARIANTS for j in tracking_jobs(cfg, paths, v)]
+    jobs += [j for m in FORMATION_LEARNERS for j in formation_jobs(cfg, paths, m)]
+    return {j.name: j.fingerprint for j in jobs}
+
+
+@pytest.fixture()
+def package_copy(tmp_path, monkeypatch):
+    """A copy of the package that :mod:`gptd3.codebase` reads the source from (edit it freely), and the
+    paths of a run whose model files exist (their contents do not enter the fingerprints here)."""
+    import shutil
+
+    from gptd3 import codebase
+    from gptd3.io import write_json
+    from gptd3.paths import Paths
+    from gptd3.rl import jobs
+
+    copy = tmp_path / "src"
+    shutil.copytree(PACKAGE, copy / "gptd3", ignore=shutil.ignore_patterns("__pycache__"))
+    monkeypatch.setattr(codebase, "REPO", copy)
+    monkeypatch.setattr(jobs, "content_digest", lambda path: "digest")
+    paths = Paths(tmp_path / "run")
+    write_json(jobs.selection_path(paths), {"chosen": "mean"})
+    return copy / "gptd3", paths
+
+
+def _append(f: Path, text: str) -> None:
+    f.write_text(f.read_text() + text)
+
+
+def test_editing_the_planner_leaves_the_td3_fingerprints(cfg, package_copy):
+    from gptd3.codebase import source_digest
+    from gptd3.rl.jobs import td3_1_path
+
+    src, paths = package_copy
+    for seed in cfg.stage2.seeds:  # TD3_2 builds on these (their contents are digested, patched here)
+        td3_1_path(paths, seed).parent.mkdir(parents=True, exist_ok=True)
+        td3_1_path(paths, seed).touch()
+    before = _td3_fingerprints(cfg, paths)
+    assert any(n.startswith("td3_1_") for n in before) and any(n.startswith("td3_2_") for n in before)
+    table = source_digest(["gptd3.control"])
+    _append(src / "mppi.py", "# an edit of GP-MPPI\n")
+    assert source_digest(["gptd3.control"]) != table  # the edit is seen (the table of families runs GP-MPPI)
+    assert _td3_fingerprints(cfg, paths) == before
+    _append(src / "control.py", "# a new baseline registered\n")
+    assert _td3_fingerprints(cfg, paths) == before
+
+
+def test_editing_the_reward_moves_the_td3_1_fingerprints(cfg, package_copy):
+    from gptd3.rl.jobs import TRACKING_VARIANTS, tracking_jobs
+
+    src, paths = package_copy
+
+    def fingerprints() -> dict[str, str]:
+        return {j.name: j.fingerprint for v in TRACKING_VARIANTS for j in tracking_jobs(cfg, paths, v)}
+
+    before = fingerprints()
+    _append(src / "rewards.py", "# an edit of the reward\n")
+    after = fingerprints()
+    assert after.keys() == before.keys()
+    assert all(after[n] != before[n] for n in before)
