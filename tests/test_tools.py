@@ -1,0 +1,32 @@
+"""The developer tools: the metrics comparison of two runs."""
+
+from __future__ import annotations
+
+import json
+
+from gptd3.tools.compare_metrics import compare, differences, main
+
+
+def _run(root, **files):
+    d = root / "reports" / "metrics"
+    d.mkdir(parents=True)
+    for name, value in files.items():
+        (d / f"{name}.json").write_text(json.dumps(value))
+    return root
+
+
+def test_differences_skip_timings_and_name_each_key():
+    a = {"x": [1, {"y": 2.0}], "wall_s": 3, "fit_seconds": 1, "z": 1}
+    b = {"x": [1, {"y": 2.5}], "wall_s": 4, "fit_seconds": 2, "w": 1}
+    assert list(differences(a, b)) == ["w (only in the second)", "x.1.y: 2.0 != 2.5", "z (only in the first)"]
+    assert list(differences({"a": 1}, {"a": 1.0})) == ["a: 1 != 1.0"]  # a type change counts
+
+
+def test_compare_runs(tmp_path, capsys):
+    a = _run(tmp_path / "a", stage1={"s": 1, "minutes": 2}, timings={"t": 1})
+    b = _run(tmp_path / "b", stage1={"s": 1, "minutes": 3}, timings={"t": 2})
+    assert compare(a, b) == [] and main([str(a), str(b)]) == 0
+    c = _run(tmp_path / "c", stage1={"s": 2}, gp={})
+    assert compare(a, c) == ["gp.json (only in " + str(c) + ")", "stage1.json:s: 1 != 2"]
+    assert main([str(a), str(c)]) == 1
+    assert "stage1.json:s" in capsys.readouterr().out
