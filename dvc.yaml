@@ -102,6 +102,7 @@ stages:
       - gptd3/gp.py
       - gptd3/io.py
       - gptd3/kinematics.py
+      - gptd3/laws.py
       - gptd3/mppi.py
       - gptd3/notebook.py
       - gptd3/palette.py
@@ -156,7 +157,6 @@ stages:
       - gptd3/__init__.py
       - gptd3/codebase.py
       - gptd3/config.py
-      - gptd3/control.py
       - gptd3/envs/__init__.py
       - gptd3/envs/dynamics.py
       - gptd3/envs/formation.py
@@ -171,7 +171,7 @@ stages:
       - gptd3/gp.py
       - gptd3/io.py
       - gptd3/kinematics.py
-      - gptd3/mppi.py
+      - gptd3/laws.py
       - gptd3/notebook.py
       - gptd3/palette.py
       - gptd3/paths.py
@@ -254,6 +254,7 @@ stages:
       - gptd3/gp.py
       - gptd3/io.py
       - gptd3/kinematics.py
+      - gptd3/laws.py
       - gptd3/mppi.py
       - gptd3/notebook.py
       - gptd3/palette.py
@@ -327,6 +328,7 @@ stages:
       - gptd3/gp.py
       - gptd3/io.py
       - gptd3/kinematics.py
+      - gptd3/laws.py
       - gptd3/mppi.py
       - gptd3/notebook.py
       - gptd3/palette.py
@@ -380,14 +382,11 @@ stages:
       - gptd3/__init__.py
       - gptd3/adapt.py
       - gptd3/claims.py
-      - gptd3/codebase.py
       - gptd3/config.py
-      - gptd3/control.py
       - gptd3/data.py
       - gptd3/envs/__init__.py
       - gptd3/envs/batch.py
       - gptd3/envs/dynamics.py
-      - gptd3/envs/formation.py
       - gptd3/envs/tracking.py
       - gptd3/evaluation/__init__.py
       - gptd3/evaluation/metrics.py
@@ -398,21 +397,15 @@ stages:
       - gptd3/gp.py
       - gptd3/io.py
       - gptd3/kinematics.py
-      - gptd3/mppi.py
+      - gptd3/laws.py
       - gptd3/notebook.py
       - gptd3/palette.py
       - gptd3/paths.py
       - gptd3/physics.py
       - gptd3/plant.py
       - gptd3/progress.py
-      - gptd3/registry.py
       - gptd3/report.py
       - gptd3/rewards.py
-      - gptd3/rl/__init__.py
-      - gptd3/rl/adapters.py
-      - gptd3/rl/jobs.py
-      - gptd3/rl/policies.py
-      - gptd3/rl/train.py
       - gptd3/run.py
       - gptd3/scenario.py
       - gptd3/stages/__init__.py
