@@ -281,7 +281,8 @@ class ResidualTrackingEnv(TrackingEnv):
         return obs, r, terminated, truncated, info
 
 
-# Training factories: they live in this module (one of gptd3.rl.train.TRAINING_SOURCES) because what they
+# Training factories: they live in this module (a tracking job's env_factory and validate, so its source and
+# import closure are in the job's code digest, gptd3.rl.train.TrainJob.code_modules) because what they
 # build decides what training produces, so editing them moves the checkpoint fingerprints.
 
 

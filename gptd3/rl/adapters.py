@@ -179,7 +179,8 @@ class FollowerVecEnv(VecEnv):
         return [False] * len(self._indices(indices))
 
 
-# Factories (this module is one of gptd3.rl.train.TRAINING_SOURCES: editing them moves the fingerprints).
+# Factories (a formation job's env_factory, so this module is in its code digest,
+# gptd3.rl.train.TrainJob.code_modules: editing them moves the fingerprints).
 
 
 def formation_dynamics(
