@@ -379,6 +379,7 @@ stages:
       - reports/metrics/stage2.json
       - reports/metrics/evaluate.json
       - reports/metrics/adapt.json
+      - reports/previous/torque_limited/claims.json
       - gptd3/__init__.py
       - gptd3/adapt.py
       - gptd3/claims.py
