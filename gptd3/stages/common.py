@@ -21,7 +21,7 @@ from matplotlib.figure import Figure
 
 from gptd3.config import Config
 from gptd3.io import atomic_path
-from gptd3.paths import Paths
+from gptd3.paths import Paths, cause
 
 SAMPLE_COLUMNS = {
     "robot": "robot",
@@ -135,7 +135,7 @@ def read_csv(paths: Paths, path: Path, stage: str, schema: pa.DataFrameSchema) -
     except pd.errors.EmptyDataError:
         raise paths.bad(path, stage, "empty file (expected a header and rows)") from None
     except (pd.errors.ParserError, UnicodeDecodeError) as exc:
-        raise paths.bad(path, stage, f"not a readable CSV table ({str(exc).strip().splitlines()[0]})") from None
+        raise paths.bad(path, stage, f"not a readable CSV table ({cause(exc)})") from None
     try:
         return schema.validate(df, lazy=True)
     except pa.errors.SchemaErrors as exc:
