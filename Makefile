@@ -40,8 +40,12 @@ bench: setup  ## micro-benchmarks -> reports/metrics/bench.json
 scratch: setup  ## fill scratch/ (git-ignored) for exploring: notebook copies and a smoke-profile run
 	$(PY) -m gptd3.workspace fill
 
-lab: scratch  ## JupyterLab on scratch/: explore without touching the tracked notebooks or the results
-	jupyter lab --notebook-dir=scratch
+LAB_ARGS ?=
+# Jupyter refuses to start as root without --allow-root (containers, CI images and these machines run as root).
+LAB_ROOT := $(if $(filter 0,$(shell id -u)),--allow-root,)
+
+lab: scratch  ## JupyterLab on scratch/: explore without touching the tracked notebooks or the results; extra flags: LAB_ARGS="--no-browser --port 8899"
+	jupyter lab --notebook-dir=scratch $(LAB_ROOT) $(LAB_ARGS)
 
 lab-reset: setup  ## replace scratch/'s notebook copies with the tracked ones and redo its smoke run (edits there are lost)
 	$(PY) -m gptd3.workspace fill --reset
