@@ -13,9 +13,12 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
+
 from gptd3.adapt import recovery
 from gptd3.config import Config
 from gptd3.evaluation.metrics import settling_ci
+from gptd3.evaluation.resample import flip_probability, replicate_fn
 
 
 @dataclass(frozen=True)
@@ -113,6 +116,43 @@ def judge_all(run: Run) -> list[dict]:
     return [c.judge(run) for c in CLAIMS if c.requires is None or run.has(c.requires)]
 
 
+REPLICATES = 100
+"""Bootstrap redraws of the seeds behind every flip probability (a resolution of 1 %)."""
+UNDECIDED_ABOVE = 0.10
+"""A verdict or finding whose reading flips in more than this share of seed redraws is undecided."""
+
+
+def replicates(run: Run, n: int = REPLICATES, seed: int = 0) -> list[Run]:
+    """``n`` bootstrap replicates of ``run`` over its seeds (:func:`gptd3.evaluation.resample.resample_metrics`),
+    seeded so that the report renders the same every time."""
+    rng = np.random.default_rng(seed)
+    draw = {k: replicate_fn(getattr(run, k)) for k in STAGE_METRICS}
+    return [Run(**{k: draw[k](rng) for k in STAGE_METRICS}, cfg=run.cfg) for _ in range(n)]
+
+
+def _held_on(claim: Claim, run: Run) -> bool | None | str:
+    """The claim's verdict on one replicate (``"error"`` where its numbers cannot be read there)."""
+    try:
+        return claim.held(claim.values(run), claim.thresholds)
+    except (KeyError, TypeError, ValueError, ZeroDivisionError):
+        return "error"
+
+
+def flips(run: Run, reps: list[Run]) -> dict[str, float | None]:
+    """Claim id -> the share of seed redraws on which its verdict differs from the run's."""
+    out = {}
+    for c in CLAIMS:
+        if c.requires is None or run.has(c.requires):
+            out[c.id] = flip_probability(lambda r, c=c: _held_on(c, r), reps, _held_on(c, run))
+    return out
+
+
+def _stability(row: dict, flip: float | None) -> dict:
+    row["flip_probability"] = flip
+    row["decided"] = flip is None or flip <= UNDECIDED_ABOVE
+    return row
+
+
 STAGE_METRICS = ("data", "gp", "stage1", "stage2", "evaluate", "adapt")
 """The metrics files of the stages a :class:`Run` holds (``reports/metrics/<name>.json``)."""
 
@@ -144,13 +184,19 @@ def judge_both(run: Run) -> list[dict]:
     """:func:`judge_all` on the run's true plant, each row with a ``kinematic`` entry: the verdict and
     reading on the kinematic plant and whether the claim reads any plant metric at all (``same``: it
     does not). When the run's true plant is itself kinematic the entry is None."""
+    reps = replicates(run)
     rows = judge_all(run)
+    flip = flips(run, reps)
     has_alt = ALT_PLANT in run.stage1["td3_1"]["origin"]
     alt = {c["id"]: c for c in judge_all(on_plant(run))} if has_alt else {}
+    alt_flip = flips(on_plant(run), replicates(on_plant(run))) if has_alt else {}
     only = {c.id for c in CLAIMS if c.true_plant_only}
     for r in rows:
+        _stability(r, flip[r["id"]])
         a = alt.get(r["id"])
-        r[ALT_PLANT] = a and {"held": a["held"], "ours": a["ours"], "same": a["values"] == r["values"]}
+        r[ALT_PLANT] = a and _stability(
+            {"held": a["held"], "ours": a["ours"], "same": a["values"] == r["values"]}, alt_flip.get(r["id"])
+        )
         if a and r["id"] in only:
             r[ALT_PLANT] = {"held": None, "ours": f"not evaluated on the {ALT_PLANT} plant", "same": False}
     return rows

@@ -2,15 +2,21 @@
 
 Each function returns one bullet (or nothing, when the metrics it needs are absent). Whatever a sentence
 concludes is chosen by the numbers: a comparison is worded by its sign, a conclusion appears only when
-the condition it states holds.
+the condition it states holds. :func:`findings` then redraws the seeds (bootstrap replicates of the run,
+:func:`gptd3.claims.replicates`) and reads each finding again on every replicate with its numbers blanked
+(:func:`wording`): the share of redraws whose reading differs is the finding's flip probability, shown
+beside it, and a finding that flips in more than 10 % of redraws is worded as undecided.
 """
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 
 from gptd3.adapt import MAX_M, MAX_N, RATIO, SETTLED, planner_recovery, recovery
-from gptd3.claims import Run, pct, steps
+from gptd3.claims import UNDECIDED_ABOVE, Run, pct, replicates, steps
+from gptd3.evaluation.resample import flip_probability
 
 STARTS = ("origin", "untrained")
 
@@ -410,23 +416,68 @@ def adaptation(run: Run) -> str:
     return out
 
 
-def findings(run: Run) -> str:
-    """Every finding bullet of the report, in order."""
+def _residual(run: Run) -> str:
     res = run.evaluate["residual"]
     w, wo = res["with_action"].get("gp"), res["without_action"].get("gp")
-    items = [
-        kanayama_vs_td3_1(run),
-        model_based(run),
-        training_dynamics(run),
-        learned_vs_kanayama(run),
-        value_of_gp(run),
-        residual_finding(w, wo) if w and wo else "",
-        classical_formation(run),
-        generalisation(run),
-        reachability(run),
-        validation(run),
-        robustness(run),
-        hardest_formation(run),
-        adaptation(run),
-    ]
-    return "\n".join(i for i in items if i)
+    return residual_finding(w, wo) if w and wo else ""
+
+
+FINDINGS = (
+    kanayama_vs_td3_1,
+    model_based,
+    training_dynamics,
+    learned_vs_kanayama,
+    value_of_gp,
+    _residual,
+    classical_formation,
+    generalisation,
+    reachability,
+    validation,
+    robustness,
+    hardest_formation,
+    adaptation,
+)
+"""Every finding of the report, in order: ``(run) -> markdown bullet`` ("" where it does not apply)."""
+
+_NUMBER = re.compile(r"[-+−]?\d[\d,.]*(?:\s*%)?")
+_TITLE = re.compile(r"^\* \*\*(.+?)\*\*\s*")
+
+
+def wording(text: str) -> str:
+    """A finding with its numbers blanked: what it concludes (which is larger, which one, whether)."""
+    return _NUMBER.sub("#", text)
+
+
+def _reading(finding, run: Run) -> str:
+    try:
+        return wording(finding(run))
+    except (KeyError, TypeError, ValueError, ZeroDivisionError, IndexError):
+        return "error"
+
+
+def with_stability(text: str, flip: float, n_seeds: int) -> str:
+    """A finding bullet with the share of seed redraws that change its reading; above
+    :data:`gptd3.claims.UNDECIDED_ABOVE` it is worded as undecided, not as a conclusion."""
+    if flip <= UNDECIDED_ABOVE:
+        return f"{text} *(Its reading holds in {1 - flip:.0%} of seed redraws.)*"
+    m = _TITLE.match(text)
+    title, rest = (m.group(1), text[m.end() :]) if m else ("This finding", text.removeprefix("* "))
+    return (
+        f"* **{title.rstrip('.')}: undecided at {n_seeds} seeds.** Its reading changes in {flip:.0%} of seed "
+        f"redraws, so what this run shows is not a conclusion: {rest}"
+    )
+
+
+def findings(run: Run, reps: list[Run] | None = None) -> str:
+    """Every finding bullet of the report, in order, each with its stability under a redraw of the seeds
+    (``reps``: replicates of ``run``, default :func:`gptd3.claims.replicates`)."""
+    reps = replicates(run) if reps is None else reps
+    n_seeds = len(run.stage1["seeds"])
+    items = []
+    for finding in FINDINGS:
+        text = finding(run)
+        if text:
+            original = wording(text)
+            flip = flip_probability(lambda r, f=finding: _reading(f, r), reps, original)
+            items.append(with_stability(text, flip, n_seeds))
+    return "\n".join(items)

@@ -32,24 +32,38 @@ def verdict(h: bool | None) -> str:
     return {True: "held", False: "**not held**", None: "—"}[h]
 
 
+def judged(c: dict, seeds: str = "") -> str:
+    """A claim row's verdict, or "undecided" where a redraw of its seeds flips it too often."""
+    if c.get("decided", True):
+        return verdict(c["held"])
+    return f"undecided at {seeds or 'these seeds'} ({verdict(c['held'])} on these)"
+
+
+def flip_text(c: dict) -> str:
+    """The share of seed redraws that flip a verdict, as the claims table prints it."""
+    f = c.get("flip_probability")
+    return "—" if f is None else f"{f:.0%}"
+
+
 def _alt_verdict(c: dict) -> str:
     k = c.get("kinematic")
     if k is None:
         return "—"
     if k["same"]:
         return "same (GP models only)"
-    return f"{verdict(k['held'])}: {k['ours']}"
+    return f"{judged(k, c['seeds'])}: {k['ours']}"
 
 
 def claims_markdown(claims: list[dict]) -> str:
     alt = any(c.get("kinematic") for c in claims)
     rows = [
-        [c["claim"], c["paper"], c["ours"], c["criterion"], verdict(c["held"])]
+        [c["claim"], c["paper"], c["ours"], c["criterion"], judged(c, c["seeds"]), flip_text(c)]
         + ([_alt_verdict(c)] if alt else [])
         + [c["seeds"]]
         for c in claims
     ]
-    head = ["claim", "paper", "ours", "criterion", "verdict"] + (["on the kinematic plant"] if alt else []) + ["seeds"]
+    head = ["claim", "paper", "ours", "criterion", "verdict", "flips on a seed redraw"]
+    head += (["on the kinematic plant"] if alt else []) + ["seeds"]
     return _table(head, rows)
 
 
@@ -796,7 +810,7 @@ def previous_claims_table(claims: list[dict], previous: list[dict], before: str)
     rows = [
         [c["claim"]]
         + ([old[c["id"]]["ours"], verdict(old[c["id"]]["held"])] if c["id"] in old else ["(not judged)", ""])
-        + [c["ours"], verdict(c["held"])]
+        + [c["ours"], judged(c, c["seeds"])]
         for c in claims
     ]
     table = _table(["claim", f"ours, {before}", "verdict", "ours, this run", "verdict"], rows)
@@ -805,7 +819,7 @@ def previous_claims_table(claims: list[dict], previous: list[dict], before: str)
         return table + f"\n\nNo claim changes verdict between the {before} and this run."
     return table + (
         f"\n\n{len(changed)} of {len(claims)} claims change verdict between the {before} and this run: "
-        + "; ".join(f"{c['claim']} ({verdict(old[c['id']]['held'])} → {verdict(c['held'])})" for c in changed)
+        + "; ".join(f"{c['claim']} ({verdict(old[c['id']]['held'])} → {judged(c, c['seeds'])})" for c in changed)
         + "."
     )
 

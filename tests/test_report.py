@@ -13,6 +13,7 @@ from gptd3 import report
 from gptd3.claims import CLAIMS, PAPER_CLAIMS, STAGE_METRICS, Run, judge_all, judge_both, on_plant
 from gptd3.config import load_config
 from gptd3.findings import residual_finding
+from gptd3.stages.report import previous_claims
 
 
 def _load(repo, name):
@@ -31,7 +32,8 @@ def committed(repo):
 
 def test_report_matches_metrics(repo, committed):
     run, claims, timings = committed["run"], committed["claims"]["claims"], committed["timings"]
-    assert (repo / "reports" / "REPORT.md").read_text() == report.render_report(run, claims, timings)
+    previous = previous_claims()
+    assert (repo / "reports" / "REPORT.md").read_text() == report.render_report(run, claims, timings, previous)
     assert (repo / "reports" / "results.md").read_text() == report.render_results(run, claims, timings)
     assert timings == report.stage_timings(run)
 

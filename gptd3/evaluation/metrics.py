@@ -66,7 +66,10 @@ def bootstrap_ci(
     if len(x) == 1:
         return [float(x[0]), float(x[0])]
     rng = np.random.default_rng(seed)
-    boots = np.array([stat(x[rng.integers(0, len(x), len(x))]) for _ in range(n)])
+    # One (n, len) draw is the same stream as n draws of len; median and mean then run as one array call.
+    resamples = x[rng.integers(0, len(x), (n, len(x)))]
+    vectorised = stat in (np.median, np.mean)
+    boots = stat(resamples, axis=1) if vectorised else np.array([stat(r) for r in resamples])
     lo, hi = np.quantile(boots, [(1 - level) / 2, 1 - (1 - level) / 2])
     return [float(lo), float(hi)]
 
