@@ -7,7 +7,7 @@ import pandas as pd
 import pytest
 
 from gptd3 import data
-from gptd3.config import with_overrides
+from gptd3.config import PlantChange, with_overrides
 from gptd3.kinematics import integrate_arc
 from gptd3.plant import PhysicsPlant, TruePlant
 
@@ -41,18 +41,30 @@ def test_physics_samples_are_noisy_hold_measurements(cfg, samples_and_test):
     rel = (df["v_meas"].to_numpy()[ok] - v[ok]) / v[ok]
     assert np.std(rel) == pytest.approx(0.03, rel=0.25)
     assert abs(np.mean(rel)) < 0.01
-    # the robot's transient: the same command measured after rest is not what the sample saw
-    kin = TruePlant(cfg, ["follower_3"]).twist(df[["u_l", "u_r"]].to_numpy())[0]
-    assert np.abs(v - kin).max() > 0.02
+    # the paper's robot reaches each command within the hold: the sample is the steady map; the
+    # torque-limited robot is still accelerating from the previous command
+    u = df[["u_l", "u_r"]].to_numpy()
+    kin = TruePlant(cfg, ["follower_3"]).twist(u)[0]
+    assert np.abs(v - kin).max() < 0.02
+    slow = PhysicsPlant(cfg, ["follower_3"], PlantChange(motors="torque_limited"))
+    slow.reset(np.zeros((1, 3)))
+    v_slow = np.array([slow.measure_hold(np.array([c]), 20, 0.01)[0][0] for c in u])
+    assert np.abs(v_slow - kin).max() > 0.02
 
 
 def test_steady_response_and_history(cfg, samples_and_test):
     _, test = samples_and_test
     df = test[test.robot == "follower_1"]
     kin_v, _ = TruePlant(cfg, ["follower_1"]).twist(df[["u_l", "u_r"]].to_numpy())
-    # the steady response is the kinematic map; the measured truth carries the previous command's transient
+    # the steady response is the kinematic map; on the paper's robot the measured truth is the steady response
+    # within the noise, on the torque-limited one it carries the previous command's transient
     assert np.median(np.abs(df["v_steady"] - kin_v)) < 0.002
-    assert np.mean((df["v_true"] - df["v_steady"]) ** 2) > 10 * df["noise_var_v"].mean()
+    assert np.mean((df["v_true"] - df["v_steady"]) ** 2) < df["noise_var_v"].mean()
+    u = df[["u_l", "u_r"]].to_numpy()[::4]
+    slow = PlantChange(motors="torque_limited")
+    v_true, _, _ = data.drive(cfg, "follower_1", u, slow)
+    v_steady, _ = data._steady(cfg, "follower_1", u, slow)
+    assert np.mean((v_true - v_steady) ** 2) > 10 * np.mean((cfg.plant.speed_noise_frac * v_steady) ** 2)
 
 
 def test_kinematic_protocol_pose_integrates_noiseless_truth(cfg):

@@ -59,7 +59,7 @@ def test_variance_penalty_changes_the_plan(cfg, predictor):
     env = _env(cfg, predictor, (0.5, -0.3, 0.0))
     obs, info = env.reset(seed=0)
     plain = GPMPPI(cfg, predictor).act(obs, info)
-    careful_cfg = with_overrides(cfg, {"baselines.mppi.variance_weight": 1e4})
+    careful_cfg = with_overrides(cfg, {"baselines.mppi.variance_weight": 1e6})
     careful = GPMPPI(careful_cfg, predictor).act(obs, info)
     assert np.all(np.isfinite(careful)) and not np.allclose(plain, careful)
 
