@@ -16,8 +16,8 @@ def _run(root, **files):
 
 
 def test_differences_skip_timings_and_name_each_key():
-    a = {"x": [1, {"y": 2.0}], "wall_s": 3, "fit_seconds": 1, "z": 1}
-    b = {"x": [1, {"y": 2.5}], "wall_s": 4, "fit_seconds": 2, "w": 1}
+    a = {"x": [1, {"y": 2.0}], "wall_s": 3, "fit_seconds": 1, "steps_per_s": 9.0, "z": 1}
+    b = {"x": [1, {"y": 2.5}], "wall_s": 4, "fit_seconds": 2, "steps_per_s": 3.0, "w": 1}
     assert list(differences(a, b)) == ["w (only in the second)", "x.1.y: 2.0 != 2.5", "z (only in the first)"]
     assert list(differences({"a": 1}, {"a": 1.0})) == ["a: 1 != 1.0"]  # a type change counts
 

@@ -2,8 +2,9 @@
 
 Reads every JSON under ``<root>/reports/metrics/`` of both runs and prints each key whose value differs
 (or that only one run has), as a path such as ``stage1.json:controllers.pid.settling_step``. Timings are
-left out: ``timings.json`` and every key containing ``seconds``, ``wall`` or ``minutes`` (they differ
-between any two runs). Exits 1 when anything else differs, else 0: a refactoring that must not change a
+left out: ``timings.json`` and every key containing ``seconds``, ``wall`` or ``minutes``, or ending in
+``_per_s`` (a rate over wall time, such as a training job's ``steps_per_s``): they differ between any two
+runs. Exits 1 when anything else differs, else 0: a refactoring that must not change a
 number passes when the metrics of a run before and after it compare equal.
 """
 
@@ -19,10 +20,11 @@ from typing import Any
 METRICS = Path("reports") / "metrics"
 SKIPPED_FILES = frozenset({"timings.json"})
 TIMING_WORDS = ("seconds", "wall", "minutes")
+RATE_SUFFIX = "_per_s"
 
 
 def _is_timing(key: str) -> bool:
-    return any(w in key for w in TIMING_WORDS)
+    return any(w in key for w in TIMING_WORDS) or key.endswith(RATE_SUFFIX)
 
 
 def differences(a: Any, b: Any, where: str = "") -> Iterator[str]:
