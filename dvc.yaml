@@ -14,6 +14,7 @@ stages:
       - gptd3/figures/__init__.py
       - gptd3/figures/common.py
       - gptd3/figures/models.py
+      - gptd3/headline.py
       - gptd3/io.py
       - gptd3/kinematics.py
       - gptd3/notebook.py
@@ -38,8 +39,10 @@ stages:
       - reports/notebooks/01_synthesize_data.ipynb
       - reports/figures/data_samples.png:
           cache: false
-    metrics:
       - reports/metrics/data.json:
+          cache: false
+    metrics:
+      - reports/metrics/headline/data.json:
           cache: false
 
   fit_gp:
@@ -54,6 +57,7 @@ stages:
       - gptd3/figures/common.py
       - gptd3/figures/models.py
       - gptd3/gp.py
+      - gptd3/headline.py
       - gptd3/io.py
       - gptd3/notebook.py
       - gptd3/palette.py
@@ -74,8 +78,10 @@ stages:
           cache: false
       - reports/figures/gp_transient.png:
           cache: false
-    metrics:
       - reports/metrics/gp.json:
+          cache: false
+    metrics:
+      - reports/metrics/headline/gp.json:
           cache: false
 
   train_stage1:
@@ -100,6 +106,7 @@ stages:
       - gptd3/figures/common.py
       - gptd3/figures/tracking.py
       - gptd3/gp.py
+      - gptd3/headline.py
       - gptd3/io.py
       - gptd3/kinematics.py
       - gptd3/laws.py
@@ -144,8 +151,10 @@ stages:
           cache: false
       - reports/plots/stage1_curves.csv:
           cache: false
-    metrics:
       - reports/metrics/stage1.json:
+          cache: false
+    metrics:
+      - reports/metrics/headline/stage1.json:
           cache: false
 
   train_stage2:
@@ -169,6 +178,7 @@ stages:
       - gptd3/figures/formation.py
       - gptd3/formation.py
       - gptd3/gp.py
+      - gptd3/headline.py
       - gptd3/io.py
       - gptd3/kinematics.py
       - gptd3/laws.py
@@ -216,8 +226,10 @@ stages:
           cache: false
       - reports/plots/stage2_curves.csv:
           cache: false
-    metrics:
       - reports/metrics/stage2.json:
+          cache: false
+    metrics:
+      - reports/metrics/headline/stage2.json:
           cache: false
 
   evaluate:
@@ -252,6 +264,7 @@ stages:
       - gptd3/figures/evaluation.py
       - gptd3/formation.py
       - gptd3/gp.py
+      - gptd3/headline.py
       - gptd3/io.py
       - gptd3/kinematics.py
       - gptd3/laws.py
@@ -294,8 +307,10 @@ stages:
           cache: false
       - reports/recordings/evaluate.rrd:
           cache: false
-    metrics:
       - reports/metrics/evaluate.json:
+          cache: false
+    metrics:
+      - reports/metrics/headline/evaluate.json:
           cache: false
 
   adapt:
@@ -326,6 +341,7 @@ stages:
       - gptd3/figures/adapt.py
       - gptd3/figures/common.py
       - gptd3/gp.py
+      - gptd3/headline.py
       - gptd3/io.py
       - gptd3/kinematics.py
       - gptd3/laws.py
@@ -365,8 +381,10 @@ stages:
           cache: false
       - reports/recordings/adapt.rrd:
           cache: false
-    metrics:
       - reports/metrics/adapt.json:
+          cache: false
+    metrics:
+      - reports/metrics/headline/adapt.json:
           cache: false
 
   report:
@@ -391,11 +409,13 @@ stages:
       - gptd3/envs/tracking.py
       - gptd3/evaluation/__init__.py
       - gptd3/evaluation/metrics.py
+      - gptd3/evaluation/resample.py
       - gptd3/evaluation/tracking.py
       - gptd3/figures/__init__.py
       - gptd3/figures/common.py
       - gptd3/findings.py
       - gptd3/gp.py
+      - gptd3/headline.py
       - gptd3/io.py
       - gptd3/kinematics.py
       - gptd3/laws.py
@@ -425,10 +445,12 @@ stages:
           cache: false
       - reports/results.md:
           cache: false
-    metrics:
       - reports/metrics/claims.json:
           cache: false
       - reports/metrics/timings.json:
+          cache: false
+    metrics:
+      - reports/metrics/headline/claims.json:
           cache: false
 
 plots:

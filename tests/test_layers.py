@@ -36,6 +36,7 @@ LAYERS = {
     "gptd3.physics": 0,
     "gptd3.plant": 0,
     "gptd3.data": 0,
+    "gptd3.headline": 0,  # the headline metrics DVC shows, read from the detailed ones
     "gptd3.notebook": 0,
     # 1: pure control laws (PID, Kanayama, the residual composition)
     "gptd3.laws": 1,

@@ -28,12 +28,11 @@ from gptd3.envs.tracking import make_tracking_env
 from gptd3.evaluation import adaptation, tracking
 from gptd3.evaluation.parallel import one_thread, pmap
 from gptd3.figures.adapt import plot_data_efficiency
-from gptd3.io import write_json
 from gptd3.paths import Paths
 from gptd3.plant import NO_CHANGE
 from gptd3.rl.jobs import DYNAMICS_BACKENDS, selected_dynamics, tracking_jobs
 from gptd3.rl.train import load_model
-from gptd3.stages.common import StageResult, read_samples, save_figures
+from gptd3.stages.common import StageResult, read_samples, save_figures, write_metrics
 
 
 def prepare(cfg: Config, root: str, label: str, change: PlantChange) -> dict:
@@ -120,5 +119,5 @@ def run(cfg: Config, paths: Paths) -> StageResult:
     }
     figures = {"adapt_data_efficiency": plot_data_efficiency(metrics)}
     save_figures(figures, paths)
-    write_json(paths.metric("adapt"), metrics)
+    write_metrics(cfg, paths, "adapt", metrics)
     return StageResult(metrics, {}, figures, metrics["wall_seconds"])

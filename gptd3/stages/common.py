@@ -21,7 +21,8 @@ from matplotlib.figure import Figure
 
 from gptd3.config import Config
 from gptd3.figures.common import save_figure
-from gptd3.io import atomic_path
+from gptd3.headline import headline
+from gptd3.io import atomic_path, write_json
 from gptd3.paths import Paths, cause
 
 SAMPLE_COLUMNS = {
@@ -60,6 +61,13 @@ class StageResult:
     wall_seconds: float = 0.0
     episodes: list[dict] = field(default_factory=list)
     policies: dict[str, Any] = field(default_factory=dict)
+
+
+def write_metrics(cfg: Config, paths: Paths, name: str, metrics: dict) -> None:
+    """Write a stage's detailed metrics (``reports/metrics/<name>.json``, read by the report) and its
+    headline values (``reports/metrics/headline/<name>.json``, DVC's metrics: :mod:`gptd3.headline`)."""
+    write_json(paths.metric(name), metrics)
+    write_json(paths.headline(name), headline(name, metrics, cfg))
 
 
 def write_csv(df: pd.DataFrame, path: Path) -> None:

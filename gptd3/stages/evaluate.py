@@ -32,11 +32,10 @@ from gptd3.evaluation.reachability import reachability
 from gptd3.evaluation.robustness import formation_robustness, tracking_robustness
 from gptd3.figures import evaluation as figs
 from gptd3.formation import METHODS, method_runs, methods
-from gptd3.io import write_json
 from gptd3.paths import Paths
 from gptd3.recording import record_hardest
 from gptd3.scenario import leader_trajectory
-from gptd3.stages.common import StageResult, save_figures
+from gptd3.stages.common import StageResult, save_figures, write_metrics
 
 
 def ablations(cfg: Config, paths: Paths, stage1: dict, stage2: dict) -> tuple[dict, dict]:
@@ -104,5 +103,5 @@ def run(cfg: Config, paths: Paths) -> StageResult:
     save_figures(figures, paths)
     record_hardest(cfg, hardest1, hardest2, paths.recordings / "evaluate.rrd")
     metrics["wall_seconds"] = round(time.perf_counter() - t0, 1)
-    write_json(paths.metric("evaluate"), metrics)
+    write_metrics(cfg, paths, "evaluate", metrics)
     return StageResult(metrics, {}, figures, metrics["wall_seconds"], episodes=hardest1 + hardest2)

@@ -11,7 +11,7 @@ from gptd3.config import Config, save_resolved
 from gptd3.figures.models import plot_calibration, plot_gp_surface, plot_transient
 from gptd3.io import write_json
 from gptd3.paths import Paths
-from gptd3.stages.common import StageResult, read_samples, read_test_set, save_figures
+from gptd3.stages.common import StageResult, read_samples, read_test_set, save_figures, write_metrics
 
 
 def run(cfg: Config, paths: Paths) -> StageResult:
@@ -53,6 +53,6 @@ def run(cfg: Config, paths: Paths) -> StageResult:
     }
     save_figures(figures, paths)
     metrics["wall_seconds"] = round(time.perf_counter() - t0, 2)
-    write_json(paths.metric("gp"), metrics)
+    write_metrics(cfg, paths, "gp", metrics)
     table = pd.DataFrame(metrics["per_robot"]).T
     return StageResult(metrics, {"accuracy": table}, figures, metrics["wall_seconds"], policies={"gp": models})

@@ -9,6 +9,7 @@ import pandas as pd
 
 from gptd3.claims import STAGE_METRICS, Run, judge_both
 from gptd3.config import Config
+from gptd3.headline import claims_headline
 from gptd3.io import atomic_path, write_json
 from gptd3.paths import Paths, find_repo
 from gptd3.report import render_report, render_results, stage_timings
@@ -36,6 +37,7 @@ def run(cfg: Config, paths: Paths) -> StageResult:
     claims = judge_both(r)
     timings = stage_timings(r)
     write_json(paths.metric("claims"), {"profile": cfg.profile, "claims": claims})
+    write_json(paths.headline("claims"), claims_headline(claims))
     write_json(paths.metric("timings"), timings)
     for target, text in (
         (paths.reports / "REPORT.md", render_report(r, claims, timings, previous_claims())),

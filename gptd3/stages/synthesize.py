@@ -7,9 +7,8 @@ import time
 from gptd3 import data as data_mod
 from gptd3.config import Config, save_resolved
 from gptd3.figures.models import plot_samples
-from gptd3.io import write_json
 from gptd3.paths import Paths
-from gptd3.stages.common import StageResult, save_figures, write_csv
+from gptd3.stages.common import StageResult, save_figures, write_csv, write_metrics
 
 
 def run(cfg: Config, paths: Paths) -> StageResult:
@@ -33,5 +32,5 @@ def run(cfg: Config, paths: Paths) -> StageResult:
         "motor_response": data_mod.motor_metrics(cfg, test),
         "wall_seconds": round(time.perf_counter() - t0, 2),
     }
-    write_json(paths.metric("data"), metrics)
+    write_metrics(cfg, paths, "data", metrics)
     return StageResult(metrics, {"summary": summary}, figures, metrics["wall_seconds"])

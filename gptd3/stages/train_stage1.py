@@ -30,7 +30,7 @@ from gptd3.recording import record_tracking
 from gptd3.rl.jobs import selection_path, tracking_jobs
 from gptd3.rl.runner import run_jobs
 from gptd3.scenario import settling_bound_steps, stage1_target
-from gptd3.stages.common import StageResult, save_figures, summary_table, write_curves_csv
+from gptd3.stages.common import StageResult, save_figures, summary_table, write_curves_csv, write_metrics
 
 
 def bounds(cfg: Config) -> dict[str, dict[str, int]]:
@@ -128,7 +128,7 @@ def run(cfg: Config, paths: Paths) -> StageResult:
     save_figures(figures, paths)
     record_tracking(shown, cfg, paths.recordings / "stage1.rrd")
     metrics["wall_seconds"] = round(time.perf_counter() - t0, 1)
-    write_json(paths.metric("stage1"), metrics)
+    write_metrics(cfg, paths, "stage1", metrics)
     tables = {
         "summary": summary_table(summary, metrics["families"]),
         "selection": pd.DataFrame(

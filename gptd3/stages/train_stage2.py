@@ -15,11 +15,11 @@ from gptd3.evaluation import formation as feval
 from gptd3.figures.common import plot_learning_curves
 from gptd3.figures.formation import plot_fig8, plot_fig9
 from gptd3.formation import learned_jobs, method_runs
-from gptd3.io import read_json, write_json
+from gptd3.io import read_json
 from gptd3.paths import Paths
 from gptd3.recording import record_formation
 from gptd3.rl.runner import run_jobs
-from gptd3.stages.common import StageResult, save_figures, write_curves_csv
+from gptd3.stages.common import StageResult, save_figures, write_curves_csv, write_metrics
 
 
 def run(cfg: Config, paths: Paths) -> StageResult:
@@ -64,7 +64,7 @@ def run(cfg: Config, paths: Paths) -> StageResult:
     save_figures(figures, paths)
     record_formation(rows, cfg, paths.recordings / "stage2.rrd")
     metrics["wall_seconds"] = round(time.perf_counter() - t0, 1)
-    write_json(paths.metric("stage2"), metrics)
+    write_metrics(cfg, paths, "stage2", metrics)
     table = pd.DataFrame(
         [
             {

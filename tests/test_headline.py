@@ -1,0 +1,57 @@
+"""The headline metrics DVC shows: each value is read from the stage's detailed metrics, and they stay few."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from gptd3.claims import STAGE_METRICS
+from gptd3.config import load_config
+from gptd3.headline import claims_headline, headline, lookup, spec
+
+MAX_VALUES = 45
+"""What ``dvc metrics show`` may print in all."""
+
+
+def _read(repo, *parts):
+    return json.loads(repo.joinpath("reports", "metrics", *parts).read_text())
+
+
+@pytest.fixture(scope="module")
+def committed(repo):
+    claims = _read(repo, "claims.json")
+    return load_config(repo / "params.yaml", claims["profile"]), claims
+
+
+def test_every_headline_value_is_a_detailed_value(repo, committed):
+    cfg, _ = committed
+    for stage in STAGE_METRICS:
+        detailed, shown = _read(repo, f"{stage}.json"), _read(repo, "headline", f"{stage}.json")
+        assert shown == headline(stage, detailed, cfg)
+        for name, value in shown.items():
+            path = spec(stage, cfg)[name]
+            if isinstance(path, tuple):
+                assert value == pytest.approx(lookup(detailed, path[0]) / lookup(detailed, path[1]), rel=1e-12)
+            else:
+                assert value == lookup(detailed, path)
+
+
+def test_claim_verdicts_are_the_judged_ones(repo, committed):
+    _, claims = committed
+    shown = _read(repo, "headline", "claims.json")
+    assert shown == claims_headline(claims["claims"])
+    assert set(shown.values()) <= {0, 1}
+    assert {k.removeprefix("held_") for k in shown} == {c["id"] for c in claims["claims"] if c["held"] is not None}
+
+
+def test_the_headline_stays_small(repo):
+    files = sorted(repo.joinpath("reports", "metrics", "headline").glob("*.json"))
+    assert len(files) == len(STAGE_METRICS) + 1
+    assert sum(len(json.loads(f.read_text())) for f in files) <= MAX_VALUES
+
+
+def test_a_missing_path_is_left_out_and_a_bad_one_named():
+    assert headline("adapt", {}, load_config("params.yaml", "smoke")) == {}
+    with pytest.raises(KeyError, match="stage1.x: no 'x'"):
+        lookup({"stage1": {}}, "stage1.x")
