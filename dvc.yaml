@@ -17,6 +17,7 @@ stages:
       - gptd3/io.py
       - gptd3/kinematics.py
       - gptd3/notebook.py
+      - gptd3/numerics.py
       - gptd3/palette.py
       - gptd3/paths.py
       - gptd3/physics.py
@@ -56,6 +57,7 @@ stages:
       - gptd3/gp.py
       - gptd3/io.py
       - gptd3/notebook.py
+      - gptd3/numerics.py
       - gptd3/palette.py
       - gptd3/paths.py
       - gptd3/progress.py
@@ -105,6 +107,7 @@ stages:
       - gptd3/laws.py
       - gptd3/mppi.py
       - gptd3/notebook.py
+      - gptd3/numerics.py
       - gptd3/palette.py
       - gptd3/paths.py
       - gptd3/physics.py
@@ -173,6 +176,7 @@ stages:
       - gptd3/kinematics.py
       - gptd3/laws.py
       - gptd3/notebook.py
+      - gptd3/numerics.py
       - gptd3/palette.py
       - gptd3/paths.py
       - gptd3/physics.py
@@ -257,6 +261,7 @@ stages:
       - gptd3/laws.py
       - gptd3/mppi.py
       - gptd3/notebook.py
+      - gptd3/numerics.py
       - gptd3/palette.py
       - gptd3/paths.py
       - gptd3/physics.py
@@ -331,6 +336,7 @@ stages:
       - gptd3/laws.py
       - gptd3/mppi.py
       - gptd3/notebook.py
+      - gptd3/numerics.py
       - gptd3/palette.py
       - gptd3/paths.py
       - gptd3/physics.py
@@ -400,6 +406,7 @@ stages:
       - gptd3/kinematics.py
       - gptd3/laws.py
       - gptd3/notebook.py
+      - gptd3/numerics.py
       - gptd3/palette.py
       - gptd3/paths.py
       - gptd3/physics.py

@@ -4,7 +4,9 @@ Every ``dvc.yaml`` command is this runner. It validates ``params.yaml`` first (a
 ``ConfigError`` line, before any kernel starts), says which stage runs, executes the notebook with
 papermill into ``reports/notebooks/``, draws the stage's progress bars in this terminal (the kernel's own
 output goes into the executed notebook), and on failure ends with one line naming the error and the
-executed notebook to open.
+executed notebook to open. Before the kernel starts it pins the numerical code paths in its own
+environment (:func:`gptd3.numerics.pin`: torch's kernels, MKL's reproducibility branch, one thread each),
+which the kernel and the training workers it spawns inherit; a variable set explicitly is kept.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ import time
 from pathlib import Path
 
 from gptd3.config import ConfigError, load_config
+from gptd3.numerics import pin
 from gptd3.paths import PIPELINE_ENV, find_repo
 from gptd3.progress import CHANNEL_ENV, follow
 
@@ -35,6 +38,7 @@ STAGES = {
 
 def run_stage(stage: str, params: str = "params.yaml", profile: str = "auto", root: str = ".") -> int:
     """Execute one stage; returns the process exit code (0, 1: the stage failed, 2: bad params)."""
+    pin()  # before the kernel (a new process, which imports torch) inherits this environment
     import papermill as pm  # lazy: papermill (and Jupyter behind it) is heavy; `--help` and ConfigError need none
 
     repo = find_repo()

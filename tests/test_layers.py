@@ -24,6 +24,7 @@ LAYERS = {
     "gptd3": 0,  # the package __init__ (a docstring and the version)
     "gptd3.config": 0,
     "gptd3.paths": 0,
+    "gptd3.numerics": 0,  # the pinned numerical code paths (environment variables; imports nothing)
     "gptd3.io": 0,
     "gptd3.codebase": 0,
     "gptd3.progress": 0,

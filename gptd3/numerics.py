@@ -1,0 +1,52 @@
+"""The numerical code paths a run is pinned to: environment variables read once, when torch (and the MKL
+and OpenMP inside it) or NumPy's OpenBLAS load, so they must be set before the first ``import torch``.
+
+The stage runner (:mod:`gptd3.run`) calls :func:`pin` before papermill starts a stage's kernel, which
+inherits them, as do the worker processes the training runner spawns from it; ``tests/conftest.py`` calls
+it first thing, before anything imports torch. A variable already set in the environment is left as it
+is (set one explicitly to choose another path; :func:`pin` returns the values in force).
+
+* ``ATEN_CPU_CAPABILITY``: torch's own vectorised kernels (reductions, elementwise maths). torch picks the
+  widest instruction set the CPU has (AVX-512 where there is one), and each gives other last bits;
+  pinned to ``avx2`` where the CPU has AVX2, else ``default`` (plain C++; torch does not check that the
+  CPU has the set it is told to use).
+* ``MKL_CBWR``: MKL's conditional numerical reproducibility (torch's matrix products and factorisations
+  are MKL's): ``AVX2`` makes MKL run the same AVX2 code, and give the same bits, on any CPU with AVX2,
+  whatever the vendor or generation it would otherwise tune for.
+* ``OMP_NUM_THREADS``, ``MKL_NUM_THREADS``, ``OPENBLAS_NUM_THREADS``: one thread, so that no reduction is
+  split by the core count of the machine (the pipeline runs processes in parallel instead; training and
+  the GP fit also call ``torch.set_num_threads(1)``).
+
+Not pinned, on purpose: NumPy's OpenBLAS is built with ``DYNAMIC_ARCH`` and picks its kernels per CPU
+(``OPENBLAS_CORETYPE`` overrides that choice; a machine may set it, and this code never touches it).
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import MutableMapping
+from pathlib import Path
+
+THREADS = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
+
+
+def _has_avx2() -> bool:
+    """Whether this CPU has AVX2 (Linux: ``/proc/cpuinfo``; elsewhere assumed not, the safe answer)."""
+    try:
+        text = Path("/proc/cpuinfo").read_text()
+    except OSError:
+        return False
+    return any(line.startswith("flags") and "avx2" in line.split() for line in text.splitlines())
+
+
+def pins() -> dict[str, str]:
+    """The pinned value of every variable, for this CPU."""
+    isa = "avx2" if _has_avx2() else "default"
+    out = {"ATEN_CPU_CAPABILITY": isa, "MKL_CBWR": "AVX2" if isa == "avx2" else "COMPATIBLE"}
+    out.update(dict.fromkeys(THREADS, "1"))
+    return out
+
+
+def pin(environ: MutableMapping[str, str] = os.environ) -> dict[str, str]:
+    """Set every pinned variable that ``environ`` does not set yet; returns the values now in force."""
+    return {k: environ.setdefault(k, v) for k, v in pins().items()}
