@@ -8,14 +8,13 @@ from __future__ import annotations
 
 import argparse
 import logging
-import os
 import platform
 import time
 from collections.abc import Callable
 
-os.environ.setdefault("OMP_NUM_THREADS", "1")
-os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-os.environ.setdefault("MKL_NUM_THREADS", "1")
+from gptd3.numerics import pin
+
+pin()  # the pipeline's code paths and one thread each, before numpy and torch load
 
 import numpy as np  # noqa: E402
 import torch  # noqa: E402

@@ -1,12 +1,23 @@
-"""Shared fixtures: the repo's config, small fitted GPs, and one smoke-profile run of the notebooks."""
+"""Shared fixtures: the repo's config, small fitted GPs, and one smoke-profile run of the notebooks.
+
+First of all it pins the numerical code paths (:func:`gptd3.numerics.pin`) as the stage runner does, before
+anything imports torch: the tests compute what the pipeline computes, and the runs they start inherit it.
+"""
 
 from __future__ import annotations
 
-from pathlib import Path
+import sys
 
-import pytest
+from gptd3.numerics import pin
 
-from gptd3.config import Config, load_config
+pin()
+assert "torch" not in sys.modules, "torch was imported before tests/conftest.py could pin its code paths"
+
+from pathlib import Path  # noqa: E402
+
+import pytest  # noqa: E402
+
+from gptd3.config import Config, load_config  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 PARAMS = REPO / "params.yaml"
