@@ -5,7 +5,7 @@ STAMP := $(VENV)/.installed
 export PATH := $(abspath $(VENV))/bin:$(PATH)
 export DVC_NO_ANALYTICS := 1
 
-.PHONY: setup test lint reproduce sweep bench lab scratch lab-reset dvc-deps lock readme review-shots
+.PHONY: setup test lint reproduce check-repro sweep bench lab scratch lab-reset dvc-deps lock readme review-shots
 
 $(STAMP): environment/requirements.txt environment/constraints.txt pyproject.toml
 	test -x $(PY) || python3 -m venv $(VENV)
@@ -27,6 +27,9 @@ reproduce: setup  ## check params.yaml, run the whole DVC pipeline on the defaul
 	@$(PY) -m gptd3.config params.yaml
 	dvc repro
 	$(PY) -m gptd3.report
+
+check-repro: setup  ## rerun the smoke stages synthesize, fit_gp, train_stage1 pinned and on a narrower instruction set; list the metrics that differ (exit 1 if any)
+	$(PY) -m gptd3.tools.check_repro
 
 sweep: setup  ## train + evaluate TD3_1 over settings x seeds, e.g. ARGS="--profile smoke --seeds 0,1 --set stage1.reward.k_e=2,3 --name ke" (docs/sweeps.md)
 	$(PY) -m gptd3.sweep $(ARGS)

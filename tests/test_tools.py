@@ -30,3 +30,20 @@ def test_compare_runs(tmp_path, capsys):
     assert compare(a, c) == ["gp.json (only in " + str(c) + ")", "stage1.json:s: 1 != 2"]
     assert main([str(a), str(c)]) == 1
     assert "stage1.json:s" in capsys.readouterr().out
+
+
+def test_check_repro_verdict(tmp_path):
+    """``make check-repro``'s comparison of the two runs: identical metrics (timings aside) pass, and a
+    differing metric is named with its file and key."""
+    from gptd3.tools.check_repro import verdict
+
+    a = _run(tmp_path / "a", gp={"mll": [1.0, 2.0], "fit_seconds": 3}, stage1={"r": 0.5}, timings={"t": 1})
+    b = _run(tmp_path / "b", gp={"mll": [1.0, 2.0], "fit_seconds": 4}, stage1={"r": 0.5}, timings={"t": 2})
+    assert verdict(a, b) == (["check-repro: pinned and narrow: every metric identical (2 metric files)"], 0)
+    c = _run(tmp_path / "c", gp={"mll": [1.0, 2.0000000000000004]}, stage1={"r": 0.5})
+    lines, code = verdict(a, c, ("x", "y"))
+    assert code == 1
+    assert lines == [
+        "check-repro: x and y: 1 differing keys (2 metric files):",
+        "  gp.json:mll.1: 2.0 != 2.0000000000000004",
+    ]

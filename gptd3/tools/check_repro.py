@@ -1,0 +1,97 @@
+"""Do the pinned numerical paths hold under a narrower instruction set? ``python -m gptd3.tools.check_repro``
+(``make check-repro``).
+
+Reruns the smoke profile's stages synthesize, fit_gp and train_stage1 twice, each into its own temporary
+root, through the stage runner (which pins the numerical paths, :mod:`gptd3.numerics`): once as the
+runner pins them (``pinned``), once with :data:`NARROW` set on top (``narrow``: every library told that
+the CPU has a narrower instruction set), then compares every metric of the two runs as
+:mod:`gptd3.tools.compare_metrics` does (timings left out). Prints a line per stage and each differing
+key; exits 0 when the metrics are identical, 1 when some differ, 2 when a stage failed. ``--keep`` keeps
+the two roots (for ``compare_metrics`` or a look at the executed notebooks).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from gptd3.paths import find_repo
+from gptd3.tools.compare_metrics import METRICS, compare
+
+STAGES = ("synthesize", "fit_gp", "train_stage1")
+"""The stages rerun: physics data, the GP fit and TD3 training (each reads the one before)."""
+
+NARROW = {
+    "ATEN_CPU_CAPABILITY": "default",  # torch's own kernels: plain C++ instead of AVX2/AVX-512
+    "MKL_ENABLE_INSTRUCTIONS": "SSE4_2",  # MKL may use no AVX (MKL_CBWR, pinned, should make this moot)
+    "ONEDNN_MAX_CPU_ISA": "SSE41",  # oneDNN (torch's mkldnn kernels) likewise
+}
+"""The ``narrow`` setting: what a CPU with a narrower instruction set would make each library choose."""
+
+SETTINGS = {"pinned": {}, "narrow": NARROW}
+"""Setting name -> the variables set on top of this environment (the runner pins the rest)."""
+
+
+def run_setting(name: str, extra: dict[str, str], root: Path, repo: Path, profile: str = "smoke") -> bool:
+    """Run every stage of :data:`STAGES` into ``root`` with ``extra`` in the environment; False when one fails
+    (its runner output is printed)."""
+    env = {**os.environ, **extra}
+    for stage in STAGES:
+        t0 = time.perf_counter()
+        print(f"check-repro: {name}: {stage} ...", file=sys.stderr, flush=True)
+        proc = subprocess.run(
+            [sys.executable, "-m", "gptd3.run", stage, "--profile", profile, "--root", str(root)],
+            cwd=repo,
+            env=env,
+            capture_output=True,
+            text=True,
+        )
+        if proc.returncode != 0:
+            print(proc.stderr, file=sys.stderr)
+            print(f"check-repro: {name}: {stage} failed (exit {proc.returncode})", file=sys.stderr)
+            return False
+        print(f"check-repro: {name}: {stage} done in {time.perf_counter() - t0:.0f} s", file=sys.stderr, flush=True)
+    return True
+
+
+def verdict(root_a: Path, root_b: Path, names: tuple[str, str] = ("pinned", "narrow")) -> tuple[list[str], int]:
+    """The report lines comparing two run roots' metrics and the exit code (0: identical, 1: some differ)."""
+    diffs = compare(root_a, root_b)
+    n = len([p for p in (root_a / METRICS).rglob("*.json") if p.name != "timings.json"])
+    if not diffs:
+        return [f"check-repro: {names[0]} and {names[1]}: every metric identical ({n} metric files)"], 0
+    head = f"check-repro: {names[0]} and {names[1]}: {len(diffs)} differing keys ({n} metric files):"
+    return [head, *(f"  {d}" for d in diffs)], 1
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--keep", action="store_true", help="keep the two run roots (their paths are printed)")
+    args = parser.parse_args(argv)
+    repo = find_repo()
+    tmp = Path(tempfile.mkdtemp(prefix="check_repro_"))
+    roots = {name: tmp / name for name in SETTINGS}
+    narrow = " ".join(f"{k}={v}" for k, v in NARROW.items())
+    print(f"check-repro: smoke stages {', '.join(STAGES)}; narrow: {narrow}", file=sys.stderr)
+    try:
+        for name, extra in SETTINGS.items():
+            if not run_setting(name, extra, roots[name], repo):
+                return 2
+        lines, code = verdict(roots["pinned"], roots["narrow"])
+        print("\n".join(lines))
+        return code
+    finally:
+        if args.keep:
+            print(f"check-repro: runs kept in {tmp}", file=sys.stderr)
+        else:
+            shutil.rmtree(tmp, ignore_errors=True)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
