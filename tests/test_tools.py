@@ -20,6 +20,10 @@ def test_differences_skip_timings_and_name_each_key():
     b = {"x": [1, {"y": 2.5}], "wall_s": 4, "fit_seconds": 2, "w": 1}
     assert list(differences(a, b)) == ["w (only in the second)", "x.1.y: 2.0 != 2.5", "z (only in the first)"]
     assert list(differences({"a": 1}, {"a": 1.0})) == ["a: 1 != 1.0"]  # a type change counts
+    rates = {"steps_per_s": 21.5, "episodes_per_s_alone": 3.0, "per_seed": [1]}
+    assert list(differences(rates, {"steps_per_s": 21.8, "episodes_per_s_alone": 2.0, "per_seed": [2]})) == [
+        "per_seed.0: 1 != 2"
+    ]
 
 
 def test_compare_runs(tmp_path, capsys):
