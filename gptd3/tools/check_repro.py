@@ -3,11 +3,11 @@
 
 Reruns the smoke profile's stages synthesize, fit_gp and train_stage1 twice, each into its own temporary
 root, through the stage runner (which pins the numerical paths, :mod:`gptd3.numerics`): once as the
-runner pins them (``pinned``), once with :data:`NARROW` set on top (``narrow``: every library told that
-the CPU has a narrower instruction set), then compares every metric of the two runs as
-:mod:`gptd3.tools.compare_metrics` does (timings left out). Prints a line per stage and each differing
-key; exits 0 when the metrics are identical, 1 when some differ, 2 when a stage failed. ``--keep`` keeps
-the two roots (for ``compare_metrics`` or a look at the executed notebooks).
+runner pins them (``pinned``), once with :data:`NARROW` set on top (``narrow``: MKL and oneDNN told that
+the CPU has a narrower instruction set; ``--aten`` tells torch's own kernels so too), then compares every
+metric of the two runs as :mod:`gptd3.tools.compare_metrics` does (timings left out). Prints a line per
+stage and each differing key; exits 0 when the metrics are identical, 1 when some differ, 2 when a stage
+failed. ``--keep`` keeps the two roots (for ``compare_metrics`` or a look at the executed notebooks).
 """
 
 from __future__ import annotations
@@ -28,14 +28,14 @@ STAGES = ("synthesize", "fit_gp", "train_stage1")
 """The stages rerun: physics data, the GP fit and TD3 training (each reads the one before)."""
 
 NARROW = {
-    "ATEN_CPU_CAPABILITY": "default",  # torch's own kernels: plain C++ instead of AVX2/AVX-512
-    "MKL_ENABLE_INSTRUCTIONS": "SSE4_2",  # MKL may use no AVX (MKL_CBWR, pinned, should make this moot)
+    "MKL_ENABLE_INSTRUCTIONS": "SSE4_2",  # MKL may use no AVX (its pinned MKL_CBWR branch should make this moot)
     "ONEDNN_MAX_CPU_ISA": "SSE41",  # oneDNN (torch's mkldnn kernels) likewise
 }
 """The ``narrow`` setting: what a CPU with a narrower instruction set would make each library choose."""
 
-SETTINGS = {"pinned": {}, "narrow": NARROW}
-"""Setting name -> the variables set on top of this environment (the runner pins the rest)."""
+NARROW_ATEN = {"ATEN_CPU_CAPABILITY": "default"}
+"""Added by ``--aten``: torch's own kernels in plain C++ instead of AVX2. This overrides the runner's pin
+(an explicit value is kept), so it shows what the pin protects against, and is expected to differ."""
 
 
 def run_setting(name: str, extra: dict[str, str], root: Path, repo: Path, profile: str = "smoke") -> bool:
@@ -73,14 +73,16 @@ def verdict(root_a: Path, root_b: Path, names: tuple[str, str] = ("pinned", "nar
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--keep", action="store_true", help="keep the two run roots (their paths are printed)")
+    parser.add_argument("--aten", action="store_true", help="narrow torch's own kernels too (ATEN_CPU_CAPABILITY)")
     args = parser.parse_args(argv)
+    settings = {"pinned": {}, "narrow": NARROW | (NARROW_ATEN if args.aten else {})}
     repo = find_repo()
     tmp = Path(tempfile.mkdtemp(prefix="check_repro_"))
-    roots = {name: tmp / name for name in SETTINGS}
-    narrow = " ".join(f"{k}={v}" for k, v in NARROW.items())
+    roots = {name: tmp / name for name in settings}
+    narrow = " ".join(f"{k}={v}" for k, v in settings["narrow"].items())
     print(f"check-repro: smoke stages {', '.join(STAGES)}; narrow: {narrow}", file=sys.stderr)
     try:
-        for name, extra in SETTINGS.items():
+        for name, extra in settings.items():
             if not run_setting(name, extra, roots[name], repo):
                 return 2
         lines, code = verdict(roots["pinned"], roots["narrow"])
