@@ -11,8 +11,12 @@ is (set one explicitly to choose another path; :func:`pin` returns the values in
   pinned to ``avx2`` where the CPU has AVX2, else ``default`` (plain C++; torch does not check that the
   CPU has the set it is told to use).
 * ``MKL_CBWR``: MKL's conditional numerical reproducibility (torch's matrix products and factorisations
-  are MKL's): ``AVX2`` makes MKL run the same AVX2 code, and give the same bits, on any CPU with AVX2,
-  whatever the vendor or generation it would otherwise tune for.
+  are MKL's). ``AVX2`` gives the same bits on every Intel CPU with AVX2; on an AMD CPU MKL runs its
+  ``AUTO`` reproducible branch instead (its usual dispatch, with fixed cache sizes, deterministic
+  reductions and static scheduling: no more tuning to the CPU's caches or core count), which Intel does
+  not promise to be equal across CPU models. ``MKL_CBWR=COMPATIBLE`` (SSE2 code, the same on any x86 CPU,
+  slower) is the stricter choice: set it explicitly where ``AVX2`` is not enough. Where the CPU lacks
+  AVX2 the pin is ``COMPATIBLE``.
 * ``OMP_NUM_THREADS``, ``MKL_NUM_THREADS``, ``OPENBLAS_NUM_THREADS``: one thread, so that no reduction is
   split by the core count of the machine (the pipeline runs processes in parallel instead; training and
   the GP fit also call ``torch.set_num_threads(1)``).
