@@ -22,7 +22,9 @@ is (set one explicitly to choose another path; :func:`pin` returns the values in
   the GP fit also call ``torch.set_num_threads(1)``).
 
 Not pinned, on purpose: NumPy's OpenBLAS is built with ``DYNAMIC_ARCH`` and picks its kernels per CPU
-(``OPENBLAS_CORETYPE`` overrides that choice; a machine may set it, and this code never touches it).
+(``OPENBLAS_CORETYPE`` overrides that choice; a machine may set it, and this code never touches it), and
+NumPy's own SIMD loops (``np.exp``, ``np.sin``) follow the CPU's features (``NPY_DISABLE_CPU_FEATURES``).
+``make check-repro`` (:mod:`gptd3.tools.check_repro`) measures what a narrower instruction set changes.
 """
 
 from __future__ import annotations
