@@ -18,6 +18,7 @@ stages:
       - gptd3/io.py
       - gptd3/kinematics.py
       - gptd3/notebook.py
+      - gptd3/numerics.py
       - gptd3/palette.py
       - gptd3/paths.py
       - gptd3/physics.py
@@ -60,6 +61,7 @@ stages:
       - gptd3/headline.py
       - gptd3/io.py
       - gptd3/notebook.py
+      - gptd3/numerics.py
       - gptd3/palette.py
       - gptd3/paths.py
       - gptd3/progress.py
@@ -112,6 +114,7 @@ stages:
       - gptd3/laws.py
       - gptd3/mppi.py
       - gptd3/notebook.py
+      - gptd3/numerics.py
       - gptd3/palette.py
       - gptd3/paths.py
       - gptd3/physics.py
@@ -183,6 +186,7 @@ stages:
       - gptd3/kinematics.py
       - gptd3/laws.py
       - gptd3/notebook.py
+      - gptd3/numerics.py
       - gptd3/palette.py
       - gptd3/paths.py
       - gptd3/physics.py
@@ -270,6 +274,7 @@ stages:
       - gptd3/laws.py
       - gptd3/mppi.py
       - gptd3/notebook.py
+      - gptd3/numerics.py
       - gptd3/palette.py
       - gptd3/paths.py
       - gptd3/physics.py
@@ -347,6 +352,7 @@ stages:
       - gptd3/laws.py
       - gptd3/mppi.py
       - gptd3/notebook.py
+      - gptd3/numerics.py
       - gptd3/palette.py
       - gptd3/paths.py
       - gptd3/physics.py
@@ -420,6 +426,7 @@ stages:
       - gptd3/kinematics.py
       - gptd3/laws.py
       - gptd3/notebook.py
+      - gptd3/numerics.py
       - gptd3/palette.py
       - gptd3/paths.py
       - gptd3/physics.py

@@ -20,6 +20,10 @@ def test_differences_skip_timings_and_name_each_key():
     b = {"x": [1, {"y": 2.5}], "wall_s": 4, "fit_seconds": 2, "steps_per_s": 3.0, "w": 1}
     assert list(differences(a, b)) == ["w (only in the second)", "x.1.y: 2.0 != 2.5", "z (only in the first)"]
     assert list(differences({"a": 1}, {"a": 1.0})) == ["a: 1 != 1.0"]  # a type change counts
+    rates = {"steps_per_s": 21.5, "episodes_per_s_alone": 3.0, "per_seed": [1]}
+    assert list(differences(rates, {"steps_per_s": 21.8, "episodes_per_s_alone": 2.0, "per_seed": [2]})) == [
+        "per_seed.0: 1 != 2"
+    ]
 
 
 def test_compare_runs(tmp_path, capsys):
@@ -30,3 +34,20 @@ def test_compare_runs(tmp_path, capsys):
     assert compare(a, c) == ["gp.json (only in " + str(c) + ")", "stage1.json:s: 1 != 2"]
     assert main([str(a), str(c)]) == 1
     assert "stage1.json:s" in capsys.readouterr().out
+
+
+def test_check_repro_verdict(tmp_path):
+    """``make check-repro``'s comparison of the two runs: identical metrics (timings aside) pass, and a
+    differing metric is named with its file and key."""
+    from gptd3.tools.check_repro import verdict
+
+    a = _run(tmp_path / "a", gp={"mll": [1.0, 2.0], "fit_seconds": 3}, stage1={"r": 0.5}, timings={"t": 1})
+    b = _run(tmp_path / "b", gp={"mll": [1.0, 2.0], "fit_seconds": 4}, stage1={"r": 0.5}, timings={"t": 2})
+    assert verdict(a, b) == (["check-repro: pinned and narrow: every metric identical (2 metric files)"], 0)
+    c = _run(tmp_path / "c", gp={"mll": [1.0, 2.0000000000000004]}, stage1={"r": 0.5})
+    lines, code = verdict(a, c, ("x", "y"))
+    assert code == 1
+    assert lines == [
+        "check-repro: x and y: 1 differing keys (2 metric files):",
+        "  gp.json:mll.1: 2.0 != 2.0000000000000004",
+    ]

@@ -1,0 +1,99 @@
+"""Do the pinned numerical paths hold under a narrower instruction set? ``python -m gptd3.tools.check_repro``
+(``make check-repro``).
+
+Reruns the smoke profile's stages synthesize, fit_gp and train_stage1 twice, each into its own temporary
+root, through the stage runner (which pins the numerical paths, :mod:`gptd3.numerics`): once as the
+runner pins them (``pinned``), once with :data:`NARROW` set on top (``narrow``: MKL and oneDNN told that
+the CPU has a narrower instruction set; ``--aten`` tells torch's own kernels so too), then compares every
+metric of the two runs as :mod:`gptd3.tools.compare_metrics` does (timings left out). Prints a line per
+stage and each differing key; exits 0 when the metrics are identical, 1 when some differ, 2 when a stage
+failed. ``--keep`` keeps the two roots (for ``compare_metrics`` or a look at the executed notebooks).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from gptd3.paths import find_repo
+from gptd3.tools.compare_metrics import METRICS, compare
+
+STAGES = ("synthesize", "fit_gp", "train_stage1")
+"""The stages rerun: physics data, the GP fit and TD3 training (each reads the one before)."""
+
+NARROW = {
+    "MKL_ENABLE_INSTRUCTIONS": "SSE4_2",  # MKL may use no AVX (its pinned MKL_CBWR branch should make this moot)
+    "ONEDNN_MAX_CPU_ISA": "SSE41",  # oneDNN (torch's mkldnn kernels) likewise
+}
+"""The ``narrow`` setting: what a CPU with a narrower instruction set would make each library choose."""
+
+NARROW_ATEN = {"ATEN_CPU_CAPABILITY": "default"}
+"""Added by ``--aten``: torch's own kernels in plain C++ instead of AVX2. This overrides the runner's pin
+(an explicit value is kept), so it shows what the pin protects against, and is expected to differ."""
+
+
+def run_setting(name: str, extra: dict[str, str], root: Path, repo: Path, profile: str = "smoke") -> bool:
+    """Run every stage of :data:`STAGES` into ``root`` with ``extra`` in the environment; False when one fails
+    (its runner output is printed)."""
+    env = {**os.environ, **extra}
+    for stage in STAGES:
+        t0 = time.perf_counter()
+        print(f"check-repro: {name}: {stage} ...", file=sys.stderr, flush=True)
+        proc = subprocess.run(
+            [sys.executable, "-m", "gptd3.run", stage, "--profile", profile, "--root", str(root)],
+            cwd=repo,
+            env=env,
+            capture_output=True,
+            text=True,
+        )
+        if proc.returncode != 0:
+            print(proc.stderr, file=sys.stderr)
+            print(f"check-repro: {name}: {stage} failed (exit {proc.returncode})", file=sys.stderr)
+            return False
+        print(f"check-repro: {name}: {stage} done in {time.perf_counter() - t0:.0f} s", file=sys.stderr, flush=True)
+    return True
+
+
+def verdict(root_a: Path, root_b: Path, names: tuple[str, str] = ("pinned", "narrow")) -> tuple[list[str], int]:
+    """The report lines comparing two run roots' metrics and the exit code (0: identical, 1: some differ)."""
+    diffs = compare(root_a, root_b)
+    n = len([p for p in (root_a / METRICS).rglob("*.json") if p.name != "timings.json"])
+    if not diffs:
+        return [f"check-repro: {names[0]} and {names[1]}: every metric identical ({n} metric files)"], 0
+    head = f"check-repro: {names[0]} and {names[1]}: {len(diffs)} differing keys ({n} metric files):"
+    return [head, *(f"  {d}" for d in diffs)], 1
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--keep", action="store_true", help="keep the two run roots (their paths are printed)")
+    parser.add_argument("--aten", action="store_true", help="narrow torch's own kernels too (ATEN_CPU_CAPABILITY)")
+    args = parser.parse_args(argv)
+    settings = {"pinned": {}, "narrow": NARROW | (NARROW_ATEN if args.aten else {})}
+    repo = find_repo()
+    tmp = Path(tempfile.mkdtemp(prefix="check_repro_"))
+    roots = {name: tmp / name for name in settings}
+    narrow = " ".join(f"{k}={v}" for k, v in settings["narrow"].items())
+    print(f"check-repro: smoke stages {', '.join(STAGES)}; narrow: {narrow}", file=sys.stderr)
+    try:
+        for name, extra in settings.items():
+            if not run_setting(name, extra, roots[name], repo):
+                return 2
+        lines, code = verdict(roots["pinned"], roots["narrow"])
+        print("\n".join(lines))
+        return code
+    finally:
+        if args.keep:
+            print(f"check-repro: runs kept in {tmp}", file=sys.stderr)
+        else:
+            shutil.rmtree(tmp, ignore_errors=True)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
