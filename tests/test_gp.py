@@ -57,18 +57,18 @@ def test_gp_filters_the_noise_of_a_static_map(kinematic):
     assert len(hp["v"]["lengthscale_rad_s"]) == 2
 
 
-def test_gp_on_physics_data_learns_the_typical_transient(fitted_gps, samples_and_test):
-    """On the physics plant a sample also carries the previous command's transient. The GP cannot predict
-    that from the current command, but it fits the measured behaviour better than the steady map does, and
-    its learned noise absorbs the transient (far above the 3 % sensor noise)."""
+def test_gp_on_the_paper_s_robot_fits_to_the_sensor_noise(fitted_gps, samples_and_test):
+    """On the paper's robot a 0.2 s-hold sample measures the command's steady response (the previous command's
+    transient is below the sensor noise), so the GP of the command alone fits the held-out truth to below the
+    noise variance and its learned noise is the sensor noise."""
     _, test = samples_and_test
     m = gp.accuracy_metrics(fitted_gps, test[test.robot.isin(list(fitted_gps))])
     for name, row in m["per_robot"].items():
         for o in ("v", "omega"):
-            assert row[f"history_ms_{o}"] > 10 * row[f"noise_var_{o}"], name
-            assert row[f"mse_{o}"] < row[f"history_ms_{o}"], name
+            assert row[f"history_ms_{o}"] < row[f"noise_var_{o}"], name
+            assert row[f"mse_{o}"] < row[f"noise_var_{o}"], name
         noise = fitted_gps[name].hyperparameters()["v"]["noise_var"]
-        assert 10 * row["noise_var_v"] < noise < 2 * row["history_ms_v"], name
+        assert 0.5 * row["noise_var_v"] < noise < 3 * row["noise_var_v"], name
 
 
 def test_save_load_round_trip(fitted_gps, tmp_path):

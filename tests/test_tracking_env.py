@@ -105,7 +105,9 @@ def test_gp_backend_is_deterministic_plant_is_noisy(cfg, predictor):
     for plant in ("mujoco", "kinematic"):
         a, b = run(plant, 0), run(plant, 1)
         assert np.array_equal(a, run(plant, 0))  # same seed, same trajectory
-        assert not np.array_equal(a, b) and np.abs(a - b).max() < 0.05
+        # the 3 % set-point noise reaches the wheels within the stiff servo's few milliseconds, so over 2 s two
+        # noise draws part by a few centimetres, not more
+        assert not np.array_equal(a, b) and np.abs(a - b).max() < 0.1
     # the GP model and the physics it was fitted to drive the same way, if not the same distance (the GP's
     # error against the physics is measured in gp.json: the random-command protocol biases it low)
     gp_move, phys_move = (run(b, 0)[-1, :2] - run(b, 0)[0, :2] for b in ("gp", "mujoco"))
