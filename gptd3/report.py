@@ -828,12 +828,14 @@ def motors_section(run: Run, claims: list[dict], previous: list[dict] | None) ->
     """The plant's motors, measured, and (when a previous run is kept) every claim before and after."""
     if not run.data.get("motor_response"):
         return ""
+    d = run.cfg.data
     out = [
         "## The plant's motors",
         "",
         "Each robot's motors measured on the physics plant under both motor models (the run uses one, "
-        "`plant.motors`). The hold-sample bias is the mean square of a 0.2 s-hold sample, driven one after the "
-        "other over the 40 x 40 test grid, minus the command's steady response, over the sensor-noise variance.",
+        f"`plant.motors`). The hold-sample bias is the mean square of a {d.hold_s:g} s-hold sample, driven one "
+        f"after the other over the {d.test_grid_n} x {d.test_grid_n} test grid, minus the command's steady "
+        "response, over the sensor-noise variance.",
         "",
         motors_table(run),
         "",
