@@ -180,11 +180,11 @@ def on_plant(run: Run, backend: str = ALT_PLANT) -> Run:
     return Run(**swapped, cfg=run.cfg)
 
 
-def judge_both(run: Run) -> list[dict]:
+def judge_both(run: Run, reps: list[Run] | None = None) -> list[dict]:
     """:func:`judge_all` on the run's true plant, each row with a ``kinematic`` entry: the verdict and
     reading on the kinematic plant and whether the claim reads any plant metric at all (``same``: it
     does not). When the run's true plant is itself kinematic the entry is None."""
-    reps = replicates(run)
+    reps = replicates(run) if reps is None else reps
     rows = judge_all(run)
     flip = flips(run, reps)
     has_alt = ALT_PLANT in run.stage1["td3_1"]["origin"]

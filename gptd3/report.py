@@ -855,7 +855,9 @@ def motors_section(run: Run, claims: list[dict], previous: list[dict] | None) ->
     return "\n".join(out)
 
 
-def render_report(run: Run, claims: list[dict], timings: dict, previous: list[dict] | None = None) -> str:
+def render_report(
+    run: Run, claims: list[dict], timings: dict, previous: list[dict] | None = None, reps: list[Run] | None = None
+) -> str:
     """``reports/REPORT.md``."""
     return "\n".join(
         [
@@ -877,7 +879,7 @@ def render_report(run: Run, claims: list[dict], timings: dict, previous: list[di
             adapt_section(run),
             "## Findings beyond the paper",
             "",
-            findings(run),
+            findings(run, reps),
             "",
             setting_section(run),
             not_reproduced_section(claims),

@@ -7,7 +7,7 @@ import json
 
 import pandas as pd
 
-from gptd3.claims import STAGE_METRICS, Run, judge_both
+from gptd3.claims import STAGE_METRICS, Run, judge_both, replicates
 from gptd3.config import Config
 from gptd3.headline import claims_headline
 from gptd3.io import atomic_path, write_json
@@ -34,13 +34,14 @@ def previous_claims() -> list[dict] | None:
 def run(cfg: Config, paths: Paths) -> StageResult:
     """Judge every claim, write claims.json, timings.json, REPORT.md and results.md."""
     r = load_run(cfg, paths)
-    claims = judge_both(r)
+    reps = replicates(r)  # one set of seed redraws for the claims and the findings
+    claims = judge_both(r, reps)
     timings = stage_timings(r)
     write_json(paths.metric("claims"), {"profile": cfg.profile, "claims": claims})
     write_json(paths.headline("claims"), claims_headline(claims))
     write_json(paths.metric("timings"), timings)
     for target, text in (
-        (paths.reports / "REPORT.md", render_report(r, claims, timings, previous_claims())),
+        (paths.reports / "REPORT.md", render_report(r, claims, timings, previous_claims(), reps)),
         (paths.reports / "results.md", render_results(r, claims, timings)),
     ):
         with atomic_path(target) as tmp:
