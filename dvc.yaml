@@ -125,6 +125,7 @@ stages:
       - gptd3/rewards.py
       - gptd3/rl/__init__.py
       - gptd3/rl/adapters.py
+      - gptd3/rl/fused.py
       - gptd3/rl/jobs.py
       - gptd3/rl/policies.py
       - gptd3/rl/runner.py
@@ -141,6 +142,7 @@ stages:
       - stage1
       - baselines
       - evaluate.ablations
+      - rl
     outs:
       - models/stage1
       - reports/notebooks/03_train_stage1.ipynb
@@ -197,6 +199,7 @@ stages:
       - gptd3/rewards.py
       - gptd3/rl/__init__.py
       - gptd3/rl/adapters.py
+      - gptd3/rl/fused.py
       - gptd3/rl/jobs.py
       - gptd3/rl/policies.py
       - gptd3/rl/runner.py
@@ -215,6 +218,7 @@ stages:
       - formation
       - stage2
       - evaluate.ablations
+      - rl
     outs:
       - models/stage2
       - reports/notebooks/04_train_stage2.ipynb
@@ -285,6 +289,7 @@ stages:
       - gptd3/rewards.py
       - gptd3/rl/__init__.py
       - gptd3/rl/adapters.py
+      - gptd3/rl/fused.py
       - gptd3/rl/jobs.py
       - gptd3/rl/policies.py
       - gptd3/rl/train.py
@@ -302,6 +307,7 @@ stages:
       - formation
       - stage2
       - evaluate
+      - rl
     outs:
       - reports/notebooks/05_evaluate.ipynb
       - reports/figures/evaluate_generalisation.png:
@@ -363,6 +369,7 @@ stages:
       - gptd3/rewards.py
       - gptd3/rl/__init__.py
       - gptd3/rl/adapters.py
+      - gptd3/rl/fused.py
       - gptd3/rl/jobs.py
       - gptd3/rl/policies.py
       - gptd3/rl/train.py
@@ -380,6 +387,7 @@ stages:
       - stage1
       - baselines
       - adapt
+      - rl
     outs:
       - models/adapt
       - reports/notebooks/06_adapt.ipynb

@@ -64,7 +64,7 @@ stage1:                      # stage 03 train_stage1: TD3_1 in the GP virtual en
   seeds: [0, 1, 2, 3, 4, 5]  # 6 seeds take the same wall time as 5 on 2 cores
   total_steps: 40000         # learning steps (5 Hz control steps) per seed = 267 episodes
   checkpoint_every: 6000
-  workers: 2
+  workers: auto
   train_robots: [follower_1, follower_2, follower_3, follower_4]   # one GP sampled per episode
   eval_robot: follower_1
   eval_plant_episodes: 3
@@ -140,7 +140,7 @@ stage2:                      # stage 04 train_stage2
   baseline_seeds: [0, 1, 2]  # DDPG and TD3 from scratch
   total_steps: 30000         # formation steps per run (x 4 follower transitions) = 200 episodes
   checkpoint_every: 3000
-  workers: 2
+  workers: auto
   action_range: 2.5          # paper 4.3
   k_d2: 50.0                 # paper 5.4
   k_c: 1.0
@@ -165,7 +165,7 @@ stage2:                      # stage 04 train_stage2
     gradient_steps: 1
 
 evaluate:                    # stage 05
-  workers: 2
+  workers: auto
   paths: [circle, line, figure_eight]
   grid:                      # 5 x 5 positions x 2 headings = 50 starts around the leader paths
     x_m: [-0.4, 2.0]
@@ -192,7 +192,7 @@ evaluate:                    # stage 05
     no_action_seeds: [0, 1]  # stage 04 then trains 14 jobs, 7 rounds on 2 cores (15 left one core idle a round)
 
 adapt:                       # stage 06: a changed robot, new data, refit, fine-tune (on stage1.eval_robot)
-  workers: 2
+  workers: auto
   changes:
     motor_one_0.7: {motor_strength: [0.7, 1.0]}
     tyre_-5%: {tyre_radius: [0.95, 0.95]}
@@ -209,6 +209,9 @@ adapt:                       # stage 06: a changed robot, new data, refit, fine-
   test_grid_n: 12
   seed: 606
   paths: [figure_eight]
+
+rl:
+  backend: fused             # fused: SB3's TD3/DDPG with a fused update (gptd3/rl/fused.py) | sb3: SB3's own classes
 
 runner: local                # where training jobs run: local processes or ray (docs/sweeps.md; $RAY_ADDRESS picks ray)
 

@@ -7,6 +7,7 @@ core (torch and BLAS limited to one thread) so that numbers compare across machi
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import logging
 import platform
 import time
@@ -43,7 +44,9 @@ BENCHMARKS = (
     "env_step_us_gp",
     "env_step_us_mujoco",
     "env_step_us_kinematic",
-    "train_steps_per_s",
+    "train_steps_per_s_fused",
+    "train_steps_per_s_sb3",
+    "train_speedup_fused_over_sb3",
     "decision_us_pid",
     "decision_us_kanayama",
     "decision_us_td3_1",
@@ -111,8 +114,8 @@ def bench_foundation(cfg: Config, paths: Paths, quick: bool = False) -> dict[str
 
 
 def bench_stage1(cfg: Config, paths: Paths, quick: bool = False) -> dict[str, float]:
-    """One control step of TrackingEnv on each backend, one decision of each controller, and SB3 TD3_1
-    learning steps per second."""
+    """One control step of TrackingEnv on each backend, one decision of each controller, and TD3_1 learning
+    steps per second on each learner."""
     n, rep = (30, 3) if quick else (300, 20)
     models = _gp_models(cfg, paths)
     robots = list(cfg.stage1.train_robots)
@@ -148,13 +151,31 @@ def bench_stage1(cfg: Config, paths: Paths, quick: bool = False) -> dict[str, fl
     model = build_model(job, env)
     out.update(bench_decisions(cfg, env, predictor, model, quick))
     out.update(bench_evaluation(cfg, predictor, model, quick))
-    model.learn(hp.learning_starts + 200)  # past the random-action warm-up: every step now trains
-    steps = 300 if quick else 3000
-    t0 = time.perf_counter()
-    model.learn(steps, reset_num_timesteps=False)
-    out["train_steps_per_s"] = steps / (time.perf_counter() - t0)
+    out.update(
+        bench_learners(job, lambda: TrackingEnv(cfg, make_dynamics("gp", cfg, robots, predictor), robots), quick)
+    )
     out["adapt_seconds_n100_m5000"] = bench_adaptation(cfg, paths, models, model, quick)
     return out
+
+
+def bench_learners(job: TrainJob, make_env: Callable[[], TrackingEnv], quick: bool = False) -> dict[str, float]:
+    """Learning steps per second of the TD3_1 job on each ``rl.backend`` (:mod:`gptd3.rl.fused` and SB3's
+    own TD3), in the same run: rounds of the two alternate, each past the random-action warm-up so that
+    every step trains, and each learner's number is its median round; the ratio is of the medians."""
+    steps, rounds = (100, 1) if quick else (1000, 3)
+    models = {}
+    for backend in ("fused", "sb3"):
+        model = build_model(dataclasses.replace(job, backend=backend), make_env())
+        model.learn(job.hp.learning_starts + 200)
+        models[backend] = model
+    rates: dict[str, list[float]] = {b: [] for b in models}
+    for _ in range(rounds):
+        for backend, model in models.items():
+            t0 = time.perf_counter()
+            model.learn(steps, reset_num_timesteps=False)
+            rates[backend].append(steps / (time.perf_counter() - t0))
+    fused, sb3 = (float(np.median(rates[b])) for b in ("fused", "sb3"))
+    return {"train_steps_per_s_fused": fused, "train_steps_per_s_sb3": sb3, "train_speedup_fused_over_sb3": fused / sb3}
 
 
 def bench_adaptation(cfg: Config, paths: Paths, models: dict, model, quick: bool = False) -> float:
@@ -244,8 +265,8 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
     width = max(map(len, results))
     print(f"{'benchmark':<{width}}  {'median':>12}")
     for k, v in results.items():
-        unit = "episodes/s" if k.startswith("eval_episodes_per_s") else ("steps/s" if k.endswith("per_s") else "us")
-        unit = "s" if "_seconds_" in k else unit
+        unit = "episodes/s" if k.startswith("eval_episodes_per_s") else ("steps/s" if "_per_s" in k else "us")
+        unit = "s" if "_seconds_" in k else ("x" if "_speedup_" in k else unit)
         print(f"{k:<{width}}  {v:>12.1f} {unit}")
     payload = dict(results)
     payload["machine"] = {

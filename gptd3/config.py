@@ -95,7 +95,16 @@ def _name(value: Any) -> str:
     return value
 
 
+def _workers(value: Any) -> int | str:
+    if value == "auto" or (isinstance(value, int) and not isinstance(value, bool) and value > 0):
+        return value
+    raise PydanticCustomError("gptd3", "expected {what}", {"what": '"auto" or a whole number > 0'})
+
+
 Flag = Annotated[bool, BeforeValidator(_flag)]
+Workers = Annotated[int | str, BeforeValidator(_workers)]
+"""Parallel processes: ``auto`` (every core this process may use, :func:`gptd3.numerics.usable_cores`) or a
+number (capped by those cores). Results never depend on it."""
 Name = Annotated[str, BeforeValidator(_name)]
 Pair = tuple[Num(), Num()]
 Pose = tuple[Num(), Num(), Num()]
@@ -496,8 +505,8 @@ class Stage1Config(Section):
     checkpoint_every: Int(gt=0)
     """Save a resumable checkpoint (model + replay buffer) every this many steps (a multiple of the episode
     length; model selection runs at every checkpoint)."""
-    workers: Int(gt=0) = EvalOnly()
-    """Parallel training processes (seeds), at most the number of cores used."""
+    workers: Workers = EvalOnly()
+    """Parallel training processes (seeds): ``auto`` or a number, at most the cores this process may use."""
     train_robots: tuple[Name, ...] = Field(min_length=1)
     """GP models sampled per training episode (one robot each)."""
     eval_robot: Name = EvalOnly()
@@ -563,8 +572,8 @@ class Stage2Config(Section):
     """Formation-environment control steps per training run (each gives one transition per follower)."""
     checkpoint_every: Int(gt=0)
     """Steps between resumable checkpoints (a multiple of the episode length)."""
-    workers: Int(gt=0) = EvalOnly()
-    """Parallel training processes."""
+    workers: Workers = EvalOnly()
+    """Parallel training processes: ``auto`` or a number."""
     action_range: Num(gt=0)
     """TD3_2 correction range per channel (paper 4.3: 2.5 rad/s), added to TD3_1's action."""
     k_d2: Num(ge=0)
@@ -711,8 +720,8 @@ class AdaptConfig(Section):
     them with the stage-01 protocol, the robot's GP refitted warm from its old hyperparameters, TD3_1
     fine-tuned in the refitted GP, all measured against the number of new samples."""
 
-    workers: Int(gt=0)
-    """Parallel processes (one per changed robot and sample budget)."""
+    workers: Workers
+    """Parallel processes (one per changed robot and sample budget): ``auto`` or a number."""
     changes: dict[Name, PlantChange] = Field(min_length=1)
     """The changed robots (label -> change of the true robot)."""
     new_samples: tuple[Int(ge=0), ...] = Field(min_length=1)
@@ -753,8 +762,8 @@ class AdaptConfig(Section):
 class EvaluateConfig(Section):
     """Stage 05: generalisation, robustness and ablations."""
 
-    workers: Int(gt=0)
-    """Parallel processes for ablation training and the start-grid evaluation."""
+    workers: Workers
+    """Parallel processes for the start-grid, validation and robustness evaluations: ``auto`` or a number."""
     paths: tuple[Name, ...] = Field(min_length=1)
     """Leader paths of the generalisation test (keys of scenario.paths)."""
     grid: GridConfig
@@ -763,6 +772,14 @@ class EvaluateConfig(Section):
     """Plant perturbations."""
     ablations: AblationConfig
     """Ablation seeds."""
+
+
+class RLConfig(Section):
+    """The implementation of TD3 and DDPG that trains every learned controller (stages 03, 04 and adapt)."""
+
+    backend: Literal["fused", "sb3"]
+    """``fused``: stable-baselines3's algorithm with a fused update (:mod:`gptd3.rl.fused`; ``make bench``
+    measures its speed against SB3's); ``sb3``: stable-baselines3's own classes. Models of both load alike."""
 
 
 class Config(Section):
@@ -779,6 +796,7 @@ class Config(Section):
     stage2: Stage2Config
     evaluate: EvaluateConfig
     adapt: AdaptConfig
+    rl: RLConfig
     runner: Literal["local", "ray"]
     """Where training jobs run: ``local`` worker processes or ``ray`` tasks (docs/sweeps.md); ``$GPTD3_RUNNER``
     overrides it and ``$RAY_ADDRESS`` selects ``ray``. It never changes what a job produces."""

@@ -56,3 +56,25 @@ def pins() -> dict[str, str]:
 def pin(environ: MutableMapping[str, str] = os.environ) -> dict[str, str]:
     """Set every pinned variable that ``environ`` does not set yet; returns the values now in force."""
     return {k: environ.setdefault(k, v) for k, v in pins().items()}
+
+
+def usable_cores() -> int:
+    """The cores this process may run on: its CPU affinity where the system reports one (a container's or
+    a batch scheduler's share), else the machine's core count."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):  # no affinity API (macOS, Windows)
+        return os.cpu_count() or 1
+
+
+def resolve_workers(workers: int | str, tasks: int | None = None) -> int:
+    """Parallel processes for ``workers`` (``"auto"``: :func:`usable_cores`; a number is capped by them) and
+    at most ``tasks``. Each task's result is the same whatever this returns (tests check it)."""
+    cores = usable_cores()
+    if workers == "auto":
+        n = cores
+    elif isinstance(workers, int) and not isinstance(workers, bool) and workers > 0:
+        n = min(workers, cores)
+    else:
+        raise ValueError(f'workers: expected "auto" or a whole number > 0, got {workers!r}')
+    return max(1, n if tasks is None else min(n, tasks))

@@ -210,3 +210,14 @@ def test_adapt_finetune_grid_is_checked(raw):
     assert "adapt.finetune_at.flat_tyre: expected one of adapt.changes (motor_one_0.7," in msg
     msg = _err(raw, lambda d: d["adapt"]["finetune_at"].update({"tyre_-5%": [30]}))
     assert "adapt.finetune_at.tyre_-5%: expected increasing budgets > 0 of adapt.new_samples, got [30]" in msg
+
+
+def test_workers_and_learner_are_checked(cfg):
+    """``workers`` takes "auto" or a whole number > 0; ``rl.backend`` names a learner."""
+    for key in ("stage1.workers", "stage2.workers", "evaluate.workers", "adapt.workers"):
+        assert with_overrides(cfg, {key: "auto"}) and with_overrides(cfg, {key: 3})
+        for bad in (0, "many", 1.5, True):
+            with pytest.raises(ConfigError, match=rf'{key}: expected "auto" or a whole number > 0'):
+                with_overrides(cfg, {key: bad})
+    with pytest.raises(ConfigError, match="rl.backend"):
+        with_overrides(cfg, {"rl.backend": "jax"})

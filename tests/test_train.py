@@ -19,7 +19,7 @@ from gptd3.rl.runner import run_jobs
 from gptd3.rl.train import TrainJob, load_model, train_job
 
 
-def _job(cfg, tmp, gp_path, name="t", validate=False):
+def _job(cfg, tmp, gp_path, name="t", validate=False, backend="fused"):
     hp = cfg.stage1.td3.model_copy(
         update=dict(learning_starts=150, batch_size=32, buffer_size=1000, actor_hidden=(8, 8), critic_hidden=(16, 16))
     )
@@ -39,6 +39,7 @@ def _job(cfg, tmp, gp_path, name="t", validate=False):
         out_dir=tmp / "models",
         ckpt_dir=tmp / "ckpt",
         validate=val,
+        backend=backend,
     )
 
 
@@ -47,17 +48,23 @@ def _weights(path):
     return torch.cat([p.detach().flatten() for p in m.policy.parameters()])
 
 
-@pytest.mark.parametrize("validate", [False, True], ids=["last-model", "best-model"])
-def test_resume_reproduces_uninterrupted_run(cfg, all_gps, tmp_path, validate):
+@pytest.mark.parametrize(
+    ("backend", "validate"),
+    [("fused", False), ("fused", True), ("sb3", False)],
+    ids=["last-model", "best-model", "sb3"],
+)
+def test_resume_reproduces_uninterrupted_run(cfg, all_gps, tmp_path, backend, validate):
+    """On either learner (rl.backend)."""
     from gptd3.gp import save_models
 
     gp_path = tmp_path / "gp.pt"
     save_models(all_gps, gp_path)
-    a = _job(cfg, tmp_path / "a", gp_path, validate=validate)
+    a = _job(cfg, tmp_path / "a", gp_path, validate=validate, backend=backend)
     summary = train_job(a)
     assert summary["resumed_from"] == 0 and a.model_path.is_file()
+    assert type(load_model(a.model_path)).__name__ == {"fused": "FusedTD3", "sb3": "TD3"}[backend]
 
-    b = _job(cfg, tmp_path / "b", gp_path, validate=validate)
+    b = _job(cfg, tmp_path / "b", gp_path, validate=validate, backend=backend)
     part = train_job(b, stop_after=300)  # "interrupted" after the first checkpoint
     assert part == {"name": "t", "interrupted_at": 300}
     assert not b.model_path.exists()  # no final model from an interrupted run
@@ -81,7 +88,8 @@ def test_fingerprint_tracks_settings(cfg, tmp_path):
     c = dataclasses.replace(a, hp=a.hp.model_copy(update={"learning_rate": 0.01}))
     d = dataclasses.replace(a, checkpoint_every=150)
     e = dataclasses.replace(a, settings={"anything": 1})
-    assert len({a.fingerprint, b.fingerprint, c.fingerprint, d.fingerprint, e.fingerprint}) == 5
+    f = dataclasses.replace(a, backend="sb3")
+    assert len({a.fingerprint, b.fingerprint, c.fingerprint, d.fingerprint, e.fingerprint, f.fingerprint}) == 6
     assert a.fingerprint == _job(cfg, tmp_path, tmp_path / "gp.pt").fingerprint
 
 
@@ -102,11 +110,13 @@ def test_stage1_fingerprints_cover_every_training_setting(cfg, all_gps, tmp_path
         ("stage1.reward.k_e", 3.0),
         ("scenario.paths.circle.radius_m", 0.7),
         ("stage1.randomisation.wheel_gain", [0.7, 1.0]),
+        ("rl.backend", "sb3"),
     ]:
         assert fp(with_overrides(cfg, {key: value})) != base, key
     for key, value in [
         ("stage1.eval_plant_episodes", 1),
         ("stage1.workers", 1),
+        ("stage1.workers", "auto"),
         ("scenario.settle_dwell_s", 4.0),
         ("evaluate.grid.n", 3),
         ("stage1.train_dynamics", "posterior"),  # which variant becomes the default, not what one produces
@@ -132,13 +142,20 @@ def test_fingerprint_covers_the_code_training_imports(cfg, tmp_path):
     assert "gptd3/recording.py" not in files and "gptd3/report.py" not in files
 
 
-def test_parallel_jobs(cfg, all_gps, tmp_path):
+def test_parallel_jobs_do_not_depend_on_the_workers(cfg, all_gps, tmp_path):
+    """The same jobs on 1 worker and on 2 (and on "auto") give the same models, bit for bit."""
     from gptd3.gp import save_models
 
     gp_path = tmp_path / "gp.pt"
     save_models(all_gps, gp_path)
-    jobs = [dataclasses.replace(_job(cfg, tmp_path, gp_path, name=f"p{i}"), seed=i, total_steps=300) for i in (0, 1)]
-    out = run_jobs(jobs, workers=2)
-    assert [o["name"] for o in out] == ["p0", "p1"]
-    assert all(j.model_path.is_file() for j in jobs)
-    assert not np.array_equal(_weights(jobs[0].model_path), _weights(jobs[1].model_path))
+    models = {}
+    for workers in (1, 2, "auto"):
+        root = tmp_path / str(workers)
+        jobs = [dataclasses.replace(_job(cfg, root, gp_path, name=f"p{i}"), seed=i, total_steps=300) for i in (0, 1)]
+        out = run_jobs(jobs, workers=workers)
+        assert [o["name"] for o in out] == ["p0", "p1"]
+        models[workers] = [_weights(j.model_path) for j in jobs]
+    assert not np.array_equal(models[1][0], models[1][1])
+    for workers in (2, "auto"):
+        for a, b in zip(models[1], models[workers], strict=True):
+            torch.testing.assert_close(a, b, rtol=0, atol=0)

@@ -3,19 +3,20 @@
 from __future__ import annotations
 
 import multiprocessing as mp
-import os
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 
 import torch
 
+from gptd3.numerics import resolve_workers
 from gptd3.progress import Progress
 
 
-def pmap(fn: Callable, tasks: Sequence[tuple], workers: int, desc: str = "evaluating") -> list:
-    """``[fn(*task) for task in tasks]`` on ``workers`` spawned processes (capped by the cores and the
-    tasks), with a progress bar. ``fn`` and the tasks must be picklable."""
-    workers = max(1, min(workers, os.cpu_count() or 1, len(tasks)))
+def pmap(fn: Callable, tasks: Sequence[tuple], workers: int | str, desc: str = "evaluating") -> list:
+    """``[fn(*task) for task in tasks]`` on ``workers`` spawned processes (``"auto"`` or a number, capped by
+    the cores this process may use and the tasks), with a progress bar. ``fn`` and the tasks must be
+    picklable."""
+    workers = resolve_workers(workers, len(tasks))
     with Progress(len(tasks), desc, unit="task") as bar:
         if workers == 1:
             out = []

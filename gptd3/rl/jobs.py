@@ -19,8 +19,8 @@ from gptd3.rl.adapters import make_formation_vec
 from gptd3.rl.policies import DualPathTD3Policy
 from gptd3.rl.train import TrainJob, content_digest
 
-TRACKING_SECTIONS = ("robot", "scenario", "stage1")
-FORMATION_SECTIONS = ("robot", "scenario", "stage1", "formation", "stage2")
+TRACKING_SECTIONS = ("robot", "scenario", "stage1", "rl")
+FORMATION_SECTIONS = ("robot", "scenario", "stage1", "formation", "stage2", "rl")
 
 DYNAMICS_BACKENDS = {"mean": "gp", "posterior": "gp_posterior", "randomised": "gp_randomised"}
 """The backend each training-dynamics variant (``stage1.train_dynamics``) trains in."""
@@ -104,6 +104,7 @@ def tracking_jobs(cfg: Config, paths: Paths, variant: str = "default") -> list[T
             ckpt_dir=paths.checkpoints,
             settings=settings,
             validate=val if s1.validation_episodes > 0 else None,
+            backend=cfg.rl.backend,
         )
         for seed in seeds
     ]
@@ -154,6 +155,7 @@ def formation_jobs(cfg: Config, paths: Paths, method: str, seeds: Sequence[int] 
                 out_dir=paths.stage2_dir,
                 ckpt_dir=paths.checkpoints,
                 settings=settings | ({"td3_1": content_digest(t1)} if t1 else {}),
+                backend=cfg.rl.backend,
             )
         )
     return jobs

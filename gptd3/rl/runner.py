@@ -28,6 +28,7 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 from gptd3.io import atomic_path
+from gptd3.numerics import resolve_workers
 from gptd3.progress import Progress
 from gptd3.rl.train import TrainJob, train_job
 
@@ -49,7 +50,7 @@ def resolve_runner(runner: str | None = None, configured: str = "local") -> str:
 
 def run_jobs(
     jobs: Sequence[TrainJob],
-    workers: int,
+    workers: int | str,
     desc: str = "training",
     runner: str | None = None,
     configured: str = "local",
@@ -59,8 +60,9 @@ def run_jobs(
 
     Args:
         jobs: The jobs; their names must be unique.
-        workers: Parallel jobs on this machine (capped by its cores): the ``local`` runner's processes, or
-            the CPUs of a Ray instance started here. On a Ray cluster the cluster's CPUs decide.
+        workers: Parallel jobs on this machine, ``"auto"`` (every core this process may use) or a number
+            (capped by those cores): the ``local`` runner's processes, or the CPUs of a Ray instance started
+            here. On a Ray cluster the cluster's CPUs decide.
         desc: The progress bar's label.
         runner: ``local`` or ``ray``; None: see :func:`resolve_runner`.
         configured: The runner params.yaml names (``runner``), used when nothing overrides it.
@@ -71,7 +73,7 @@ def run_jobs(
     if len(set(names)) != len(names):
         raise ValueError(f"job names must be unique, got {names}")
     runner = resolve_runner(runner, configured)
-    workers = max(1, min(workers, len(jobs), os.cpu_count() or 1))
+    workers = resolve_workers(workers, len(jobs))
     for j in jobs:
         _ = j.fingerprint  # fix it now, before the job is pickled to a worker
     with Progress(sum(j.total_steps for j in jobs), desc) as bar:

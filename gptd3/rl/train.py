@@ -51,9 +51,16 @@ from gptd3.config import Config, TD3Config
 from gptd3.io import atomic_path, write_json
 from gptd3.paths import InputError, cause, rebuild_hint
 from gptd3.rl import policies  # noqa: F401  (saved TD3_1 models name DualPathTD3Policy: loading imports it)
+from gptd3.rl.fused import FUSED_POLICIES, FusedDDPG, FusedTD3
 
 log = logging.getLogger(__name__)
-ALGOS: dict[str, type[BaseAlgorithm]] = {"td3": TD3, "ddpg": DDPG}
+LEARNERS: dict[str, dict[str, type[BaseAlgorithm]]] = {
+    "fused": {"td3": FusedTD3, "ddpg": FusedDDPG},
+    "sb3": {"td3": TD3, "ddpg": DDPG},
+}
+"""The algorithm class of each ``rl.backend`` and algorithm (see :mod:`gptd3.rl.fused`)."""
+OPTIMIZER_KWARGS = {"fused": {"fused": True}, "sb3": {"foreach": True}}
+"""Adam's implementation per backend: the fused learner steps torch's fused Adam kernel directly."""
 
 
 @dataclass(frozen=True)
@@ -76,6 +83,7 @@ class TrainJob:
             builds on. All of it enters the fingerprint.
         policy_kwargs: Extra SB3 policy keyword arguments (merged with the net sizes from ``hp``).
         validate: Optional model-selection score (see the module docstring).
+        backend: ``rl.backend``: ``fused`` or ``sb3`` (:data:`LEARNERS`).
     """
 
     name: str
@@ -91,6 +99,7 @@ class TrainJob:
     settings: dict = field(default_factory=dict)
     policy_kwargs: dict = field(default_factory=dict)
     validate: Callable[[BaseAlgorithm], float] | None = None
+    backend: str = "fused"
 
     @functools.cached_property
     def fingerprint(self) -> str:
@@ -103,6 +112,7 @@ class TrainJob:
         desc = {
             "name": self.name,
             "algo": self.algo,
+            "backend": self.backend,
             "seed": self.seed,
             "total_steps": self.total_steps,
             "checkpoint_every": self.checkpoint_every,
@@ -126,6 +136,13 @@ class TrainJob:
         if self.validate is not None:
             mods.add(_module_of(self.validate))
         return sorted(m for m in mods if m.startswith("gptd3"))
+
+    @property
+    def learner(self) -> type[BaseAlgorithm]:
+        """The algorithm class that trains this job."""
+        if self.backend not in LEARNERS:
+            raise ValueError(f"rl.backend: expected one of {', '.join(LEARNERS)}, got {self.backend!r}")
+        return LEARNERS[self.backend][self.algo]
 
     @property
     def model_path(self) -> Path:
@@ -330,7 +347,7 @@ def build_model(job: TrainJob, venv: VecEnv) -> BaseAlgorithm:
         action_noise=NormalActionNoise(np.zeros(n_act), hp.action_noise_std * np.ones(n_act)),
         policy_kwargs={
             "net_arch": {"pi": list(hp.actor_hidden), "qf": list(hp.critic_hidden)},
-            "optimizer_kwargs": {"foreach": True},
+            "optimizer_kwargs": OPTIMIZER_KWARGS[job.backend],
             **job.policy_kwargs,
         },
         seed=job.seed,
@@ -341,7 +358,8 @@ def build_model(job: TrainJob, venv: VecEnv) -> BaseAlgorithm:
         kwargs.update(
             policy_delay=hp.policy_delay, target_policy_noise=hp.target_noise, target_noise_clip=hp.target_noise_clip
         )
-    return ALGOS[job.algo](job.policy, venv, **kwargs)
+    policy = FUSED_POLICIES.get(job.policy, job.policy) if job.backend == "fused" else job.policy
+    return job.learner(policy, venv, **kwargs)
 
 
 def train_job(job: TrainJob, progress: Any = None, stop_after: int | None = None) -> dict:
@@ -373,7 +391,7 @@ def train_job(job: TrainJob, progress: Any = None, stop_after: int | None = None
     selection: dict = {}
     resumed_from = 0
     if state:
-        model = ALGOS[job.algo].load(job.checkpoint_path / "model.zip", env=venv, device="cpu")
+        model = job.learner.load(job.checkpoint_path / "model.zip", env=venv, device="cpu")
         model.load_replay_buffer(job.checkpoint_path / "replay_buffer.pkl")
         _restore_rng(pickle.loads((job.checkpoint_path / "rng.pkl").read_bytes()), model)
         curve = state["curve"]
@@ -442,11 +460,21 @@ def load_model(path: str | Path, algo: str = "td3") -> BaseAlgorithm:
     if fault:
         raise InputError(f"{path}: {fault} ({rebuild_hint(path)})")
     try:
-        return ALGOS[algo].load(path, device="cpu")
+        return LEARNERS[saved_backend(path)][algo].load(path, device="cpu")
     except Exception as exc:  # an archive of the right shape whose contents SB3 cannot rebuild
         raise InputError(
             f"{path}: not a {algo.upper()} model that loads ({cause(exc)}) ({rebuild_hint(path)})"
         ) from None
+
+
+def saved_backend(path: str | Path) -> str:
+    """The ``rl.backend`` that trained a model zip: ``fused`` if its policy is one of the fused learner's
+    (SB3 stores the policy class's module beside its pickle), else ``sb3``. Either loads for inference
+    with either class; this picks the one that goes on training it as it was trained (adapt's fine-tuning)."""
+    with zipfile.ZipFile(path) as archive:
+        policy = json.loads(archive.read("data")).get("policy_class", {})
+    module = policy.get("__module__", "") if isinstance(policy, dict) else ""
+    return "fused" if module == FusedTD3.__module__ else "sb3"
 
 
 def model_zip_fault(path: Path) -> str:
