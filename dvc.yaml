@@ -473,7 +473,8 @@ plots:
       template: linear
       x: step
       y:
-        reports/plots/stage1_curves.csv: [td3_1_s0, td3_1_s1, td3_1_s2, td3_1_s3, td3_1_s4, td3_1_s5]
+        reports/plots/stage1_curves.csv: [td3_1_s0, td3_1_s1, td3_1_s2, td3_1_s3, td3_1_s4, td3_1_s5,
+                                          td3_1_s6, td3_1_s7, td3_1_s8, td3_1_s9]
   - Formation learning curves (episode total reward):
       template: linear
       x: step

@@ -61,7 +61,7 @@ scenario:
     untrained: [2.2, 0.1, 0.0]
 
 stage1:                      # stage 03 train_stage1: TD3_1 in the GP virtual environment
-  seeds: [0, 1, 2, 3, 4, 5]  # 6 seeds take the same wall time as 5 on 2 cores
+  seeds: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9]   # 10 seeds, so that a finding about TD3_1 rests on more than the spread of a few
   total_steps: 40000         # learning steps (5 Hz control steps) per seed = 267 episodes
   checkpoint_every: 6000
   workers: auto

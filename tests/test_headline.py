@@ -55,3 +55,22 @@ def test_a_missing_path_is_left_out_and_a_bad_one_named():
     assert headline("adapt", {}, load_config("params.yaml", "smoke")) == {}
     with pytest.raises(KeyError, match="stage1.x: no 'x'"):
         lookup({"stage1": {}}, "stage1.x")
+
+
+def test_dvc_plots_draw_every_seed_of_the_default_profile(repo):
+    """The learning-curve plots of dvc.yaml name one column per trained seed of the default profile (the
+    columns `write_curves_csv` writes), so `dvc plots show` draws every seed, no more and no fewer."""
+    import yaml
+
+    cfg = load_config(repo / "params.yaml", "default")
+    plots = [p for p in yaml.safe_load((repo / "dvc.yaml").read_text())["plots"] if isinstance(p, dict)]  # not images
+    ys = {name: spec["y"] for p in plots for name, spec in p.items()}
+    (stage1,) = [y["reports/plots/stage1_curves.csv"] for y in ys.values() if "reports/plots/stage1_curves.csv" in y]
+    (stage2,) = [y["reports/plots/stage2_curves.csv"] for y in ys.values() if "reports/plots/stage2_curves.csv" in y]
+    assert stage1 == [f"td3_1_s{s}" for s in cfg.stage1.seeds]
+    s2 = cfg.stage2
+    assert stage2 == [
+        *(f"td3_2_s{s}" for s in s2.seeds),
+        *(f"ddpg_s{s}" for s in s2.baseline_seeds),
+        *(f"td3_s{s}" for s in s2.baseline_seeds),
+    ]

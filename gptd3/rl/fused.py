@@ -1,27 +1,29 @@
 """A fused TD3/DDPG learner: stable-baselines3's algorithm with its per-step overhead taken out.
 
-The networks are 64 x 64 and the batch 128, so a TD3 gradient step is about a megaflop; SB3 spends
-about 3 ms on it in Python and per-operator dispatch (``set_training_mode`` walks every module twice a
-step, the twin critics run as two networks and a ``cat``, every tensor goes through a generic
-``obs_as_tensor``/``extract_features`` path). :class:`FusedTD3` is SB3's ``TD3`` class, so collection,
-the replay buffer, ``save``/``load``, checkpoints and callbacks are SB3's own, with two methods
-rewritten for flat ``Box`` observations and actions:
+A TD3 step on the 64 x 64 networks and batches of 128 is about 17 MFLOP, a quarter of a millisecond at
+one core's peak; SB3 spends about 3 ms on it, most of it in per-operator dispatch and in autograd's
+fixed cost per ``backward()`` call (``set_training_mode`` also walks every module twice a step).
+:class:`FusedTD3` is SB3's ``TD3`` class, so collection, the replay buffer, ``save``/``load``,
+checkpoints and callbacks are SB3's own, with two methods rewritten for flat ``Box`` observations and
+actions:
 
 - :meth:`FusedTD3.train`: the same update as ``TD3.train`` (clipped target-policy noise, the minimum of
   the target critics, the sum of the critics' mean squared errors, a delayed actor update on the first
-  critic, Polyak averaging of both targets) in fewer operators: the critics are one
-  :class:`StackedCritic` (every layer of all critics is one batched matrix product), the actor's loss
-  reads the first critic through detached weights (SB3 back-propagates it into the critic's gradients
-  and then discards them), the targets move in one ``torch._foreach_lerp_`` and batches are indexed
-  straight out of the buffer's arrays.
+  critic, Polyak averaging of both targets) with hand-written gradients (:class:`_Net`): the networks
+  are ReLU MLPs whose weights are stacked, so that each layer of all critics (:class:`StackedCritic`) or
+  of both TD3_1 paths is one batched matrix product, and back-propagation is at most three products per
+  layer. The actor's gradient stops at the critic's weights (SB3 back-propagates into them and discards
+  the result), Adam is torch's fused kernel on the optimiser's own state (:class:`_AdamStep`), the targets
+  move in one ``torch._foreach_lerp_``, and batches are indexed straight out of the buffer's arrays.
 - :meth:`FusedTD3._sample_action`: the exploration action from the actor's network on the last
   observation, without ``predict``'s generic path.
 
-The optimisers are torch's fused Adam. The learner computes the same function as SB3's TD3; its floating
-point differs in the last bits (operation order), so a seed gives another (equally valid) run: the
-equivalence over seeds is measured in ``reports/sweeps/learner`` and the speed by ``make bench``.
-``rl.backend: sb3`` trains with SB3's own classes. DDPG is :class:`FusedDDPG`: TD3 with one critic, no
-target-policy noise and no delay, as SB3 defines it.
+The learner computes the same update as SB3's TD3 (tests compare the gradients with autograd's and one
+update with ``TD3.train``'s); its floating point differs in the last bits (operation order), so a seed
+gives another, equally valid run: the equivalence over seeds is measured in ``reports/sweeps/learner``
+and the speed by ``make bench``. ``rl.backend: sb3`` trains with SB3's own classes. DDPG is
+:class:`FusedDDPG`: TD3 with one critic, no delay and the target-policy noise clipped to zero, as SB3
+defines it.
 """
 
 from __future__ import annotations
@@ -349,6 +351,7 @@ class FusedTD3(TD3):
 
     @torch.inference_mode()
     def train(self, gradient_steps: int, batch_size: int = 100) -> None:
+        """``gradient_steps`` TD3 updates on batches of ``batch_size`` (module docstring); losses are not logged."""
         self._update_learning_rate([self.actor.optimizer, self.critic.optimizer])
         actor, actor_target, critic, critic_target, targets, sources, actor_adam, critic_adam = self._nets()
         n_critics = self.critic.n_critics
@@ -382,6 +385,7 @@ class FusedTD3(TD3):
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
 
     def _sample_action(self, learning_starts: int, action_noise=None, n_envs: int = 1) -> tuple[np.ndarray, np.ndarray]:
+        """SB3's exploration action (uniform during the warm-up, then the actor plus clipped action noise)."""
         if self.num_timesteps < learning_starts:
             return super()._sample_action(learning_starts, action_noise, n_envs)
         actor = self._nets()[0]
