@@ -1,7 +1,8 @@
 # The gptd3 pipeline: one stage = one numbered notebook = one gptd3.stages module, run by the stage
 # runner `python -m gptd3.run <stage>` (checks params.yaml, executes the notebook with papermill into
 # reports/notebooks/, shows progress). Each stage lists the params it reads; its gptd3/ deps are the
-# import closure of its notebook and the runner, written by `make dvc-deps` (a test checks them).
+# import closure of its notebook and the runner (with the report's templates), written by `make dvc-deps`
+# (a test checks them).
 # `--profile auto` runs the default profile, or smoke when CI is set.
 stages:
   synthesize:
@@ -447,6 +448,8 @@ stages:
       - gptd3/stages/__init__.py
       - gptd3/stages/common.py
       - gptd3/stages/report.py
+      - gptd3/templates/report.md.j2
+      - gptd3/templates/results.md.j2
     params:
       - robot
       - plant

@@ -7,10 +7,13 @@ import copy
 import json
 import re
 
+import jinja2
 import pytest
+from jinja2 import meta, nodes
 
 from gptd3 import report
 from gptd3.claims import CLAIMS, PAPER_CLAIMS, STAGE_METRICS, Run, judge_all, judge_both, on_plant
+from gptd3.codebase import code_files
 from gptd3.config import load_config
 from gptd3.findings import residual_finding
 from gptd3.stages.report import previous_claims
@@ -36,6 +39,53 @@ def test_report_matches_metrics(repo, committed):
     assert (repo / "reports" / "REPORT.md").read_text() == report.render_report(run, claims, timings, previous)
     assert (repo / "reports" / "results.md").read_text() == report.render_results(run, claims, timings)
     assert timings == report.stage_timings(run)
+
+
+@pytest.fixture(scope="module")
+def contexts(repo, committed):
+    """Each template -> the context the committed run renders it with, and the committed document."""
+    run, claims, timings = committed["run"], committed["claims"]["claims"], committed["timings"]
+    return {
+        "results.md.j2": (report.results_context(run, claims, timings), repo / "reports" / "results.md"),
+        "report.md.j2": (
+            report.report_context(run, claims, timings, previous_claims()),
+            repo / "reports" / "REPORT.md",
+        ),
+    }
+
+
+def _template_names(template: str) -> set[str]:
+    """The context names ``template`` and the templates it includes read (not those it sets itself)."""
+    env = report.ENVIRONMENT
+    tree = env.parse(env.loader.get_source(env, template)[0])
+    assigned = {a.target.name for a in tree.find_all(nodes.Assign)}  # `{% set name = ... %}`
+    names = meta.find_undeclared_variables(tree) - assigned
+    for included in meta.find_referenced_templates(tree):
+        names |= _template_names(included)
+    return names
+
+
+def test_templates_read_exactly_their_context(contexts):
+    """Every name a template reads is in its context, and every entry of the context is read."""
+    for template, (context, _) in contexts.items():
+        assert _template_names(template) == set(context), template
+    # the templates are code of the report: its stage and fingerprint depend on them (gptd3.codebase.DATA_FILES)
+    assert set(contexts) <= {p.name for p in report.TEMPLATES.iterdir()}
+    assert set(report.TEMPLATES.glob("*.j2")) <= set(code_files(["gptd3.report"]))
+
+
+def test_a_missing_context_entry_fails_to_render(contexts):
+    """A template renders the committed document from its context, and raises, not prints a blank, where
+    an entry or a field of one is missing."""
+    for template, (context, committed_text) in contexts.items():
+        assert report.render(template, context) == committed_text.read_text()
+        for key in context:
+            with pytest.raises(jinja2.UndefinedError):
+                report.render(template, {k: v for k, v in context.items() if k != key})
+    context = contexts["report.md.j2"][0]
+    settling = {k: v for k, v in context["settling"].items() if k != "changed"}
+    with pytest.raises(jinja2.UndefinedError, match="changed"):
+        report.render("report.md.j2", {**context, "settling": settling})
 
 
 def test_claims_are_recomputed_from_stage_metrics(committed):
