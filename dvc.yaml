@@ -1,8 +1,8 @@
 # The gptd3 pipeline: one stage = one numbered notebook = one gptd3.stages module, run by the stage
 # runner `python -m gptd3.run <stage>` (checks params.yaml, executes the notebook with papermill into
 # reports/notebooks/, shows progress). Each stage lists the params it reads; its gptd3/ deps are the
-# import closure of its notebook and the runner (with the report's templates), written by `make dvc-deps`
-# (a test checks them).
+# import closure of its notebook and the runner, written by `make dvc-deps` (a test checks them); the
+# report stage also depends on the templates of the documents it renders (reports/templates/).
 # `--profile auto` runs the default profile, or smoke when CI is set.
 stages:
   synthesize:
@@ -406,6 +406,8 @@ stages:
     cmd: python -m gptd3.run report
     deps:
       - notebooks/07_report.ipynb
+      - reports/templates/report.md.j2
+      - reports/templates/results.md.j2
       - reports/metrics/data.json
       - reports/metrics/gp.json
       - reports/metrics/stage1.json
@@ -448,8 +450,6 @@ stages:
       - gptd3/stages/__init__.py
       - gptd3/stages/common.py
       - gptd3/stages/report.py
-      - gptd3/templates/report.md.j2
-      - gptd3/templates/results.md.j2
     params:
       - robot
       - plant

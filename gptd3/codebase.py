@@ -2,10 +2,9 @@
 code dependencies of every ``dvc.yaml`` stage.
 
 :func:`import_closure` follows ``gptd3`` imports (module level or inside functions) through the source,
-without importing anything; :func:`code_files` adds the files those modules read as code (the report's
-templates, :data:`DATA_FILES`). A training job's fingerprint hashes the code files of the modules it runs
+without importing anything. A training job's fingerprint hashes the closure of the modules it runs
 (:func:`source_digest`); ``make dvc-deps`` (``python -m gptd3.codebase``) rewrites the ``gptd3/...``
-entries of each stage's ``deps`` in ``dvc.yaml`` to the code files of what its notebook and the stage
+entries of each stage's ``deps`` in ``dvc.yaml`` to the closure of what its notebook and the stage
 runner import, and a test fails when the committed file differs.
 """
 
@@ -22,9 +21,6 @@ PACKAGE = Path(__file__).resolve().parent
 REPO = PACKAGE.parent
 RUNNER = "gptd3.run"
 """The module every ``dvc.yaml`` stage command runs (``python -m gptd3.run <stage>``)."""
-DATA_FILES = {"gptd3.report": "templates/*.j2"}
-"""Module -> the files it reads as code (a glob beside its source file): a stage or a fingerprint that runs
-the module depends on them as on its source."""
 
 
 def module_file(module: str) -> Path | None:
@@ -77,24 +73,10 @@ def import_closure(modules: Iterable[str] = (), sources: Iterable[str] = ()) -> 
     return sorted(seen)
 
 
-def code_files(modules: Iterable[str] = (), sources: Iterable[str] = ()) -> list[Path]:
-    """The :func:`import_closure` of ``modules`` and ``sources`` with the :data:`DATA_FILES` of its modules,
-    sorted."""
-    files = import_closure(modules, sources)
-    data = [
-        d
-        for module, pattern in DATA_FILES.items()
-        if (f := module_file(module)) in files
-        for d in f.parent.glob(pattern)
-        if d.is_file()
-    ]
-    return sorted({*files, *data})
-
-
 def source_digest(modules: Iterable[str]) -> str:
-    """sha256 over the code files of ``modules`` (:func:`code_files`: paths and contents)."""
+    """sha256 over the source of the import closure of ``modules`` (paths and contents)."""
     h = hashlib.sha256()
-    for f in code_files(modules):
+    for f in import_closure(modules):
         h.update(str(f.relative_to(REPO)).encode())
         h.update(f.read_bytes())
     return h.hexdigest()
@@ -107,9 +89,8 @@ def notebook_code(path: Path) -> str:
 
 
 def stage_code_deps(notebook: Path) -> list[str]:
-    """Repo-relative package files a ``dvc.yaml`` stage runs: the code files of its notebook's imports and
-    the runner's."""
-    files = code_files([RUNNER], [notebook_code(notebook)])
+    """Repo-relative package files a ``dvc.yaml`` stage runs: its notebook's imports and the runner's."""
+    files = import_closure([RUNNER], [notebook_code(notebook)])
     return [str(f.relative_to(REPO)) for f in files]
 
 
@@ -148,7 +129,9 @@ def main(argv: list[str] | None = None) -> int:
     new = rewrite_dvc_deps(old)
     if "--check" in argv:
         if new != old:
-            print("dvc.yaml: the code deps differ from the stages' code files; run `make dvc-deps`", file=sys.stderr)
+            print(
+                "dvc.yaml: the code deps differ from the stages' import closures; run `make dvc-deps`", file=sys.stderr
+            )
             return 1
         return 0
     if new != old:

@@ -2,7 +2,7 @@
 
 Every number is formatted from ``reports/metrics/*.json`` (and the resolved configuration of the same run);
 every sentence that states a finding is built from those numbers, with its wording chosen by them. The
-documents are Jinja2 templates in ``gptd3/templates/`` (headings, fixed sentences, layout); this module
+documents are Jinja2 templates in ``reports/templates/`` (headings, fixed sentences, layout); this module
 computes what they show: the tables, the sentences worded by the numbers (with :mod:`gptd3.findings`) and
 the claim rows. A template that reads a name the context lacks fails to render. The report stage
 (``07_report``) writes both documents, so a wording change re-renders in seconds; a test re-renders the
@@ -21,9 +21,11 @@ import jinja2
 
 from gptd3.claims import Run, fmt, pct
 from gptd3.findings import findings
+from gptd3.paths import find_repo
 
-TEMPLATES = Path(__file__).resolve().parent / "templates"
-"""The documents' templates: ``report.md.j2`` (REPORT.md) includes ``results.md.j2`` (the README's results)."""
+TEMPLATES = find_repo() / "reports" / "templates"
+"""The documents' templates, beside what they render: ``report.md.j2`` (REPORT.md) includes ``results.md.j2``
+(the README's results). They are deps of the report stage in dvc.yaml (a test checks it)."""
 
 STARTS = ("origin", "untrained")
 BACKENDS = ("gp", "plant", "kinematic")

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import ast
 
-from gptd3.codebase import DATA_FILES, PACKAGE, REPO, import_closure, module_file, stage_code_deps
+from gptd3.codebase import PACKAGE, REPO, import_closure
 
 MAX_FUNCTION_LINES = 80
 MAX_STAGE_MODULE_LINES = 200
@@ -54,15 +54,3 @@ def test_the_repository_cites_no_outside_document():
         if "DESIGN " + "section" in text or "../" + "shared" in text:
             offenders.append(str(path.relative_to(REPO)))
     assert offenders == []
-
-
-def test_every_file_the_package_reads_is_a_code_dependency():
-    """A package file that is not Python (the report's templates) is one of :data:`DATA_FILES`, so a stage
-    that runs the module reading it depends on it: editing a template reruns the report stage, and only it."""
-    data = {p for p in PACKAGE.rglob("*") if p.is_file() and p.suffix != ".py" and "__pycache__" not in p.parts}
-    declared = {d for m, pattern in DATA_FILES.items() for d in module_file(m).parent.glob(pattern)}
-    assert data == declared
-    templates = {str(p.relative_to(REPO)) for p in (PACKAGE / "templates").glob("*.j2")}
-    assert templates and templates <= set(stage_code_deps(REPO / "notebooks" / "07_report.ipynb"))
-    training = stage_code_deps(REPO / "notebooks" / "03_train_stage1.ipynb")
-    assert [d for d in training if not d.endswith(".py")] == []

@@ -13,7 +13,6 @@ from jinja2 import meta, nodes
 
 from gptd3 import report
 from gptd3.claims import CLAIMS, PAPER_CLAIMS, STAGE_METRICS, Run, judge_all, judge_both, on_plant
-from gptd3.codebase import code_files
 from gptd3.config import load_config
 from gptd3.findings import residual_finding
 from gptd3.stages.report import previous_claims
@@ -69,9 +68,16 @@ def test_templates_read_exactly_their_context(contexts):
     """Every name a template reads is in its context, and every entry of the context is read."""
     for template, (context, _) in contexts.items():
         assert _template_names(template) == set(context), template
-    # the templates are code of the report: its stage and fingerprint depend on them (gptd3.codebase.DATA_FILES)
     assert set(contexts) <= {p.name for p in report.TEMPLATES.iterdir()}
-    assert set(report.TEMPLATES.glob("*.j2")) <= set(code_files(["gptd3.report"]))
+
+
+def test_the_report_stage_depends_on_every_template(repo):
+    """A template edit reruns the report stage: each one is a dep of it in dvc.yaml."""
+    import yaml
+
+    deps = yaml.safe_load((repo / "dvc.yaml").read_text())["stages"]["report"]["deps"]
+    templates = sorted(str(p.relative_to(repo)) for p in report.TEMPLATES.glob("*.j2"))
+    assert templates and set(templates) <= set(deps)
 
 
 def test_a_missing_context_entry_fails_to_render(contexts):
