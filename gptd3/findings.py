@@ -455,29 +455,43 @@ def _reading(finding, run: Run) -> str:
         return "error"
 
 
-def with_stability(text: str, flip: float, n_seeds: int) -> str:
+def with_stability(text: str, flip: float, seeds: str) -> str:
     """A finding bullet with the share of seed redraws that change its reading; above
-    :data:`gptd3.claims.UNDECIDED_ABOVE` it is worded as undecided, not as a conclusion."""
+    :data:`gptd3.claims.UNDECIDED_ABOVE` it is worded as undecided at ``seeds`` (what the finding rests on,
+    e.g. "10 TD3_1 seeds"), not as a conclusion."""
     if flip <= UNDECIDED_ABOVE:
         return f"{text} *(Its reading holds in {1 - flip:.0%} of seed redraws.)*"
     m = _TITLE.match(text)
     title, rest = (m.group(1), text[m.end() :]) if m else ("This finding", text.removeprefix("* "))
     return (
-        f"* **{title.rstrip('.')}: undecided at {n_seeds} seeds.** Its reading changes in {flip:.0%} of seed "
+        f"* **{title.rstrip('.')}: undecided at {seeds}.** Its reading changes in {flip:.0%} of seed "
         f"redraws, so what this run shows is not a conclusion: {rest}"
     )
+
+
+def seeds_of(finding, run: Run) -> str:
+    """The seeds ``finding`` compares, as the undecided wording names them: the default TD3_1's, unless it
+    reads the variants, an ablation or the formation learners."""
+    ab, n1 = run.cfg.evaluate.ablations, len(run.stage1["seeds"])
+    special = {
+        training_dynamics: lambda: f"{len(run.cfg.stage1.variant_seeds)} seeds per training dynamics",
+        value_of_gp: lambda: f"{n1} GP-trained and {len(ab.nominal_seeds)} nominal-model TD3_1 seeds",
+        _residual: lambda: f"{len(ab.no_action_seeds)} paired TD3_2 seeds",
+        classical_formation: lambda: f"{len(run.stage2['seeds'])} TD3_2 seeds",
+        hardest_formation: lambda: f"{len(run.stage2['seeds'])} TD3_2 seeds",
+    }
+    return special[finding]() if finding in special else f"{n1} TD3_1 seeds"
 
 
 def findings(run: Run, reps: list[Run] | None = None) -> str:
     """Every finding bullet of the report, in order, each with its stability under a redraw of the seeds
     (``reps``: replicates of ``run``, default :func:`gptd3.claims.replicates`)."""
     reps = replicates(run) if reps is None else reps
-    n_seeds = len(run.stage1["seeds"])
     items = []
     for finding in FINDINGS:
         text = finding(run)
         if text:
             original = wording(text)
             flip = flip_probability(lambda r, f=finding: _reading(f, r), reps, original)
-            items.append(with_stability(text, flip, n_seeds))
+            items.append(with_stability(text, flip, seeds_of(finding, run)))
     return "\n".join(items)

@@ -232,3 +232,15 @@ def test_reachability_finding_is_worded_by_the_numbers(committed):
     for d in reach["paths"].values():
         d["gp"]["lag_bound_m"] = tol  # at the tolerance: no path is named
     assert "target reaches" not in findings.reachability(run)
+
+
+def test_undecided_findings_name_the_seeds_they_rest_on(committed):
+    """ "Undecided at N seeds" counts the seeds the finding compares, not always the default TD3_1's."""
+    from gptd3 import findings as fd
+
+    run = committed["run"]
+    ab = run.cfg.evaluate.ablations
+    assert fd.seeds_of(fd._residual, run) == f"{len(ab.no_action_seeds)} paired TD3_2 seeds"
+    assert fd.seeds_of(fd.value_of_gp, run).endswith(f"and {len(ab.nominal_seeds)} nominal-model TD3_1 seeds")
+    assert fd.seeds_of(fd.kanayama_vs_td3_1, run) == f"{len(run.stage1['seeds'])} TD3_1 seeds"
+    assert all(re.match(r"\d+ ", fd.seeds_of(f, run)) for f in fd.FINDINGS)

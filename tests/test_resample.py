@@ -71,8 +71,8 @@ def test_a_finding_is_read_without_its_numbers():
 
 def test_an_unstable_finding_is_worded_as_undecided():
     text = "* **The value of the GP model.** TD3_1 trained in the GP settles more often."
-    stable = with_stability(text, 0.05, 6)
+    stable = with_stability(text, 0.05, "6 TD3_1 seeds")
     assert stable.startswith(text) and "95%" in stable and "undecided" not in stable
-    shaky = with_stability(text, 0.35, 6)
-    assert shaky.startswith("* **The value of the GP model: undecided at 6 seeds.**")
+    shaky = with_stability(text, 0.35, "6 TD3_1 seeds")
+    assert shaky.startswith("* **The value of the GP model: undecided at 6 TD3_1 seeds.**")
     assert "35%" in shaky and "not a conclusion" in shaky
