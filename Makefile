@@ -53,10 +53,10 @@ lab: scratch  ## JupyterLab on scratch/: explore without touching the tracked no
 lab-reset: setup  ## replace scratch/'s notebook copies with the tracked ones and redo its smoke run (edits there are lost)
 	$(PY) -m gptd3.workspace fill --reset
 
-review-shots: setup  ## a screenshot of every recording in the Rerun web viewer -> reports/figures/recordings/ (not in CI)
+review-shots: setup  ## a screenshot of every recording in the Rerun web viewer and of `dvc plots show` -> reports/figures/recordings/ (not in CI)
 	@command -v chromium >/dev/null || { echo "review-shots: installing Debian's chromium (apt-get install chromium)"; apt-get install -y -q chromium; }
 	@test -x .venv-review/bin/python || { echo "review-shots: installing Playwright 1.65.2 into .venv-review (it drives chromium)"; python3 -m venv .venv-review && .venv-review/bin/pip install --quiet playwright==1.65.2; }
-	PYTHONPATH=. .venv-review/bin/python -m gptd3.review --rerun $(VENV)/bin/rerun --chromium $$(command -v chromium)
+	PATH=$(VENV)/bin:$$PATH PYTHONPATH=. .venv-review/bin/python -m gptd3.review --plots --rerun $(VENV)/bin/rerun --dvc $(VENV)/bin/dvc --chromium $$(command -v chromium) $(ARGS)
 
 dvc-deps: setup  ## rewrite the gptd3/ deps of every dvc.yaml stage from its notebook's import closure
 	$(PY) -m gptd3.codebase

@@ -475,12 +475,16 @@ plots:
   - TD3_1 learning curves (episode return per seed):
       template: linear
       x: step
+      x_label: learning step
+      y_label: episode return
       y:
         reports/plots/stage1_curves.csv: [td3_1_s0, td3_1_s1, td3_1_s2, td3_1_s3, td3_1_s4, td3_1_s5,
                                           td3_1_s6, td3_1_s7, td3_1_s8, td3_1_s9]
   - Formation learning curves (episode total reward):
       template: linear
       x: step
+      x_label: learning step (transitions of the four followers)
+      y_label: episode total reward
       y:
         reports/plots/stage2_curves.csv: [td3_2_s0, td3_2_s1, td3_2_s2, td3_2_s3, td3_2_s4, td3_2_s5,
                                           ddpg_s0, ddpg_s1, ddpg_s2, td3_s0, td3_s1, td3_s2]
