@@ -137,7 +137,8 @@ def test_stage_sections_are_checked(raw):
     assert "stage1.eval_robot: expected a robot listed under plant.robots" in msg and "follower_9" in msg
     msg = _err(raw, lambda d: d["stage1"].update(train_robots=["follower_1", "robot_x"]))
     assert "stage1.train_robots[1]: expected a robot listed under plant.robots" in msg
-    assert "stage2.seeds: expected stage-1 seeds" in _err(raw, lambda d: d["stage2"].update(seeds=[0, 9]))
+    not_stage1 = max(raw["stage1"]["seeds"]) + 1
+    assert "stage2.seeds: expected stage-1 seeds" in _err(raw, lambda d: d["stage2"].update(seeds=[0, not_stage1]))
     assert "stage1.checkpoint_every: expected a multiple of the episode length" in _err(
         raw, lambda d: d["stage1"].update(checkpoint_every=1000)
     )
