@@ -4,9 +4,9 @@
 
 * copies the tracked notebooks into ``scratch/notebooks/`` (existing copies are kept, so your edits
   survive; ``--reset`` replaces them), so JupyterLab's autosave never touches ``notebooks/``;
-* runs every pipeline stage once on the smoke profile into ``scratch/`` (about two minutes, only when
-  that run is missing or ``--reset``), so any numbered notebook opened there has its inputs and runs
-  top to bottom.
+* runs every pipeline stage once on the smoke profile into ``scratch/`` (minutes: the README has the
+  measured time; only when that run is missing or ``--reset``), so any numbered notebook opened there
+  has its inputs and runs top to bottom.
 
 Notebooks default to ``root = None``, which is this workspace; only ``dvc repro`` writes into the
 repository's ``data/``, ``models/`` and ``reports/``.
@@ -48,7 +48,7 @@ def fill(reset: bool = False) -> int:
     copied = copy_notebooks(repo, scratch, reset)
     print(f"scratch/notebooks: {len(copied)} notebook(s) copied" + (f" ({', '.join(copied)})" if copied else ""))
     if reset or not smoke_run_done(scratch):
-        print("scratch/: running every stage once on the smoke profile (a few minutes, once)")
+        print("scratch/: running every stage once on the smoke profile (once; the README gives how long it takes)")
         for stage in STAGES:
             code = run_stage(stage, str(repo / "params.yaml"), "smoke", str(scratch))
             if code:
