@@ -21,11 +21,11 @@ import jinja2
 
 from gptd3.claims import Run, fmt, pct
 from gptd3.findings import findings
-from gptd3.paths import find_repo
 
-TEMPLATES = find_repo() / "reports" / "templates"
-"""The documents' templates, beside what they render: ``report.md.j2`` (REPORT.md) includes ``results.md.j2``
-(the README's results). They are deps of the report stage in dvc.yaml (a test checks it)."""
+TEMPLATES = Path(__file__).resolve().parents[1] / "reports" / "templates"
+"""The documents' templates, beside what they render, in the checkout this module comes from (not the working
+directory's): ``report.md.j2`` (REPORT.md) includes ``results.md.j2`` (the README's results). They are deps of
+the report stage in dvc.yaml (a test checks it)."""
 
 STARTS = ("origin", "untrained")
 BACKENDS = ("gp", "plant", "kinematic")
