@@ -77,16 +77,13 @@ class StackedCritic(BaseModel):
             self.biases.append(nn.Parameter(torch.empty(n_critics, 1, fan_out).uniform_(-bound, bound)))
         self.activation = activation_fn()
 
-    def q_all(self, obs: torch.Tensor, actions: torch.Tensor, critics: int | None = None, detach: bool = False):
-        """``(n, B, 1)`` values of the first ``critics`` (all by default) Q networks on flat observations;
-        ``detach`` computes them with the weights detached (no gradient reaches the critics)."""
+    def q_all(self, obs: torch.Tensor, actions: torch.Tensor, critics: int | None = None):
+        """``(n, B, 1)`` values of the first ``critics`` (all by default) Q networks on flat observations."""
         n = self.n_critics if critics is None else critics
         h = torch.cat([obs, actions], dim=1).expand(n, -1, -1)
         last = len(self.weights) - 1
         for i, (w, b) in enumerate(zip(self.weights, self.biases, strict=True)):
             w, b = w[:n], b[:n]
-            if detach:
-                w, b = w.detach(), b.detach()
             h = torch.baddbmm(b, h, w)
             if i < last:
                 h = self.activation(h)
