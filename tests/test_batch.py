@@ -85,7 +85,7 @@ def _batched(cfg, predictor, controllers, backend, path=None):
     return {tuple(r[k] for k in key): r for r in rows}
 
 
-METRICS = ("settling_step", "settling_step_no_dwell", "iae", "rmse", "reward", "final_error")
+METRICS = ("settling_step", "iae", "rmse", "reward", "final_error")
 
 
 @pytest.mark.parametrize("backend,path", [("gp", None), ("gp", "figure_eight"), ("kinematic", None)])

@@ -93,13 +93,12 @@ def rollout_vectorised(env: BatchTrackingEnv, controller: Controller) -> list[Ep
 
 
 def episode_metrics(ep: Episode, sc: ScenarioConfig) -> dict[str, float | int | None]:
-    """Stage-1 metrics of one episode: settling (with and without the dwell), IAE, RMSE after settling,
-    return and final error."""
+    """Stage-1 metrics of one episode: settling (dwell definition), IAE, RMSE after settling, return and
+    final error."""
     e = ep.arrays["e_d"]
     k = settling_step(e, sc.settle_tol_m, sc.settle_dwell_steps)
     return {
         "settling_step": k,
-        "settling_step_no_dwell": settling_step(e, sc.settle_tol_m),
         "iae": iae(e, sc.dt_s),
         "rmse": rmse_after(e, k),
         "reward": ep.total_reward,
@@ -178,7 +177,6 @@ def _steps(values) -> list[int | None]:
 def summary_of(rows: list[dict]) -> dict:
     """Statistics over a group of episode rows (one family, start and backend)."""
     steps = _steps(r["settling_step"] for r in rows)
-    old = _steps(r["settling_step_no_dwell"] for r in rows)
     return {
         "settling_step_median": median_or_none(steps),
         "settled_fraction": settled_fraction(steps),
@@ -188,11 +186,6 @@ def summary_of(rows: list[dict]) -> dict:
         "reward_median": float(np.median([r["reward"] for r in rows])),
         "final_error_median": float(np.median([r["final_error"] for r in rows])),
         "runs": [str(r["controller"]) for r in rows],
-        "no_dwell": {
-            "settling_step_median": median_or_none(old),
-            "settled_fraction": settled_fraction(old),
-            "settling_steps": old,
-        },
     }
 
 
