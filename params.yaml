@@ -104,7 +104,14 @@ stage1:                      # stage 03 train_stage1: TD3_1 in the GP virtual en
     gradient_steps: 1
   train_dynamics: select     # mean (paper) | posterior | randomised | select: the best of the three on validation
   variant_seeds: [0, 1, 2]   # every variant and the residual TD3_1 train on these (the ablation table)
-  selection_episodes: 12     # validation scenarios per variant seed (training distribution, never the tests)
+  validation:                # the blind validation set that picks the default TD3_1 and residual (docs/method.md)
+    seed: 20000
+    scenarios: 48            # 4 path kinds (circle left, circle right, line, sine) x near / far starts, 6 each
+    near_m: [0.05, 0.3]      # a near start's distance from the path's first point
+    far_m: [0.8, 1.5]
+    sine_amplitude_m: [0.1, 0.25]
+    sine_period_s: [12.0, 24.0]
+    bootstrap: 2000          # resamples of each score's 95 % interval (seeds and scenarios)
   randomisation:             # the randomised variant, drawn per training episode (stated in the report)
     wheel_gain: [0.65, 1.05]         # per wheel
     delay_steps: [0, 4]              # 0 to 40 ms of command delay
@@ -112,7 +119,7 @@ stage1:                      # stage 03 train_stage1: TD3_1 in the GP virtual en
     circle_center_m: [[0.5, 1.1], [0.5, 1.1]]
     circle_radius_m: [0.5, 1.0]
     circle_speed_m_s: [0.08, 0.17]   # at most the test circle's 0.168 m/s (the 0.65 gain caps a robot near 0.17)
-    clockwise_fraction: 0.0          # share of clockwise circles; the test circle turns left (0.5 is swept: README, Sweeps)
+    clockwise_fraction: 0.5          # share of clockwise circles: both ways alike, as tracking is symmetric under reflection
     line_start_m: [[-0.2, 1.8], [-0.2, 1.8]]
     line_speed_m_s: [0.06, 0.17]
   residual_bound: 0.25       # td3_residual: Kanayama + at most 25 % of the action range per channel
@@ -230,7 +237,7 @@ profiles:
       eval_plant_episodes: 1
       validation_episodes: 2
       variant_seeds: [0]
-      selection_episodes: 2
+      validation: {scenarios: 8}
       td3: {learning_starts: 150, buffer_size: 2000}
     stage2:
       seeds: [0, 1]

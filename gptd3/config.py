@@ -258,28 +258,29 @@ class GPConfig(Section):
 class PathConfig(Section):
     """A leader path. Which fields matter depends on ``kind`` (the others are ignored)."""
 
-    kind: Literal["circle", "line", "figure_eight"]
+    kind: Literal["circle", "line", "figure_eight", "sine"]
     """circle: counter-clockwise (or ``clockwise``), starting at the bottom (cx, cy - R) heading +x (-x).
     line: from center_m along heading_rad at speed_m_s. figure_eight: x = cx + R sin(phi),
-    y = cy + (R/2) sin(2 phi)."""
+    y = cy + (R/2) sin(2 phi). sine: the line, moved sideways by R sin(2 pi t / period) (a validation
+    path only: no test drives it)."""
     center_m: Pair
-    """Circle / figure-eight centre, or the line's start point (m)."""
+    """Circle / figure-eight centre, or the start point of the line or sine (m)."""
     radius_m: Num(ge=0)
-    """Circle radius, figure-eight half width R (m)."""
+    """Circle radius, figure-eight half width R, sine amplitude (m)."""
     period_s: Num(gt=0)
-    """Time for one lap of the circle or the figure-eight (s)."""
+    """Time for one lap of the circle or the figure-eight, or one wave of the sine (s)."""
     heading_rad: Num()
-    """Direction of the line (rad)."""
+    """Direction of the line or sine (rad)."""
     speed_m_s: Num(ge=0)
-    """Speed along the line (m/s)."""
+    """Speed along the line, or the sine's speed along its axis (m/s)."""
     clockwise: bool = False
     """Drive the circle clockwise (circles only)."""
 
     @model_validator(mode="after")
     def _shape(self) -> PathConfig:
-        if self.kind in ("circle", "figure_eight") and self.radius_m <= 0:
+        if self.kind in ("circle", "figure_eight", "sine") and self.radius_m <= 0:
             raise _cross("radius_m", f"> 0 for a {self.kind}", self.radius_m)
-        if self.kind == "line" and self.speed_m_s <= 0:
+        if self.kind in ("line", "sine") and self.speed_m_s <= 0:
             raise _cross("speed_m_s", "> 0 for a line", self.speed_m_s)
         return self
 
@@ -465,9 +466,10 @@ class RandomisationConfig(Section):
     """Circle radius range (m)."""
     circle_speed_m_s: Pair
     """Speed range along the circle (m/s; the lap time follows from the radius)."""
-    clockwise_fraction: Num(ge=0, le=1) = 0.0
-    """Share of the circles driven clockwise (the test circle is counter-clockwise); at 0 no draw is made,
-    so the episodes are those of a family without the option."""
+    clockwise_fraction: Num(ge=0, le=1)
+    """Share of the circles driven clockwise. Tracking is symmetric under reflection, so a family that
+    turns one way only is a defect (docs/method.md): params.yaml draws both ways equally (0.5). At 0 no draw
+    is made (the episodes of a family without the option)."""
     line_start_m: tuple[Pair, Pair]
     """Line start point: x range, y range (m)."""
     line_speed_m_s: Pair
@@ -492,6 +494,42 @@ class RandomisationConfig(Section):
         for name in ("wheel_gain", "circle_radius_m", "circle_speed_m_s", "line_speed_m_s"):
             if getattr(self, name)[0] <= 0:
                 raise _cross(name, "a positive range", list(getattr(self, name)), sep=": ")
+        return self
+
+
+class ValidationConfig(Section):
+    """The blind validation set that chooses the default TD3_1 and the default residual TD3_1 among their
+    training-dynamics variants (:mod:`gptd3.evaluation.validation`; the distribution: docs/method.md).
+
+    Drawn once from ``seed``, independent of every test scenario: equal shares of counter-clockwise circles,
+    clockwise circles, straight lines and sines (a path kind no test drives), each half from a start near
+    the path's first point and half from one far from it, on a random training robot with one GP posterior
+    function and the wheel gains and command delay of ``stage1.randomisation``. Circles and lines take
+    their ranges from ``stage1.randomisation``."""
+
+    seed: Int(ge=0)
+    """Seed of the draw."""
+    scenarios: Int(gt=0)
+    """How many scenarios (a multiple of 8: four path kinds x near / far)."""
+    near_m: Pair
+    """Distance range of a near start from the path's first point (m); its heading is uniform."""
+    far_m: Pair
+    """Distance range of a far start (m)."""
+    sine_amplitude_m: Pair
+    """Range of the sine's sideways amplitude (m)."""
+    sine_period_s: Pair
+    """Range of the sine's wave period (s)."""
+    bootstrap: Int(gt=0) = EvalOnly()
+    """Bootstrap resamples of a score's 95 % interval (seeds and scenarios redrawn)."""
+
+    @model_validator(mode="after")
+    def _shape(self) -> ValidationConfig:
+        if self.scenarios % 8:
+            raise _cross("scenarios", "a multiple of 8 (four path kinds x near / far starts)", self.scenarios)
+        for name in ("near_m", "far_m", "sine_amplitude_m", "sine_period_s"):
+            lo, hi = getattr(self, name)
+            if not 0 < lo <= hi:
+                raise _cross(name, "[low, high] with 0 < low <= high", [lo, hi], sep=": ")
         return self
 
 
@@ -527,15 +565,15 @@ class Stage1Config(Section):
     td3: TD3Config
     """Learner settings."""
     train_dynamics: Literal["select", "mean", "posterior", "randomised"] = EvalOnly()
-    """What the default TD3_1 (``td3_1``, which stage 2 builds on) is trained in: ``mean`` the GP posterior
-    mean (the paper), ``posterior`` one function drawn from each GP posterior per episode, ``randomised``
-    that plus ``randomisation``; ``select`` picks one of the three by validation (``selection_episodes``)."""
+    """What the default TD3_1 (``td3_1``, which stage 2 builds on) and the default residual TD3_1 are
+    trained in: ``mean`` the GP posterior mean (the paper), ``posterior`` one function drawn from each GP
+    posterior per episode, ``randomised`` that plus ``randomisation``; ``select``: for each of the two
+    families, the variant that scores best on the validation set (``validation``)."""
     variant_seeds: Seeds = EvalOnly(min_length=1)
-    """Seeds on which every training-dynamics variant and the residual TD3_1 are trained (the ablation
-    table; a subset of ``seeds``)."""
-    selection_episodes: Int(gt=0) = EvalOnly()
-    """Validation scenarios per variant seed for ``train_dynamics: select``: training starts, drawn from the
-    widest training distribution (posterior samples, ``randomisation``), seeds 20000, 20001, ..."""
+    """Seeds on which every training-dynamics variant of TD3_1 and of the residual TD3_1 is trained (the
+    ablation table; a subset of ``seeds``)."""
+    validation: ValidationConfig = EvalOnly()
+    """The validation set that ``train_dynamics: select`` chooses by."""
     randomisation: RandomisationConfig
     """Ranges of the ``randomised`` variant."""
     residual_bound: Num(gt=0, le=1)

@@ -165,13 +165,25 @@ register(
         description="Kanayama + a bounded TD3 correction (residual RL), trained like TD3_1",
     )
 )
-for _v, _text in (
+_DYNAMICS_TEXT = (
     ("mean", "trained in the GP posterior means (the paper)"),
     ("posterior", "trained in one GP posterior function per episode"),
     ("randomised", "trained in GP posterior functions, randomised actuators and paths"),
-):
+)
+for _v, _text in _DYNAMICS_TEXT:
     _jobs = _tracking_jobs(variant=_v)
     register(ControllerFamily(f"td3_1_{_v}", "variant", _learned(_jobs), _jobs, description=f"TD3_1 {_text}"))
+for _v, _text in _DYNAMICS_TEXT:
+    _jobs = _tracking_jobs(variant=f"residual_{_v}")
+    register(
+        ControllerFamily(
+            f"td3_residual_{_v}",
+            "variant",
+            _learned(_jobs, residual=True),
+            _jobs,
+            description=f"residual TD3_1 {_text}",
+        )
+    )
 _nominal = _tracking_jobs(variant="nominal")
 register(
     ControllerFamily(

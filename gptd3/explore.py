@@ -148,7 +148,7 @@ class Lab:
             )
         }
         chosen = selection_path(self.paths)
-        dynamics = {"stage1.train_dynamics": read_json(chosen)["chosen"] if chosen.is_file() else "mean"}
+        dynamics = {"stage1.train_dynamics": read_json(chosen)["td3_1"]["chosen"] if chosen.is_file() else "mean"}
         cfg = with_overrides(load_config(self.params_path, profile), {**one_seed, **dynamics, **(overrides or {})})
         work = Paths(Path(workdir) if workdir is not None else scratch_root() / "explore")
         work.gp_dir.mkdir(parents=True, exist_ok=True)

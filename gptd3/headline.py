@@ -49,6 +49,10 @@ def spec(stage: str, cfg: Config) -> dict[str, str | tuple[str, str]]:
         "evaluate": {
             "top_speed_m_s_gp": "reachability.top_speed_m_s.gp",
             "top_speed_m_s_true": "reachability.top_speed_m_s.true_steady_state",
+            "td3_1_validation_settled": "validation.families.td3_1.settled_fraction",
+            "td3_1_validation_settled_ci_low": "validation.families.td3_1.ci95.0",
+            "td3_1_validation_settled_ci_high": "validation.families.td3_1.ci95.1",
+            "td3_residual_validation_settled": "validation.families.td3_residual.settled_fraction",
             **wall,
         },
         "adapt": wall,

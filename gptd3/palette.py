@@ -29,6 +29,9 @@ COLORS: dict[str, str] = {
     "td3_1_mean": "#98df8a",
     "td3_1_posterior": "#5fb760",
     "td3_1_randomised": "#1b5e20",
+    "td3_residual_mean": "#c49a6c",
+    "td3_residual_posterior": "#a0522d",
+    "td3_residual_randomised": "#5d3a1a",
     # formation methods
     "gptd3": "#d62728",
     "gptd3_no_action": "#e377c2",

@@ -25,6 +25,11 @@ def path_positions(path: PathConfig, t: np.ndarray) -> np.ndarray:
     if path.kind == "line":
         d = path.speed_m_s * t
         return np.stack([cx + d * np.cos(path.heading_rad), cy + d * np.sin(path.heading_rad)], -1)
+    if path.kind == "sine":
+        d = path.speed_m_s * t
+        side = path.radius_m * np.sin(2 * np.pi * t / path.period_s)
+        c, s = np.cos(path.heading_rad), np.sin(path.heading_rad)
+        return np.stack([cx + d * c - side * s, cy + d * s + side * c], -1)
     if path.kind == "figure_eight":
         phi = 2 * np.pi * t / path.period_s
         return np.stack([cx + path.radius_m * np.sin(phi), cy + 0.5 * path.radius_m * np.sin(2 * phi)], -1)

@@ -46,10 +46,11 @@ from gptd3 import gp  # noqa: E402
 from gptd3.config import Config, ConfigError, load_config, with_overrides  # noqa: E402
 from gptd3.control import PolicyController, ResidualController  # noqa: E402
 from gptd3.evaluation import tracking  # noqa: E402
-from gptd3.evaluation.generalisation import grid_starts, validation_steps  # noqa: E402
+from gptd3.evaluation.generalisation import grid_starts  # noqa: E402
 from gptd3.evaluation.metrics import bootstrap_ci, median_or_none, settled_fraction, settling_ci  # noqa: E402
 from gptd3.evaluation.parallel import one_thread, pmap  # noqa: E402
 from gptd3.evaluation.tracking import STARTS  # noqa: E402
+from gptd3.evaluation.validation import ValidationSet  # noqa: E402
 from gptd3.io import atomic_path, write_json  # noqa: E402
 from gptd3.paths import Paths, find_repo  # noqa: E402
 from gptd3.rl.jobs import tracking_jobs  # noqa: E402
@@ -196,7 +197,9 @@ def validation_config(setting: Setting, base: Config) -> Config:
     """The config a setting's policies are validated under: the setting's, with the randomisation of the
     profile (``base``), so that every setting of a sweep meets the same validation scenarios, those stage 03
     selects on, even when the sweep changes the training randomisation."""
-    s1 = setting.cfg.stage1.model_copy(update={"randomisation": base.stage1.randomisation})
+    s1 = setting.cfg.stage1.model_copy(
+        update={"randomisation": base.stage1.randomisation, "validation": base.stage1.validation}
+    )
     return setting.cfg.model_copy(update={"stage1": s1})
 
 
@@ -208,6 +211,7 @@ def evaluate_setting(
     own config); per-seed metrics and medians with bootstrap 95 % intervals over seeds."""
     policies = {j.name: _controller(setting.cfg, family, j.model_path, j.name) for j in jobs}
     val_cfg = setting.cfg if base is None else validation_config(setting, base)
+    vset = ValidationSet(val_cfg, predictor)
     rows = tracking.evaluate(setting.cfg, {family: policies}, predictor, backends=("gp",), keep_traces=False)
     by = {(r["controller"], r["start"]): r for r in rows}
     per_seed = []
@@ -217,7 +221,8 @@ def evaluate_setting(
             r = by[(j.name, start)]
             step = None if r["settling_step"] is None else int(r["settling_step"])
             entry[start] = {"settling_step": step, "settled": step is not None, "iae": float(r["iae"])}
-        entry["validation_settled_fraction"] = settled_fraction(validation_steps(val_cfg, predictor, policies[j.name]))
+        val_steps = {j.name: vset.settling_steps(policies[j.name])}
+        entry["validation_settled_fraction"] = vset.score(val_steps)["settled_fraction"]
         per_seed.append(entry)
     starts = {}
     horizon = setting.cfg.scenario.episode_steps
@@ -239,7 +244,8 @@ def evaluate_setting(
         "per_seed": per_seed,
         "starts": starts,
         "validation": {
-            "episodes": setting.cfg.stage1.selection_episodes,
+            "episodes": val_cfg.stage1.validation.scenarios,
+            "feasible": len(vset.feasible),
             "settled_fraction_mean": float(sum(fractions) / len(fractions)),
             "settled_fraction_ci95": bootstrap_ci(fractions, stat=np.mean),
         },
@@ -355,10 +361,9 @@ def summary_markdown(summary: dict) -> str:
     n = summary["settings"][0]["validation"]["episodes"]
     lines += [
         "",
-        f"On the {n} validation scenarios of stage 03's selection (the training distribution: random starts, "
-        "circles and lines, GP posterior functions, randomised wheel gains and delays; the profile's "
-        "randomisation for every setting): the settled fraction, its mean over seeds with a bootstrap 95 % "
-        "interval.",
+        f"On the {n} scenarios of stage 03's validation set (circles both ways, lines, sines, near and far starts, "
+        "GP posterior functions, randomised wheel gains and delays; the profile's set for every setting): the "
+        "settled fraction over the feasible scenarios, its mean over seeds with a bootstrap 95 % interval.",
         "",
         "| setting | validation: settled (mean over seeds) | 95 % CI | per seed |",
         "|---|---|---|---|",

@@ -49,7 +49,9 @@ def test_registry_builds_every_family_from_config(cfg, tmp_path):
     alone, learned families from their trained models (and say which command makes them)."""
     assert [f.name for f in families("baseline")] == ["pid", "kanayama", "mppi"]
     assert [f.name for f in families("learned")] == ["td3_1", "td3_residual"]
-    assert [f.name for f in families("variant")] == ["td3_1_mean", "td3_1_posterior", "td3_1_randomised"]
+    dynamics = ("mean", "posterior", "randomised")
+    variants = [f"{fam}_{v}" for fam in ("td3_1", "td3_residual") for v in dynamics]
+    assert [f.name for f in families("variant")] == variants
     assert {f.name for f in families("ablation")} == {"td3_1_nominal", "td3_1_literal"}
     assert all(f.jobs is not None for f in families("learned", "variant", "ablation"))
     ctrls = {f.name: f.build(cfg, Paths(tmp_path)) for f in families("baseline") if f.name != "mppi"}

@@ -242,7 +242,7 @@ def package_copy(tmp_path, monkeypatch):
     monkeypatch.setattr(codebase, "REPO", copy)
     monkeypatch.setattr(jobs, "content_digest", lambda path: "digest")
     paths = Paths(tmp_path / "run")
-    write_json(jobs.selection_path(paths), {"chosen": "mean"})
+    write_json(jobs.selection_path(paths), {"td3_1": {"chosen": "mean"}, "td3_residual": {"chosen": "mean"}})
     return copy / "gptd3", paths
 
 

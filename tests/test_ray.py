@@ -176,7 +176,7 @@ def test_sweep_cli(smoke_cfg, gp_root, capsys):
     # each seed on the validation scenarios of stage 03's selection, and the mean over seeds with its interval
     val = setting["validation"]
     fractions = [e["validation_settled_fraction"] for e in setting["per_seed"]]
-    assert val["episodes"] == smoke_cfg.stage1.selection_episodes and all(0 <= f <= 1 for f in fractions)
+    assert val["episodes"] == smoke_cfg.stage1.validation.scenarios and all(0 <= f <= 1 for f in fractions)
     assert val["settled_fraction_mean"] == pytest.approx(sum(fractions) / len(fractions))
     assert val["settled_fraction_ci95"][0] <= val["settled_fraction_mean"] <= val["settled_fraction_ci95"][1]
     models = sorted(p.name for p in (gp_root / "models" / "sweeps" / "t" / label).glob("*.zip"))

@@ -120,7 +120,7 @@ def test_stage1_fingerprints_cover_every_training_setting(cfg, all_gps, tmp_path
         ("scenario.settle_dwell_s", 4.0),
         ("evaluate.grid.n", 3),
         ("stage1.train_dynamics", "posterior"),  # which variant becomes the default, not what one produces
-        ("stage1.selection_episodes", 4),
+        ("stage1.validation.scenarios", 16),
     ]:
         assert fp(with_overrides(cfg, {key: value})) == base, key
     more = fp(with_overrides(cfg, {"stage1.variant_seeds": [*cfg.stage1.variant_seeds, 5]}))

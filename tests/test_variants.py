@@ -10,7 +10,7 @@ from gptd3 import gp
 from gptd3.config import ConfigError, load_config, parse_config, read_params
 from gptd3.envs.dynamics import TrainingGPDynamics, make_dynamics
 from gptd3.envs.tracking import ResidualTrackingEnv, TrackingEnv
-from gptd3.evaluation.selection import best_variant
+from gptd3.evaluation.selection import ranking
 from gptd3.evaluation.tracking import rollout
 from gptd3.kinematics import integrate_substeps
 from gptd3.laws import Kanayama, Residual
@@ -126,17 +126,16 @@ def test_residual_with_zero_correction_is_kanayama_and_stays_bounded(cfg, predic
     assert np.array_equal(a, b)
 
 
-def test_selection_prefers_settling_then_speed():
+def test_selection_prefers_settling_then_speed_then_the_simpler_variant():
     def row(frac, med):
         return {"settled_fraction": frac, "settling_step_median_unsettled_as_never": med}
 
-    assert best_variant({"mean": row(0.5, 900), "posterior": row(0.75, 1500), "randomised": row(0.6, 800)}) == (
-        "posterior"
-    )
-    assert best_variant({"mean": row(1.0, 900), "posterior": row(1.0, 700), "randomised": row(1.0, 800)}) == (
-        "posterior"
-    )
-    assert best_variant({"mean": row(1.0, 700), "posterior": row(1.0, 700), "randomised": row(0.9, 600)}) == "mean"
+    table = {"mean": row(0.5, 900), "posterior": row(0.75, 1500), "randomised": row(0.6, 800)}
+    assert ranking(table) == ["posterior", "randomised", "mean"]
+    table = {"mean": row(1.0, 900), "posterior": row(1.0, 700), "randomised": row(1.0, 800)}
+    assert ranking(table) == ["posterior", "randomised", "mean"]
+    table = {"mean": row(1.0, 700), "posterior": row(1.0, 700), "randomised": row(0.9, 600)}
+    assert ranking(table) == ["mean", "posterior", "randomised"]
 
 
 def test_variant_seeds_and_ranges_are_checked(repo):

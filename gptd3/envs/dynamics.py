@@ -141,6 +141,29 @@ class TrainingGPDynamics(GPDynamics):
         return integrate_substeps(pose, v, om, dt)
 
 
+class ScenarioGPDynamics(TrainingGPDynamics):
+    """One fixed draw of what :class:`TrainingGPDynamics` draws per episode: a GP posterior function and a
+    gain per wheel and a command delay, the same in every episode (a validation scenario,
+    :mod:`gptd3.evaluation.validation`).
+
+    Args:
+        predictor: The fitted GPs.
+        names: Robots.
+        sample: The posterior function.
+        gain: ``(len(names), 2)`` wheel gains.
+        delay: Command delay (physics steps).
+    """
+
+    def __init__(self, predictor: FastGPPredictor, names: Sequence[str], sample: PosteriorSample, gain, delay: int):
+        super().__init__(predictor, names)
+        self.sample = sample
+        self.gain = np.asarray(gain, dtype=float).reshape(len(self.names), 2)
+        self.delay = int(delay)
+
+    def resample(self, rng: np.random.Generator) -> None:
+        """Nothing to draw: the scenario fixes it."""
+
+
 class PlantDynamics(Stateless):
     """The kinematic true plant with its sensor noise (see :class:`~gptd3.plant.TruePlant`)."""
 

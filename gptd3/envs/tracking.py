@@ -22,7 +22,7 @@ import gymnasium as gym
 import numpy as np
 
 from gptd3 import gp as gp_mod
-from gptd3.config import Config, ObservationConfig, RandomisationConfig, RewardConfig, StartDistribution
+from gptd3.config import Config, ObservationConfig, PathConfig, RandomisationConfig, RewardConfig, StartDistribution
 from gptd3.envs.dynamics import Dynamics, make_dynamics
 from gptd3.kinematics import mix, to_robot_frame, wrap_angle
 from gptd3.laws import Residual
@@ -109,6 +109,8 @@ class TrackingEnv(gym.Env):
         slot: Target offset in the leader frame (zero for stage 1).
         reward: Reward settings (default ``stage1.reward``).
         record: Keep a :class:`Trace` of the episode in ``self.trace``.
+        path_family: Draw a new leader path per episode from these ranges (the ``randomised`` variant).
+        leader_path: An explicit leader path instead of ``path`` (a validation scenario's).
     """
 
     metadata = {"render_modes": []}
@@ -125,6 +127,7 @@ class TrackingEnv(gym.Env):
         reward: RewardConfig | None = None,
         record: bool = False,
         path_family: RandomisationConfig | None = None,
+        leader_path: PathConfig | None = None,
     ) -> None:
         super().__init__()
         self.path_family = path_family
@@ -139,7 +142,7 @@ class TrackingEnv(gym.Env):
         self.record = record
         sc = cfg.scenario
         self.slot = slot
-        self._set_target(stage1_target(cfg, path))
+        self._set_target(stage1_target(cfg, path) if leader_path is None else path_trajectory(sc, leader_path))
         self.n_sub = sc.control_every
         self.dt = sc.dt_s
         self.max_k = sc.episode_steps

@@ -79,3 +79,17 @@ def settling_ci(steps: Sequence[int | None], horizon: int) -> list[float | None]
     (an end of the interval past the horizon reads as None, i.e. "never")."""
     v = [horizon + 1 if x is None else x for x in steps]
     return [None if b > horizon else b for b in bootstrap_ci(v)]
+
+
+def settled_ci_two_way(settled: np.ndarray, n: int = 2000, seed: int = 0, level: float = 0.95) -> list[float]:
+    """Percentile bootstrap interval of the settled share of a ``(policies, scenarios)`` table of 0 / 1,
+    redrawing the policies (training seeds) and the scenarios, each with replacement (seeded)."""
+    x = np.asarray(settled, dtype=float)
+    if x.size == 0:
+        return [float("nan"), float("nan")]
+    rng = np.random.default_rng(seed)
+    rows = rng.integers(0, x.shape[0], (n, x.shape[0]))
+    cols = rng.integers(0, x.shape[1], (n, x.shape[1]))
+    boots = np.array([x[r][:, c].mean() for r, c in zip(rows, cols, strict=True)])
+    lo, hi = np.quantile(boots, [(1 - level) / 2, 1 - (1 - level) / 2])
+    return [float(lo), float(hi)]

@@ -33,12 +33,21 @@ TRACKING_VARIANTS = {
     "mean": ("mean", None, False, "td3_1_mean"),
     "posterior": ("posterior", None, False, "td3_1_posterior"),
     "randomised": ("randomised", None, False, "td3_1_randomised"),
+    "residual_mean": ("mean", None, True, "td3_residual_mean"),
+    "residual_posterior": ("posterior", None, True, "td3_residual_posterior"),
+    "residual_randomised": ("randomised", None, True, "td3_residual_randomised"),
     "nominal": ("nominal", None, False, "td3_1_nominal"),
     "literal": ("mean", "literal", False, "td3_1_literal"),
 }
-"""TD3_1 variants: the default and the residual TD3_1 (trained in the selected dynamics), the training-
-dynamics variants of the ablation table, and the ablations of the evaluate stage's ablation table (all
-trained by stage 03)."""
+"""TD3_1 variants: the default and the residual TD3_1 (each trained in the dynamics the validation set
+chose for its family), the training-dynamics variants of both (the ablation table, and the candidates of
+the choice), and the ablations of the evaluate stage's ablation table (all trained by stage 03)."""
+
+VARIANT_OF = {"default": "", "residual": "residual_"}
+"""The prefix of a selected family's training-dynamics variants in :data:`TRACKING_VARIANTS`."""
+
+SELECTED = {"default": "td3_1", "residual": "td3_residual"}
+"""The selection record (``selection.json``) of each selected family."""
 
 
 def td3_1_path(paths: Paths, seed: int) -> Path:
@@ -51,29 +60,31 @@ def selection_path(paths: Paths) -> Path:
     return paths.stage1_dir / "selection.json"
 
 
-def selected_dynamics(cfg: Config, paths: Paths) -> str:
-    """The training dynamics of the default TD3_1: ``stage1.train_dynamics`` or, for ``select``, what
-    stage 03 chose on validation (:func:`selection_path`)."""
+def selected_dynamics(cfg: Config, paths: Paths, variant: str = "default") -> str:
+    """The training dynamics of the default TD3_1 (``variant`` ``default``) or of the default residual
+    TD3_1 (``residual``): ``stage1.train_dynamics`` or, for ``select``, what stage 03 chose on the
+    validation set (:func:`selection_path`)."""
     if cfg.stage1.train_dynamics != "select":
         return cfg.stage1.train_dynamics
     f = selection_path(paths)
     if not f.is_file():
         raise FileNotFoundError(paths.missing(f, "train_stage1", "the selected training dynamics"))
-    return read_json(f)["chosen"]
+    return read_json(f)[SELECTED[variant]]["chosen"]
 
 
 def tracking_jobs(cfg: Config, paths: Paths, variant: str = "default") -> list[TrainJob]:
     """One TD3_1 training job per seed of ``variant`` (see :data:`TRACKING_VARIANTS`).
 
     The default trains in the selected dynamics (:func:`selected_dynamics`) with ``stage1.reward`` on
-    ``stage1.seeds`` into ``models/stage1``; the residual TD3_1 and the three dynamics variants train on
-    ``stage1.variant_seeds`` (the variants into ``models/stage1/variants``); ``nominal`` trains in the
+    ``stage1.seeds`` into ``models/stage1``; the residual TD3_1 (in its selected dynamics) and the
+    dynamics variants of both train on ``stage1.variant_seeds`` (the variants into
+    ``models/stage1/variants``); ``nominal`` trains in the
     nominal kinematic model and ``literal`` with the literal reward reading, on the ablation seeds, into
     ``models/stage1/ablations``.
     """
     s1 = cfg.stage1
     dynamics, reward_variant, residual, prefix = TRACKING_VARIANTS[variant]
-    dynamics = dynamics or selected_dynamics(cfg, paths)
+    dynamics = dynamics or selected_dynamics(cfg, paths, variant)
     backend = DYNAMICS_BACKENDS.get(dynamics, dynamics)
     reward = None if reward_variant is None else s1.reward.model_copy(update={"variant": reward_variant})
     if variant == "default":

@@ -3,11 +3,12 @@ every compared controller (baselines, learned and the training-dynamics variants
 on every backend: recordings, figures and ``stage1.json``.
 
 Training runs in two rounds. First the three training-dynamics variants (GP means, posterior function
-samples, randomised actuators and paths) on ``stage1.variant_seeds``, with the TD3_1 ablations of the
-evaluate stage's table (nominal-model and literal-reward TD3_1, into ``models/stage1/ablations``); the
-default TD3_1's dynamics is then chosen on validation scenarios (:mod:`gptd3.evaluation.selection`)
-unless ``stage1.train_dynamics`` names one. Second, the default TD3_1 on the remaining ``stage1.seeds``
-and the residual TD3_1 (Kanayama plus a bounded learned correction) in the chosen dynamics."""
+samples, randomised actuators and paths) of TD3_1 and of the residual TD3_1 (Kanayama plus a bounded
+learned correction) on ``stage1.variant_seeds``, with the TD3_1 ablations of the evaluate stage's table
+(nominal-model and literal-reward TD3_1, into ``models/stage1/ablations``); each family's dynamics is
+then chosen on the blind validation set (:mod:`gptd3.evaluation.selection`) unless
+``stage1.train_dynamics`` names one. Second, the default TD3_1 on the remaining ``stage1.seeds`` in the
+chosen dynamics."""
 
 from __future__ import annotations
 
@@ -18,17 +19,22 @@ import pandas as pd
 
 from gptd3 import gp as gp_mod
 from gptd3.config import TRAIN_DYNAMICS, Config, save_resolved
-from gptd3.control import build_controllers, families
+from gptd3.control import PolicyController, ResidualController, build_controllers, families
+from gptd3.envs.dynamics import evaluated_backends
 from gptd3.evaluation import tracking
+from gptd3.evaluation.reachability import feasibility, gp_top_speed, outrun, true_top_speed
 from gptd3.evaluation.selection import select_dynamics
+from gptd3.evaluation.validation import ValidationSet
 from gptd3.figures.common import plot_learning_curves
 from gptd3.figures.tracking import plot_fig7
 from gptd3.io import atomic_path, read_json, write_json
 from gptd3.palette import color_of
 from gptd3.paths import Paths
+from gptd3.progress import Progress
 from gptd3.recording import record_tracking
-from gptd3.rl.jobs import selection_path, tracking_jobs
+from gptd3.rl.jobs import SELECTED, VARIANT_OF, selection_path, tracking_jobs
 from gptd3.rl.runner import run_jobs
+from gptd3.rl.train import TrainJob, load_model
 from gptd3.scenario import settling_bound_steps, stage1_target
 from gptd3.stages.common import StageResult, save_figures, summary_table, write_curves_csv, write_metrics
 
@@ -46,37 +52,70 @@ def bounds(cfg: Config) -> dict[str, dict[str, int]]:
     }
 
 
-def train_all(cfg: Config, paths: Paths, predictor) -> tuple[dict, list[dict], list]:
-    """Train the training-dynamics variants and the ablations, choose the default TD3_1's dynamics on
-    validation, then train the default TD3_1 (its seeds that the chosen variant has not trained already)
-    and the residual TD3_1.
+def test_feasibility(cfg: Config, predictor) -> dict[str, dict[str, dict]]:
+    """``{start: {backend: feasibility}}`` of the test path from each test start, for the evaluated robot's
+    top speed on each backend (its GP model on ``gp``, the true robot's steady state on the plants): the
+    per-scenario bound the stage-1 tables divide the settling step by."""
+    robot = cfg.stage1.eval_robot
+    target = stage1_target(cfg)
+    speeds = {"gp": gp_top_speed(cfg, predictor, robot), "true": true_top_speed(cfg, robot)}
+    runs = {k: outrun(target, v)["lag_bound_m"] for k, v in speeds.items()}
+    out: dict = {}
+    for s in tracking.STARTS:
+        for b in evaluated_backends(cfg):
+            k = "gp" if b == "gp" else "true"
+            out.setdefault(s, {})[b] = feasibility(cfg.scenario, target, cfg.scenario.starts[s], speeds[k], runs[k])
+    return out
 
-    Returns the selection (as in ``stage1.json``), the training summaries and every job.
+
+def _copy_model(src: TrainJob, dst: TrainJob) -> dict:
+    """The chosen variant already trained this seed: the same training, so its model and curve are the
+    default family's."""
+    with atomic_path(dst.model_path) as tmp:
+        shutil.copyfile(src.model_path, tmp)
+    write_json(dst.curve_path, read_json(src.curve_path) | {"name": dst.name, "copied_from": src.name})
+    return {"name": dst.name, "seed": dst.seed, "copied_from": src.name}
+
+
+def _candidates(cfg: Config, jobs: list[TrainJob], residual: bool) -> dict:
+    if residual:
+        return {j.name: ResidualController(load_model(j.model_path), j.name, cfg) for j in jobs}
+    return {j.name: PolicyController(load_model(j.model_path), j.name) for j in jobs}
+
+
+def train_all(cfg: Config, paths: Paths, vset: ValidationSet) -> tuple[dict, list[dict], list]:
+    """Train the training-dynamics variants of TD3_1 and of the residual TD3_1 and the ablations, choose
+    each family's dynamics on the validation set, then train the default TD3_1 on its seeds that the
+    chosen variant has not trained already (the default residual TD3_1's seeds are all trained).
+
+    Returns the selection (``{family: selection}``, as in ``selection.json``), the training summaries and
+    every job.
     """
     s1 = cfg.stage1
-    variants = {v: tracking_jobs(cfg, paths, v) for v in TRAIN_DYNAMICS}
+    variants = {fam: {v: tracking_jobs(cfg, paths, VARIANT_OF[fam] + v) for v in TRAIN_DYNAMICS} for fam in SELECTED}
     ablations = [j for f in families("ablation") for j in f.jobs(cfg, paths)]  # their dynamics are fixed
+    trained_first = [j for by_v in variants.values() for js in by_v.values() for j in js]
     summary = run_jobs(
-        [j for js in variants.values() for j in js] + ablations,
-        s1.workers,
-        desc="TD3_1 dynamics variants and ablations",
-        configured=cfg.runner,
+        trained_first + ablations, s1.workers, desc="TD3_1 dynamics variants and ablations", configured=cfg.runner
     )
-    selection = select_dynamics(cfg, predictor, variants)
+    selection = {}
+    with Progress(len(variants), "validation set", unit="family") as bar:
+        for fam, by_v in variants.items():
+            candidates = {v: _candidates(cfg, js, fam == "residual") for v, js in by_v.items()}
+            selection[SELECTED[fam]] = select_dynamics(cfg, vset, candidates)
+            bar.update(1)
     write_json(selection_path(paths), selection)
-    trained = {j.seed: j for j in variants[selection["chosen"]]}
-    default = tracking_jobs(cfg, paths)
-    for j in default:  # the chosen variant already trained these seeds: the same training, so its models
-        if j.seed in trained:
-            src = trained[j.seed]
-            with atomic_path(j.model_path) as tmp:
-                shutil.copyfile(src.model_path, tmp)
-            write_json(j.curve_path, read_json(src.curve_path) | {"name": j.name, "copied_from": src.name})
-            summary.append({"name": j.name, "seed": j.seed, "copied_from": src.name})
-    residual = tracking_jobs(cfg, paths, "residual")
-    rest = [j for j in default if j.seed not in trained] + residual
-    summary += run_jobs(rest, s1.workers, desc="TD3_1 and residual TD3_1 seeds", configured=cfg.runner)
-    return selection, summary, [j for js in variants.values() for j in js] + ablations + default + residual
+    rest, final = [], []
+    for fam in SELECTED:
+        trained = {j.seed: j for j in variants[fam][selection[SELECTED[fam]]["chosen"]]}
+        for j in tracking_jobs(cfg, paths, fam):
+            final.append(j)
+            if j.seed in trained:
+                summary.append(_copy_model(trained[j.seed], j))
+            else:
+                rest.append(j)
+    summary += run_jobs(rest, s1.workers, desc="TD3_1 seeds", configured=cfg.runner)
+    return selection, summary, trained_first + ablations + final
 
 
 def run(cfg: Config, paths: Paths) -> StageResult:
@@ -85,7 +124,8 @@ def run(cfg: Config, paths: Paths) -> StageResult:
     s1 = cfg.stage1
     paths.require(paths.gp_models, "fit_gp", "GP models")
     predictor = gp_mod.FastGPPredictor(gp_mod.load_models(paths.gp_models, cfg.robot_names))
-    selection, train_summary, jobs = train_all(cfg, paths, predictor)
+    vset = ValidationSet(cfg, predictor)
+    selection, train_summary, jobs = train_all(cfg, paths, vset)
     t_train = time.perf_counter() - t0
     save_resolved(cfg, paths.stage1_dir / "config.json")
 
@@ -103,7 +143,10 @@ def run(cfg: Config, paths: Paths) -> StageResult:
         "reward_variant": s1.reward.variant,
         "settle_tol_m": cfg.scenario.settle_tol_m,
         "settle_dwell_s": cfg.scenario.settle_dwell_s,
-        "train_dynamics": selection,
+        "train_dynamics": selection["td3_1"],
+        "residual_dynamics": selection["td3_residual"],
+        "validation_set": vset.describe(),
+        "feasibility": test_feasibility(cfg, predictor),
         "randomisation": s1.randomisation.model_dump(mode="json"),
         "residual_bound": s1.residual_bound,
         "variant_seeds": list(s1.variant_seeds),
@@ -113,7 +156,7 @@ def run(cfg: Config, paths: Paths) -> StageResult:
     curves = {j.name: read_json(j.curve_path) for j in jobs}
     write_curves_csv(curves, paths.plots / "stage1_curves.csv")
     curves = {j.name: curves[j.name] for j in tracking_jobs(cfg, paths)}
-    label = f"TD3_1 ({selection['chosen']} GP dynamics, {len(curves)} seeds)"
+    label = f"TD3_1 ({selection['td3_1']['chosen']} GP dynamics, {len(curves)} seeds)"
     compared = {f.name for f in families("baseline", "learned")}  # figures and recording leave the variants out
     shown = [r for r in rows if r["family"] in compared]
     figures = {
@@ -133,8 +176,17 @@ def run(cfg: Config, paths: Paths) -> StageResult:
         "summary": summary_table(summary, metrics["families"]),
         "selection": pd.DataFrame(
             [
-                {"variant": v, **{k: d[k] for k in ("settled_fraction", "settling_step_median")}, **d["per_seed"]}
-                for v, d in selection["variants"].items()
+                {
+                    "family": fam,
+                    "variant": v,
+                    "rank": sel["ranking"].index(v) + 1,
+                    "settled_fraction": d["settled_fraction"],
+                    "ci95": "{:.2f}-{:.2f}".format(*d["ci95"]),
+                    "settling_step_median": d["settling_step_median"],
+                    **{run.rsplit("_", 1)[-1]: f for run, f in d["per_run"].items()},
+                }
+                for fam, sel in selection.items()
+                for v, d in sel["variants"].items()
             ]
         ),
     }

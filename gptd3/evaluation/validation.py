@@ -1,0 +1,202 @@
+"""The blind validation set: scenarios drawn once, before any result, that choose the default TD3_1 and
+the default residual TD3_1 among their training-dynamics variants, and never a test scenario.
+
+The distribution (``stage1.validation``, docs/method.md "Choosing the training dynamics") covers what
+the learned controllers may meet, in equal shares: circles turning left, circles turning right, straight
+lines and sines (a path kind that no test drives), each half from a start *near* the path's first point
+and half from one *far* from it. Circles and lines take the ranges of ``stage1.randomisation``; every
+scenario runs on a random training robot, in one function drawn from its GP posterior, with a random
+gain per wheel and a command delay from the same ranges. The draw reads nothing of the test scenarios
+(``scenario.starts``, ``scenario.paths``, the evaluate stage's grid), so no test number can enter the
+choice (tests/test_validation.py).
+
+Each scenario carries its feasibility (:func:`~gptd3.evaluation.reachability.feasibility`, for the
+robot's top speed in that scenario's GP function and wheel gains); a score is the settled share over the
+feasible scenarios, with a bootstrap 95 % interval that redraws both the trained seeds and the scenarios.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from gptd3 import gp as gp_mod
+from gptd3.config import Config, PathConfig
+from gptd3.envs.dynamics import ScenarioGPDynamics
+from gptd3.envs.tracking import TrackingEnv
+from gptd3.evaluation.metrics import median_or_none, settled_ci_two_way, settling_step
+from gptd3.evaluation.reachability import feasibility, top_speed
+from gptd3.evaluation.tracking import rollout_batch
+from gptd3.scenario import path_positions, path_trajectory
+
+KINDS = ("circle_left", "circle_right", "line", "sine")
+"""The path kinds of the set, in equal shares."""
+START_KINDS = ("near", "far")
+SPEED_GRID = 41
+"""Points per action channel of the grid that finds a scenario's top speed (2 rad/s apart at +-40; the
+straight-ahead command is on it)."""
+EPISODE_SEED = 20_000
+"""Scenario i runs its episode with seed ``EPISODE_SEED + i`` (the GP backend draws nothing from it)."""
+
+
+@dataclass(frozen=True)
+class ValidationScenario:
+    """One validation scenario: a leader path, a start, a robot and its actuators, a GP function."""
+
+    index: int
+    kind: str
+    start_kind: str
+    path: PathConfig
+    start: tuple[float, float, float]
+    robot: str
+    wheel_gain: tuple[float, float]
+    delay_steps: int
+    sample_seed: int
+
+    def describe(self) -> dict:
+        """The scenario as JSON (``stage1.json``'s ``validation_set``)."""
+        return asdict(self) | {"path": self.path.model_dump(mode="json")}
+
+
+def _path(kind: str, cfg: Config, rng: np.random.Generator) -> PathConfig:
+    rz, v = cfg.stage1.randomisation, cfg.stage1.validation
+    if kind.startswith("circle"):
+        radius = rng.uniform(*rz.circle_radius_m)
+        center = (rng.uniform(*rz.circle_center_m[0]), rng.uniform(*rz.circle_center_m[1]))
+        period = 2.0 * np.pi * radius / rng.uniform(*rz.circle_speed_m_s)
+        return PathConfig(
+            kind="circle",
+            center_m=center,
+            radius_m=radius,
+            period_s=period,
+            heading_rad=0.0,
+            speed_m_s=0.0,
+            clockwise=kind == "circle_right",
+        )
+    start = (rng.uniform(*rz.line_start_m[0]), rng.uniform(*rz.line_start_m[1]))
+    heading, speed = rng.uniform(-np.pi, np.pi), rng.uniform(*rz.line_speed_m_s)
+    if kind == "line":
+        return PathConfig(
+            kind="line", center_m=start, radius_m=0.0, period_s=30.0, heading_rad=heading, speed_m_s=speed
+        )
+    return PathConfig(
+        kind="sine",
+        center_m=start,
+        radius_m=rng.uniform(*v.sine_amplitude_m),
+        period_s=rng.uniform(*v.sine_period_s),
+        heading_rad=heading,
+        speed_m_s=speed,
+    )
+
+
+def draw_scenarios(cfg: Config) -> list[ValidationScenario]:
+    """The validation set of ``stage1.validation`` (module docstring): the same for a given seed and
+    distribution, whatever the test scenarios are."""
+    v, rz = cfg.stage1.validation, cfg.stage1.randomisation
+    robots = tuple(cfg.stage1.train_robots)
+    rng = np.random.default_rng(v.seed)
+    cells = [(k, s) for k in KINDS for s in START_KINDS]
+    out = []
+    for i in range(v.scenarios):
+        kind, start_kind = cells[i % len(cells)]
+        path = _path(kind, cfg, rng)
+        p0 = path_positions(path, np.zeros(1))[0]
+        dist = rng.uniform(*(v.near_m if start_kind == "near" else v.far_m))
+        bearing = rng.uniform(-np.pi, np.pi)
+        start = (
+            float(p0[0] + dist * np.cos(bearing)),
+            float(p0[1] + dist * np.sin(bearing)),
+            float(rng.uniform(-np.pi, np.pi)),
+        )
+        out.append(
+            ValidationScenario(
+                index=i,
+                kind=kind,
+                start_kind=start_kind,
+                path=path,
+                start=start,
+                robot=robots[int(rng.integers(len(robots)))],
+                wheel_gain=tuple(float(g) for g in rng.uniform(*rz.wheel_gain, size=2)),
+                delay_steps=int(rng.integers(rz.delay_steps[0], rz.delay_steps[1] + 1)),
+                sample_seed=int(rng.integers(2**31)),
+            )
+        )
+    return out
+
+
+class ValidationSet:
+    """The scenarios of :func:`draw_scenarios` with their GP functions, feasibility and environments.
+
+    Args:
+        cfg: Configuration.
+        predictor: The fitted GPs (every training robot).
+    """
+
+    def __init__(self, cfg: Config, predictor: gp_mod.FastGPPredictor) -> None:
+        self.cfg = cfg
+        self.scenarios = draw_scenarios(cfg)
+        self.dynamics, self.feasibility = [], []
+        for s in self.scenarios:
+            sample = gp_mod.PosteriorSample(predictor, np.random.default_rng(s.sample_seed))
+            dyn = ScenarioGPDynamics(predictor, [s.robot], sample, [s.wheel_gain], s.delay_steps)
+            idx = predictor.index([s.robot])
+            gain = np.asarray(s.wheel_gain)
+            v_max = top_speed(
+                cfg, lambda u, smp=sample, g=gain, i=idx: smp.mean(u * g, np.repeat(i, len(u))), n=SPEED_GRID
+            )
+            target = path_trajectory(cfg.scenario, s.path)
+            self.dynamics.append(dyn)
+            self.feasibility.append(feasibility(cfg.scenario, target, s.start, v_max))
+        self.feasible = [i for i, f in enumerate(self.feasibility) if f["feasible"]]
+
+    def envs(self) -> list[TrackingEnv]:
+        """One recording environment per scenario (fresh, so a batch can run in lockstep)."""
+        return [
+            TrackingEnv(self.cfg, dyn, [s.robot], leader_path=s.path, start=s.start, record=True)
+            for s, dyn in zip(self.scenarios, self.dynamics, strict=True)
+        ]
+
+    def settling_steps(self, controller) -> list[int | None]:
+        """Settling steps (dwell definition; None = never) of ``controller`` on every scenario, one batch."""
+        sc = self.cfg.scenario
+        episodes = rollout_batch(self.envs(), controller, [EPISODE_SEED + s.index for s in self.scenarios])
+        return [settling_step(ep.arrays["e_d"], sc.settle_tol_m, sc.settle_dwell_steps) for ep in episodes]
+
+    def describe(self) -> dict:
+        """``stage1.json``'s ``validation_set``: every scenario with its feasibility, and the infeasible ones."""
+        return {
+            "seed": self.cfg.stage1.validation.seed,
+            "n_scenarios": len(self.scenarios),
+            "n_feasible": len(self.feasible),
+            "infeasible": [i for i in range(len(self.scenarios)) if i not in self.feasible],
+            "scenarios": [s.describe() | f for s, f in zip(self.scenarios, self.feasibility, strict=True)],
+        }
+
+    def score(self, per_run: dict[str, Sequence[int | None]]) -> dict:
+        """The score of a family or variant from its runs' settling steps on every scenario.
+
+        Returns:
+            ``{settled_fraction, ci95, settling_step_median, settling_step_median_unsettled_as_never,
+            n_runs, n_feasible, per_run: {run: settled share}, per_kind: {kind: settled share}}``, all over
+            the feasible scenarios; ``ci95`` redraws runs and scenarios (:func:`settled_ci_two_way`).
+        """
+        never = self.cfg.scenario.episode_steps + 1
+        feas = self.feasible
+        table = np.array([[steps[i] is not None for i in feas] for steps in per_run.values()], dtype=float)
+        steps = [run[i] for run in per_run.values() for i in feas]
+        kinds = {k: [j for j, i in enumerate(feas) if self.scenarios[i].kind == k] for k in KINDS}
+        v = self.cfg.stage1.validation
+        return {
+            "settled_fraction": float(table.mean()) if table.size else float("nan"),
+            "ci95": settled_ci_two_way(table, v.bootstrap, seed=v.seed),
+            "settling_step_median": median_or_none(steps),
+            "settling_step_median_unsettled_as_never": float(np.median([never if s is None else s for s in steps]))
+            if steps
+            else float("nan"),
+            "n_runs": len(per_run),
+            "n_feasible": len(feas),
+            "per_run": {n: float(np.mean([run[i] is not None for i in feas])) for n, run in per_run.items()},
+            "per_kind": {k: float(table[:, cols].mean()) for k, cols in kinds.items() if cols},
+        }
