@@ -103,8 +103,10 @@ stages:
       - gptd3/envs/tracking.py
       - gptd3/evaluation/__init__.py
       - gptd3/evaluation/metrics.py
+      - gptd3/evaluation/reachability.py
       - gptd3/evaluation/selection.py
       - gptd3/evaluation/tracking.py
+      - gptd3/evaluation/validation.py
       - gptd3/figures/__init__.py
       - gptd3/figures/common.py
       - gptd3/figures/tracking.py
@@ -266,8 +268,8 @@ stages:
       - gptd3/evaluation/parallel.py
       - gptd3/evaluation/reachability.py
       - gptd3/evaluation/robustness.py
-      - gptd3/evaluation/selection.py
       - gptd3/evaluation/tracking.py
+      - gptd3/evaluation/validation.py
       - gptd3/figures/__init__.py
       - gptd3/figures/common.py
       - gptd3/figures/evaluation.py

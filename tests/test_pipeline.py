@@ -71,10 +71,11 @@ def test_stage02_models_round_trip(smoke_run, smoke_cfg):
 
 def test_stage03_outputs(smoke_run, smoke_cfg):
     m = _metrics(smoke_run, "stage1")
-    learned = ["td3_1", "td3_residual", "td3_1_mean", "td3_1_posterior", "td3_1_randomised"]
+    variants = [f"{f}_{v}" for f in ("td3_1", "td3_residual") for v in ("mean", "posterior", "randomised")]
+    learned = ["td3_1", "td3_residual", *variants]
     assert m["families"] == ["pid", "kanayama", "mppi", *learned] and m["profile"] == "smoke"
     assert m["settle_dwell_s"] == smoke_cfg.scenario.settle_dwell_s
-    keys = {"settling_step_median", "settled_fraction", "settling_steps", "iae_median", "rmse_median", "no_dwell"}
+    keys = {"settling_step_median", "settled_fraction", "settling_steps", "iae_median", "rmse_median"}
     for ctrl in m["families"]:
         for start in ("origin", "untrained"):
             for backend in ("gp", "plant", "kinematic"):  # the physics plant and its kinematic counterpart
@@ -84,24 +85,25 @@ def test_stage03_outputs(smoke_run, smoke_cfg):
     assert len(m["td3_1"]["origin"]["plant"]["settling_steps"]) == n_seeds * smoke_cfg.stage1.eval_plant_episodes
     for fam in learned[1:]:  # the residual and the dynamics variants run on the variant seeds
         assert len(m[fam]["origin"]["gp"]["settling_steps"]) == len(smoke_cfg.stage1.variant_seeds), fam
-    # the training-dynamics choice, made on validation scenarios, with its numbers
-    sel = m["train_dynamics"]
-    assert sel["mode"] == "select" and sel["chosen"] == sel["best_on_validation"] in sel["variants"]
-    assert set(sel["variants"]) == {"mean", "posterior", "randomised"}
-    for v, d in sel["variants"].items():
-        assert list(d["per_seed"]) == [f"td3_1_{v}_s{s}" for s in smoke_cfg.stage1.variant_seeds]
-    chosen = (
-        smoke_run / "models" / "stage1" / "variants" / f"td3_1_{sel['chosen']}_s{smoke_cfg.stage1.variant_seeds[0]}.zip"
-    )
-    default = smoke_run / "models" / "stage1" / f"td3_1_s{smoke_cfg.stage1.variant_seeds[0]}.zip"
-    assert chosen.read_bytes() == default.read_bytes()  # the default TD3_1 of a variant seed is that variant's
+    # each selected family's training dynamics, chosen on the validation set, with its numbers
+    seed0 = smoke_cfg.stage1.variant_seeds[0]
+    for key, fam in (("train_dynamics", "td3_1"), ("residual_dynamics", "td3_residual")):
+        sel = m[key]
+        assert sel["mode"] == "select" and sel["chosen"] == sel["best_on_validation"] == sel["ranking"][0]
+        assert set(sel["variants"]) == set(sel["ranking"]) == {"mean", "posterior", "randomised"}
+        for v, d in sel["variants"].items():
+            assert list(d["per_run"]) == [f"{fam}_{v}_s{s}" for s in smoke_cfg.stage1.variant_seeds]
+            assert d["ci95"][0] <= d["settled_fraction"] <= d["ci95"][1]
+        chosen = smoke_run / "models" / "stage1" / "variants" / f"{fam}_{sel['chosen']}_s{seed0}.zip"
+        default = smoke_run / "models" / "stage1" / f"{fam}_s{seed0}.zip"
+        assert chosen.read_bytes() == default.read_bytes()  # the default of a variant seed is the chosen variant's
+    vs = m["validation_set"]
+    assert vs["n_scenarios"] == smoke_cfg.stage1.validation.scenarios == len(vs["scenarios"])
+    assert vs["n_feasible"] + len(vs["infeasible"]) == vs["n_scenarios"]
+    assert all(f["reach_bound_steps"] > 0 for per in m["feasibility"].values() for f in per.values())
     assert len(m["pid"]["origin"]["gp"]["settling_steps"]) == 1  # deterministic: one run
     assert len(m["mppi"]["origin"]["gp"]["settling_steps"]) == 1  # seeded per episode: one run
     assert len(m["mppi"]["origin"]["kinematic"]["settling_steps"]) == smoke_cfg.stage1.eval_plant_episodes
-    # the dwell can only remove settled runs, never add them
-    for per in (m[f] for f in m["families"]):
-        for d in (per[s][b] for s in per for b in per[s]):
-            assert d["settled_fraction"] <= d["no_dwell"]["settled_fraction"]
 
 
 def test_stage03_recording_reads_back(smoke_run, smoke_cfg):
@@ -241,10 +243,11 @@ def test_stage05_and_report_outputs(smoke_run, smoke_cfg):
     # variant trained score exactly what they scored when the selection chose it (the same scenarios)
     val = ev["validation"]["families"]
     assert list(val) == ["pid", "kanayama", "mppi", "td3_1", "td3_residual"]
-    assert all(d["n_runs"] == smoke_cfg.stage1.selection_episodes * len(d["per_run"]) for d in val.values())
-    sel = _metrics(smoke_run, "stage1")["train_dynamics"]
-    for run, score in sel["variants"][sel["chosen"]]["per_seed"].items():
-        assert val["td3_1"]["per_run"][run.replace(f"_{sel['chosen']}", "")] == score
+    assert all(d["n_runs"] == len(d["per_run"]) for d in val.values())
+    for key, fam in (("train_dynamics", "td3_1"), ("residual_dynamics", "td3_residual")):
+        sel = _metrics(smoke_run, "stage1")[key]
+        for run, score in sel["variants"][sel["chosen"]]["per_run"].items():
+            assert val[fam]["per_run"][run.replace(f"_{sel['chosen']}", "")] == score
     rob = ev["robustness"]["stage1"]
     assert set(rob) == {"noise", "change", "hardest"}
     assert set(rob["change"]) == set(smoke_cfg.evaluate.robustness.changes)

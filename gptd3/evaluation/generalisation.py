@@ -12,10 +12,12 @@ from gptd3 import gp as gp_mod
 from gptd3.config import Config
 from gptd3.control import build_controllers
 from gptd3.evaluation import tracking
-from gptd3.evaluation.metrics import median_or_none, settled_fraction, settling_step
+from gptd3.evaluation.metrics import median_or_none, settled_fraction
 from gptd3.evaluation.parallel import pmap, worker_cached
-from gptd3.evaluation.selection import SELECTION_SEED, validation_env
+from gptd3.evaluation.reachability import feasibility, gp_top_speed, outrun, true_top_speed
+from gptd3.evaluation.validation import ValidationSet
 from gptd3.paths import Paths
+from gptd3.scenario import stage1_target
 
 
 def grid_starts(cfg: Config) -> list[tuple[float, float, float]]:
@@ -63,16 +65,18 @@ def _grid_task(cfg: Config, root: str, path_name: str, backend: str, starts: lis
     return rows
 
 
-def grid_summary(cfg: Config, rows: list[dict]) -> dict:
-    """Per family: settled fraction and median settling over the grid, and the settled fraction of each
-    grid cell (over headings, seeds and noise realisations)."""
+def grid_summary(cfg: Config, rows: list[dict], feasible: dict[tuple, bool]) -> dict:
+    """Per family, over the feasible starts (``feasible``: start -> whether its scenario is feasible,
+    :func:`~gptd3.evaluation.reachability.feasibility`): settled fraction and median settling, and the
+    settled fraction of each grid cell (over headings, seeds and noise realisations; None where no start
+    of the cell is feasible). The infeasible starts are listed apart."""
     g = cfg.evaluate.grid
     xs, ys = np.linspace(*g.x_m, g.n), np.linspace(*g.y_m, g.n)
     out: dict = {}
     for fam in dict.fromkeys(r["family"] for r in rows):
-        sel = [r for r in rows if r["family"] == fam]
+        sel = [r for r in rows if r["family"] == fam and feasible[tuple(r["start"])]]
         steps = [r["settling_step"] for r in sel]
-        cells = np.zeros((g.n, g.n))
+        cells = [[None] * g.n for _ in range(g.n)]
         for iy, y in enumerate(ys):
             for ix, x in enumerate(xs):
                 here = [
@@ -80,19 +84,30 @@ def grid_summary(cfg: Config, rows: list[dict]) -> dict:
                     for r in sel
                     if np.isclose(r["start"][0], x) and np.isclose(r["start"][1], y)
                 ]
-                cells[iy, ix] = float(np.mean(here))
+                cells[iy][ix] = round(float(np.mean(here)), 4) if here else None
         out[fam] = {
             "settled_fraction": settled_fraction(steps),
             "settling_step_median": median_or_none(steps),
             "n_runs": len(steps),
-            "grid_settled_fraction": cells.round(4).tolist(),
+            "grid_settled_fraction": cells,
         }
     return out
 
 
+def grid_feasibility(cfg: Config, predictor: gp_mod.FastGPPredictor, path: str, backend: str) -> dict:
+    """Every grid start's feasibility on ``path`` for the evaluated robot's top speed on ``backend`` (its GP
+    model on ``gp``, the true robot's steady state on the plant): ``{start: feasibility}``."""
+    robot = cfg.stage1.eval_robot
+    v_max = gp_top_speed(cfg, predictor, robot) if backend == "gp" else true_top_speed(cfg, robot)
+    target = stage1_target(cfg, path)
+    b = outrun(target, v_max)["lag_bound_m"]
+    return {tuple(s): feasibility(cfg.scenario, target, s, v_max, b) for s in grid_starts(cfg)}
+
+
 def generalisation(cfg: Config, paths: Paths) -> dict:
     """``evaluate.json``'s ``generalisation`` section: the grid and, per path and family, its summary on the
-    GP backend (``paths``) and, for ``evaluate.grid.plant_paths``, on the true plant (``plant``)."""
+    GP backend (``paths``) and, for ``evaluate.grid.plant_paths``, on the true plant (``plant``), each over
+    the feasible starts; the infeasible starts of each, with why, under ``infeasible[backend][path]``."""
     starts = grid_starts(cfg)
     ev = cfg.evaluate
     root = str(paths.root)
@@ -114,9 +129,15 @@ def generalisation(cfg: Config, paths: Paths) -> dict:
         "headings_rad": list(g.headings_rad),
         "n_starts": len(starts),
     }
+    predictor = gp_mod.FastGPPredictor(gp_mod.load_models(paths.gp_models))
+
+    infeasible: dict = {"gp": {}, "plant": {}}
 
     def on(p: str, backend: str) -> dict:
-        return grid_summary(cfg, [r for r in rows if r["path"] == p and r["backend"] == backend])
+        feas = grid_feasibility(cfg, predictor, p, backend)
+        mine = [r for r in rows if r["path"] == p and r["backend"] == backend]
+        infeasible[backend][p] = [{"start": list(s), "why": f["why"]} for s, f in feas.items() if not f["feasible"]]
+        return grid_summary(cfg, mine, {s: f["feasible"] for s, f in feas.items()})
 
     gp_rows = {p: on(p, "gp") for p in ev.paths}
     plant = {p: on(p, "plant") for p in g.plant_paths}
@@ -124,49 +145,33 @@ def generalisation(cfg: Config, paths: Paths) -> dict:
         "grid": meta,
         "paths": gp_rows,
         "plant": {"backend": cfg.plant.backend, "noise_runs": g.plant_noise_runs, "paths": plant},
+        "infeasible": infeasible,
     }
 
 
-def validation_steps(cfg: Config, predictor: gp_mod.FastGPPredictor, controller) -> list[int | None]:
-    """Settling steps (dwell definition; None = never) of one controller on the ``stage1.selection_episodes``
-    validation scenarios of :mod:`gptd3.evaluation.selection`, all of them one batch: the same episodes as
-    the selection's one-at-a-time :func:`~gptd3.evaluation.selection.validate_policy`."""
-    n = cfg.stage1.selection_episodes
-    envs = [validation_env(cfg, predictor) for _ in range(n)]
-    episodes = tracking.rollout_batch(envs, controller, [SELECTION_SEED + i for i in range(n)])
-    sc = cfg.scenario
-    return [settling_step(ep.arrays["e_d"], sc.settle_tol_m, sc.settle_dwell_steps) for ep in episodes]
+def _validation_set(cfg: Config, root: str) -> ValidationSet:
+    predictor, _ = compared(cfg, root)
+    return worker_cached(("validation", root), lambda: ValidationSet(cfg, predictor))
 
 
 def _validation_task(cfg: Config, root: str, family: str, name: str) -> list[int | None]:
-    predictor, ctrls = compared(cfg, root)
-    return validation_steps(cfg, predictor, ctrls[family][name])
+    _, ctrls = compared(cfg, root)
+    return _validation_set(cfg, root).settling_steps(ctrls[family][name])
 
 
 def validation(cfg: Config, paths: Paths) -> dict:
     """``evaluate.json``'s ``validation`` section: every compared controller (baselines and learned
-    families) on the ``stage1.selection_episodes`` validation scenarios of :mod:`gptd3.evaluation.selection`:
-    random training starts, random circles and lines, one GP posterior function of a random training robot,
-    randomised wheel gains and command delay. The same scenarios scored the training-dynamics variants, so a
-    seed of the default TD3_1 scores here what it scored in the selection.
+    families, every seed) on the blind validation set that chose the learned families' training dynamics
+    (:mod:`gptd3.evaluation.validation`). The default TD3_1's score here counts all of its seeds, where
+    the choice counted the variants' seeds.
 
-    Returns ``{family: {settled_fraction, settling_step_median, settling_step_median_unsettled_as_never,
-    n_runs, per_run: {run: settled fraction}}}``.
+    Returns ``{family: ValidationSet.score}``.
     """
     root = str(paths.root)
     _, ctrls = compared(cfg, root)
     runs = [(f, n) for f, by_name in ctrls.items() for n in by_name]
     results = pmap(_validation_task, [(cfg, root, f, n) for f, n in runs], cfg.evaluate.workers, desc="validation")
-    never = cfg.scenario.episode_steps + 1
-    out: dict = {}
-    for fam in ctrls:
-        per_run = {n: steps for (f, n), steps in zip(runs, results, strict=True) if f == fam}
-        steps = [s for run_steps in per_run.values() for s in run_steps]
-        out[fam] = {
-            "settled_fraction": settled_fraction(steps),
-            "settling_step_median": median_or_none(steps),
-            "settling_step_median_unsettled_as_never": float(np.median([never if s is None else s for s in steps])),
-            "n_runs": len(steps),
-            "per_run": {n: settled_fraction(s) for n, s in per_run.items()},
-        }
-    return out
+    vset = _validation_set(cfg, root)
+    return {
+        fam: vset.score({n: steps for (f, n), steps in zip(runs, results, strict=True) if f == fam}) for fam in ctrls
+    }

@@ -11,6 +11,12 @@ B, is a property of the path and the robot alone: some error reaches at least B 
 controller does, and a controller that is on the target when that window opens ends it at least B behind.
 A controller that only reacts to its current error (no preview of the path) is on the target when it
 opens, so with B above the settling tolerance it cannot stay settled through the window.
+
+A scenario (a path and a start) is *infeasible* for such controllers when B exceeds the settling
+tolerance, or when the target is out of reach from the start at top speed until later than the last
+step from which a run can still dwell inside the tolerance for ``scenario.settle_dwell_s``
+(:func:`feasibility`). Settled fractions are judged on the feasible scenarios; the others are reported
+apart, as neither a failure nor a success.
 """
 
 from __future__ import annotations
@@ -20,20 +26,20 @@ from collections.abc import Callable
 import numpy as np
 
 from gptd3 import gp as gp_mod
-from gptd3.config import Config
+from gptd3.config import Config, ScenarioConfig
 from gptd3.kinematics import mix
-from gptd3.plant import TruePlant
-from gptd3.scenario import Trajectory, stage1_target
+from gptd3.plant import NO_CHANGE, TruePlant
+from gptd3.scenario import Trajectory, settling_bound_steps, stage1_target
 
 ACTION_GRID = 161
 """Points per action channel of the grid that finds the top speed (a 0.5 rad/s spacing at +-40)."""
 
 
-def top_speed(cfg: Config, twist: Callable[[np.ndarray], np.ndarray]) -> float:
+def top_speed(cfg: Config, twist: Callable[[np.ndarray], np.ndarray], n: int = ACTION_GRID) -> float:
     """The highest ``|v|`` (m/s) that ``twist`` (wheel commands ``(N, 2)`` -> ``(v, omega)`` ``(N, 2)``)
-    gives over a grid of the controllers' action square ``(u_x, u_y) in [-A, A]^2``, mixed and clipped to
-    the wheel limit as every controller's action is."""
-    a = np.linspace(-cfg.stage1.action_range, cfg.stage1.action_range, ACTION_GRID)
+    gives over an ``n x n`` grid of the controllers' action square ``(u_x, u_y) in [-A, A]^2``, mixed and
+    clipped to the wheel limit as every controller's action is."""
+    a = np.linspace(-cfg.stage1.action_range, cfg.stage1.action_range, n)
     ux, uy = np.meshgrid(a, a)
     u = mix(ux.ravel(), uy.ravel(), cfg.robot.wheel_limit_rad_s)
     return float(np.abs(twist(u)[:, 0]).max())
@@ -60,12 +66,7 @@ def reachability(cfg: Config, predictor: gp_mod.FastGPPredictor) -> dict:
     physics reaches when a command is held), and per evaluated path the peak target speed and, for each of
     the two top speeds, the outrun bound and the time the target outruns the robot."""
     robot = cfg.stage1.eval_robot
-    idx = predictor.index([robot])
-    true = TruePlant(cfg, [robot])
-    speeds = {
-        "gp": top_speed(cfg, lambda u: predictor.mean(u, np.repeat(idx, len(u)))),
-        "true_steady_state": top_speed(cfg, lambda u: np.stack(true.twist(u, np.zeros(len(u), dtype=int)), -1)),
-    }
+    speeds = {"gp": gp_top_speed(cfg, predictor, robot), "true_steady_state": true_top_speed(cfg, robot)}
     per_path = {}
     for p in dict.fromkeys((cfg.scenario.path, *cfg.evaluate.paths)):
         target = stage1_target(cfg, p)
@@ -77,3 +78,40 @@ def reachability(cfg: Config, predictor: gp_mod.FastGPPredictor) -> dict:
         "top_speed_m_s": speeds,
         "paths": per_path,
     }
+
+
+def feasibility(sc: ScenarioConfig, target: Trajectory, start, v_max: float, outrun_m: float | None = None) -> dict:
+    """Whether a run from ``start`` after ``target`` can settle, for a robot of top speed ``v_max``
+    (module docstring).
+
+    Args:
+        outrun_m: The target's outrun bound, when already computed (it depends on the path alone).
+
+    Returns:
+        ``{"top_speed_m_s", "outrun_m", "reach_bound_steps", "feasible", "why": []}``; ``reach_bound_steps``
+        is the earliest step the robot can be on the target (:func:`~gptd3.scenario.settling_bound_steps`),
+        and ``why`` names what makes it infeasible (``outrun``, ``out of reach``).
+    """
+    b = outrun(target, v_max)["lag_bound_m"] if outrun_m is None else outrun_m
+    reach = settling_bound_steps(target, start, v_max)
+    latest = sc.episode_steps - sc.settle_dwell_steps  # the last step a run can settle from
+    why = [w for w, bad in (("outrun", b > sc.settle_tol_m), ("out of reach", reach > latest)) if bad]
+    return {
+        "top_speed_m_s": float(v_max),
+        "outrun_m": float(b),
+        "reach_bound_steps": int(reach),
+        "feasible": not why,
+        "why": why,
+    }
+
+
+def gp_top_speed(cfg: Config, predictor: gp_mod.FastGPPredictor, robot: str) -> float:
+    """``robot``'s top speed on its GP model (posterior mean) within the action range."""
+    idx = predictor.index([robot])
+    return top_speed(cfg, lambda u: predictor.mean(u, np.repeat(idx, len(u))))
+
+
+def true_top_speed(cfg: Config, robot: str, change=None) -> float:
+    """``robot``'s top speed on the true plant (its steady state, optionally under a plant ``change``)."""
+    true = TruePlant(cfg, [robot], change or NO_CHANGE)
+    return top_speed(cfg, lambda u: np.stack(true.twist(u, np.zeros(len(u), dtype=int)), -1))

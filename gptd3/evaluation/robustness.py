@@ -8,8 +8,10 @@ from gptd3.config import Config, PlantChange
 from gptd3.evaluation import formation, tracking
 from gptd3.evaluation.generalisation import compared
 from gptd3.evaluation.parallel import one_thread, pmap
+from gptd3.evaluation.reachability import feasibility, outrun, true_top_speed
 from gptd3.formation import FormationRun
 from gptd3.paths import Paths
+from gptd3.scenario import stage1_target
 
 HARDEST = "hardest"
 TRACKING_KEYS = ("settled_fraction", "settling_step_median", "iae_median", "final_error_median")
@@ -67,6 +69,21 @@ def _sweep(fn, tasks: list[tuple], workers: int, desc: str) -> tuple[dict, list[
         out.setdefault(sweep, {})[label] = entry
         hardest_rows += rows
     return out, hardest_rows
+
+
+def feasibility_under_changes(cfg: Config) -> dict:
+    """``{sweep: {label: {start: feasibility}}}``: whether the test path can be settled on from each test
+    start by the true robot under each condition (its top speed in the changed steady state,
+    :func:`~gptd3.evaluation.reachability.feasibility`)."""
+    robot, target = cfg.stage1.eval_robot, stage1_target(cfg)
+    out: dict = {}
+    for sweep, label, change in conditions(cfg):
+        v_max = true_top_speed(cfg, robot, change)
+        b = outrun(target, v_max)["lag_bound_m"]
+        out.setdefault(sweep, {})[label] = {
+            s: feasibility(cfg.scenario, target, cfg.scenario.starts[s], v_max, b) for s in tracking.STARTS
+        }
+    return out
 
 
 def tracking_robustness(cfg: Config, paths: Paths) -> tuple[dict, list[dict]]:

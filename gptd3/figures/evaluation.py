@@ -37,7 +37,12 @@ def plot_generalisation(gen: dict, path_xy: dict[str, np.ndarray] | None = None)
         for j, fam in enumerate(fams):
             ax, d = axes[i, j], per[fam]
             im = ax.imshow(
-                np.asarray(d["grid_settled_fraction"]), origin="lower", vmin=0, vmax=1, cmap="viridis", extent=box
+                np.array(d["grid_settled_fraction"], dtype=float),
+                origin="lower",
+                vmin=0,
+                vmax=1,
+                cmap="viridis",
+                extent=box,
             )
             med = "never" if d["settling_step_median"] is None else int(d["settling_step_median"])
             ax.set_title(f"{label} · {fam}: {d['settled_fraction']:.0%} settled\nmedian step {med}", fontsize=9)

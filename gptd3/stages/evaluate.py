@@ -7,8 +7,8 @@ by stages 03 and 04):
 * generalisation: a grid of start poses around several leader paths (GP backend, and the true plant for
   the paths of ``evaluate.grid.plant_paths``), every compared stage-1 controller; whether the evaluated
   robot can keep up with each path at all (its top speed on the GP and on the true robot); and every
-  compared controller on the validation scenarios of TD3_1's selection (the training distribution,
-  randomised actuators included);
+  compared controller on the blind validation set that chose the learned families' training dynamics
+  (every seed); each grid and condition with its feasibility;
 * robustness on the true plant: a sensor-noise sweep and named physical changes (weaker motors, worn
   tyres, payload, a slippery floor, swapped builds) and their hardest combination, for the stage-1
   controllers and the formation methods marked for it;
@@ -29,7 +29,7 @@ from gptd3.evaluation import formation as feval
 from gptd3.evaluation import tracking
 from gptd3.evaluation.generalisation import generalisation, validation
 from gptd3.evaluation.reachability import reachability
-from gptd3.evaluation.robustness import formation_robustness, tracking_robustness
+from gptd3.evaluation.robustness import feasibility_under_changes, formation_robustness, tracking_robustness
 from gptd3.figures import evaluation as figs
 from gptd3.formation import METHODS, method_runs, methods
 from gptd3.paths import Paths
@@ -80,10 +80,11 @@ def run(cfg: Config, paths: Paths) -> StageResult:
         "residual": residual,
         "generalisation": gen,
         "reachability": reach,
-        "validation": {"episodes": cfg.stage1.selection_episodes, "families": val},
+        "validation": {"episodes": cfg.stage1.validation.scenarios, "families": val},
         "robustness": {
             "stage1": rob1,
             "stage2": rob2,
+            "feasibility": feasibility_under_changes(cfg),
             "conditions": {
                 "plant": cfg.plant.backend,
                 "noise_fracs": list(rb.noise_fracs),
