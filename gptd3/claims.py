@@ -307,12 +307,34 @@ def _settling(run: Run, fam: str, start: str, backend: str = "gp") -> dict:
     }
 
 
-def _td3_1_origin(run: Run) -> dict:
+PAPER_CONFIGURATION = "td3_1_mean"
+"""The paper's literal TD3_1 (trained in the GP posterior means): its numbers are shown beside every
+claim judged on the default TD3_1, which the validation set chose."""
+
+
+def _td3_1_at(run: Run, start: str) -> dict:
+    paper = PAPER_CONFIGURATION in run.stage1["families"]
     return {
-        **_settling(run, "td3_1", "origin"),
-        "bound": run.stage1["bound_steps"]["origin"],
-        "bound_action_range": run.stage1["bound_steps_action_range"]["origin"],
+        **_settling(run, "td3_1", start),
+        "bound": run.stage1["bound_steps"][start],
+        "bound_action_range": run.stage1["bound_steps_action_range"][start],
+        "paper_configuration": _settling(run, PAPER_CONFIGURATION, start) if paper else None,
     }
+
+
+def _td3_1_origin(run: Run) -> dict:
+    return _td3_1_at(run, "origin")
+
+
+def _paper_configuration(v: dict) -> str:
+    """The paper's literal configuration beside the default TD3_1's number ("" when it did not run)."""
+    p = v.get("paper_configuration")
+    if not p:
+        return ""
+    return (
+        f"; the paper's configuration ({PAPER_CONFIGURATION}, {p['n_runs']} seeds): {steps(p['median'])}, "
+        f"{pct(p['settled'])} settled"
+    )
 
 
 def _why_settle(paper_steps: int):
@@ -564,7 +586,7 @@ CLAIMS: list[Claim] = [
         ours=lambda v, r: (
             f"{steps(v['median'])} (95% CI {_ci(v['ci95'])}), {pct(v['settled'])} of seeds; physical "
             f"bound {v['bound_action_range']} at the ±{r.cfg.stage1.action_range:g} action range "
-            f"({v['bound']} at the wheel limit)"
+            f"({v['bound']} at the wheel limit)" + _paper_configuration(v)
         ),
         criterion="every seed settles, median ≤ {max_steps} (2 × the paper's 350)",
         thresholds={"max_steps": 700},
@@ -595,12 +617,10 @@ CLAIMS: list[Claim] = [
         claim="TD3_1 from the untrained start (2.2, 0.1)",
         paper="750 steps",
         metric="stage1.td3_1.untrained.gp.settling_step_median",
-        values=lambda r: {
-            **_settling(r, "td3_1", "untrained"),
-            "bound": r.stage1["bound_steps"]["untrained"],
-            "bound_action_range": r.stage1["bound_steps_action_range"]["untrained"],
-        },
-        ours=lambda v, r: f"{steps(v['median'])} (95% CI {_ci(v['ci95'])}), {pct(v['settled'])} of seeds",
+        values=lambda r: _td3_1_at(r, "untrained"),
+        ours=lambda v, r: (
+            f"{steps(v['median'])} (95% CI {_ci(v['ci95'])}), {pct(v['settled'])} of seeds" + _paper_configuration(v)
+        ),
         criterion="every seed settles, median ≤ {max_steps}",
         thresholds={"max_steps": 1000},
         held=lambda v, t: bool(v["settled"] == 1 and v["median"] is not None and v["median"] <= t["max_steps"]),

@@ -20,6 +20,9 @@ from gptd3.evaluation.resample import flip_probability
 
 STARTS = ("origin", "untrained")
 
+SLOWER_GP = 0.97
+"""The GP robot counts as slower than the true one below this share of the true top speed."""
+
 
 def _both(d: dict) -> str:
     return f"{pct(d['origin']['settled_fraction'])} / {pct(d['untrained']['settled_fraction'])}"
@@ -170,7 +173,7 @@ def reachability(run: Run) -> str:
     out += (
         " (the GP models one control period from wherever the previous command left the robot, so it "
         "underestimates speeds held for longer)."
-        if top["gp"] < top["true_steady_state"]
+        if top["gp"] < SLOWER_GP * top["true_steady_state"]
         else "."
     )
     gen = run.evaluate["generalisation"]
@@ -209,19 +212,19 @@ def reachability(run: Run) -> str:
 
 
 def validation(run: Run) -> str:
-    """How every compared controller settles on the validation scenarios (the training distribution, with
-    randomised actuators), and whether the residual TD3_1 settles more often than Kanayama, the law it
-    corrects."""
+    """How every compared controller settles on the blind validation set (every seed; feasible scenarios),
+    and whether the residual TD3_1 settles more often than Kanayama, the law it corrects."""
     val = run.evaluate.get("validation")
     if not val:
         return ""
     fams = val["families"]
     cells = ", ".join(f"{f} {pct(d['settled_fraction'])}" for f, d in fams.items())
     best = max(fams, key=lambda f: fams[f]["settled_fraction"])
+    n = next(iter(fams.values())).get("n_feasible", val["episodes"])
     out = (
-        f"* **The training distribution** ({val['episodes']} validation scenarios: random starts, circles and "
-        f"lines, GP posterior functions, randomised wheel gains and delays): settled {cells}. Most often "
-        f"settled: {best}."
+        f"* **The validation set** ({n} feasible of {val['episodes']} scenarios: circles both ways, lines, sines, "
+        f"near and far starts, GP posterior functions, randomised wheel gains and delays): settled {cells}. Most "
+        f"often settled: {best}."
     )
     if {"td3_residual", "kanayama"} <= set(fams):
         diff = 100 * (fams["td3_residual"]["settled_fraction"] - fams["kanayama"]["settled_fraction"])
@@ -282,31 +285,39 @@ def hardest_formation(run: Run) -> str:
     return f"* **TD3_2 under the hardest plant** changes e_c by {change:+.1f} % relative to TD3_1 alone."
 
 
+SELECTED = {"train_dynamics": "td3_1", "residual_dynamics": "td3_residual"}
+"""The selection records of ``stage1.json`` and the family each chose the training dynamics of."""
+
+
 def training_dynamics(run: Run) -> str:
-    """Which training dynamics pays on the true plant (both starts) and at the weaker-motors condition, and
-    whether the validation choice is the one the plant favours."""
+    """For TD3_1 and the residual TD3_1: which training dynamics settles most often on the true plant (both
+    starts), and whether that is the variant the validation set chose; then the weaker-motors condition."""
     s1 = run.stage1
-    sel = s1.get("train_dynamics")
-    fams = ("td3_1_mean", "td3_1_posterior", "td3_1_randomised", "td3_residual", "kanayama")
-    if not sel or not set(fams) <= set(s1["families"]):
-        return ""
 
     def plant_score(f: str) -> float:
         return float(np.mean([s1[f][s]["plant"]["settled_fraction"] for s in STARTS]))
 
-    cells = "; ".join(f"{f} {_both({s: s1[f][s]['plant'] for s in STARTS})}" for f in fams)
-    variants = [f"td3_1_{v}" for v in sel["variants"]]
-    top = max(plant_score(f) for f in variants)
-    best = [f for f in variants if plant_score(f) == top]
-    chosen = f"td3_1_{sel['chosen']}"
-    if len(best) > 1:
-        verdict = f"{', '.join(best[:-1])} and {best[-1]} settle equally often there (validation chose {chosen})"
-    else:
-        agree = "the variant validation chose" if best[0] == chosen else f"not the one validation chose ({chosen})"
-        verdict = f"{best[0]} settles most often there, {agree}"
+    parts = []
+    for key, fam in SELECTED.items():
+        sel = s1.get(key)
+        variants = [f"{fam}_{v}" for v in (sel or {}).get("variants", {})]
+        if not sel or not set(variants) <= set(s1["families"]):
+            continue
+        cells = "; ".join(f"{f} {_both({s: s1[f][s]['plant'] for s in STARTS})}" for f in variants)
+        top = max(plant_score(f) for f in variants)
+        best = [f for f in variants if plant_score(f) == top]
+        chosen = f"{fam}_{sel['chosen']}"
+        if len(best) > 1:
+            verdict = f"{', '.join(best[:-1])} and {best[-1]} settle equally often (validation chose {chosen})"
+        else:
+            agree = "the variant validation chose" if best[0] == chosen else f"not the one validation chose ({chosen})"
+            verdict = f"{best[0]} settles most often, {agree}"
+        parts.append(f"{cells}: {verdict}")
+    if not parts:
+        return ""
     out = (
-        f"* **What TD3_1 trains in.** On the {run.cfg.plant.backend} plant, settled from (0, 0) / (2.2, 0.1): "
-        f"{cells}. Of the three training dynamics, {verdict}."
+        f"* **What the learned controllers train in.** On the {run.cfg.plant.backend} plant, settled from "
+        f"(0, 0) / (2.2, 0.1): " + ". ".join(parts) + "."
     )
     change = run.evaluate.get("robustness", {}).get("stage1", {}).get("change", {})
     weak = change.get("motor_both_0.7")
@@ -317,6 +328,60 @@ def training_dynamics(run: Run) -> str:
             + "."
         )
     return out
+
+
+LEARNED = ("td3_1", "td3_residual", "td3_1_mean")
+"""The learned stage-1 controllers the "best where" finding compares: the default TD3_1, the residual
+TD3_1 and the paper's literal configuration (TD3_1 trained in the GP means)."""
+
+
+def learned_conditions(run: Run) -> dict[str, dict[str, dict]]:
+    """``{condition: {family: {settled_fraction, settling_step_median}}}`` for every condition where the
+    learned controllers of :data:`LEARNED` all ran: each test start on the GP models and on the true plant,
+    the figure-eight grid on both, the validation set."""
+    s1, ev = run.stage1, run.evaluate
+    fams = [f for f in LEARNED if f in s1["families"]]
+    out: dict = {}
+    for b, name in (("gp", "GP"), ("plant", "plant")):
+        for start, label in zip(STARTS, ("(0, 0)", "(2.2, 0.1)"), strict=True):
+            out[f"{name} {label}"] = {f: s1[f][start][b] for f in fams}
+    gen = ev.get("generalisation", {})
+    for where, per in (("GP", gen.get("paths", {})), ("plant", gen.get("plant", {}).get("paths", {}))):
+        if "figure_eight" in per:
+            grid = per["figure_eight"]
+            out[f"figure-eight grid on the {where}"] = {f: grid[f] for f in fams if f in grid}
+    val = ev.get("validation", {}).get("families", {})
+    if val:
+        out["validation set"] = {f: val[f] for f in fams if f in val}
+    return {c: d for c, d in out.items() if len(d) > 1}
+
+
+def best_learned(run: Run) -> str:
+    """Which learned controller is best where: per condition of :func:`learned_conditions`, the one that
+    settles most often (ties: the lower median settling step; a full tie names none)."""
+    conds = learned_conditions(run)
+    if not conds:
+        return ""
+    never = run.cfg.scenario.episode_steps + 1
+    wins: dict[str, list[str]] = {}
+    for cond, per in conds.items():
+
+        def key(f: str, per=per) -> tuple:
+            m = per[f]["settling_step_median"]
+            return (-per[f]["settled_fraction"], never if m is None else m)
+
+        ranked = sorted(per, key=key)
+        winner = ranked[0] if key(ranked[0]) != key(ranked[1]) else "tie"
+        wins.setdefault(winner, []).append(cond)
+    parts = [f"{f} in {len(cs)} ({', '.join(cs)})" for f, cs in wins.items() if f != "tie"]
+    if "tie" in wins:
+        parts.append(f"none in {len(wins['tie'])} ({', '.join(wins['tie'])})")
+    return (
+        f"* **Which learned controller is best where** (most often settled, then the earlier median, among "
+        f"{', '.join(f for f in LEARNED if f in run.stage1['families'])}; of {len(conds)} conditions): "
+        + "; ".join(parts)
+        + "."
+    )
 
 
 def learned_vs_kanayama(run: Run) -> str:
@@ -396,7 +461,7 @@ def adaptation(run: Run) -> str:
     if not parts:
         return ""
     out = (
-        "- **When a robot changes** (settled from (0, 0) / (2.2, 0.1) on the true plant; recovered = "
+        "* **When a robot changes** (settled from (0, 0) / (2.2, 0.1) on the true plant; recovered = "
         f"{SETTLED * 100:.0f} % from both starts, median within {RATIO}x of the unchanged robot's): "
         + "; ".join(parts)
         + "."
@@ -426,6 +491,7 @@ FINDINGS = (
     kanayama_vs_td3_1,
     model_based,
     training_dynamics,
+    best_learned,
     learned_vs_kanayama,
     value_of_gp,
     _residual,
@@ -475,6 +541,7 @@ def seeds_of(finding, run: Run) -> str:
     ab, n1 = run.cfg.evaluate.ablations, len(run.stage1["seeds"])
     special = {
         training_dynamics: lambda: f"{len(run.cfg.stage1.variant_seeds)} seeds per training dynamics",
+        best_learned: lambda: f"{n1} TD3_1 and {len(run.cfg.stage1.variant_seeds)} residual and GP-mean TD3_1 seeds",
         value_of_gp: lambda: f"{n1} GP-trained and {len(ab.nominal_seeds)} nominal-model TD3_1 seeds",
         _residual: lambda: f"{len(ab.no_action_seeds)} paired TD3_2 seeds",
         classical_formation: lambda: f"{len(run.stage2['seeds'])} TD3_2 seeds",

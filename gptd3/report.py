@@ -161,7 +161,6 @@ def report_context(
         "motors": motors_context(run) if run.data.get("motor_response") else None,
         "previous_claims": previous_claims_table(claims, previous, PREVIOUS) if previous else None,
         "gp_table": gp_table(run),
-        "settling": settling_context(run),
         "stage1": stage1_context(run),
         "dynamics": dynamics_context(run),
         "stage2": stage2_context(run),
@@ -204,58 +203,68 @@ def gp_table(run: Run) -> str:
     return _table(head, rows)
 
 
-def settling_context(run: Run) -> dict:
-    """What the dwell changed: each stage-1 reading with and without it, and how many readings differ."""
-    rows = []
-    for fam in run.stage1["families"]:
-        for start in STARTS:
-            for b in (b for b in BACKENDS if b in run.stage1[fam][start]):
-                d = run.stage1[fam][start][b]
-                old = d["no_dwell"]
-                rows.append(
-                    [
-                        fam,
-                        start,
-                        b,
-                        f"{pct(old['settled_fraction'])}, median {fmt(old['settling_step_median'])}",
-                        f"{pct(d['settled_fraction'])}, median {fmt(d['settling_step_median'])}",
-                    ]
-                )
-    dwell = f"with the {run.cfg.scenario.settle_dwell_s:g} s dwell"
-    return {
-        "table": _table(["controller", "start", "backend", "without the dwell (old)", dwell], rows),
-        "changed": sum(r[3] != r[4] for r in rows),
-        "readings": len(rows),
-    }
-
-
 def _settling_row(name: str, start: str, b: str, d: dict) -> list[str]:
     return [name, start, b, fmt(d["settling_step_median"]), pct(d["settled_fraction"]), f"{d['iae_median']:.3f}"]
 
 
+def _over_bound(run: Run, start: str, b: str, median: float | None) -> list[str]:
+    """The test scenario's bound (the earliest step the robot can be on the target at its top speed on
+    that backend, or "infeasible") and the median settling step over it."""
+    f = run.stage1.get("feasibility", {}).get(start, {}).get(b)
+    if f is None:
+        return ["n/a", "n/a"]
+    if not f["feasible"]:
+        return ["infeasible (" + ", ".join(f["why"]) + ")", "n/a"]
+    bound = f["reach_bound_steps"]
+    return [str(bound), "never" if median is None else f"{median / bound:.2f}"]
+
+
 def stage1_context(run: Run) -> dict:
-    """Every stage-1 controller's tracking, and the TD3_1 variants of the reward and GP-value ablations."""
+    """Every stage-1 controller's tracking, and the TD3_1 variants of the reward and GP-value ablations;
+    each row with its scenario's bound and the median settling step over it."""
+    variants = {f"{fam}_{v}" for key, fam in SELECTIONS.items() for v in run.stage1.get(key, {}).get("variants", {})}
     rows = []
-    for fam in run.stage1["families"]:
+    for fam in (f for f in run.stage1["families"] if f not in variants):  # the variants have a table of their own
         for start in STARTS:
             for b in (b for b in BACKENDS if b in run.stage1[fam][start]):
                 d = run.stage1[fam][start][b]
-                rows.append(_settling_row(fam, start, b, d) + [fmt(d["rmse_median"], 4), f"{d['reward_median']:.1f}"])
+                rows.append(
+                    _settling_row(fam, start, b, d)
+                    + _over_bound(run, start, b, d["settling_step_median"])
+                    + [fmt(d["rmse_median"], 4), f"{d['reward_median']:.1f}"]
+                )
     abl = []
     for fam, per in run.evaluate["stage1_ablations"].items():
         for start in STARTS:
             for b in (b for b in BACKENDS if b in per[start]):
                 d = per[start][b]
-                abl.append(_settling_row(fam, start, b, d) + [f"{d['final_error_median']:.3f}"])
-    head = ["start", "backend", "settling step (median)", "settled", "IAE (m·s)"]
+                abl.append(
+                    _settling_row(fam, start, b, d)
+                    + _over_bound(run, start, b, d["settling_step_median"])
+                    + [f"{d['final_error_median']:.3f}"]
+                )
+    head = ["start", "backend", "settling step (median)", "settled", "IAE (m·s)", "bound (step)", "median / bound"]
     return {
         "table": _table(["controller", *head, "RMSE after settling (m)", "reward"], rows),
         "ablations": _table(["TD3_1 variant", *head, "final error (m)"], abl),
     }
 
 
-DYNAMICS_FAMILIES = ("td3_1_mean", "td3_1_posterior", "td3_1_randomised", "td3_residual", "td3_1", "kanayama")
-"""Rows of the training-dynamics ablation table: the variants, the residual, the default and the law."""
+DYNAMICS_FAMILIES = (
+    "td3_1_mean",
+    "td3_1_posterior",
+    "td3_1_randomised",
+    "td3_1",
+    "td3_residual_mean",
+    "td3_residual_posterior",
+    "td3_residual_randomised",
+    "td3_residual",
+    "kanayama",
+)
+"""Rows of the training-dynamics ablation table: each selected family's variants and default, and the law."""
+
+SELECTIONS = {"train_dynamics": "td3_1", "residual_dynamics": "td3_residual"}
+"""``stage1.json``'s selection records and the family each one chose for."""
 
 
 def _turns(clockwise_fraction: float) -> str:
@@ -264,37 +273,82 @@ def _turns(clockwise_fraction: float) -> str:
         return "counter-clockwise"
     if clockwise_fraction >= 1:
         return "clockwise"
+    if clockwise_fraction == 0.5:
+        return "left or right with equal probability"
     return f"clockwise with probability {clockwise_fraction:g}, else counter-clockwise,"
 
 
+def _interval(ci: list[float]) -> str:
+    return f"{pct(ci[0])} … {pct(ci[1])}"
+
+
+def selection_rows(s1: dict) -> list[list[str]]:
+    """One row per (family, variant) of the choice: rank, score with its interval, median, per seed."""
+    rows = []
+    for key, fam in SELECTIONS.items():
+        sel = s1.get(key)
+        if not sel:
+            continue
+        for v in sel["ranking"]:
+            d = sel["variants"][v]
+            rows.append(
+                [
+                    fam,
+                    f"{v} (chosen)" if v == sel["chosen"] else v,
+                    str(sel["ranking"].index(v) + 1),
+                    pct(d["settled_fraction"]),
+                    _interval(d["ci95"]),
+                    fmt(d["settling_step_median"]),
+                    ", ".join(pct(x) for x in d["per_run"].values()),
+                ]
+            )
+    return rows
+
+
+def validation_set_context(s1: dict) -> dict:
+    """The validation set in numbers: how many scenarios of each kind, how many feasible, which not."""
+    vs = s1["validation_set"]
+    kinds: dict[str, int] = {}
+    for sc in vs["scenarios"]:
+        kinds[sc["kind"].replace("_", " ")] = kinds.get(sc["kind"].replace("_", " "), 0) + 1
+    bad = [
+        f"{sc['index']} ({sc['kind'].replace('_', ' ')}, {', '.join(sc['why'])})"
+        for sc in vs["scenarios"]
+        if not sc["feasible"]
+    ]
+    return {
+        "n": vs["n_scenarios"],
+        "n_feasible": vs["n_feasible"],
+        "kinds": ", ".join(f"{n} {k}" for k, n in kinds.items()),
+        "infeasible": "; ".join(bad) if bad else "none",
+    }
+
+
 def dynamics_context(run: Run) -> dict | None:
-    """The training-dynamics ablation: validation scores of the variants and every variant on every backend
-    (None where the run has no selection)."""
+    """The training-dynamics ablation: validation scores of every variant of both selected families and
+    every variant on every backend (None where the run has no selection)."""
     s1 = run.stage1
     sel = s1.get("train_dynamics")
     if not sel:
         return None
-    val = [
-        [
-            v,
-            pct(d["settled_fraction"]),
-            fmt(d["settling_step_median"]),
-            ", ".join(f"{pct(x)}" for x in d["per_seed"].values()),
-        ]
-        for v, d in sel["variants"].items()
-    ]
     rows = []
     for fam in (f for f in DYNAMICS_FAMILIES if f in s1["families"]):
         for b in (b for b in BACKENDS if b in s1[fam]["origin"]):
             cells = []
             for start in STARTS:
                 d = s1[fam][start][b]
-                cells += [pct(d["settled_fraction"]), fmt(d["settling_step_median"])]
+                ratio = _over_bound(run, start, b, d["settling_step_median"])[1]
+                cells += [pct(d["settled_fraction"]), fmt(d["settling_step_median"]), ratio]
             rows.append([fam, str(len(set(s1[fam]["origin"][b]["runs"]))), b, *cells])
     head = ["controller", "seeds", "backend"]
-    head += ["(0, 0): settled", "(0, 0): median", "(2.2, 0.1): settled", "(2.2, 0.1): median"]
+    head += [
+        f"{where}: {what}" for where in ("(0, 0)", "(2.2, 0.1)") for what in ("settled", "median", "median / bound")
+    ]
+    vhead = ["family", "variant", "rank", "validation: settled", "95% interval", "median settling step"]
     return {
-        "validation_table": _table(["variant", "validation: settled", "median settling step", "settled per seed"], val),
+        "validation_table": _table([*vhead, "settled per seed"], selection_rows(s1)),
+        "validation_set": validation_set_context(s1) if "validation_set" in s1 else None,
+        "residual": s1.get("residual_dynamics"),
         "table": _table(head, rows),
         "turns": _turns(s1["randomisation"]["clockwise_fraction"]),
     }
@@ -356,7 +410,7 @@ def stage2_context(run: Run) -> dict:
 
 
 def _grid_table(paths: dict) -> str:
-    """Settling per leader path and controller over a start grid."""
+    """Settling per leader path and controller over the feasible starts of a grid."""
     rows = [
         [p, fam, pct(d["settled_fraction"]), fmt(d["settling_step_median"]), str(d["n_runs"])]
         for p, per in paths.items()
@@ -365,14 +419,31 @@ def _grid_table(paths: dict) -> str:
     return _table(["path", "controller", "settled", "median settling step", "runs"], rows)
 
 
+def infeasible_text(per_path: dict[str, list[dict]], n_starts: int) -> str:
+    """The infeasible grid starts per path, in words (count and list)."""
+    parts = []
+    for p, bad in per_path.items():
+        if bad:
+            starts = ", ".join("({:g}, {:g}, {:.2f})".format(*b["start"]) + f" [{', '.join(b['why'])}]" for b in bad)
+            parts.append(f"{p}: {len(bad)} of {n_starts} ({starts})")
+        else:
+            parts.append(f"{p}: none of {n_starts}")
+    return "; ".join(parts)
+
+
 def generalisation_context(run: Run) -> dict:
     """The start grid on the GP models and, for ``evaluate.grid.plant_paths``, on the true plant (None
-    where there are none)."""
+    where there are none), each over its feasible starts, with the infeasible ones listed."""
     gen = run.evaluate["generalisation"]
     plant = gen.get("plant")
+    n = gen["grid"]["n_starts"]
+    infeasible = gen.get("infeasible", {"gp": {}, "plant": {}})
     return {
         "table": _grid_table(gen["paths"]),
-        "plant": {**plant, "table": _grid_table(plant["paths"])} if plant and plant["paths"] else None,
+        "infeasible": infeasible_text(infeasible["gp"], n),
+        "plant": {**plant, "table": _grid_table(plant["paths"]), "infeasible": infeasible_text(infeasible["plant"], n)}
+        if plant and plant["paths"]
+        else None,
     }
 
 
@@ -400,22 +471,29 @@ def validation_context(run: Run) -> dict | None:
     if not val:
         return None
     rows = [
-        [fam, pct(d["settled_fraction"]), fmt(d["settling_step_median"]), str(d["n_runs"])]
+        [fam, pct(d["settled_fraction"]), _interval(d["ci95"]), fmt(d["settling_step_median"]), str(d["n_runs"])]
         for fam, d in val["families"].items()
     ]
-    return {"table": _table(["controller", "settled", "median settling step", "runs"], rows)}
+    head = ["controller", "settled (feasible scenarios)", "95% interval", "median settling step", "policies"]
+    return {"table": _table(head, rows)}
 
 
 def robustness_context(run: Run) -> dict:
     """The robustness sweeps on the true plant: their changes in words and both stages' tables."""
     rob = run.evaluate["robustness"]
+    feas = rob.get("feasibility", {})
+
+    def settled(sweep: str, label: str, start: str, d: dict) -> str:
+        f = feas.get(sweep, {}).get(label, {}).get(start)
+        return pct(d["settled_fraction"]) if f is None or f["feasible"] else "infeasible"
+
     rows1 = [
         [
             sweep,
             label,
             fam,
-            pct(st["origin"]["settled_fraction"]),
-            pct(st["untrained"]["settled_fraction"]),
+            settled(sweep, label, "origin", st["origin"]),
+            settled(sweep, label, "untrained", st["untrained"]),
             f"{st['origin']['iae_median']:.3f}",
             f"{st['origin']['final_error_median']:.3f}",
         ]
@@ -436,7 +514,15 @@ def robustness_context(run: Run) -> dict:
                 + [f"{d[m]['mean_e_c']:.4f}" for m in meths]
                 + [f"{imp['e_c_reduction_pct_median']:+.2f} %" if imp else "n/a"]
             )
+    bad = [
+        f"{label} from {start} ({', '.join(f['why'])})"
+        for per in feas.values()
+        for label, starts in per.items()
+        for start, f in starts.items()
+        if not f["feasible"]
+    ]
     return {
+        "infeasible": "; ".join(bad) if bad else "none",
         "changes": changes_text(rob["conditions"]["changes"]),
         "hardest": change_text(rob["conditions"]["hardest"]),
         "stage1_table": _table(head1, rows1),
@@ -488,6 +574,8 @@ def change_text(change: dict) -> str:
         parts.append(f"speed noise {100 * change['speed_noise_frac']:g} %")
     if change["mismatch"]:
         parts.append("swapped builds")
+    if change.get("motors", "unchanged") != "unchanged":
+        parts.append(f"the {MOTOR_LABELS.get(change['motors'], change['motors'])}")
     return ", ".join(parts) or "unchanged"
 
 
