@@ -11,9 +11,17 @@ from __future__ import annotations
 import logging
 import os
 from pathlib import Path
+from typing import Any
+
+import pandas as pd
 
 from gptd3.config import Config, load_config
 from gptd3.paths import PIPELINE_ENV, Paths, find_repo, scratch_root
+
+NEVER = "never"
+"""How a table shows the settling step of a run that never settles (None in the metrics JSON)."""
+NOT_APPLICABLE = "—"
+"""How a table shows any other missing value (a statistic of no runs, a seed a variant did not train)."""
 
 
 class WorkspaceError(RuntimeError):
@@ -78,3 +86,27 @@ def setup(
             "results (the committed results are the default profile's, in reports/)"
         )
     return cfg, paths
+
+
+def step_text(step: Any) -> str:
+    """A settling step as a table shows it: ``never`` for None or NaN, else the number (``721``, ``953.5``)."""
+    return NEVER if step is None or pd.isna(step) else f"{float(step):g}"
+
+
+def settling_cell(stats: dict) -> str:
+    """A group of runs in one table cell: "settled fraction / median settling step" (``0% / never``)."""
+    return f"{stats['settled_fraction']:.0%} / {step_text(stats['settling_step_median'])}"
+
+
+def readable(table: pd.DataFrame) -> pd.DataFrame:
+    """``table`` as a notebook shows it, the same in every table: a missing value in a settling-step column
+    (its name contains ``settling_step``) reads ``never``, that column's steps as plain numbers, and any
+    other missing value reads an em dash. The metrics files keep their nulls; this changes only the display.
+    """
+    out = table.copy()
+    for col in out.columns:
+        if "settling_step" in str(col):
+            out[col] = [step_text(v) for v in out[col]]
+        elif out[col].isna().any():
+            out[col] = out[col].astype(object).where(out[col].notna(), NOT_APPLICABLE)
+    return out

@@ -23,6 +23,7 @@ from gptd3.config import Config
 from gptd3.figures.common import save_figure
 from gptd3.headline import headline
 from gptd3.io import atomic_path, write_json
+from gptd3.notebook import readable, settling_cell
 from gptd3.paths import Paths, cause
 
 SAMPLE_COLUMNS = {
@@ -47,7 +48,7 @@ class StageResult:
 
     Attributes:
         metrics: What the stage wrote to its metrics file.
-        tables: Tables to display.
+        tables: Tables to display, as shown (:func:`gptd3.notebook.readable`: ``never`` where a run never settles).
         figures: The figures it saved, by name.
         wall_seconds: The stage's own wall time.
         episodes: The evaluated episodes, one dict each with its metrics and, where kept, its ``trace``
@@ -61,6 +62,9 @@ class StageResult:
     wall_seconds: float = 0.0
     episodes: list[dict] = field(default_factory=list)
     policies: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        self.tables = {name: readable(table) for name, table in self.tables.items()}
 
 
 def write_metrics(cfg: Config, paths: Paths, name: str, metrics: dict) -> None:
@@ -181,17 +185,12 @@ def save_figures(figures: dict[str, Figure], paths: Paths) -> None:
 
 
 def summary_table(summary: dict, families: list[str]) -> pd.DataFrame:
-    """``{family: {start: {backend: stats}}}`` as one row per (family, start, backend)."""
-    return pd.DataFrame(
-        [
-            {
-                "controller": fam,
-                "start": st,
-                "backend": be,
-                **{k: v for k, v in d.items() if k not in ("runs", "settling_steps", "no_dwell")},
-            }
-            for fam in families
-            for st, per_b in summary[fam].items()
-            for be, d in per_b.items()
-        ]
-    )
+    """``{family: {start: {backend: stats}}}`` as one row per family and one column per (start, backend), each
+    cell "settled fraction / median settling step" (``100% / 721``, ``0% / never``); the rest is in the metrics."""
+    cells = {
+        fam: {(st, be): settling_cell(d) for st, per_b in summary[fam].items() for be, d in per_b.items()}
+        for fam in families
+    }
+    table = pd.DataFrame.from_dict(cells, orient="index")
+    table.columns = pd.MultiIndex.from_tuples(table.columns, names=["start", "backend"])
+    return table.rename_axis("family")
