@@ -7,16 +7,19 @@ Example (``notebooks/00_explore.ipynb`` does this)::
 
     lab = explore.Lab.load()                     # the pipeline's models, else scratch/'s
     eps = lab.rollout(["pid", "kanayama", "td3_1_s0"], start=(1.8, -0.3, 2.0))
+    explore.table(eps)                           # one row per episode ("never" where it never settles)
     explore.plot_episodes(eps, lab.cfg)          # paths and errors, inline
-    explore.show_rerun(eps, lab.cfg)             # the same episodes in an embedded Rerun viewer
+    explore.show_rerun(eps, lab.cfg)             # the same episodes in an embedded Rerun viewer (and a file)
     new = lab.retrain(seed=0, overrides={"stage1.reward.k_e": 4.0})
 
 Nothing here writes into the repository: models are read from where the pipeline (or ``make scratch``)
-put them, and retraining writes into the scratch workspace (or the folder given).
+put them, and retraining and the viewer's recording write into the scratch workspace (or the folder given).
 """
 
 from __future__ import annotations
 
+import contextlib
+import io
 import os
 import shutil
 from collections.abc import Sequence
@@ -24,6 +27,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 from matplotlib.figure import Figure
 
 from gptd3 import gp as gp_mod
@@ -34,9 +38,9 @@ from gptd3.evaluation import tracking
 from gptd3.figures.common import new_figure
 from gptd3.io import read_json
 from gptd3.laws import Controller
-from gptd3.notebook import inline_figures, resolve_params
+from gptd3.notebook import inline_figures, readable, resolve_params
 from gptd3.paths import Paths, find_repo, scratch_root
-from gptd3.recording import Recording, tracking_layout
+from gptd3.recording import Recording, record_tracking, tracking_layout
 from gptd3.rl.jobs import selection_path, tracking_jobs
 from gptd3.rl.runner import run_jobs
 from gptd3.rl.train import load_model
@@ -45,6 +49,14 @@ from gptd3.scenario import stage1_target
 # serve the viewer from the installed rerun-notebook (same pinned version, works offline) unless told otherwise
 os.environ.setdefault("RERUN_NOTEBOOK_ASSET", "serve-local")
 inline_figures()
+
+TABLE_COLUMNS = ("family", "controller", "backend", "settling_step", "settling_step_no_dwell", "iae", "final_error")
+"""The columns of :func:`table`."""
+
+
+def work_root(workdir: str | os.PathLike | None = None) -> Path:
+    """Where exploring writes (retrained models, the viewer's recording): ``workdir``, else ``scratch/explore``."""
+    return Path(workdir) if workdir is not None else scratch_root() / "explore"
 
 
 def models_root(root: str | os.PathLike | None = None) -> Path:
@@ -150,7 +162,7 @@ class Lab:
         chosen = selection_path(self.paths)
         dynamics = {"stage1.train_dynamics": read_json(chosen)["chosen"] if chosen.is_file() else "mean"}
         cfg = with_overrides(load_config(self.params_path, profile), {**one_seed, **dynamics, **(overrides or {})})
-        work = Paths(Path(workdir) if workdir is not None else scratch_root() / "explore")
+        work = Paths(work_root(workdir))
         work.gp_dir.mkdir(parents=True, exist_ok=True)
         shutil.copyfile(self.paths.gp_models, work.gp_models)
         jobs = tracking_jobs(cfg, work)
@@ -187,11 +199,36 @@ def plot_episodes(episodes: list[dict], cfg: Config, title: str = "") -> Figure:
     return fig
 
 
-def show_rerun(episodes: list[dict], cfg: Config, height: int = 560):
-    """The episodes in a Rerun viewer embedded in the notebook (the same layout as ``stage1.rrd``)."""
-    # lazy: rerun-notebook is optional and reads RERUN_NOTEBOOK_ASSET (set above) when first imported
-    from rerun.notebook import Viewer
+def table(episodes: list[dict]) -> pd.DataFrame:
+    """Episodes of :meth:`Lab.rollout` as one row each (:data:`TABLE_COLUMNS`), as the stages' tables show
+    them: ``never`` where a run never settles."""
+    return readable(pd.DataFrame(episodes)[list(TABLE_COLUMNS)])
 
+
+def show_rerun(episodes: list[dict], cfg: Config, height: int = 560, workdir: str | os.PathLike | None = None) -> None:
+    """Display the episodes in a Rerun viewer embedded in the notebook (the same layout as ``stage1.rrd``),
+    and under it how to see them again: the viewer is a live widget that a saved notebook does not keep, so
+    the episodes are also saved to ``<workdir>/explore.rrd`` (default ``scratch/explore/``)."""
+    from IPython.display import Markdown, display  # lazy: IPython exists only where Jupyter is installed
+
+    # rerun-notebook's asset server prints three start-up lines when first imported (it has no quiet option)
+    with contextlib.redirect_stdout(io.StringIO()):
+        # lazy: rerun-notebook is optional and reads RERUN_NOTEBOOK_ASSET (set above) when first imported
+        from rerun.notebook import Viewer
+
+    saved = work_root(workdir) / "explore.rrd"
+    saved.parent.mkdir(parents=True, exist_ok=True)
+    record_tracking(episodes, cfg, saved, name="explore")
     rec = Recording(None, "explore")
     tracking_layout(rec, episodes, cfg)
-    return Viewer(recording=rec.rec, width="auto", height=height)
+    display(Viewer(recording=rec.rec, width="auto", height=height))
+    shown = saved.resolve()
+    with contextlib.suppress(ValueError):
+        shown = shown.relative_to(Path.cwd().resolve())
+    display(
+        Markdown(
+            "The viewer above lives only while this kernel runs; a saved notebook does not keep it. If it is "
+            "empty after reopening the notebook, run this cell again, or open the same episodes, saved when "
+            f"this cell ran, with `rerun {shown}` (the repository's `.venv/bin/rerun`)."
+        )
+    )
