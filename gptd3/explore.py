@@ -50,7 +50,7 @@ from gptd3.scenario import stage1_target
 os.environ.setdefault("RERUN_NOTEBOOK_ASSET", "serve-local")
 inline_figures()
 
-TABLE_COLUMNS = ("family", "controller", "backend", "settling_step", "settling_step_no_dwell", "iae", "final_error")
+TABLE_COLUMNS = ("family", "controller", "backend", "settling_step", "iae", "final_error")
 """The columns of :func:`table`."""
 
 

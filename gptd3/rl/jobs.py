@@ -93,7 +93,7 @@ def tracking_jobs(cfg: Config, paths: Paths, variant: str = "default") -> list[T
         seeds, out_dir = getattr(cfg.evaluate.ablations, f"{variant}_seeds"), paths.stage1_dir / "ablations"
     else:
         seeds = s1.variant_seeds
-        out_dir = paths.stage1_dir if residual else paths.stage1_dir / "variants"
+        out_dir = paths.stage1_dir if variant == "residual" else paths.stage1_dir / "variants"
     gp_path = str(paths.gp_models) if backend.startswith("gp") else None
     robots = tuple(s1.train_robots)
     factory = functools.partial(make_tracking_env, cfg, gp_path, backend, robots, reward, residual)
