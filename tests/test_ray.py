@@ -125,24 +125,26 @@ def test_parse_set():
     assert parse_set("stage1.td3.actor_hidden=[8,8],[16,16]") == ("stage1.td3.actor_hidden", [[8, 8], [16, 16]])
 
 
-def test_every_setting_is_validated_on_the_profiles_scenarios(smoke_cfg, gp_root):
-    """A sweep over the training randomisation still validates every setting on the profile's validation
-    scenarios (those stage 03 selects on); every other key follows the setting."""
-    from gptd3.evaluation.selection import SELECTION_SEED, validation_env
+def test_every_setting_is_validated_on_the_profiles_scenarios(smoke_cfg):
+    """A sweep over the training randomisation (or the validation set itself) still validates every setting
+    on the profile's validation set (the one stage 03 chooses on); every other key follows the setting."""
+    from gptd3.evaluation.validation import draw_scenarios
     from gptd3.sweep import validation_config
 
-    axes = [("stage1.randomisation.clockwise_fraction", [0.0, 1.0]), ("stage1.residual_bound", [0.1])]
-    for setting in make_settings(smoke_cfg, axes):
+    axes = [
+        ("stage1.randomisation.clockwise_fraction", [0.0, 1.0]),
+        ("stage1.validation.seed", [1]),
+        ("stage1.residual_bound", [0.1]),
+    ]
+    settings = make_settings(smoke_cfg, axes)
+    for setting in settings:
         val = validation_config(setting, smoke_cfg)
         assert val.stage1.randomisation == smoke_cfg.stage1.randomisation
+        assert val.stage1.validation == smoke_cfg.stage1.validation
         assert val.stage1.residual_bound == 0.1 == setting.cfg.stage1.residual_bound
-    a, b = (validation_config(s, smoke_cfg) for s in make_settings(smoke_cfg, axes))
-    predictor = FastGPPredictor(load_models(Paths(gp_root).gp_models))
-    env_a, env_b = validation_env(a, predictor), validation_env(b, predictor)
-    for i in range(4):  # the same leader paths, whatever the setting trained on
-        env_a.reset(seed=SELECTION_SEED + i)
-        env_b.reset(seed=SELECTION_SEED + i)
-        assert (env_a.target.pos == env_b.target.pos).all()
+    a, b = (draw_scenarios(validation_config(s, smoke_cfg)) for s in settings)
+    assert a == b == draw_scenarios(smoke_cfg)  # the same scenarios, whatever the setting trained on
+    assert draw_scenarios(settings[0].cfg) != a  # the setting's own set would differ (it moved the seed)
 
 
 def test_sweep_seeds_are_the_stage_seeds(smoke_cfg, gp_root):

@@ -89,9 +89,9 @@ def test_a_missing_context_entry_fails_to_render(contexts):
             with pytest.raises(jinja2.UndefinedError):
                 report.render(template, {k: v for k, v in context.items() if k != key})
     context = contexts["report.md.j2"][0]
-    settling = {k: v for k, v in context["settling"].items() if k != "changed"}
-    with pytest.raises(jinja2.UndefinedError, match="changed"):
-        report.render("report.md.j2", {**context, "settling": settling})
+    dynamics = {k: v for k, v in context["dynamics"].items() if k != "turns"}
+    with pytest.raises(jinja2.UndefinedError, match="turns"):
+        report.render("report.md.j2", {**context, "dynamics": dynamics})
 
 
 def test_claims_are_recomputed_from_stage_metrics(committed):
