@@ -20,7 +20,7 @@ from pathlib import Path
 import jinja2
 
 from gptd3.claims import Run, fmt, pct
-from gptd3.findings import findings
+from gptd3.findings import SELECTED, findings
 
 TEMPLATES = Path(__file__).resolve().parents[1] / "reports" / "templates"
 """The documents' templates, beside what they render, in the checkout this module comes from (not the working
@@ -222,7 +222,7 @@ def _over_bound(run: Run, start: str, b: str, median: float | None) -> list[str]
 def stage1_context(run: Run) -> dict:
     """Every stage-1 controller's tracking, and the TD3_1 variants of the reward and GP-value ablations;
     each row with its scenario's bound and the median settling step over it."""
-    variants = {f"{fam}_{v}" for key, fam in SELECTIONS.items() for v in run.stage1.get(key, {}).get("variants", {})}
+    variants = {f"{fam}_{v}" for key, fam in SELECTED.items() for v in run.stage1.get(key, {}).get("variants", {})}
     rows = []
     for fam in (f for f in run.stage1["families"] if f not in variants):  # the variants have a table of their own
         for start in STARTS:
@@ -263,8 +263,6 @@ DYNAMICS_FAMILIES = (
 )
 """Rows of the training-dynamics ablation table: each selected family's variants and default, and the law."""
 
-SELECTIONS = {"train_dynamics": "td3_1", "residual_dynamics": "td3_residual"}
-"""``stage1.json``'s selection records and the family each one chose for."""
 
 
 def _turns(clockwise_fraction: float) -> str:
@@ -285,7 +283,7 @@ def _interval(ci: list[float]) -> str:
 def selection_rows(s1: dict) -> list[list[str]]:
     """One row per (family, variant) of the choice: rank, score with its interval, median, per seed."""
     rows = []
-    for key, fam in SELECTIONS.items():
+    for key, fam in SELECTED.items():
         sel = s1.get(key)
         if not sel:
             continue
