@@ -24,6 +24,17 @@ SLOWER_GP = 0.97
 """The GP robot counts as slower than the true one below this share of the true top speed."""
 
 
+def start_label(run: Run, start: str) -> str:
+    """A test start in words, from ``scenario.starts``: ``(0, 0)``, ``(2.2, 0.1)``."""
+    x, y = run.cfg.scenario.starts[start][:2]
+    return f"({x:g}, {y:g})"
+
+
+def starts_text(run: Run) -> str:
+    """Both test starts, as the ``a / b`` readings of the findings name them: ``(0, 0) / (2.2, 0.1)``."""
+    return " / ".join(start_label(run, s) for s in STARTS)
+
+
 def _both(d: dict) -> str:
     return f"{pct(d['origin']['settled_fraction'])} / {pct(d['untrained']['settled_fraction'])}"
 
@@ -38,12 +49,13 @@ def kanayama_vs_td3_1(run: Run) -> str:
     if not {"td3_1", "kanayama", "pid"} <= set(s1["families"]):
         return ""
     t, k, p = s1["td3_1"], s1["kanayama"], s1["pid"]
+    o, u = (start_label(run, s) for s in STARTS)
     out = (
-        "* **Kanayama vs TD3_1 (GP models).** From (0, 0) TD3_1 settles at "
+        f"* **Kanayama vs TD3_1 (GP models).** From {o} TD3_1 settles at "
         f"{steps(t['origin']['gp']['settling_step_median'])} (median), Kanayama at "
-        f"{steps(k['origin']['gp']['settling_step_median'])}; from (2.2, 0.1) TD3_1 at "
+        f"{steps(k['origin']['gp']['settling_step_median'])}; from {u} TD3_1 at "
         f"{steps(t['untrained']['gp']['settling_step_median'])}, Kanayama at "
-        f"{steps(k['untrained']['gp']['settling_step_median'])}. Integrated error from (0, 0): TD3_1 "
+        f"{steps(k['untrained']['gp']['settling_step_median'])}. Integrated error from {o}: TD3_1 "
         f"{t['origin']['gp']['iae_median']:.2f} m·s, Kanayama {k['origin']['gp']['iae_median']:.2f} m·s."
     )
     if all(k[s]["gp"]["settled_fraction"] == 1 and p[s]["gp"]["settled_fraction"] == 0 for s in STARTS):
@@ -70,7 +82,7 @@ def model_based(run: Run) -> str:
     best = max(fams, key=lambda f: sum(s1[f][s]["plant"]["settled_fraction"] for s in STARTS))
     return (
         f"* **Planning on the GP (GP-MPPI) vs learning on it (TD3_1) vs no model (Kanayama)**, on the "
-        f"{run.cfg.plant.backend} plant, settled fraction from (0, 0) / (2.2, 0.1) and median settling: "
+        f"{run.cfg.plant.backend} plant, settled fraction from {starts_text(run)} and median settling: "
         + "; ".join(cell(f) for f in fams)
         + f". Most often settled: {best}."
     )
@@ -104,7 +116,7 @@ def value_of_gp(run: Run) -> str:
         f"{pct(g['origin']['plant']['settled_fraction'])} / {pct(g['untrained']['plant']['settled_fraction'])} of runs "
         f"(median {med(g)}); trained in the nominal kinematic model it settles in "
         f"{pct(n['origin']['plant']['settled_fraction'])} / {pct(n['untrained']['plant']['settled_fraction'])} "
-        f"(median {med(n)}), from (0, 0) / (2.2, 0.1)." + _slower(g, n)
+        f"(median {med(n)}), from {starts_text(run)}." + _slower(g, n)
     )
 
 
@@ -317,7 +329,7 @@ def training_dynamics(run: Run) -> str:
         return ""
     out = (
         f"* **What the learned controllers train in.** On the {run.cfg.plant.backend} plant, settled from "
-        f"(0, 0) / (2.2, 0.1): " + ". ".join(parts) + "."
+        f"{starts_text(run)}: " + ". ".join(parts) + "."
     )
     change = run.evaluate.get("robustness", {}).get("stage1", {}).get("change", {})
     weak = change.get("motor_both_0.7")
@@ -343,8 +355,8 @@ def learned_conditions(run: Run) -> dict[str, dict[str, dict]]:
     fams = [f for f in LEARNED if f in s1["families"]]
     out: dict = {}
     for b, name in (("gp", "GP"), ("plant", "plant")):
-        for start, label in zip(STARTS, ("(0, 0)", "(2.2, 0.1)"), strict=True):
-            out[f"{name} {label}"] = {f: s1[f][start][b] for f in fams}
+        for start in STARTS:
+            out[f"{name} {start_label(run, start)}"] = {f: s1[f][start][b] for f in fams}
     gen = ev.get("generalisation", {})
     for where, per in (("GP", gen.get("paths", {})), ("plant", gen.get("plant", {}).get("paths", {}))):
         if "figure_eight" in per:
@@ -406,7 +418,8 @@ def learned_vs_kanayama(run: Run) -> str:
 
     def better(f: str) -> str:
         where = []
-        for start, name in zip(STARTS, ("(0, 0)", "(2.2, 0.1)"), strict=True):
+        for start in STARTS:
+            name = start_label(run, start)
             d, kd = s1[f][start]["plant"], k[start]["plant"]
             if d["iae_median"] < kd["iae_median"]:
                 where.append(f"lower IAE from {name} ({d['iae_median']:.2f} vs {kd['iae_median']:.2f} m·s)")
@@ -419,7 +432,8 @@ def learned_vs_kanayama(run: Run) -> str:
         return "; ".join(where) if where else "nowhere in these metrics"
 
     parts = [
-        f"{f}: median settling {ratio(f, 'origin')} from (0, 0) and {ratio(f, 'untrained')} from (2.2, 0.1) "
+        f"{f}: median settling {ratio(f, 'origin')} from {start_label(run, 'origin')} and {ratio(f, 'untrained')} "
+        f"from {start_label(run, 'untrained')} "
         f"against Kanayama, settled {_both({s: s1[f][s]['plant'] for s in STARTS})} against "
         f"{_both({s: k[s]['plant'] for s in STARTS})}; better than Kanayama: {better(f)}"
         for f in fams
@@ -461,7 +475,7 @@ def adaptation(run: Run) -> str:
     if not parts:
         return ""
     out = (
-        "* **When a robot changes** (settled from (0, 0) / (2.2, 0.1) on the true plant; recovered = "
+        f"* **When a robot changes** (settled from {starts_text(run)} on the true plant; recovered = "
         f"{SETTLED * 100:.0f} % from both starts, median within {RATIO}x of the unchanged robot's): "
         + "; ".join(parts)
         + "."

@@ -20,7 +20,7 @@ from pathlib import Path
 import jinja2
 
 from gptd3.claims import Run, fmt, pct
-from gptd3.findings import SELECTED, findings
+from gptd3.findings import SELECTED, findings, start_label
 
 TEMPLATES = Path(__file__).resolve().parents[1] / "reports" / "templates"
 """The documents' templates, beside what they render, in the checkout this module comes from (not the working
@@ -264,7 +264,6 @@ DYNAMICS_FAMILIES = (
 """Rows of the training-dynamics ablation table: each selected family's variants and default, and the law."""
 
 
-
 def _turns(clockwise_fraction: float) -> str:
     """How the randomised variant's circles turn, in words."""
     if clockwise_fraction <= 0:
@@ -339,9 +338,7 @@ def dynamics_context(run: Run) -> dict | None:
                 cells += [pct(d["settled_fraction"]), fmt(d["settling_step_median"]), ratio]
             rows.append([fam, str(len(set(s1[fam]["origin"][b]["runs"]))), b, *cells])
     head = ["controller", "seeds", "backend"]
-    head += [
-        f"{where}: {what}" for where in ("(0, 0)", "(2.2, 0.1)") for what in ("settled", "median", "median / bound")
-    ]
+    head += [f"{start_label(run, s)}: {what}" for s in STARTS for what in ("settled", "median", "median / bound")]
     vhead = ["family", "variant", "rank", "validation: settled", "95% interval", "median settling step"]
     return {
         "validation_table": _table([*vhead, "settled per seed"], selection_rows(s1)),
