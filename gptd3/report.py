@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import re
 import sys
+from collections import Counter
 from pathlib import Path
 
 import jinja2
@@ -305,9 +306,7 @@ def selection_rows(s1: dict) -> list[list[str]]:
 def validation_set_context(s1: dict) -> dict:
     """The validation set in numbers: how many scenarios of each kind, how many feasible, which not."""
     vs = s1["validation_set"]
-    kinds: dict[str, int] = {}
-    for sc in vs["scenarios"]:
-        kinds[sc["kind"].replace("_", " ")] = kinds.get(sc["kind"].replace("_", " "), 0) + 1
+    kinds = Counter(sc["kind"].replace("_", " ") for sc in vs["scenarios"])
     bad = [
         f"{sc['index']} ({sc['kind'].replace('_', ' ')}, {', '.join(sc['why'])})"
         for sc in vs["scenarios"]
