@@ -404,10 +404,90 @@ stages:
       - reports/metrics/headline/adapt.json:
           cache: false
 
+  state_gp:
+    cmd: python -m gptd3.run state_gp
+    deps:
+      - notebooks/07_state_gp.ipynb
+      - data/samples.csv
+      - data/test.csv
+      - gptd3/__init__.py
+      - gptd3/codebase.py
+      - gptd3/config.py
+      - gptd3/control.py
+      - gptd3/data.py
+      - gptd3/envs/__init__.py
+      - gptd3/envs/batch.py
+      - gptd3/envs/dynamics.py
+      - gptd3/envs/formation.py
+      - gptd3/envs/tracking.py
+      - gptd3/evaluation/__init__.py
+      - gptd3/evaluation/generalisation.py
+      - gptd3/evaluation/metrics.py
+      - gptd3/evaluation/parallel.py
+      - gptd3/evaluation/reachability.py
+      - gptd3/evaluation/state_gp.py
+      - gptd3/evaluation/tracking.py
+      - gptd3/evaluation/validation.py
+      - gptd3/figures/__init__.py
+      - gptd3/figures/common.py
+      - gptd3/figures/state_gp.py
+      - gptd3/gp.py
+      - gptd3/headline.py
+      - gptd3/io.py
+      - gptd3/kinematics.py
+      - gptd3/laws.py
+      - gptd3/mppi.py
+      - gptd3/notebook.py
+      - gptd3/numerics.py
+      - gptd3/palette.py
+      - gptd3/paths.py
+      - gptd3/physics.py
+      - gptd3/plant.py
+      - gptd3/progress.py
+      - gptd3/recording.py
+      - gptd3/registry.py
+      - gptd3/rewards.py
+      - gptd3/rl/__init__.py
+      - gptd3/rl/adapters.py
+      - gptd3/rl/fused.py
+      - gptd3/rl/jobs.py
+      - gptd3/rl/policies.py
+      - gptd3/rl/runner.py
+      - gptd3/rl/train.py
+      - gptd3/run.py
+      - gptd3/scenario.py
+      - gptd3/stages/__init__.py
+      - gptd3/stages/common.py
+      - gptd3/stages/state_gp.py
+    params:
+      - robot
+      - plant
+      - data
+      - gp
+      - scenario
+      - stage1
+      - baselines.mppi
+      - evaluate.grid
+      - state_gp
+      - rl
+      - runner
+    outs:
+      - models/state_gp
+      - reports/notebooks/07_state_gp.ipynb
+      - reports/figures/state_gp.png:
+          cache: false
+      - reports/recordings/state_gp.rrd:
+          cache: false
+      - reports/metrics/state_gp.json:
+          cache: false
+    metrics:
+      - reports/metrics/headline/state_gp.json:
+          cache: false
+
   report:
     cmd: python -m gptd3.run report
     deps:
-      - notebooks/07_report.ipynb
+      - notebooks/08_report.ipynb
       - reports/templates/report.md.j2
       - reports/templates/results.md.j2
       - reports/metrics/data.json
@@ -460,7 +540,7 @@ stages:
       - stage1
       - stage2
     outs:
-      - reports/notebooks/07_report.ipynb
+      - reports/notebooks/08_report.ipynb
       - reports/REPORT.md:
           cache: false
       - reports/results.md:

@@ -44,6 +44,7 @@ gp:                          # stage 02 fit_gp
   ard: true
   noise_floor: 1.0e-6
   figure_robot: follower_1   # whose GP surface the Fig. 6 analogue draws
+  inputs: command            # command: (u_l, u_r) -> (v, omega), the paper's | command_and_twist: also the twist of the hold before (stage 07 compares them)
 
 scenario:
   dt_s: 0.01                 # physics step (paper 5.3)
@@ -217,6 +218,14 @@ adapt:                       # stage 06: a changed robot, new data, refit, fine-
   seed: 606
   paths: [figure_eight]
 
+state_gp:                    # stage 07: a GP that sees the robot's state (gp.inputs command_and_twist) against the paper's
+  workers: auto
+  motors: [webots, torque_limited]   # each motor model's GPs fitted on its own stage-01 samples, scored on its own plant
+  td3_motors: [torque_limited]       # TD3_1 also trained in each GP of these motor models ...
+  td3_seeds: [0, 1, 2]               # ... on these seeds ...
+  td3_dynamics: posterior            # ... in these training dynamics (the report sets them beside stage 03's choice for TD3_1)
+  bootstrap: 2000            # resamples of the held-out points for the interval of a one-step error
+
 rl:
   backend: fused             # fused: SB3's TD3/DDPG with a fused update (gptd3/rl/fused.py) | sb3: SB3's own classes
 
@@ -257,3 +266,6 @@ profiles:
       finetune_at: {motor_one_0.7: [25]}
       refit_iterations: 20
       test_grid_n: 4
+    state_gp:
+      motors: [torque_limited]
+      td3_seeds: [0]

@@ -46,12 +46,16 @@ def collect(cfg: Config, label: str, change: PlantChange) -> pd.DataFrame:
 
 def heldout(cfg: Config, change: PlantChange) -> pd.DataFrame:
     """Noise-free truth of the changed robot on an ``adapt.test_grid_n`` command grid, driven one command
-    after the other in a fixed random order as stage 01's test set (columns u_l, u_r, v_true, omega_true)."""
+    after the other in a fixed random order as stage 01's test set (columns u_l, u_r, v_prev, omega_prev,
+    v_true, omega_true; ``*_prev``: the truth of the command driven before)."""
     u = data.command_grid(cfg, cfg.adapt.test_grid_n)
     order = np.random.default_rng([cfg.data.seed, 1]).permutation(len(u))
-    v, om = np.empty(len(u)), np.empty(len(u))
+    v, om, v_prev, om_prev = (np.empty(len(u)) for _ in range(4))
     v[order], om[order], _ = data.drive(cfg, cfg.stage1.eval_robot, u[order], change)
-    return pd.DataFrame({"u_l": u[:, 0], "u_r": u[:, 1], "v_true": v, "omega_true": om})
+    v_prev[order], om_prev[order] = data.previous(v[order]), data.previous(om[order])
+    return pd.DataFrame(
+        {"u_l": u[:, 0], "u_r": u[:, 1], "v_prev": v_prev, "omega_prev": om_prev, "v_true": v, "omega_true": om}
+    )
 
 
 def refit(old: gp_mod.FittedGP, u: np.ndarray, y: np.ndarray, cfg: Config) -> gp_mod.FittedGP:
@@ -69,26 +73,27 @@ def refit(old: gp_mod.FittedGP, u: np.ndarray, y: np.ndarray, cfg: Config) -> gp
     return gp_mod.FittedGP(model, lik, old.x_mean, old.x_std, old.y_mean, old.y_std, old.ard, old.noise_floor, loss)
 
 
-def _xy(df: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
-    return df[["u_l", "u_r"]].to_numpy(), df[["v_meas", "omega_meas"]].to_numpy()
+def _xy(df: pd.DataFrame, columns: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray]:
+    return df[list(columns)].to_numpy(), df[["v_meas", "omega_meas"]].to_numpy()
 
 
 def refit_candidates(
     cfg: Config, old: gp_mod.FittedGP, old_samples: pd.DataFrame, new: pd.DataFrame
 ) -> dict[str, gp_mod.FittedGP]:
     """:data:`REFITS` for the new samples ``new`` (one robot's rows); ``old_samples`` are its stage-01 rows
-    in the order they were driven."""
+    in the order they were driven. The refits have ``old``'s inputs (``gp.inputs`` of the run); every
+    sample keeps the previous twist of its own sequence (the new samples start at rest)."""
     window = old_samples.tail(cfg.adapt.keep_old) if cfg.adapt.keep_old else old_samples.iloc[:0]
     return {
-        "new_only": refit(old, *_xy(new), cfg),
-        "windowed": refit(old, *_xy(pd.concat([window, new], ignore_index=True)), cfg),
+        "new_only": refit(old, *_xy(new, old.columns), cfg),
+        "windowed": refit(old, *_xy(pd.concat([window, new], ignore_index=True), old.columns), cfg),
     }
 
 
 def heldout_error(fg: gp_mod.FittedGP, test: pd.DataFrame) -> dict[str, float]:
     """RMSE of the posterior mean on the held-out truth: v (m/s), omega (rad/s), and their sum in units of
     the robot's old output spread (the score :func:`choose` ranks by)."""
-    mean = fg.predict_mean(test[["u_l", "u_r"]].to_numpy())
+    mean = fg.predict_mean(test[list(fg.columns)].to_numpy())
     err = mean - test[["v_true", "omega_true"]].to_numpy()
     rmse = np.sqrt(np.mean(err**2, axis=0))
     return {"rmse_v": float(rmse[0]), "rmse_omega": float(rmse[1]), "score": float(np.sum(rmse / fg.y_std.numpy()))}

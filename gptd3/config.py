@@ -253,6 +253,10 @@ class GPConfig(Section):
     """Lower bound of the (standardised) likelihood noise variance, for numerical safety."""
     figure_robot: Name
     """The robot whose GP surface is drawn in the paper's Fig. 6 analogue."""
+    inputs: Literal["command", "command_and_twist"]
+    """What the GP maps to (v, omega): ``command``, the wheel command (u_l, u_r) alone (the paper's), or
+    ``command_and_twist``, the command and the twist measured on the hold before it (u_l, u_r, v_prev,
+    omega_prev), for robots whose motors do not reach a command within one control period."""
 
 
 class PathConfig(Section):
@@ -797,6 +801,33 @@ class AdaptConfig(Section):
         return self
 
 
+class StateGPConfig(Section):
+    """Stage 07 ``state_gp``: the GP of ``gp.inputs: command_and_twist`` against the paper's ``command`` GP,
+    on the run's motors and on the other motor model, each robot's GPs fitted on the stage-01 protocol's
+    samples of that motor model, and scored on its true plant."""
+
+    workers: Workers
+    """Parallel processes (TD3_1 training jobs, evaluations): ``auto`` or a number."""
+    motors: tuple[Literal["webots", "torque_limited"], ...] = Field(min_length=1)
+    """The motor models compared (plant.motors values)."""
+    td3_motors: tuple[Literal["webots", "torque_limited"], ...]
+    """The motor models (of ``motors``) on which TD3_1 is also trained in each GP; empty: MPPI only."""
+    td3_seeds: Seeds = Field(min_length=1)
+    """TD3_1 seeds trained in each GP of each of ``td3_motors``."""
+    td3_dynamics: Literal["mean", "posterior", "randomised"]
+    """The training dynamics of those TD3_1 (stage 03 chooses the default TD3_1's on the validation set; the
+    report says whether the two agree)."""
+    bootstrap: Int(gt=0)
+    """Bootstrap resamples of the held-out points for the interval of a GP's one-step error."""
+
+    @model_validator(mode="after")
+    def _td3_motors(self) -> StateGPConfig:
+        extra = [m for m in self.td3_motors if m not in self.motors]
+        if extra:
+            raise _cross("td3_motors", f"motor models of state_gp.motors ({', '.join(self.motors)})", extra[0])
+        return self
+
+
 class EvaluateConfig(Section):
     """Stage 05: generalisation, robustness and ablations."""
 
@@ -834,6 +865,7 @@ class Config(Section):
     stage2: Stage2Config
     evaluate: EvaluateConfig
     adapt: AdaptConfig
+    state_gp: StateGPConfig
     rl: RLConfig
     runner: Literal["local", "ray"]
     """Where training jobs run: ``local`` worker processes or ``ray`` tasks (docs/sweeps.md); ``$GPTD3_RUNNER``

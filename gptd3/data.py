@@ -25,11 +25,26 @@ from gptd3 import physics
 from gptd3.config import Config, PlantChange
 from gptd3.plant import NO_CHANGE, PhysicsPlant, TruePlant, builds, sim_settings
 
-SAMPLE_COLUMNS = ("robot", "sample", "t_s", "u_l", "u_r", "v_meas", "omega_meas", "x", "y", "theta")
+SAMPLE_COLUMNS = (
+    "robot",
+    "sample",
+    "t_s",
+    "u_l",
+    "u_r",
+    "v_prev",
+    "omega_prev",
+    "v_meas",
+    "omega_meas",
+    "x",
+    "y",
+    "theta",
+)
 TEST_COLUMNS = (
     "robot",
     "u_l",
     "u_r",
+    "v_prev",
+    "omega_prev",
     "v_true",
     "omega_true",
     "v_steady",
@@ -39,6 +54,14 @@ TEST_COLUMNS = (
 )
 STEADY_HOLDS = 2
 """The steady response of a command: measured on the last of this many holds of it, from rest."""
+
+
+def previous(x: np.ndarray) -> np.ndarray:
+    """The value of the sample before each one, in the order they were driven: 0 before the first (every
+    sequence starts at rest). A sample's ``v_prev``, ``omega_prev`` is the twist measured on the hold before
+    it, the state a GP of ``gp.inputs: command_and_twist`` conditions on."""
+    x = np.asarray(x, dtype=float)
+    return np.concatenate([[0.0], x[:-1]])
 
 
 def drive(
@@ -102,6 +125,8 @@ def robot_samples(
             "t_s": (np.arange(n) + 1) * hold,
             "u_l": u[:, 0],
             "u_r": u[:, 1],
+            "v_prev": previous(v_meas),
+            "omega_prev": previous(om_meas),
             "v_meas": v_meas,
             "omega_meas": om_meas,
             "x": poses[:, 0],
@@ -133,15 +158,18 @@ def synthesize_test_set(cfg: Config) -> pd.DataFrame:
     ``noise_var_*`` is the variance the sensor noise has at that input, (frac * value)^2, so that GP
     errors can be compared with the noise the GP had to filter. The rows are in grid order; on the physics
     plant the robot drives them in the order of a fixed permutation (seeded from ``data.seed``).
-    ``*_steady`` is the command's steady response (equal to the truth on the kinematic plant).
+    ``*_steady`` is the command's steady response (equal to the truth on the kinematic plant);
+    ``*_prev`` is the truth of the command driven before it (0 before the first), so that a GP of the command
+    and the previous twist is scored one step ahead on the same sequence.
     """
     u = command_grid(cfg)
     frac2 = cfg.plant.speed_noise_frac**2
     order = np.random.default_rng([cfg.data.seed, 1]).permutation(len(u))
     frames = []
     for name in cfg.robot_names:
-        v, om = np.empty(len(u)), np.empty(len(u))
+        v, om, v_prev, om_prev = (np.empty(len(u)) for _ in range(4))
         v[order], om[order], _ = drive(cfg, name, u[order])
+        v_prev[order], om_prev[order] = previous(v[order]), previous(om[order])
         v_st, om_st = _steady(cfg, name, u)
         frames.append(
             pd.DataFrame(
@@ -149,6 +177,8 @@ def synthesize_test_set(cfg: Config) -> pd.DataFrame:
                     "robot": name,
                     "u_l": u[:, 0],
                     "u_r": u[:, 1],
+                    "v_prev": v_prev,
+                    "omega_prev": om_prev,
                     "v_true": v,
                     "omega_true": om,
                     "v_steady": v_st,

@@ -1,6 +1,9 @@
 """Stage 02: one batch-independent two-output GP per robot (paper eqs. 8-13), and a fast predictor.
 
-Model: inputs ``u = (u_l, u_r)`` and outputs ``(v, omega)`` are standardised per robot; each output has
+Model: inputs and outputs ``(v, omega)`` are standardised per robot. The inputs (``gp.inputs``) are the
+paper's wheel command ``(u_l, u_r)`` (``command``), or the command and the twist measured on the hold
+before it, ``(u_l, u_r, v_prev, omega_prev)`` (``command_and_twist``): the state of a robot whose motors do
+not reach their set-points within one control period. Each output has
 its own constant mean, RBF kernel (one length scale per input when ``gp.ard``) with an output scale,
 and its own Gaussian noise. The outputs are independent (block-diagonal covariance, eq. 9), built as
 a GPyTorch batch of two GPs turned into a multitask distribution (GPyTorch's "batch independent
@@ -31,18 +34,30 @@ from gptd3.io import atomic_path
 from gptd3.paths import InputError, cause, rebuild_hint
 
 OUTPUTS = ("v", "omega")
+INPUTS = {"command": ("u_l", "u_r"), "command_and_twist": ("u_l", "u_r", "v_prev", "omega_prev")}
+"""``gp.inputs`` -> the sample columns the GP maps to (v, omega)."""
 DTYPE = torch.float64
 
 
+def inputs_named(n: int) -> str:
+    """The ``gp.inputs`` of a GP with ``n`` inputs (a saved model's ``train_x`` width)."""
+    for name, cols in INPUTS.items():
+        if len(cols) == n:
+            return name
+    raise ValueError(f"a GP of {n} inputs: expected {' or '.join(str(len(c)) for c in INPUTS.values())}")
+
+
 class BatchIndependentGP(gpytorch.models.ExactGP):
-    """Two independent GPs (v, omega) over the 2-D wheel-command input, as one batched ExactGP."""
+    """Two independent GPs (v, omega) over the inputs of ``train_x`` (see :data:`INPUTS`), as one batched
+    ExactGP."""
 
     def __init__(self, train_x: torch.Tensor, train_y: torch.Tensor, likelihood, ard: bool = True) -> None:
         super().__init__(train_x, train_y, likelihood)
         batch = torch.Size([len(OUTPUTS)])
         self.mean_module = gpytorch.means.ConstantMean(batch_shape=batch)
         self.covar_module = gpytorch.kernels.ScaleKernel(
-            gpytorch.kernels.RBFKernel(batch_shape=batch, ard_num_dims=2 if ard else None), batch_shape=batch
+            gpytorch.kernels.RBFKernel(batch_shape=batch, ard_num_dims=train_x.shape[-1] if ard else None),
+            batch_shape=batch,
         )
 
     def forward(self, x: torch.Tensor):
@@ -68,16 +83,26 @@ class FittedGP:
 
     model: BatchIndependentGP
     likelihood: gpytorch.likelihoods.MultitaskGaussianLikelihood
-    x_mean: torch.Tensor  # (2,)
-    x_std: torch.Tensor  # (2,)
+    x_mean: torch.Tensor  # (D,) one per input
+    x_std: torch.Tensor  # (D,)
     y_mean: torch.Tensor  # (2,)
     y_std: torch.Tensor  # (2,)
     ard: bool
     noise_floor: float
     final_mll: float = float("nan")
 
+    @property
+    def inputs(self) -> str:
+        """Its ``gp.inputs`` (from the width of its training inputs)."""
+        return inputs_named(self.model.train_inputs[0].shape[-1])
+
+    @property
+    def columns(self) -> tuple[str, ...]:
+        """The sample columns it maps (``INPUTS[self.inputs]``)."""
+        return INPUTS[self.inputs]
+
     def predict(self, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """GPyTorch's own posterior of the latent (v, omega) at commands ``u`` ``(Q, 2)``.
+        """GPyTorch's own posterior of the latent (v, omega) at inputs ``u`` ``(Q, D)`` (:attr:`columns`).
 
         Returns:
             ``(mean, var)``, each ``(Q, 2)`` in physical units (m/s, rad/s and their squares).
@@ -92,7 +117,8 @@ class FittedGP:
         return mean.numpy(), var.numpy()
 
     def predict_mean(self, u: np.ndarray) -> np.ndarray:
-        """GPyTorch's posterior mean only (variances skipped), ``(Q, 2)`` in m/s and rad/s."""
+        """GPyTorch's posterior mean only (variances skipped) at inputs ``(Q, D)``, ``(Q, 2)`` in m/s and
+        rad/s."""
         x = (torch.tensor(np.asarray(u), dtype=DTYPE) - self.x_mean) / self.x_std
         with torch.no_grad(), gpytorch.settings.skip_posterior_variances():
             return (self.model(x).mean * self.y_std + self.y_mean).numpy()
@@ -125,14 +151,17 @@ class FittedGP:
         lik.eval()
         return cls(model, lik, s["x_mean"], s["x_std"], s["y_mean"], s["y_std"], bool(s["ard"]), noise_floor)
 
-    def hyperparameters(self) -> dict[str, dict[str, float | list[float]]]:
-        """Hyperparameters per output in physical units (length scales in rad/s, variances in output^2)."""
+    def hyperparameters(self) -> dict[str, dict[str, float | dict[str, float]]]:
+        """Hyperparameters per output in physical units: a length scale per input column in that input's
+        units (rad/s for commands, m/s and rad/s for the previous twist; one shared, in standardised units,
+        without ARD), variances in output^2."""
         ls = self.model.covar_module.base_kernel.lengthscale.detach().reshape(len(OUTPUTS), -1)
         out = {}
         for j, name in enumerate(OUTPUTS):
             ys2 = float(self.y_std[j] ** 2)
+            scales = (ls[j] * self.x_std[: ls.shape[1]]).tolist() if ls.shape[1] > 1 else ls[j].tolist()
             out[name] = {
-                "lengthscale_rad_s": (ls[j] * self.x_std[: ls.shape[1]]).tolist(),
+                "lengthscale": dict(zip(self.columns if ls.shape[1] > 1 else ("shared",), scales, strict=True)),
                 "signal_var": float(self.model.covar_module.outputscale.detach()[j]) * ys2,
                 "noise_var": float(self.likelihood.task_noises.detach()[j]) * ys2,
             }
@@ -143,7 +172,7 @@ def fit_one(u: np.ndarray, y: np.ndarray, gcfg: GPConfig) -> FittedGP:
     """Fit one robot's GP by maximising the exact marginal log-likelihood with Adam.
 
     Args:
-        u: ``(N, 2)`` wheel commands (rad/s).
+        u: ``(N, D)`` inputs: wheel commands (rad/s), with ``command_and_twist`` then the previous twist.
         y: ``(N, 2)`` measured ``(v, omega)``.
         gcfg: Fitting settings.
     """
@@ -182,14 +211,15 @@ def optimise(model, lik, xs, ys, learning_rate: float, iterations: int, seed: in
 
 
 def fit_all(samples: pd.DataFrame, gcfg: GPConfig, robots: Sequence[str]) -> tuple[dict[str, FittedGP], float]:
-    """Fit every robot's GP from the stage-01 samples. Returns the models and the wall time (s)."""
+    """Fit every robot's GP from the stage-01 samples (inputs: ``gp.inputs``). Returns the models and the
+    wall time (s)."""
     t0 = time.perf_counter()
     models = {}
     for name in robots:
         df = samples[samples["robot"] == name]
         if df.empty:
             raise ValueError(f"samples: no rows for robot {name!r} (rerun the synthesize stage)")
-        models[name] = fit_one(df[["u_l", "u_r"]].to_numpy(), df[["v_meas", "omega_meas"]].to_numpy(), gcfg)
+        models[name] = fit_one(df[list(INPUTS[gcfg.inputs])].to_numpy(), df[["v_meas", "omega_meas"]].to_numpy(), gcfg)
     return models, time.perf_counter() - t0
 
 
@@ -234,12 +264,13 @@ def _bad(path: Path, fault: str) -> InputError:
 
 
 @functools.cache
-def _template_shapes(ard: bool) -> dict[str, tuple[int, ...]]:
+def _template_shapes(ard: bool, n_inputs: int) -> dict[str, tuple[int, ...]]:
     """Key -> shape of a :meth:`FittedGP.state` (those that do not depend on the number of samples)."""
-    x = torch.zeros(3, 2, dtype=DTYPE)
+    x = torch.zeros(3, n_inputs, dtype=DTYPE)
     lik = make_likelihood(1e-6).to(DTYPE)
     model = BatchIndependentGP(x, torch.zeros(3, len(OUTPUTS), dtype=DTYPE), lik, ard=ard).to(DTYPE)
-    fg = FittedGP(model, lik, x[0], x[0], x[0], x[0], ard, 1e-6)
+    y0 = torch.zeros(len(OUTPUTS), dtype=DTYPE)
+    fg = FittedGP(model, lik, x[0], x[0], y0, y0, ard, 1e-6)
     return {k: tuple(v.shape) for k, v in fg.state().items() if k not in ("train_x", "train_y")}
 
 
@@ -247,7 +278,13 @@ def _state_fault(s: dict) -> str:
     """What is wrong with one robot's saved GP state (a key, a shape, a non-finite value), or ``""``."""
     if not isinstance(s.get("ard"), torch.Tensor):
         return "missing tensor 'ard'"
-    expected = {**_template_shapes(bool(s["ard"])), "train_x": ("N", 2), "train_y": ("N", len(OUTPUTS))}
+    x = s.get("train_x")
+    widths = sorted({len(c) for c in INPUTS.values()})
+    if not isinstance(x, torch.Tensor) or x.ndim != 2 or x.shape[1] not in widths:
+        got = tuple(x.shape) if isinstance(x, torch.Tensor) else "missing"
+        return f"tensor 'train_x': expected shape (N, {' or '.join(map(str, widths))}), got {got}"
+    d = int(x.shape[1])
+    expected = {**_template_shapes(bool(s["ard"]), d), "train_x": ("N", d), "train_y": ("N", len(OUTPUTS))}
     for key, shape in expected.items():
         v = s.get(key)
         if not isinstance(v, torch.Tensor):
@@ -272,6 +309,10 @@ class FastGPPredictor:
         mean(u) = m + k(u, X) alpha,               alpha = (K + s_n^2 I)^-1 (y - m)
         var(u)  = s_f^2 - |L^-1 k(X, u)|^2,        L L^T = K + s_n^2 I
 
+    A query is a row of the GP's inputs (:data:`INPUTS`): the wheel command ``(u_l, u_r)``, with
+    ``command_and_twist`` followed by the previous twist ``(v_prev, omega_prev)``; :attr:`n_inputs` says
+    which, and every robot of one predictor has the same inputs.
+
     Args:
         models: Robot name -> fitted GP; the predictor's robot index follows ``names``.
         names: Robots in batch order (default: the dict's order).
@@ -279,13 +320,21 @@ class FastGPPredictor:
 
     def __init__(self, models: dict[str, FittedGP], names: Sequence[str] | None = None) -> None:
         self.names = tuple(names or models)
+        kinds = {models[n].inputs for n in self.names}
+        if len(kinds) != 1:
+            raise ValueError(f"FastGPPredictor: the robots' GPs have different inputs ({sorted(kinds)})")
+        self.inputs = kinds.pop()
+        """``gp.inputs`` of every robot's GP."""
+        self.n_inputs = len(INPUTS[self.inputs])
+        """Width of a query row."""
         xs, alphas, chols, ls, sf2, mean, xm, xsd, ym, ysd, noises = [], [], [], [], [], [], [], [], [], [], []
         for name in self.names:
             fg = models[name]
             x = fg.model.train_inputs[0].detach()  # (N, 2) standardised
             y = fg.model.train_targets.detach()  # (N, 2) standardised
             cov = fg.model.covar_module
-            lscale = cov.base_kernel.lengthscale.detach().reshape(len(OUTPUTS), -1).expand(len(OUTPUTS), 2)  # (2, D)
+            lscale = cov.base_kernel.lengthscale.detach().reshape(len(OUTPUTS), -1)
+            lscale = lscale.expand(len(OUTPUTS), self.n_inputs)  # (2, D)
             outscale = cov.outputscale.detach()  # (2,)
             m = fg.model.mean_module.constant.detach().reshape(len(OUTPUTS))  # (2,)
             noise = fg.likelihood.task_noises.detach().reshape(len(OUTPUTS))  # (2,)
@@ -338,8 +387,10 @@ class FastGPPredictor:
         d2 = np.sum(zl**2, -1)[..., None] + self._xl_sq[idx][:, :, None, :] - 2.0 * zl @ np.swapaxes(xl, -1, -2)
         return np.exp(-0.5 * np.maximum(d2, 0.0))
 
-    def _gathered(self, idx: np.ndarray) -> tuple[np.ndarray, ...]:
-        """Per-batch constants for one query per robot, cached by robot index tuple (the env hot path).
+    def _gathered(self, idx: np.ndarray) -> tuple:
+        """Per-batch constants for one query per robot, cached by robot index tuple (the env hot path):
+        ``(xd, a, b, w, const)`` with ``xd`` the scaled training inputs, one contiguous ``(B, O, N)`` array
+        per input dimension.
 
         Standardisation, length scales, the 1/2 of the exponent, the output scale and the output
         de-standardisation are folded in, so a call is a handful of small array operations.
@@ -353,7 +404,8 @@ class FastGPPredictor:
             b = -self._xm[idx][:, None, :] * a
             w = self._alpha_sf2[idx] * self._ys[idx][:, :, None]  # (B, O, N)
             const = self._m[idx] * self._ys[idx] + self._ym[idx]  # (B, O)
-            c = (np.ascontiguousarray(xl[..., 0]), np.ascontiguousarray(xl[..., 1]), a, b, w, const)
+            xd = tuple(np.ascontiguousarray(xl[..., d]) for d in range(self.n_inputs))
+            c = (xd, a, b, w, const)
             self._cache[key] = c
         return c
 
@@ -361,7 +413,8 @@ class FastGPPredictor:
         """Posterior mean of (v, omega).
 
         Args:
-            u: ``(B, 2)`` commands, one for each of B robots, or ``(B, Q, 2)``: Q query points each.
+            u: ``(B, D)`` queries (inputs of :attr:`n_inputs`), one for each of B robots, or ``(B, Q, D)``: Q
+                query points each.
             idx: ``(B,)`` robot indices (see :meth:`index`).
 
         Returns:
@@ -375,11 +428,13 @@ class FastGPPredictor:
             return mu * self._ys[idx][:, None, :] + self._ym[idx][:, None, :]
         if len(idx) > self.CHUNK and np.all(idx == idx[0]):
             return self._mean_one_robot(u, int(idx[0]))
-        x0, x1, a, b, w, const = self._gathered(idx)
+        xd, a, b, w, const = self._gathered(idx)
         z = u[:, None, :] * a + b  # (B, O, D) scaled query
-        d0 = x0 - z[:, :, 0:1]
-        d1 = x1 - z[:, :, 1:2]
-        k = np.exp(-(d0 * d0 + d1 * d1))  # (B, O, N)
+        d2 = None
+        for d, x in enumerate(xd):
+            diff = x - z[:, :, d : d + 1]
+            d2 = diff * diff if d2 is None else d2 + diff * diff
+        k = np.exp(-d2)  # (B, O, N)
         return np.einsum("bon,bon->bo", k, w) + const
 
     CHUNK = 128
@@ -390,22 +445,23 @@ class FastGPPredictor:
         robot's constants broadcast instead of gathered B times, in cache-sized blocks. Every row is
         computed with the same operations in the same order as by the general path, so the result is
         the same to the bit (tests/test_batch.py)."""
-        x0, x1, a, b, w, const = self._gathered(np.array([r]))  # (1, O, N) ...
+        xd, a, b, w, const = self._gathered(np.array([r]))  # (1, O, N) ...
         out = np.empty((len(u), len(OUTPUTS)))
         for s in range(0, len(u), self.CHUNK):
             z = u[s : s + self.CHUNK, None, :] * a + b
-            d0 = x0 - z[:, :, 0:1]
-            d1 = x1 - z[:, :, 1:2]
-            d0 *= d0
-            d1 *= d1
-            d0 += d1
-            np.negative(d0, out=d0)
-            np.exp(d0, out=d0)
-            out[s : s + self.CHUNK] = np.einsum("bon,on->bo", d0, w[0]) + const
+            acc = xd[0] - z[:, :, 0:1]
+            acc *= acc
+            for d in range(1, len(xd)):
+                diff = xd[d] - z[:, :, d : d + 1]
+                diff *= diff
+                acc += diff
+            np.negative(acc, out=acc)
+            np.exp(acc, out=acc)
+            out[s : s + self.CHUNK] = np.einsum("bon,on->bo", acc, w[0]) + const
         return out
 
     def planning_mean(self, u: np.ndarray, r: int) -> np.ndarray:
-        """Posterior mean of (v, omega) of robot ``r`` at ``(Q, 2)`` queries, for a planner's rollouts.
+        """Posterior mean of (v, omega) of robot ``r`` at ``(Q, D)`` queries, for a planner's rollouts.
 
         The squared distance is expanded, ``-|z - x|^2 = 2 z.x - |x|^2 - |z|^2``, so that its cross term is
         one matrix product per output: about twice as fast as :meth:`mean` at a few hundred queries and
@@ -413,10 +469,13 @@ class FastGPPredictor:
         episode's samples and a batch of episodes plans as each alone)."""
         c = self._planning.get(r)
         if c is None:
-            x0, x1, a, b, w, const = self._gathered(np.array([r]))
-            xt = [
-                np.vstack([2 * x0[0, o], 2 * x1[0, o], -(x0[0, o] ** 2 + x1[0, o] ** 2)]) for o in range(len(OUTPUTS))
-            ]
+            xd, a, b, w, const = self._gathered(np.array([r]))
+            xt = []
+            for o in range(len(OUTPUTS)):
+                sq = xd[0][0, o] ** 2
+                for x in xd[1:]:
+                    sq = sq + x[0, o] ** 2
+                xt.append(np.vstack([*(2 * x[0, o] for x in xd), -sq]))  # (D + 1, N)
             c = self._planning[r] = (a[0], b[0], xt, w[0], const[0])
         a, b, xt, w, const = c
         z = u[:, None, :] * a + b  # (Q, O, D) scaled queries
@@ -431,7 +490,8 @@ class FastGPPredictor:
         return out + const
 
     def mean_var(self, u: np.ndarray, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Posterior mean and latent variance, both ``(B, Q, 2)`` in physical units (see :meth:`mean`)."""
+        """Posterior mean and latent variance at ``(B, Q, D)`` queries, both ``(B, Q, 2)`` in physical units
+        (see :meth:`mean`)."""
         u3 = np.asarray(u, dtype=float)
         k = self._kernel(u3, idx)  # (B, O, Q, N)
         mu = np.einsum("boqn,bon->bqo", k, self._alpha_sf2[idx]) + self._m[idx][:, None, :]
@@ -491,7 +551,8 @@ class PosteriorSample:
         return np.einsum("boqf,bof->boq", np.cos(arg), self._w[idx])
 
     def mean(self, u: np.ndarray, idx: np.ndarray) -> np.ndarray:
-        """The sampled (v, omega) for commands ``u`` ``(B, 2)`` or ``(B, Q, 2)`` of robots ``idx``."""
+        """The sampled (v, omega) at queries ``u`` ``(B, D)`` or ``(B, Q, D)`` (see
+        :meth:`FastGPPredictor.mean`) of robots ``idx``."""
         p = self.predictor
         idx = np.asarray(idx, dtype=int)
         u = np.asarray(u, dtype=float)
@@ -516,7 +577,7 @@ def accuracy_metrics(models: dict[str, FittedGP], test: pd.DataFrame) -> dict:
     per = {}
     for name, fg in models.items():
         df = test[test["robot"] == name]
-        mean, var = fg.predict(df[["u_l", "u_r"]].to_numpy())
+        mean, var = fg.predict(df[list(fg.columns)].to_numpy())
         row = {}
         for j, o in enumerate(OUTPUTS):
             truth = df[f"{o}_true"].to_numpy()

@@ -56,6 +56,12 @@ def spec(stage: str, cfg: Config) -> dict[str, str | tuple[str, str]]:
             **wall,
         },
         "adapt": wall,
+        "state_gp": {
+            "mppi_torque_limited_twist_gp_origin_settled": (
+                "control.torque_limited.command_and_twist.mppi.starts.origin.settled_fraction"
+            ),
+            **wall,
+        },
     }.get(stage, {})
 
 

@@ -40,8 +40,9 @@ class Controller(Protocol):
         ...
 
 
-INFO_KEYS = ("ref_e_x", "ref_e_y", "ref_e_theta", "ref_v", "ref_omega")
-"""The step-info entries a controller may read, besides ``raw_obs`` and ``robot``."""
+INFO_KEYS = ("ref_e_x", "ref_e_y", "ref_e_theta", "ref_v", "ref_omega", "v_meas", "omega_meas")
+"""The step-info entries a controller may read, besides ``raw_obs`` and ``robot`` (``v_meas``,
+``omega_meas``: the robot's twist measured over the last control period)."""
 
 
 def stack_infos(infos) -> dict:

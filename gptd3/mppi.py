@@ -12,7 +12,10 @@ horizon step, every episode with the same noise sequence, so an episode plans th
 
 Its state is the robot and the target in the frame of the robot's *measured* pose at decision time:
 ``(x, y, theta)`` of the robot (zero at the start of the plan) and of the target, which is extrapolated with
-the reference's current speed and turn rate, as Kanayama's law uses them. The running cost of a step is
+the reference's current speed and turn rate, as Kanayama's law uses them. On a state-aware GP
+(``gp.inputs: command_and_twist``) the state also carries the robot's twist: it starts from the twist
+measured over the last control period (the step info's ``v_meas``, ``omega_meas``) and each horizon step's
+predicted twist is the next step's GP input. The running cost of a step is
 the squared distance to the target after it in units of ``position_scale_m``, plus, optionally, the GP's
 posterior variance of the predicted (v, omega) (``variance_weight``: prefer commands where the model is
 sure).
@@ -54,13 +57,14 @@ class GPMPPI(Batched):
         self.dt = cfg.scenario.dt_s * cfg.scenario.control_every
         self.seed = self.p.seed
         self._var = None
+        self.twist_state = predictor.n_inputs > 2
         sigma = torch.eye(2, dtype=torch.float64) * self.p.noise_std_rad_s**2
         bound = torch.full((2,), 2 * self.action_range, dtype=torch.float64)  # corrections; totals are clipped
         with torch.random.fork_rng(devices=[]):
             self.mppi = MPPI_Batched(
                 self._dynamics,
                 self._cost,
-                nx=6,
+                nx=8 if self.twist_state else 6,
                 noise_sigma=sigma,
                 num_envs=1,
                 num_samples=self.p.samples,
@@ -87,13 +91,16 @@ class GPMPPI(Batched):
         correction, clipped."""
         return np.clip(self._ff_rows + a, -self.action_range, self.action_range)
 
-    def _twist(self, a: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
-        """GP posterior mean (and variance) of (v, omega) for corrections ``a`` ``(N K, 2)`` in rad/s."""
+    def _twist(self, a: np.ndarray, prev: np.ndarray | None) -> tuple[np.ndarray, np.ndarray | None]:
+        """GP posterior mean (and variance) of (v, omega) for corrections ``a`` ``(N K, 2)`` in rad/s (and, on
+        a state-aware GP, the previous twists ``prev`` ``(N K, 2)``)."""
         u = self._total(a)
         wheels = mix(u[:, 0], u[:, 1], self.limit)
+        if prev is not None:
+            wheels = np.concatenate([wheels, prev], axis=1)
         if self.p.variance_weight > 0:
             k = self.p.samples
-            mean, var = self.predictor.mean_var(wheels.reshape(self.n, k, 2), self._idx)
+            mean, var = self.predictor.mean_var(wheels.reshape(self.n, k, -1), self._idx)
             return mean.reshape(-1, 2), var.reshape(-1, 2)
         k = self.p.samples
         mean = [self.predictor.planning_mean(wheels[i * k : (i + 1) * k], int(r)) for i, r in enumerate(self._idx)]
@@ -101,11 +108,13 @@ class GPMPPI(Batched):
 
     def _dynamics(self, state: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
         s = state.numpy()
-        vw, var = self._twist(action.numpy())
+        vw, var = self._twist(action.numpy(), s[:, 6:8] if self.twist_state else None)
         self._var = var
         out = np.empty_like(s)
         out[:, 0:3] = integrate_arc(s[:, 0:3], vw[:, 0], vw[:, 1], self.dt)
         out[:, 3:6] = integrate_arc(s[:, 3:6], self._ref_rows[:, 0], self._ref_rows[:, 1], self.dt)
+        if self.twist_state:
+            out[:, 6:8] = vw
         return torch.from_numpy(out)
 
     def _cost(self, state: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
@@ -126,7 +135,10 @@ class GPMPPI(Batched):
         ff = np.stack([info["ref_v"] / r, info["ref_omega"] * half_axle / r], axis=-1)  # (N, 2)
         self._ff_rows = np.repeat(ff, k, axis=0)
         target = np.stack([info["ref_e_x"], info["ref_e_y"], info["ref_e_theta"]], axis=-1)
-        state = torch.from_numpy(np.concatenate([np.zeros((self.n, 3)), target], axis=1))
+        parts = [np.zeros((self.n, 3)), target]
+        if self.twist_state:
+            parts.append(np.stack([info["v_meas"], info["omega_meas"]], axis=-1))
+        state = torch.from_numpy(np.concatenate(parts, axis=1))
         with torch.random.fork_rng(devices=[]):
             torch.random.set_rng_state(self._rng)
             a = self.mppi.command(state).numpy()  # (N, 2)

@@ -23,11 +23,18 @@ METRIC_STAGE = {
     "stage1": "train_stage1",
     "stage2": "train_stage2",
     "evaluate": "evaluate",
+    "state_gp": "state_gp",
     "claims": "report",
 }
 """Metrics file -> the stage that writes it."""
 
-MODEL_STAGE = {"gp": "fit_gp", "stage1": "train_stage1", "stage2": "train_stage2", "adapt": "adapt"}
+MODEL_STAGE = {
+    "gp": "fit_gp",
+    "stage1": "train_stage1",
+    "stage2": "train_stage2",
+    "adapt": "adapt",
+    "state_gp": "state_gp",
+}
 """Folder under ``models/`` -> the stage that writes it."""
 
 
@@ -157,6 +164,14 @@ class Paths:
     def adapt_model(self, change: str, n: int, m: int, seed: int) -> Path:
         """TD3_1 of ``seed`` fine-tuned M steps in the GP after N new samples."""
         return self.adapt_dir(change) / f"td3_1_s{seed}_n{n}_m{m}.zip"
+
+    # ------------------------------------------------------------------ stage 07
+    def state_gp_dir(self, motors: str, inputs: str) -> Path:
+        """The GPs of one motor model and ``gp.inputs``, and the TD3_1 models trained in them."""
+        return self.root / "models" / "state_gp" / motors / inputs
+
+    def state_gp_models(self, motors: str, inputs: str) -> Path:
+        return self.state_gp_dir(motors, inputs) / "gp_models.pt"
 
     @property
     def checkpoints(self) -> Path:

@@ -5,7 +5,7 @@ every sentence that states a finding is built from those numbers, with its wordi
 documents are Jinja2 templates in ``reports/templates/`` (headings, fixed sentences, layout); this module
 computes what they show: the tables, the sentences worded by the numbers (with :mod:`gptd3.findings`) and
 the claim rows. A template that reads a name the context lacks fails to render. The report stage
-(``07_report``) writes both documents, so a wording change re-renders in seconds; a test re-renders the
+(``08_report``) writes both documents, so a wording change re-renders in seconds; a test re-renders the
 committed report from the committed metrics and compares it character for character.
 
 ``python -m gptd3.report`` copies the generated results section into README.md (``make readme``).

@@ -31,7 +31,8 @@ STAGES = {
     "train_stage2": "04_train_stage2",
     "evaluate": "05_evaluate",
     "adapt": "06_adapt",
-    "report": "07_report",
+    "state_gp": "07_state_gp",
+    "report": "08_report",
 }
 """Pipeline stage -> its notebook under ``notebooks/`` (one stage = one notebook = one dvc.yaml stage)."""
 

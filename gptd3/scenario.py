@@ -85,18 +85,25 @@ def sample_path(rz: RandomisationConfig, rng: np.random.Generator) -> PathConfig
     else a circle, clockwise with probability ``clockwise_fraction``, with centre, radius and speed, or
     start, heading and speed, uniform in the ranges of ``rz`` (never a figure-eight)."""
     if rng.uniform() < rz.line_fraction:
-        return PathConfig(
-            kind="line",
-            center_m=(rng.uniform(*rz.line_start_m[0]), rng.uniform(*rz.line_start_m[1])),
-            radius_m=0.0,
-            period_s=30.0,
-            heading_rad=rng.uniform(-np.pi, np.pi),
-            speed_m_s=rng.uniform(*rz.line_speed_m_s),
-        )
+        return random_line(rz, rng)
+    return random_circle(rz, rng)
+
+
+def random_line(rz: RandomisationConfig, rng: np.random.Generator) -> PathConfig:
+    """A line with start, heading and speed uniform in the ranges of ``rz`` (drawn in that order)."""
+    start = (rng.uniform(*rz.line_start_m[0]), rng.uniform(*rz.line_start_m[1]))
+    heading, speed = rng.uniform(-np.pi, np.pi), rng.uniform(*rz.line_speed_m_s)
+    return PathConfig(kind="line", center_m=start, radius_m=0.0, period_s=30.0, heading_rad=heading, speed_m_s=speed)
+
+
+def random_circle(rz: RandomisationConfig, rng: np.random.Generator, clockwise: bool | None = None) -> PathConfig:
+    """A circle with radius, centre and speed uniform in the ranges of ``rz`` (drawn in that order), then, unless
+    ``clockwise`` says, clockwise with probability ``rz.clockwise_fraction``."""
     radius = rng.uniform(*rz.circle_radius_m)
     center = (rng.uniform(*rz.circle_center_m[0]), rng.uniform(*rz.circle_center_m[1]))
     period = 2.0 * np.pi * radius / rng.uniform(*rz.circle_speed_m_s)
-    clockwise = bool(rz.clockwise_fraction > 0 and rng.uniform() < rz.clockwise_fraction)
+    if clockwise is None:
+        clockwise = bool(rz.clockwise_fraction > 0 and rng.uniform() < rz.clockwise_fraction)
     return PathConfig(
         kind="circle",
         center_m=center,

@@ -54,7 +54,7 @@ def test_gp_filters_the_noise_of_a_static_map(kinematic):
     # the learned noise is about the 3 % sensor noise (v up to 0.375 m/s)
     hp = models["follower_1"].hyperparameters()
     assert 1e-6 < hp["v"]["noise_var"] < 1e-4
-    assert len(hp["v"]["lengthscale_rad_s"]) == 2
+    assert set(hp["v"]["lengthscale"]) == {"u_l", "u_r"}
 
 
 def test_gp_on_the_paper_s_robot_fits_to_the_sensor_noise(fitted_gps, samples_and_test):

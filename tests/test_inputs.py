@@ -186,7 +186,7 @@ def test_train_stage1_stops_on_a_truncated_gp_file(smoke_cfg, root, tiny_gps):
     [
         (lambda s: s.pop("follower_2"), "no GP for robot 'follower_2' (it holds 'leader', "),
         (lambda s: s["leader"].pop("y_std"), "robot 'leader': missing tensor 'y_std'"),
-        (lambda s: s["leader"].update(train_x=s["leader"]["train_x"][:, :1]), "'train_x': expected shape (N, 2)"),
+        (lambda s: s["leader"].update(train_x=s["leader"]["train_x"][:, :1]), "'train_x': expected shape (N, 2 or 4)"),
         (lambda s: s["leader"]["x_mean"].fill_(float("nan")), "robot 'leader': tensor 'x_mean': expected finite"),
     ],
 )

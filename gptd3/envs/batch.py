@@ -18,7 +18,7 @@ import numpy as np
 
 from gptd3.config import Config
 from gptd3.envs.dynamics import Dynamics
-from gptd3.envs.tracking import ErrorTracker, Trace
+from gptd3.envs.tracking import ErrorTracker, Trace, period
 from gptd3.kinematics import mix, to_robot_frame, wrap_angle
 from gptd3.rewards import dual_layer_reward_batch
 from gptd3.scenario import stage1_target
@@ -75,6 +75,8 @@ class BatchTrackingEnv:
             "ref_omega": np.full(self.n, self.target.omega[k]),
             "raw_obs": raw,
             "robot": (self.robot,) * self.n,
+            "v_meas": self._twist[:, 0],
+            "omega_meas": self._twist[:, 1],
         }
         return self.tracker.normalise(raw), info
 
@@ -82,6 +84,7 @@ class BatchTrackingEnv:
         """Put every episode at its start; the batch observation ``(B, 6)`` and batch info."""
         self.pose = self.starts.copy()
         self.k = 0
+        self._twist = np.zeros((self.n, 2))
         self.dyn.reset(self.pose, self.idx)
         self._e_true = to_robot_frame(self.pose, self._at(0))
         self.tracker.reset()
@@ -96,6 +99,7 @@ class BatchTrackingEnv:
         k0, prev_pose, e_prev = self.k, self.pose, self._e_true
         poses = self.dyn.rollout(prev_pose, u, self.idx, self.n_sub, self.dt, None)  # (B, n_sub, 3)
         self.pose = poses[:, -1]
+        self._twist = self.dyn.measure_twist(period(prev_pose, poses), self.dt, None)
         self.k = k1 = k0 + self.n_sub
         e_now = self._e_true = to_robot_frame(self.pose, self._at(k1))
         path_xy = np.concatenate([prev_pose[:, None, :2], poses[:, :, :2]], axis=1)

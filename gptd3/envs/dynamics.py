@@ -14,7 +14,10 @@
 A backend maps wheel commands held for ``n_sub`` physics steps to the true poses after each step, and a
 true pose to what the controller measures. Stateless backends integrate from the pose they are given;
 a stateful one (``stateful = True``) is put at its start poses by :meth:`Dynamics.reset` and then
-continues from its own state, and drives all of its robots together.
+continues from its own state, and drives all of its robots together. The GP backends of a state-aware
+GP (``gp.inputs: command_and_twist``) still integrate from the pose they are given, but carry each
+robot's twist from one control period to the next (the GP's input): :meth:`Dynamics.reset` puts the
+robots of the batch at rest, and every rollout continues that batch.
 """
 
 from __future__ import annotations
@@ -27,6 +30,7 @@ import numpy as np
 from gptd3.config import Config, PlantChange
 from gptd3.gp import FastGPPredictor, PosteriorSample
 from gptd3.kinematics import integrate_substeps, wheels_to_twist
+from gptd3.physics import hold_measurement
 from gptd3.plant import NO_CHANGE, PhysicsPlant, TruePlant
 
 BACKENDS = ("gp", "gp_posterior", "gp_randomised", "plant", "mujoco", "kinematic", "nominal")
@@ -64,14 +68,40 @@ class Dynamics(Protocol):
         """True poses -> measured poses (same shape)."""
         ...
 
+    def measure_twist(self, poses: np.ndarray, dt: float, rng) -> np.ndarray:
+        """``(B, n_sub, 3)`` true poses of a control period -> the twist ``(B, 2)`` measured on it as stage 01
+        measures a sample (:func:`~gptd3.physics.hold_measurement`, with the plant's sensor noise)."""
+        ...
+
+
+def hold_twist(poses: np.ndarray, dt: float) -> np.ndarray:
+    """The noise-free stage-01 measurement of each robot's control period ``(B, n_sub, 3)`` -> ``(B, 2)``."""
+    return np.stack(hold_measurement(poses, dt), axis=-1)
+
 
 class Stateless:
-    """Base of the backends that integrate from the pose they are given: nothing to reset."""
+    """Base of the backends that integrate from the pose they are given: nothing to reset, no sensor noise
+    on the measured twist."""
 
     stateful = False
 
     def reset(self, pose, idx, leader_pose=None) -> None:
         return None
+
+    def measure_twist(self, poses, dt, rng=None) -> np.ndarray:
+        return hold_twist(poses, dt)
+
+
+class _SensedTwist:
+    """The plants' measured twist: stage 01's measurement with their relative sensor noise."""
+
+    plant: TruePlant | PhysicsPlant
+
+    def measure_twist(self, poses, dt, rng) -> np.ndarray:
+        v, om = hold_measurement(poses, dt)
+        if rng is not None:
+            v, om = self.plant.add_speed_noise(v, om, rng)
+        return np.stack([v, om], axis=-1)
 
 
 def _hold(pose: np.ndarray, v: np.ndarray, om: np.ndarray, n_sub: int, dt: float) -> np.ndarray:
@@ -81,16 +111,42 @@ def _hold(pose: np.ndarray, v: np.ndarray, om: np.ndarray, n_sub: int, dt: float
 
 
 class GPDynamics(Stateless):
-    """The GP virtual environment: noise-free posterior means of (v, omega)."""
+    """The GP virtual environment: noise-free posterior means of (v, omega).
+
+    With a state-aware GP (``predictor.n_inputs == 4``) the query is the command and the twist the GP gave
+    the robot in the previous control period (zero after :meth:`reset`: at rest).
+    """
 
     def __init__(self, predictor: FastGPPredictor, names: Sequence[str] | None = None) -> None:
         self.predictor = predictor
         self.names = tuple(names or predictor.names)
         self._map = predictor.index(self.names)
+        self.twist_input = predictor.n_inputs > 2
+        self._prev: np.ndarray | None = None  # (B, 2) the last twist of each robot of the batch
+
+    def reset(self, pose, idx, leader_pose=None) -> None:
+        self._prev = np.zeros((len(idx), 2))  # at rest
+
+    def query(self, u: np.ndarray) -> np.ndarray:
+        """The GP's inputs for commands ``u`` ``(B, 2)``: the commands, or with a state-aware GP the commands
+        and the batch's previous twist."""
+        if not self.twist_input:
+            return u
+        if self._prev is None or len(self._prev) != len(u):
+            raise RuntimeError(
+                f"{type(self).__name__}: a state-aware GP needs reset(pose, idx) for the batch of {len(u)} "
+                "before its first rollout"
+            )
+        return np.concatenate([u, self._prev], axis=1)
 
     def rollout(self, pose, u, idx, n_sub, dt, rng=None, leader_xy=None):
-        vw = self.predictor.mean(u, self._map[idx])
+        vw = self.predictor.mean(self.query(u), self._map[idx])
+        self._prev = vw
         return _hold(pose, vw[:, 0], vw[:, 1], n_sub, dt)
+
+    def measure_twist(self, poses, dt, rng=None) -> np.ndarray:
+        """The twist of the last rollout, which its constant-twist arcs measure exactly."""
+        return self._prev
 
     def observe(self, pose, rng=None):
         return pose
@@ -102,7 +158,8 @@ class TrainingGPDynamics(GPDynamics):
     At every :meth:`resample` (the environment calls it when an episode begins) it draws one function
     from each robot's GP posterior (:class:`~gptd3.gp.PosteriorSample`) and, with ``randomisation``, a
     gain per wheel and a command delay: the commands reach the GP multiplied by the gains, and for the
-    first ``delay`` physics steps of a control period the previous command's twist stays on.
+    first ``delay`` physics steps of a control period the previous command's twist stays on. A state-aware
+    GP's previous twist is the sampled function's own (the gains act on the command alone).
 
     Args:
         predictor: The fitted GPs.
@@ -116,7 +173,10 @@ class TrainingGPDynamics(GPDynamics):
         self.sample = None
         self.gain = np.ones((len(self.names), 2))
         self.delay = 0
-        self._prev = None
+
+    def measure_twist(self, poses, dt, rng=None) -> np.ndarray:
+        """The twist of the last rollout, or with a command delay (two twists in a period) its measurement."""
+        return self._prev if self.delay == 0 else hold_twist(poses, dt)
 
     def resample(self, rng: np.random.Generator) -> None:
         """Draw this episode's GP functions (and actuator, with ``randomisation``)."""
@@ -126,13 +186,10 @@ class TrainingGPDynamics(GPDynamics):
             self.gain = rng.uniform(*rz.wheel_gain, size=(len(self.names), 2))
             self.delay = int(rng.integers(rz.delay_steps[0], rz.delay_steps[1] + 1))
 
-    def reset(self, pose, idx, leader_pose=None) -> None:
-        self._prev = np.zeros((len(idx), 2))  # at rest: the "previous command" moves nothing
-
     def rollout(self, pose, u, idx, n_sub, dt, rng=None, leader_xy=None):
         if self.sample is None:
             raise RuntimeError("TrainingGPDynamics: call resample(rng) before the first rollout")
-        vw = self.sample.mean(u * self.gain[idx], self._map[idx])  # (B, 2)
+        vw = self.sample.mean(self.query(u * self.gain[idx]), self._map[idx])  # (B, 2)
         prev = vw if self._prev is None else self._prev
         d = min(self.delay, n_sub)
         v = np.concatenate([np.repeat(prev[:, None, 0], d, 1), np.repeat(vw[:, None, 0], n_sub - d, 1)], axis=1)
@@ -164,7 +221,7 @@ class ScenarioGPDynamics(TrainingGPDynamics):
         """Nothing to draw: the scenario fixes it."""
 
 
-class PlantDynamics(Stateless):
+class PlantDynamics(_SensedTwist, Stateless):
     """The kinematic true plant with its sensor noise (see :class:`~gptd3.plant.TruePlant`)."""
 
     def __init__(self, plant: TruePlant) -> None:
@@ -178,7 +235,7 @@ class PlantDynamics(Stateless):
         return self.plant.observe(pose, rng)
 
 
-class PhysicsDynamics:
+class PhysicsDynamics(_SensedTwist):
     """The MuJoCo plant (see :class:`~gptd3.plant.PhysicsPlant`): stateful, all robots stepped together."""
 
     stateful = True

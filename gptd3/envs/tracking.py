@@ -11,6 +11,11 @@ Observation (the six TD3_1 inputs; docs/method.md, "Reading the paper's formulas
 
 with ``(e_x, e_y)`` the target in the robot frame of the *measured* pose, sums over control steps and
 one-control-step changes. Rewards and metrics use the true pose.
+
+The step info also carries the robot's twist measured over the last control period (``v_meas``,
+``omega_meas``; zero at the start, at rest), measured as stage 01 measures a sample: what a planner on a
+state-aware GP starts its rollouts from. Its sensor noise comes from a generator of its own, seeded from
+the episode's, so that measuring it leaves every other random draw of the episode as it was.
 """
 
 from __future__ import annotations
@@ -31,6 +36,18 @@ from gptd3.scenario import Trajectory, path_trajectory, sample_path, slot_trajec
 
 OBS_LABELS = ("e_x", "sum_e_x", "delta_e_x", "e_y", "sum_e_y", "delta_e_y")
 VALIDATION_SEED = 10_000  # validation episodes use seeds 10000, 10001, ...
+
+
+def twist_generator(rng_state: dict) -> np.random.Generator:
+    """The generator of an episode's twist-sensor noise, seeded from the state of the episode's generator at
+    reset without drawing from it."""
+    return np.random.default_rng([int(rng_state["state"]["state"]), 1])
+
+
+def period(start: np.ndarray, poses: np.ndarray) -> np.ndarray:
+    """The poses a control period's twist is measured on: ``(B, n_sub, 3)`` after each physics step, with the
+    start pose ``(B, 3)`` in front when a period has a single step."""
+    return poses if poses.shape[1] >= 2 else np.concatenate([start[:, None], poses], axis=1)
 
 
 class ErrorTracker:
@@ -155,6 +172,7 @@ class TrackingEnv(gym.Env):
         self.pose = np.zeros(3)
         self.k = 0
         self._e_true = np.zeros(2)
+        self._twist = np.zeros(2)
         self.robot = self.robots[0]
         self.trace: Trace | None = None
 
@@ -184,6 +202,8 @@ class TrackingEnv(gym.Env):
             "ref_v": float(self.target.speed[k]),
             "ref_omega": float(self.target.omega[k]),
             "heading_error": float(wrap_angle(self.target.leader_heading[k] - self.pose[2])),
+            "v_meas": float(self._twist[0]),
+            "omega_meas": float(self._twist[1]),
         }
 
     def _observe(self) -> tuple[np.ndarray, dict]:
@@ -217,6 +237,8 @@ class TrackingEnv(gym.Env):
             else sample_start(self.cfg.stage1.train_starts, self.np_random)
         )
         self.k = 0
+        self._twist = np.zeros(2)
+        self._twist_rng = twist_generator(self._rng_state_at_reset)
         if hasattr(self.dyn, "resample"):  # training variants: this episode's GP functions and actuators
             self.dyn.resample(self.np_random)
         self.dyn.reset(self.pose[None], self._idx)
@@ -235,6 +257,7 @@ class TrackingEnv(gym.Env):
         e_prev = self._e_true
         poses = self.dyn.rollout(prev_pose[None], u[None], self._idx, self.n_sub, self.dt, self.np_random)[0]
         self.pose = poses[-1]
+        self._twist = self.dyn.measure_twist(period(prev_pose[None], poses[None]), self.dt, self._twist_rng)[0]
         self.k = k0 + self.n_sub
         k1 = self.k
         e_now = self._e_true = to_robot_frame(self.pose, self.target.pos[k1])

@@ -105,10 +105,32 @@ def feasibility(sc: ScenarioConfig, target: Trajectory, start, v_max: float, out
     }
 
 
+HELD_PERIODS = 100
+"""At most this many control periods of a held command bring a state-aware GP to its steady twist."""
+
+
+def held_twist(mean: Callable[[np.ndarray], np.ndarray], u: np.ndarray, twist_input: bool) -> np.ndarray:
+    """The twist ``(N, 2)`` a GP gives commands ``u`` ``(N, 2)`` held from rest: ``mean`` (GP inputs
+    ``(N, D)`` -> ``(N, 2)``) itself, or for a state-aware GP (``twist_input``) its fixed point, each
+    period's twist the next one's input (iterated until it moves less than 1e-9, at most
+    :data:`HELD_PERIODS` periods)."""
+    if not twist_input:
+        return mean(u)
+    vw = np.zeros((len(u), 2))
+    for _ in range(HELD_PERIODS):
+        nxt = mean(np.concatenate([u, vw], axis=1))
+        done = np.max(np.abs(nxt - vw)) < 1e-9
+        vw = nxt
+        if done:
+            break
+    return vw
+
+
 def gp_top_speed(cfg: Config, predictor: gp_mod.FastGPPredictor, robot: str) -> float:
-    """``robot``'s top speed on its GP model (posterior mean) within the action range."""
+    """``robot``'s top speed on its GP model (posterior mean, a command held) within the action range."""
     idx = predictor.index([robot])
-    return top_speed(cfg, lambda u: predictor.mean(u, np.repeat(idx, len(u))))
+    twist_input = predictor.n_inputs > 2
+    return top_speed(cfg, lambda u: held_twist(lambda q: predictor.mean(q, np.repeat(idx, len(q))), u, twist_input))
 
 
 def true_top_speed(cfg: Config, robot: str, change=None) -> float:

@@ -17,9 +17,6 @@ from gptd3.evaluation.validation import ValidationSet
 
 RULE = "highest settled share on the feasible validation scenarios, then the lower median settling step"
 
-SELECTED_FAMILIES = {"td3_1": "td3_1_{}", "td3_residual": "td3_residual_{}"}
-"""The families whose training dynamics the rule chooses, and the name of each one's variant families."""
-
 
 def ranking(table: dict[str, dict]) -> list[str]:
     """The variants best first: higher settled share, then lower median settling step (unsettled =

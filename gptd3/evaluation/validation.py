@@ -27,9 +27,9 @@ from gptd3.config import Config, PathConfig
 from gptd3.envs.dynamics import ScenarioGPDynamics
 from gptd3.envs.tracking import TrackingEnv
 from gptd3.evaluation.metrics import median_or_none, settled_ci_two_way, settling_step
-from gptd3.evaluation.reachability import feasibility, top_speed
+from gptd3.evaluation.reachability import feasibility, held_twist, top_speed
 from gptd3.evaluation.tracking import rollout_batch
-from gptd3.scenario import path_positions, path_trajectory
+from gptd3.scenario import path_positions, path_trajectory, random_circle, random_line
 
 KINDS = ("circle_left", "circle_right", "line", "sine")
 """The path kinds of the set, in equal shares."""
@@ -63,32 +63,12 @@ class ValidationScenario:
 def _path(kind: str, cfg: Config, rng: np.random.Generator) -> PathConfig:
     rz, v = cfg.stage1.randomisation, cfg.stage1.validation
     if kind.startswith("circle"):
-        radius = rng.uniform(*rz.circle_radius_m)
-        center = (rng.uniform(*rz.circle_center_m[0]), rng.uniform(*rz.circle_center_m[1]))
-        period = 2.0 * np.pi * radius / rng.uniform(*rz.circle_speed_m_s)
-        return PathConfig(
-            kind="circle",
-            center_m=center,
-            radius_m=radius,
-            period_s=period,
-            heading_rad=0.0,
-            speed_m_s=0.0,
-            clockwise=kind == "circle_right",
-        )
-    start = (rng.uniform(*rz.line_start_m[0]), rng.uniform(*rz.line_start_m[1]))
-    heading, speed = rng.uniform(-np.pi, np.pi), rng.uniform(*rz.line_speed_m_s)
+        return random_circle(rz, rng, clockwise=kind == "circle_right")
+    line = random_line(rz, rng)
     if kind == "line":
-        return PathConfig(
-            kind="line", center_m=start, radius_m=0.0, period_s=30.0, heading_rad=heading, speed_m_s=speed
-        )
-    return PathConfig(
-        kind="sine",
-        center_m=start,
-        radius_m=rng.uniform(*v.sine_amplitude_m),
-        period_s=rng.uniform(*v.sine_period_s),
-        heading_rad=heading,
-        speed_m_s=speed,
-    )
+        return line
+    amplitude, period = rng.uniform(*v.sine_amplitude_m), rng.uniform(*v.sine_period_s)
+    return line.model_copy(update={"kind": "sine", "radius_m": amplitude, "period_s": period})
 
 
 def draw_scenarios(cfg: Config) -> list[ValidationScenario]:
@@ -126,6 +106,13 @@ def draw_scenarios(cfg: Config) -> list[ValidationScenario]:
     return out
 
 
+def scenario_twist(sample: gp_mod.PosteriorSample, idx: np.ndarray, gain: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """The twist a scenario's GP function gives commands ``u`` ``(N, 2)`` held (the gains act on the command;
+    a state-aware GP's held fixed point, :func:`~gptd3.evaluation.reachability.held_twist`)."""
+    twist_input = sample.predictor.n_inputs > 2
+    return held_twist(lambda q: sample.mean(q, np.repeat(idx, len(q))), u * gain, twist_input)
+
+
 class ValidationSet:
     """The scenarios of :func:`draw_scenarios` with their GP functions, feasibility and environments.
 
@@ -143,9 +130,7 @@ class ValidationSet:
             dyn = ScenarioGPDynamics(predictor, [s.robot], sample, [s.wheel_gain], s.delay_steps)
             idx = predictor.index([s.robot])
             gain = np.asarray(s.wheel_gain)
-            v_max = top_speed(
-                cfg, lambda u, smp=sample, g=gain, i=idx: smp.mean(u * g, np.repeat(i, len(u))), n=SPEED_GRID
-            )
+            v_max = top_speed(cfg, lambda u, smp=sample, g=gain, i=idx: scenario_twist(smp, i, g, u), n=SPEED_GRID)
             target = path_trajectory(cfg.scenario, s.path)
             self.dynamics.append(dyn)
             self.feasibility.append(feasibility(cfg.scenario, target, s.start, v_max))

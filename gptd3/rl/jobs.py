@@ -94,13 +94,35 @@ def tracking_jobs(cfg: Config, paths: Paths, variant: str = "default") -> list[T
     else:
         seeds = s1.variant_seeds
         out_dir = paths.stage1_dir if variant == "residual" else paths.stage1_dir / "variants"
-    gp_path = str(paths.gp_models) if backend.startswith("gp") else None
+    gp_path = paths.gp_models if backend.startswith("gp") else None
+    return td3_1_jobs(cfg, gp_path, dynamics, seeds, out_dir, paths.checkpoints, prefix, reward, residual)
+
+
+def td3_1_jobs(
+    cfg: Config,
+    gp_path: Path | None,
+    dynamics: str,
+    seeds: Sequence[int],
+    out_dir: Path,
+    ckpt_dir: Path,
+    prefix: str,
+    reward=None,
+    residual: bool = False,
+    extra: dict | None = None,
+) -> list[TrainJob]:
+    """TD3_1 training jobs, one per seed, in the GPs of ``gp_path`` (None for the nominal model) with the
+    training ``dynamics`` (a ``stage1.train_dynamics`` variant, or ``nominal``); ``extra`` settings join the
+    fingerprint."""
+    s1 = cfg.stage1
+    backend = DYNAMICS_BACKENDS.get(dynamics, dynamics)
+    gp_file = None if gp_path is None else str(gp_path)
     robots = tuple(s1.train_robots)
-    factory = functools.partial(make_tracking_env, cfg, gp_path, backend, robots, reward, residual)
-    val = functools.partial(validation_return, cfg, gp_path, backend, robots, reward, residual=residual)
+    factory = functools.partial(make_tracking_env, cfg, gp_file, backend, robots, reward, residual)
+    val = functools.partial(validation_return, cfg, gp_file, backend, robots, reward, residual=residual)
     settings = training_settings(cfg, TRACKING_SECTIONS) | {"train_dynamics": dynamics, "residual": residual}
     if gp_path is not None:
-        settings["gp_models"] = content_digest(paths.gp_models)
+        settings["gp_models"] = content_digest(gp_path)
+    settings |= extra or {}
     return [
         TrainJob(
             name=f"{prefix}_s{seed}",
@@ -112,7 +134,7 @@ def tracking_jobs(cfg: Config, paths: Paths, variant: str = "default") -> list[T
             policy=DualPathTD3Policy,
             hp=s1.td3,
             out_dir=out_dir,
-            ckpt_dir=paths.checkpoints,
+            ckpt_dir=ckpt_dir,
             settings=settings,
             validate=val if s1.validation_episodes > 0 else None,
             backend=cfg.rl.backend,

@@ -29,14 +29,25 @@ from gptd3.paths import Paths, cause
 SAMPLE_COLUMNS = {
     "robot": "robot",
     "sample": "integer",
-    **{c: "number" for c in ("t_s", "u_l", "u_r", "v_meas", "omega_meas", "x", "y", "theta")},
+    **{c: "number" for c in ("t_s", "u_l", "u_r", "v_prev", "omega_prev", "v_meas", "omega_meas", "x", "y", "theta")},
 }
 """Stage 01's ``data/samples.csv`` (:data:`gptd3.data.SAMPLE_COLUMNS`): column -> kind of value."""
 TEST_COLUMNS = {
     "robot": "robot",
     **{
         c: "number"
-        for c in ("u_l", "u_r", "v_true", "omega_true", "v_steady", "omega_steady", "noise_var_v", "noise_var_omega")
+        for c in (
+            "u_l",
+            "u_r",
+            "v_prev",
+            "omega_prev",
+            "v_true",
+            "omega_true",
+            "v_steady",
+            "omega_steady",
+            "noise_var_v",
+            "noise_var_omega",
+        )
     },
 }
 """Stage 01's ``data/test.csv`` (:data:`gptd3.data.TEST_COLUMNS`): column -> kind of value."""

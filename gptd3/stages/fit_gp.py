@@ -26,7 +26,7 @@ def run(cfg: Config, paths: Paths) -> StageResult:
         {
             "robots": list(models),
             "outputs": list(gp_mod.OUTPUTS),
-            "inputs": ["u_l", "u_r"],
+            "inputs": list(gp_mod.INPUTS[cfg.gp.inputs]),
             "hyperparameters": {n: m.hyperparameters() for n, m in models.items()},
             "final_mll": {n: m.final_mll for n, m in models.items()},
         },
@@ -38,11 +38,11 @@ def run(cfg: Config, paths: Paths) -> StageResult:
 
     robot = cfg.gp.figure_robot
     rows = test[test["robot"] == robot]
-    mean, _ = models[robot].predict(rows[["u_l", "u_r"]].to_numpy())
+    mean, _ = models[robot].predict(rows[list(models[robot].columns)].to_numpy())
     errors = {}
     for name, fg in models.items():
         df = test[test["robot"] == name]
-        mu, var = fg.predict(df[["u_l", "u_r"]].to_numpy())
+        mu, var = fg.predict(df[list(fg.columns)].to_numpy())
         errors[name] = {
             o: (mu[:, j] - df[f"{o}_true"].to_numpy(), var[:, j] ** 0.5) for j, o in enumerate(gp_mod.OUTPUTS)
         }
