@@ -19,6 +19,7 @@ import pandas as pd
 import pandera.pandas as pa
 from matplotlib.figure import Figure
 
+from gptd3 import data
 from gptd3.config import Config
 from gptd3.figures.common import save_figure
 from gptd3.headline import headline
@@ -26,30 +27,9 @@ from gptd3.io import atomic_path, write_json
 from gptd3.notebook import readable, settling_cell
 from gptd3.paths import Paths, cause
 
-SAMPLE_COLUMNS = {
-    "robot": "robot",
-    "sample": "integer",
-    **{c: "number" for c in ("t_s", "u_l", "u_r", "v_prev", "omega_prev", "v_meas", "omega_meas", "x", "y", "theta")},
-}
+SAMPLE_COLUMNS = {c: {"robot": "robot", "sample": "integer"}.get(c, "number") for c in data.SAMPLE_COLUMNS}
 """Stage 01's ``data/samples.csv`` (:data:`gptd3.data.SAMPLE_COLUMNS`): column -> kind of value."""
-TEST_COLUMNS = {
-    "robot": "robot",
-    **{
-        c: "number"
-        for c in (
-            "u_l",
-            "u_r",
-            "v_prev",
-            "omega_prev",
-            "v_true",
-            "omega_true",
-            "v_steady",
-            "omega_steady",
-            "noise_var_v",
-            "noise_var_omega",
-        )
-    },
-}
+TEST_COLUMNS = {c: "robot" if c == "robot" else "number" for c in data.TEST_COLUMNS}
 """Stage 01's ``data/test.csv`` (:data:`gptd3.data.TEST_COLUMNS`): column -> kind of value."""
 
 
