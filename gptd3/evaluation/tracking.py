@@ -132,26 +132,10 @@ def evaluate(
     Returns:
         One row per episode: family, controller, start, backend, episode, metrics, trace.
     """
-    robot = cfg.stage1.eval_robot
     rows = []
     for backend in evaluated_backends(cfg) if backends is None else backends:
         n_eps = (noise_runs or cfg.stage1.eval_plant_episodes) if backend in NOISY else 1
-        shared = make_dynamics(backend, cfg, [robot], predictor, change)
-        poses = [cfg.scenario.starts[s] if isinstance(s, str) else s for s in starts]
-        runs = [(f, n, c) for f, by_name in controllers.items() for n, c in by_name.items()]
-        if backend in DETERMINISTIC:  # no noise, no state: one batched environment (they ignore ``change``)
-            env = BatchTrackingEnv(cfg, shared, robot, poses, path=path)
-            episodes = {(f, n): rollout_vectorised(env, c) for f, n, c in runs}
-        else:
-            envs = []  # one environment per (start, noise realisation), a stateful scene each
-            for pose in poses:
-                for _ in range(n_eps):
-                    dyn = (
-                        make_dynamics(backend, cfg, [robot], predictor, change) if shared.stateful and envs else shared
-                    )
-                    envs.append(TrackingEnv(cfg, dyn, [robot], path=path, start=pose, record=True))
-            seeds = [NOISE_SEED + ep for _ in starts for ep in range(n_eps)]
-            episodes = {(f, n): rollout_batch(envs, c, seeds) for f, n, c in runs}
+        episodes = _backend_episodes(cfg, controllers, predictor, backend, starts, n_eps, path, change)
         for si, start in enumerate(starts):
             for (family, name), eps in episodes.items():
                 for ep in range(n_eps):
@@ -168,6 +152,34 @@ def evaluate(
                         }
                     )
     return rows
+
+
+def _backend_episodes(
+    cfg: Config,
+    controllers: dict[str, dict[str, Controller]],
+    predictor: FastGPPredictor | None,
+    backend: str,
+    starts: Sequence[str | tuple],
+    n_eps: int,
+    path: str | None,
+    change: PlantChange | None,
+) -> dict[tuple[str, str], list[Episode]]:
+    """The episodes of every controller on one backend, ``{(family, run name): episodes}``, the episodes
+    start by start with ``n_eps`` noise realisations each (see :func:`evaluate`)."""
+    robot = cfg.stage1.eval_robot
+    shared = make_dynamics(backend, cfg, [robot], predictor, change)
+    poses = [cfg.scenario.starts[s] if isinstance(s, str) else s for s in starts]
+    runs = [(f, n, c) for f, by_name in controllers.items() for n, c in by_name.items()]
+    if backend in DETERMINISTIC:  # no noise, no state: one batched environment (they ignore ``change``)
+        env = BatchTrackingEnv(cfg, shared, robot, poses, path=path)
+        return {(f, n): rollout_vectorised(env, c) for f, n, c in runs}
+    envs = []  # one environment per (start, noise realisation), a stateful scene each
+    for pose in poses:
+        for _ in range(n_eps):
+            dyn = make_dynamics(backend, cfg, [robot], predictor, change) if shared.stateful and envs else shared
+            envs.append(TrackingEnv(cfg, dyn, [robot], path=path, start=pose, record=True))
+    seeds = [NOISE_SEED + ep for _ in starts for ep in range(n_eps)]
+    return {(f, n): rollout_batch(envs, c, seeds) for f, n, c in runs}
 
 
 def _steps(values) -> list[int | None]:
