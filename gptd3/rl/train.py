@@ -374,34 +374,12 @@ def train_job(job: TrainJob, progress: Any = None, stop_after: int | None = None
     t0 = time.perf_counter()
     state = _load_state(job)
     if state and state.get("final"):
-        log.info("%s: finished checkpoint %s reused", job.name, job.checkpoint_path.name)
-        _export(job, state["curve"], state.get("selection", {}))
-        if progress is not None:
-            progress.put((job.name, job.total_steps))
-        return {
-            "name": job.name,
-            "seed": job.seed,
-            "resumed_from": job.total_steps,
-            "reused": True,
-            "wall_seconds": 0.0,
-            "steps_per_s": None,
-        }
+        return _reuse_finished(job, state, progress)
     venv = _as_vec(job.env_factory())
-    curve: list = []
-    selection: dict = {}
-    resumed_from = 0
     if state:
-        model = job.learner.load(job.checkpoint_path / "model.zip", env=venv, device="cpu")
-        model.load_replay_buffer(job.checkpoint_path / "replay_buffer.pkl")
-        _restore_rng(pickle.loads((job.checkpoint_path / "rng.pkl").read_bytes()), model)
-        curve = state["curve"]
-        selection = state.get("selection", {})
-        resumed_from = model.num_timesteps
-        log.info("%s: resuming from step %d", job.name, resumed_from)
-        if progress is not None:
-            progress.put((job.name, resumed_from))
+        model, curve, selection, resumed_from = _resume(job, state, venv, progress)
     else:
-        model = build_model(job, venv)
+        model, curve, selection, resumed_from = build_model(job, venv), [], {}, 0
     target = job.total_steps if stop_after is None else min(job.total_steps, stop_after)
     remaining = target - model.num_timesteps
     if remaining > 0:
@@ -424,6 +402,37 @@ def train_job(job: TrainJob, progress: Any = None, stop_after: int | None = None
         "wall_seconds": round(wall, 2),
         "steps_per_s": round(done / wall, 1) if wall > 0 else None,
     }
+
+
+def _reuse_finished(job: TrainJob, state: dict, progress: Any) -> dict:
+    """The summary of a job whose final checkpoint exists: its exports rewritten, nothing trained."""
+    log.info("%s: finished checkpoint %s reused", job.name, job.checkpoint_path.name)
+    _export(job, state["curve"], state.get("selection", {}))
+    if progress is not None:
+        progress.put((job.name, job.total_steps))
+    return {
+        "name": job.name,
+        "seed": job.seed,
+        "resumed_from": job.total_steps,
+        "reused": True,
+        "wall_seconds": 0.0,
+        "steps_per_s": None,
+    }
+
+
+def _resume(job: TrainJob, state: dict, venv: Any, progress: Any) -> tuple[Any, list, dict, int]:
+    """The model of an interrupted job's checkpoint with its replay buffer and random states restored, and
+    its learning curve, selection record and step count."""
+    model = job.learner.load(job.checkpoint_path / "model.zip", env=venv, device="cpu")
+    model.load_replay_buffer(job.checkpoint_path / "replay_buffer.pkl")
+    _restore_rng(pickle.loads((job.checkpoint_path / "rng.pkl").read_bytes()), model)
+    curve = state["curve"]
+    selection = state.get("selection", {})
+    resumed_from = model.num_timesteps
+    log.info("%s: resuming from step %d", job.name, resumed_from)
+    if progress is not None:
+        progress.put((job.name, resumed_from))
+    return model, curve, selection, resumed_from
 
 
 def _export(job: TrainJob, curve: list, selection: dict) -> None:
