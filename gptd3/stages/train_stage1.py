@@ -121,7 +121,6 @@ def train_all(cfg: Config, paths: Paths, vset: ValidationSet) -> tuple[dict, lis
 def run(cfg: Config, paths: Paths) -> StageResult:
     """Train every learned family (resuming from checkpoints), evaluate all controllers, write the outputs."""
     t0 = time.perf_counter()
-    s1 = cfg.stage1
     paths.require(paths.gp_models, "fit_gp", "GP models")
     predictor = gp_mod.FastGPPredictor(gp_mod.load_models(paths.gp_models, cfg.robot_names))
     vset = ValidationSet(cfg, predictor)
@@ -133,7 +132,31 @@ def run(cfg: Config, paths: Paths) -> StageResult:
     rows = tracking.evaluate(cfg, ctrls, predictor)
     summary = tracking.summarise(rows)
     b = bounds(cfg)
-    metrics = {
+    metrics = _metrics(cfg, b, summary, selection, vset, predictor, train_summary, t_train)
+    compared = {f.name for f in families("baseline", "learned")}  # figures and recording leave the variants out
+    shown = [r for r in rows if r["family"] in compared]
+    figures = _figures(cfg, paths, jobs, selection, shown, b)
+    save_figures(figures, paths)
+    record_tracking(shown, cfg, paths.recordings / "stage1.rrd")
+    metrics["wall_seconds"] = round(time.perf_counter() - t0, 1)
+    write_metrics(cfg, paths, "stage1", metrics)
+    tables = {"summary": summary_table(summary, metrics["families"]), "selection": _selection_table(selection)}
+    return StageResult(metrics, tables, figures, metrics["wall_seconds"], episodes=rows, policies=ctrls)
+
+
+def _metrics(
+    cfg: Config,
+    b: dict,
+    summary: dict,
+    selection: dict,
+    vset: ValidationSet,
+    predictor: gp_mod.FastGPPredictor,
+    train_summary: list[dict],
+    t_train: float,
+) -> dict:
+    """``stage1.json`` but its wall time: the bounds, the per-family summaries and what produced them."""
+    s1 = cfg.stage1
+    return {
         **b,
         **summary,
         "families": list(summary),
@@ -153,13 +176,16 @@ def run(cfg: Config, paths: Paths) -> StageResult:
         "training": train_summary,
         "train_seconds": round(t_train, 1),
     }
+
+
+def _figures(cfg: Config, paths: Paths, jobs: list[TrainJob], selection: dict, shown: list[dict], b: dict) -> dict:
+    """Fig. 7 on the GP backend and on the plant, and the default TD3_1's learning curves; writes every
+    job's curve to ``stage1_curves.csv`` on the way."""
     curves = {j.name: read_json(j.curve_path) for j in jobs}
     write_curves_csv(curves, paths.plots / "stage1_curves.csv")
     curves = {j.name: curves[j.name] for j in tracking_jobs(cfg, paths)}
     label = f"TD3_1 ({selection['td3_1']['chosen']} GP dynamics, {len(curves)} seeds)"
-    compared = {f.name for f in families("baseline", "learned")}  # figures and recording leave the variants out
-    shown = [r for r in rows if r["family"] in compared]
-    figures = {
+    return {
         "stage1_fig7": plot_fig7(shown, cfg, b["bound_steps"], backend="gp"),
         "stage1_fig7_plant": plot_fig7(shown, cfg, b["bound_steps"], backend="plant"),
         "stage1_learning_curves": plot_learning_curves(
@@ -168,26 +194,22 @@ def run(cfg: Config, paths: Paths) -> StageResult:
             colors={label: color_of("td3_1")},
         ),
     }
-    save_figures(figures, paths)
-    record_tracking(shown, cfg, paths.recordings / "stage1.rrd")
-    metrics["wall_seconds"] = round(time.perf_counter() - t0, 1)
-    write_metrics(cfg, paths, "stage1", metrics)
-    tables = {
-        "summary": summary_table(summary, metrics["families"]),
-        "selection": pd.DataFrame(
-            [
-                {
-                    "family": fam,
-                    "variant": v,
-                    "rank": sel["ranking"].index(v) + 1,
-                    "settled_fraction": d["settled_fraction"],
-                    "ci95": "{:.2f}-{:.2f}".format(*d["ci95"]),
-                    "settling_step_median": d["settling_step_median"],
-                    **{run.rsplit("_", 1)[-1]: f for run, f in d["per_run"].items()},
-                }
-                for fam, sel in selection.items()
-                for v, d in sel["variants"].items()
-            ]
-        ),
-    }
-    return StageResult(metrics, tables, figures, metrics["wall_seconds"], episodes=rows, policies=ctrls)
+
+
+def _selection_table(selection: dict) -> pd.DataFrame:
+    """One row per (family, training-dynamics variant): its rank and validation-set scores, per run too."""
+    return pd.DataFrame(
+        [
+            {
+                "family": fam,
+                "variant": v,
+                "rank": sel["ranking"].index(v) + 1,
+                "settled_fraction": d["settled_fraction"],
+                "ci95": "{:.2f}-{:.2f}".format(*d["ci95"]),
+                "settling_step_median": d["settling_step_median"],
+                **{run.rsplit("_", 1)[-1]: f for run, f in d["per_run"].items()},
+            }
+            for fam, sel in selection.items()
+            for v, d in sel["variants"].items()
+        ]
+    )
