@@ -46,6 +46,20 @@ def run(cfg: Config, paths: Paths) -> StageResult:
         training=train_summary,
         train_seconds=round(t_train, 1),
     )
+    figures = _figures(cfg, paths, jobs_of, metrics, rows)
+    save_figures(figures, paths)
+    record_formation(rows, cfg, paths.recordings / "stage2.rrd")
+    metrics["wall_seconds"] = round(time.perf_counter() - t0, 1)
+    write_metrics(cfg, paths, "stage2", metrics)
+    tables = {"summary": _summary_table(metrics), "improvement": pd.DataFrame(metrics["improvement"]).T}
+    return StageResult(
+        metrics, tables, figures, metrics["wall_seconds"], episodes=rows, policies={"runs": {r.name: r for r in runs}}
+    )
+
+
+def _figures(cfg: Config, paths: Paths, jobs_of: dict, metrics: dict, rows: list) -> dict:
+    """Fig. 5 (the learned methods' learning curves), Fig. 8 on the GP backend and on the plant and Fig. 9;
+    writes every learned run's curve to ``stage2_curves.csv`` on the way."""
     curves = {m: {j.name: read_json(j.curve_path) for j in js} for m, js in jobs_of.items()}
     write_curves_csv({n: c for per in curves.values() for n, c in per.items()}, paths.plots / "stage2_curves.csv")
     n_followers = len(cfg.formation.slots_m)
@@ -61,11 +75,12 @@ def run(cfg: Config, paths: Paths) -> StageResult:
         "stage2_fig8_plant": plot_fig8(metrics, backend="plant"),
         "stage2_fig9": plot_fig9(rows, cfg, steps=(240, 960, 1920, 2600)),
     }
-    save_figures(figures, paths)
-    record_formation(rows, cfg, paths.recordings / "stage2.rrd")
-    metrics["wall_seconds"] = round(time.perf_counter() - t0, 1)
-    write_metrics(cfg, paths, "stage2", metrics)
-    table = pd.DataFrame(
+    return figures
+
+
+def _summary_table(metrics: dict) -> pd.DataFrame:
+    """One row per (method, backend): its run count, median total reward and mean errors."""
+    return pd.DataFrame(
         [
             {
                 "method": m,
@@ -79,8 +94,4 @@ def run(cfg: Config, paths: Paths) -> StageResult:
             for m in metrics["methods"]
             for b, d in metrics[m].items()
         ]
-    )
-    tables = {"summary": table, "improvement": pd.DataFrame(metrics["improvement"]).T}
-    return StageResult(
-        metrics, tables, figures, metrics["wall_seconds"], episodes=rows, policies={"runs": {r.name: r for r in runs}}
     )
