@@ -329,15 +329,24 @@ def track_with_dvc(paths: Paths, folder: Path) -> Path:
     return folder.with_name(folder.name + ".dvc")
 
 
+def _num(x: float | None, fmt: str = "{:.0f}") -> str:
+    return "never" if x is None else fmt.format(x)
+
+
+def _ci(pair: list, fmt: str = "{:.0f}") -> str:
+    return f"[{_num(pair[0], fmt)}, {_num(pair[1], fmt)}]"
+
+
 def summary_markdown(summary: dict) -> str:
     """A table: one row per setting and start (settling median [CI], settled fraction, IAE median [CI])."""
+    lines = _test_start_lines(summary) + _validation_lines(summary)
+    if all("plant" in s for s in summary["settings"]):
+        lines += _plant_lines(summary)
+    return "\n".join(lines) + "\n"
 
-    def num(x: float | None, fmt: str = "{:.0f}") -> str:
-        return "never" if x is None else fmt.format(x)
 
-    def ci(pair: list, fmt: str = "{:.0f}") -> str:
-        return f"[{num(pair[0], fmt)}, {num(pair[1], fmt)}]"
-
+def _test_start_lines(summary: dict) -> list[str]:
+    """The title, what the numbers are, and the table of the test starts on the GP backend."""
     lines = [
         f"# Sweep `{summary['name']}` ({summary['stage']}, {summary['family']}, {summary['profile']} profile)",
         "",
@@ -355,11 +364,16 @@ def summary_markdown(summary: dict) -> str:
     for s in summary["settings"]:
         for start, m in s["starts"].items():
             lines.append(
-                f"| {s['label']} | {start} | {num(m['settling_step_median'])} | {ci(m['settling_step_ci95'])} | "
-                f"{m['settled_fraction']:.0%} | {m['iae_median']:.3f} | {ci(m['iae_ci95'], '{:.3f}')} |"
+                f"| {s['label']} | {start} | {_num(m['settling_step_median'])} | {_ci(m['settling_step_ci95'])} | "
+                f"{m['settled_fraction']:.0%} | {m['iae_median']:.3f} | {_ci(m['iae_ci95'], '{:.3f}')} |"
             )
+    return lines
+
+
+def _validation_lines(summary: dict) -> list[str]:
+    """The table of the validation set's settled fraction per setting."""
     n = summary["settings"][0]["validation"]["episodes"]
-    lines += [
+    lines = [
         "",
         f"On the {n} scenarios of stage 03's validation set (circles both ways, lines, sines, near and far starts, "
         "GP posterior functions, randomised wheel gains and delays; the profile's set for every setting): the "
@@ -373,24 +387,26 @@ def summary_markdown(summary: dict) -> str:
         per = ", ".join(f"{e['validation_settled_fraction']:.0%}" for e in s["per_seed"])
         lo, hi = v["settled_fraction_ci95"]
         lines.append(f"| {s['label']} | {v['settled_fraction_mean']:.0%} | [{lo:.0%}, {hi:.0%}] | {per} |")
-    if all("plant" in s for s in summary["settings"]):
-        lines += [
-            "",
-            "On the true plant, the evaluate stage's test conditions (`--plant`): both test starts, the start grid "
-            "of each path of `evaluate.grid.plant_paths` and each robustness change (both starts). Reported to "
-            "show where each setting stands; never a score to choose by (that is the validation above).",
-            "",
-            "| setting | condition | settled (mean over seeds) | 95 % CI | per seed |",
-            "|---|---|---|---|---|",
-        ]
-        for s in summary["settings"]:
-            for cond, v in s["plant"].items():
-                per = ", ".join(f"{x:.0%}" for x in v["per_seed"])
-                lo, hi = v["settled_fraction_ci95"]
-                lines.append(
-                    f"| {s['label']} | {cond} | {v['settled_fraction_mean']:.0%} | [{lo:.0%}, {hi:.0%}] | {per} |"
-                )
-    return "\n".join(lines) + "\n"
+    return lines
+
+
+def _plant_lines(summary: dict) -> list[str]:
+    """The table of the true plant's test conditions per setting (``--plant``)."""
+    lines = [
+        "",
+        "On the true plant, the evaluate stage's test conditions (`--plant`): both test starts, the start grid "
+        "of each path of `evaluate.grid.plant_paths` and each robustness change (both starts). Reported to "
+        "show where each setting stands; never a score to choose by (that is the validation above).",
+        "",
+        "| setting | condition | settled (mean over seeds) | 95 % CI | per seed |",
+        "|---|---|---|---|---|",
+    ]
+    for s in summary["settings"]:
+        for cond, v in s["plant"].items():
+            per = ", ".join(f"{x:.0%}" for x in v["per_seed"])
+            lo, hi = v["settled_fraction_ci95"]
+            lines.append(f"| {s['label']} | {cond} | {v['settled_fraction_mean']:.0%} | [{lo:.0%}, {hi:.0%}] | {per} |")
+    return lines
 
 
 def run_sweep(
