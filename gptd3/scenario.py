@@ -13,6 +13,9 @@ import numpy as np
 
 from gptd3.config import Config, PathConfig, RandomisationConfig, ScenarioConfig
 
+STARTS = ("origin", "untrained")
+"""The paper's two stage-1 test starts: names of ``scenario.starts`` (the config requires both)."""
+
 
 def path_positions(path: PathConfig, t: np.ndarray) -> np.ndarray:
     """Leader position ``(T, 2)`` at times ``t`` (s) on ``path``."""

@@ -30,8 +30,8 @@ from gptd3.envs.tracking import TrackingEnv
 from gptd3.evaluation.metrics import iae, median_or_none, rmse_after, settled_fraction, settling_step
 from gptd3.gp import FastGPPredictor
 from gptd3.laws import Controller, batched, stack_infos
+from gptd3.scenario import STARTS
 
-STARTS = ("origin", "untrained")
 NOISE_SEED = 1000
 
 

@@ -10,8 +10,7 @@ from matplotlib.figure import Figure
 
 from gptd3 import palette
 from gptd3.figures.common import new_figure
-
-STARTS = ("origin", "untrained")
+from gptd3.scenario import STARTS
 
 
 def plot_generalisation(gen: dict, path_xy: dict[str, np.ndarray] | None = None) -> Figure:
