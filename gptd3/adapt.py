@@ -28,7 +28,7 @@ from stable_baselines3.common.noise import NormalActionNoise
 from gptd3 import data
 from gptd3 import gp as gp_mod
 from gptd3.config import Config, PlantChange
-from gptd3.evaluation.tracking import STARTS
+from gptd3.scenario import STARTS
 
 REFITS = ("new_only", "windowed")
 """The refit candidates: the new samples alone, or beside the ``adapt.keep_old`` most recent old ones."""

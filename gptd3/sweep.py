@@ -49,13 +49,13 @@ from gptd3.evaluation import tracking  # noqa: E402
 from gptd3.evaluation.generalisation import grid_starts  # noqa: E402
 from gptd3.evaluation.metrics import bootstrap_ci, median_or_none, settled_fraction, settling_ci  # noqa: E402
 from gptd3.evaluation.parallel import one_thread, pmap  # noqa: E402
-from gptd3.evaluation.tracking import STARTS  # noqa: E402
 from gptd3.evaluation.validation import ValidationSet  # noqa: E402
 from gptd3.io import atomic_path, write_json  # noqa: E402
 from gptd3.paths import Paths, find_repo  # noqa: E402
 from gptd3.rl.jobs import tracking_jobs  # noqa: E402
 from gptd3.rl.runner import resolve_runner, run_jobs  # noqa: E402
 from gptd3.rl.train import TrainJob, load_model  # noqa: E402
+from gptd3.scenario import STARTS  # noqa: E402
 
 STAGES = ("stage1",)
 """The stages a sweep can run (stage 1: TD3_1 in the GP virtual environment)."""
@@ -217,7 +217,7 @@ def evaluate_setting(
     per_seed = []
     for j in jobs:
         entry: dict[str, Any] = {"seed": j.seed, "job": j.name}
-        for start in tracking.STARTS:
+        for start in STARTS:
             r = by[(j.name, start)]
             step = None if r["settling_step"] is None else int(r["settling_step"])
             entry[start] = {"settling_step": step, "settled": step is not None, "iae": float(r["iae"])}
@@ -226,7 +226,7 @@ def evaluate_setting(
         per_seed.append(entry)
     starts = {}
     horizon = setting.cfg.scenario.episode_steps
-    for start in tracking.STARTS:
+    for start in STARTS:
         steps = [e[start]["settling_step"] for e in per_seed]
         iaes = [e[start]["iae"] for e in per_seed]
         starts[start] = {
@@ -277,7 +277,7 @@ def plant_scores(cfg: Config, gp_path: str, family: str, model_path: str, name: 
         return settled_fraction([r["settling_step"] for r in rows])
 
     rows = tracking.evaluate(cfg, ctrl, predictor, backends=("plant",), keep_traces=False)
-    out = {s: frac([r for r in rows if r["start"] == s]) for s in tracking.STARTS}
+    out = {s: frac([r for r in rows if r["start"] == s]) for s in STARTS}
     g = cfg.evaluate.grid
     for p in g.plant_paths:
         rows = tracking.evaluate(

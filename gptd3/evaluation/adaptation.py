@@ -23,6 +23,7 @@ from gptd3.paths import Paths
 from gptd3.recording import Recording, tracking_layout
 from gptd3.rl.jobs import tracking_jobs
 from gptd3.rl.train import load_model
+from gptd3.scenario import STARTS
 
 
 def finetuned(cfg: Config, label: str, n: int) -> bool:
@@ -32,7 +33,7 @@ def finetuned(cfg: Config, label: str, n: int) -> bool:
 
 def _conditions(cfg: Config) -> list[tuple[str, str | tuple, str | None]]:
     """(name, start, path): both test starts on ``scenario.path``, and each ``adapt.paths`` from the origin."""
-    return [(s, s, None) for s in tracking.STARTS] + [(p, "origin", p) for p in cfg.adapt.paths]
+    return [(s, s, None) for s in STARTS] + [(p, "origin", p) for p in cfg.adapt.paths]
 
 
 RECORDED = "motor_one_0.7"

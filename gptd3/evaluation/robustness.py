@@ -11,7 +11,7 @@ from gptd3.evaluation.parallel import one_thread, pmap
 from gptd3.evaluation.reachability import feasibility, outrun, true_top_speed
 from gptd3.formation import FormationRun
 from gptd3.paths import Paths
-from gptd3.scenario import stage1_target
+from gptd3.scenario import STARTS, stage1_target
 
 HARDEST = "hardest"
 TRACKING_KEYS = ("settled_fraction", "settling_step_median", "iae_median", "final_error_median")
@@ -81,7 +81,7 @@ def feasibility_under_changes(cfg: Config) -> dict:
         v_max = true_top_speed(cfg, robot, change)
         b = outrun(target, v_max)["lag_bound_m"]
         out.setdefault(sweep, {})[label] = {
-            s: feasibility(cfg.scenario, target, cfg.scenario.starts[s], v_max, b) for s in tracking.STARTS
+            s: feasibility(cfg.scenario, target, cfg.scenario.starts[s], v_max, b) for s in STARTS
         }
     return out
 

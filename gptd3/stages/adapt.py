@@ -25,13 +25,14 @@ from gptd3 import adapt
 from gptd3 import gp as gp_mod
 from gptd3.config import Config, PlantChange
 from gptd3.envs.tracking import make_tracking_env
-from gptd3.evaluation import adaptation, tracking
+from gptd3.evaluation import adaptation
 from gptd3.evaluation.parallel import one_thread, pmap
 from gptd3.figures.adapt import plot_data_efficiency
 from gptd3.paths import Paths
 from gptd3.plant import NO_CHANGE
 from gptd3.rl.jobs import DYNAMICS_BACKENDS, selected_dynamics, tracking_jobs
 from gptd3.rl.train import load_model
+from gptd3.scenario import STARTS
 from gptd3.stages.common import StageResult, read_samples, save_figures, write_metrics
 
 
@@ -114,7 +115,7 @@ def run(cfg: Config, paths: Paths) -> StageResult:
         "gp_unchanged": adapt.heldout_error(old, adapt.heldout(cfg, NO_CHANGE)),
         "finetune_seconds": tuned,
         "controllers": adaptation.summarise(cfg, rows),
-        "unchanged_td3_1": {s: stage1["td3_1"][s]["plant"]["settling_step_median"] for s in tracking.STARTS},
+        "unchanged_td3_1": {s: stage1["td3_1"][s]["plant"]["settling_step_median"] for s in STARTS},
         "wall_seconds": round(time.perf_counter() - t0, 1),
     }
     figures = {"adapt_data_efficiency": plot_data_efficiency(metrics)}

@@ -34,7 +34,7 @@ from gptd3.figures import evaluation as figs
 from gptd3.formation import METHODS, method_runs, methods
 from gptd3.paths import Paths
 from gptd3.recording import record_hardest
-from gptd3.scenario import leader_trajectory
+from gptd3.scenario import STARTS, leader_trajectory
 from gptd3.stages.common import StageResult, save_figures, write_metrics
 
 
@@ -43,7 +43,7 @@ def ablations(cfg: Config, paths: Paths, stage1: dict, stage2: dict) -> tuple[di
     abl_fams = families("ablation")
     predictor = gp_mod.FastGPPredictor(gp_mod.load_models(paths.gp_models, cfg.robot_names))
     rows = tracking.evaluate(cfg, {f.name: f.build(cfg, paths) for f in abl_fams}, predictor, keep_traces=False)
-    stage1_ablations = {"td3_1": {s: stage1["td3_1"][s] for s in tracking.STARTS}, **tracking.summarise(rows)}
+    stage1_ablations = {"td3_1": {s: stage1["td3_1"][s] for s in STARTS}, **tracking.summarise(rows)}
     residual = {"with_action": stage2["improvement"]}
     for m in methods("ablation"):
         ablated = m.runs(cfg, paths)

@@ -35,7 +35,7 @@ from gptd3.recording import record_tracking
 from gptd3.rl.jobs import SELECTED, VARIANT_OF, selection_path, tracking_jobs
 from gptd3.rl.runner import run_jobs
 from gptd3.rl.train import TrainJob, load_model
-from gptd3.scenario import settling_bound_steps, stage1_target
+from gptd3.scenario import STARTS, settling_bound_steps, stage1_target
 from gptd3.stages.common import StageResult, save_figures, summary_table, write_curves_csv, write_metrics
 
 
@@ -47,8 +47,7 @@ def bounds(cfg: Config) -> dict[str, dict[str, int]]:
         "bound_steps_action_range": cfg.robot.wheel_radius_m * cfg.stage1.action_range,
     }
     return {
-        key: {s: settling_bound_steps(target, cfg.scenario.starts[s], v) for s in tracking.STARTS}
-        for key, v in speeds.items()
+        key: {s: settling_bound_steps(target, cfg.scenario.starts[s], v) for s in STARTS} for key, v in speeds.items()
     }
 
 
@@ -61,7 +60,7 @@ def test_feasibility(cfg: Config, predictor) -> dict[str, dict[str, dict]]:
     speeds = {"gp": gp_top_speed(cfg, predictor, robot), "true": true_top_speed(cfg, robot)}
     runs = {k: outrun(target, v)["lag_bound_m"] for k, v in speeds.items()}
     out: dict = {}
-    for s in tracking.STARTS:
+    for s in STARTS:
         for b in evaluated_backends(cfg):
             k = "gp" if b == "gp" else "true"
             out.setdefault(s, {})[b] = feasibility(cfg.scenario, target, cfg.scenario.starts[s], speeds[k], runs[k])
