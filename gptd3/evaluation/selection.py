@@ -12,6 +12,8 @@ recorded in ``stage1.json``.
 
 from __future__ import annotations
 
+import pandas as pd
+
 from gptd3.config import TRAIN_DYNAMICS, Config
 from gptd3.evaluation.validation import ValidationSet
 
@@ -63,3 +65,23 @@ def select_dynamics(cfg: Config, vset: ValidationSet, candidates: dict[str, dict
         "seeds": list(cfg.stage1.variant_seeds),
         "variants": table,
     }
+
+
+def selection_table(selection: dict) -> pd.DataFrame:
+    """``{family: selection}`` (as :func:`select_dynamics` returns each) as one row per (family, variant): its
+    rank, settled fraction with its 95 % interval, median settling step and each run's settled fraction."""
+    return pd.DataFrame(
+        [
+            {
+                "family": fam,
+                "variant": v,
+                "rank": sel["ranking"].index(v) + 1,
+                "settled_fraction": d["settled_fraction"],
+                "ci95": "{:.2f}-{:.2f}".format(*d["ci95"]),
+                "settling_step_median": d["settling_step_median"],
+                **{run.rsplit("_", 1)[-1]: f for run, f in d["per_run"].items()},
+            }
+            for fam, sel in selection.items()
+            for v, d in sel["variants"].items()
+        ]
+    )

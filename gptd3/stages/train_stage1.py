@@ -15,15 +15,13 @@ from __future__ import annotations
 import shutil
 import time
 
-import pandas as pd
-
 from gptd3 import gp as gp_mod
 from gptd3.config import TRAIN_DYNAMICS, Config, save_resolved
 from gptd3.control import PolicyController, ResidualController, build_controllers, families
 from gptd3.envs.dynamics import evaluated_backends
 from gptd3.evaluation import tracking
 from gptd3.evaluation.reachability import feasibility, gp_top_speed, outrun, true_top_speed
-from gptd3.evaluation.selection import select_dynamics
+from gptd3.evaluation.selection import select_dynamics, selection_table
 from gptd3.evaluation.validation import ValidationSet
 from gptd3.figures.common import plot_learning_curves
 from gptd3.figures.tracking import plot_fig7
@@ -139,7 +137,7 @@ def run(cfg: Config, paths: Paths) -> StageResult:
     record_tracking(shown, cfg, paths.recordings / "stage1.rrd")
     metrics["wall_seconds"] = round(time.perf_counter() - t0, 1)
     write_metrics(cfg, paths, "stage1", metrics)
-    tables = {"summary": summary_table(summary, metrics["families"]), "selection": _selection_table(selection)}
+    tables = {"summary": summary_table(summary, metrics["families"]), "selection": selection_table(selection)}
     return StageResult(metrics, tables, figures, metrics["wall_seconds"], episodes=rows, policies=ctrls)
 
 
@@ -193,22 +191,3 @@ def _figures(cfg: Config, paths: Paths, jobs: list[TrainJob], selection: dict, s
             colors={label: color_of("td3_1")},
         ),
     }
-
-
-def _selection_table(selection: dict) -> pd.DataFrame:
-    """One row per (family, training-dynamics variant): its rank and validation-set scores, per run too."""
-    return pd.DataFrame(
-        [
-            {
-                "family": fam,
-                "variant": v,
-                "rank": sel["ranking"].index(v) + 1,
-                "settled_fraction": d["settled_fraction"],
-                "ci95": "{:.2f}-{:.2f}".format(*d["ci95"]),
-                "settling_step_median": d["settling_step_median"],
-                **{run.rsplit("_", 1)[-1]: f for run, f in d["per_run"].items()},
-            }
-            for fam, sel in selection.items()
-            for v, d in sel["variants"].items()
-        ]
-    )
