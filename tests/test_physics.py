@@ -332,5 +332,37 @@ def test_bad_arguments_are_refused():
         team.reset(np.zeros((3, 3)))
 
 
-def test_step_cost_runs():
-    assert physics.step_cost_us(n_robots=1, control_steps=2) > 0
+def test_step_cost_is_the_mean_timed_control_step_in_microseconds(monkeypatch):
+    """On a fake clock where the warm-up step takes 1 s and every later control step 3 ms, the cost is
+    3000 us: the warm-up is left out, the time is divided by the timed steps, and each step is one
+    control period (20 physics steps of 0.01 s) of new commands, seeded, within the wheel limit, for
+    robots reset 1 m apart."""
+    clock = {"t": 100.0}
+    resets, steps = [], []
+    real_reset, real_step = PhysicsTeam.reset, PhysicsTeam.step
+
+    def reset(self, poses, *args, **kw):
+        resets.append(np.array(poses, dtype=float))
+        return real_reset(self, poses, *args, **kw)
+
+    def step(self, cmds, n_steps, dt, *args, **kw):
+        steps.append((np.array(cmds, dtype=float), n_steps, dt))
+        clock["t"] += 1.0 if len(steps) == 1 else 0.003
+        return real_step(self, cmds, n_steps, dt, *args, **kw)
+
+    monkeypatch.setattr(PhysicsTeam, "reset", reset)
+    monkeypatch.setattr(PhysicsTeam, "step", step)
+    monkeypatch.setattr(physics, "time", type("FakeTime", (), {"perf_counter": staticmethod(lambda: clock["t"])}))
+
+    assert physics.step_cost_us(n_robots=3, control_steps=4, seed=1) == pytest.approx(3000.0)
+    assert len(steps) == 5  # one warm-up step, then the 4 timed ones
+    assert all(n == 20 and dt == 0.01 for _, n, dt in steps)
+    cmds = np.stack([c for c, _, _ in steps])
+    assert cmds.shape == (5, 3, 2) and np.abs(cmds).max() <= SIM.wheel_limit_rad_s
+    assert len({c.tobytes() for c in cmds}) == 5  # new commands every control step
+    # the last reset before stepping (the constructor's own comes first): 1 m apart, no robot-robot contacts
+    np.testing.assert_array_equal(resets[-1], [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [2.0, 0.0, 0.0]])
+    first = cmds.copy()
+    steps.clear()
+    physics.step_cost_us(n_robots=3, control_steps=4, seed=1)
+    np.testing.assert_array_equal(np.stack([c for c, _, _ in steps]), first)  # the seed fixes the commands
