@@ -1,5 +1,6 @@
 """GP-MPPI: it tracks in the GP model it plans on, is reproducible per episode, leaves torch's global
-generator alone, and its posterior-variance option plans differently."""
+generator alone, its posterior-variance option plans differently, and the stages' baselines build it on the
+saved GP models."""
 
 from __future__ import annotations
 
@@ -8,12 +9,13 @@ import pytest
 import torch
 
 from gptd3.config import with_overrides
-from gptd3.control import CONTROLLERS
+from gptd3.control import build_controllers
 from gptd3.envs.dynamics import make_dynamics
 from gptd3.envs.tracking import TrackingEnv
 from gptd3.evaluation.tracking import episode_metrics, rollout
-from gptd3.gp import FastGPPredictor
+from gptd3.gp import FastGPPredictor, save_models
 from gptd3.mppi import GPMPPI
+from gptd3.paths import Paths
 
 
 @pytest.fixture(scope="module")
@@ -64,5 +66,18 @@ def test_variance_penalty_changes_the_plan(cfg, predictor):
     assert np.all(np.isfinite(careful)) and not np.allclose(plain, careful)
 
 
-def test_mppi_is_a_registered_baseline():
-    assert CONTROLLERS["mppi"].kind == "baseline"
+def test_mppi_is_evaluated_among_the_baselines_on_the_saved_gp_models(cfg, predictor, all_gps, tmp_path):
+    """The stages' baselines include GP-MPPI, built from the fitted GP models alone (no trained policy), and
+    it plans on those models: the same actions as a GPMPPI given them directly."""
+    save_models(all_gps, Paths(tmp_path).gp_models)
+    built = build_controllers(cfg, Paths(tmp_path), kinds=("baseline",))["mppi"]
+    assert len(built) == 1  # one deterministic run
+    registered, direct = next(iter(built.values())), GPMPPI(cfg, predictor)
+    env = _env(cfg, predictor, (0.5, -0.3, 0.0))
+    for ctrl in (registered, direct):
+        ctrl.reset()
+    obs, info = env.reset(seed=0)
+    for _ in range(3):
+        a = registered.act(obs, info)
+        assert np.array_equal(a, direct.act(obs, info))
+        obs, _, _, _, info = env.step(a)
