@@ -30,13 +30,31 @@ def _err(raw, mutate) -> str:
     return msg
 
 
-def test_default_loads_frozen(cfg):
-    assert cfg.robot.wheel_limit_rad_s == 50.0
-    assert cfg.data.n_samples == 200
-    assert cfg.robot_names[0] == "leader" and len(cfg.robot_names) == 5
+def test_default_loads_the_files_values_frozen(cfg, raw):
+    """The default profile is the file's top level: its values (spot checks), its robots in the file's order."""
+    assert cfg.robot.wheel_limit_rad_s == raw["robot"]["wheel_limit_rad_s"]
+    assert cfg.data.n_samples == raw["data"]["n_samples"]
+    assert cfg.stage1.reward.k_e == raw["stage1"]["reward"]["k_e"]
+    assert cfg.robot_names == tuple(raw["plant"]["robots"])
     with pytest.raises(ValidationError, match="frozen"):
         cfg.robot.wheel_radius_m = 1.0  # type: ignore[misc]
-    assert cfg.scenario.control_steps == 150
+
+
+def test_scenario_counts_control_steps_and_dwell_steps(cfg):
+    """600 physics steps of 0.01 s at 5 Hz control are 30 control steps of 0.2 s; a 2.5 s dwell is 250
+    physics steps, and a 0.3 s dwell at 0.1 s steps 3 (0.3 / 0.1 is 2.9999999999999996 in floating point)."""
+    sc = with_overrides(
+        cfg,
+        {
+            "scenario.dt_s": 0.01,
+            "scenario.control_every": 20,
+            "scenario.episode_steps": 600,
+            "scenario.settle_dwell_s": 2.5,
+        },
+    ).scenario
+    assert sc.control_steps == 30 and sc.control_dt_s == pytest.approx(0.2) and sc.settle_dwell_steps == 250
+    coarse = with_overrides(cfg, {"scenario.dt_s": 0.1, "scenario.control_every": 2, "scenario.settle_dwell_s": 0.3})
+    assert coarse.scenario.settle_dwell_steps == 3
 
 
 def test_smoke_profile_only_shrinks_budgets(cfg, smoke_cfg):
@@ -178,14 +196,15 @@ def test_messages_for_lists_bools_and_literals(raw):
     assert "scenario.dt_s: expected a finite number" in _err(raw, lambda d: d["scenario"].update(dt_s=float("inf")))
     msg = _err(raw, lambda d: d["scenario"]["paths"]["line"].update(speed_m_s=0.0))
     assert "scenario.paths.line.speed_m_s: expected > 0 for a line, got 0" in msg
-    assert "scenario.settle_dwell_s: expected shorter than the episode (30 s), got 40" in _err(
-        raw, lambda d: d["scenario"].update(settle_dwell_s=40.0)
+    assert "scenario.settle_dwell_s: expected shorter than the episode (10 s), got 12" in _err(
+        raw, lambda d: d["scenario"].update(dt_s=0.01, control_every=20, episode_steps=1000, settle_dwell_s=12.0)
     )
 
 
 def test_with_overrides_validates(cfg):
-    again = with_overrides(cfg, {"stage1.reward.k_e": 4.0})
-    assert again.stage1.reward.k_e == 4.0 and cfg.stage1.reward.k_e == 2.0
+    before = cfg.stage1.reward.k_e
+    again = with_overrides(cfg, {"stage1.reward.k_e": before + 2.0})
+    assert again.stage1.reward.k_e == before + 2.0 and cfg.stage1.reward.k_e == before  # a copy; cfg unchanged
     with pytest.raises(ConfigError, match="stage1.reward.k_e: expected a number >= 0, got -1"):
         with_overrides(cfg, {"stage1.reward.k_e": -1.0})
     with pytest.raises(ConfigError, match="stage1.reward.k_q: unknown key"):

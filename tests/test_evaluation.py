@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from gptd3.config import with_overrides
 from gptd3.evaluation.metrics import (
     bootstrap_ci,
     iae,
@@ -14,6 +15,7 @@ from gptd3.evaluation.metrics import (
     settling_ci,
     settling_step,
 )
+from gptd3.evaluation.tracking import Episode, episode_metrics
 
 
 def test_settling_step_without_dwell():
@@ -37,9 +39,27 @@ def test_settling_needs_the_dwell():
     assert settling_step(np.full(3001, 0.01), 0.05, dwell_steps=500) == 0
 
 
-def test_dwell_follows_the_config(cfg):
-    sc = cfg.scenario
-    assert sc.settle_dwell_steps == round(sc.settle_dwell_s / sc.dt_s) == 500
+def test_episode_metrics_settle_with_the_configured_tolerance_and_dwell(cfg):
+    """With a 0.1 m tolerance and a 2.5 s dwell at 0.01 s steps over 1000 steps: an error of 0.09 m from
+    k = 750 settles there (250 steps, exactly the dwell), from k = 751 it never does, and 0.11 m never."""
+    sc = with_overrides(
+        cfg,
+        {
+            "scenario.dt_s": 0.01,
+            "scenario.episode_steps": 1000,
+            "scenario.settle_tol_m": 0.1,
+            "scenario.settle_dwell_s": 2.5,
+        },
+    ).scenario
+
+    def settles(first: int, inside: float) -> int | None:
+        e = np.full(1001, 0.5)
+        e[first:] = inside
+        return episode_metrics(Episode({"e_d": e}, 0.0), sc)["settling_step"]
+
+    assert settles(750, 0.09) == 750
+    assert settles(751, 0.09) is None
+    assert settles(0, 0.11) is None
 
 
 def test_errors():
