@@ -16,13 +16,22 @@ def test_samples_shape_and_range(cfg, samples_and_test):
     samples, test = samples_and_test
     assert list(samples.columns) == list(data.SAMPLE_COLUMNS)
     counts = samples.groupby("robot").size()
-    assert set(counts.index) == set(cfg.robot_names) and (counts == 200).all()
-    assert samples[["u_l", "u_r"]].abs().to_numpy().max() <= 50.0
+    assert set(counts.index) == set(cfg.robot_names) and (counts == cfg.data.n_samples).all()
+    assert samples[["u_l", "u_r"]].abs().to_numpy().max() <= cfg.data.command_limit_rad_s
     # uniform: each quadrant of the command square holds about a quarter
     q = ((samples["u_l"] > 0).astype(int) * 2 + (samples["u_r"] > 0)).value_counts(normalize=True)
     assert q.between(0.2, 0.3).all()
     assert len(test) == len(cfg.robot_names) * cfg.data.test_grid_n**2
-    assert cfg.data.test_grid_n**2 >= 1000
+    for _, per in test.groupby("robot"):  # every robot is measured on the whole command grid, in grid order
+        np.testing.assert_array_equal(per[["u_l", "u_r"]].to_numpy(), data.command_grid(cfg))
+
+
+def test_command_grid_is_the_cell_centres_of_the_command_square(cfg):
+    """4 x 4 cells over [-40, 40]^2 rad/s are 20 rad/s wide: centres at -30, -10, 10 and 30, every pair once."""
+    grid = data.command_grid(with_overrides(cfg, {"data.command_limit_rad_s": 40.0}), n=4)
+    centres = [-30.0, -10.0, 10.0, 30.0]
+    assert grid.shape == (16, 2)
+    assert grid == pytest.approx(np.array([(a, b) for a in centres for b in centres]))
 
 
 def test_seeded(cfg, samples_and_test):
@@ -31,15 +40,18 @@ def test_seeded(cfg, samples_and_test):
 
 
 def test_physics_samples_are_noisy_hold_measurements(cfg, samples_and_test):
-    """Each sample is the second-half mean of its hold, continuing from the previous command, plus 3 % noise."""
+    """Each sample is the second-half mean of its hold, continuing from the previous command, plus the
+    configured relative sensor noise."""
     samples, _ = samples_and_test
     df = samples[samples.robot == "follower_3"]
     plant = PhysicsPlant(cfg, ["follower_3"])
     plant.reset(np.zeros((1, 3)))
-    v = np.array([plant.measure_hold(np.array([[a, b]]), 20, 0.01)[0][0] for a, b in df[["u_l", "u_r"]].to_numpy()])
+    dt = cfg.scenario.dt_s
+    hold = round(cfg.data.hold_s / dt)
+    v = np.array([plant.measure_hold(np.array([[a, b]]), hold, dt)[0][0] for a, b in df[["u_l", "u_r"]].to_numpy()])
     ok = np.abs(v) > 0.05
     rel = (df["v_meas"].to_numpy()[ok] - v[ok]) / v[ok]
-    assert np.std(rel) == pytest.approx(0.03, rel=0.25)
+    assert np.std(rel) == pytest.approx(cfg.plant.speed_noise_frac, rel=0.25)
     assert abs(np.mean(rel)) < 0.01
     # the paper's robot reaches each command within the hold: the sample is the steady map; the
     # torque-limited robot is still accelerating from the previous command
@@ -81,4 +93,6 @@ def test_kinematic_protocol_pose_integrates_noiseless_truth(cfg):
 
 def test_test_set_noise_variance(cfg, samples_and_test):
     _, test = samples_and_test
-    assert test["noise_var_v"].to_numpy() == pytest.approx(0.03**2 * test["v_true"].to_numpy() ** 2)
+    assert test["noise_var_v"].to_numpy() == pytest.approx(
+        cfg.plant.speed_noise_frac**2 * test["v_true"].to_numpy() ** 2
+    )

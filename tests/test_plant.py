@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gptd3.config import PlantChange
+from gptd3.config import PlantChange, with_overrides
 from gptd3.envs.dynamics import evaluated_backends, make_dynamics
 from gptd3.kinematics import wheels_to_twist
 from gptd3.plant import NO_CHANGE, PhysicsPlant, TruePlant, actuator_map
@@ -51,15 +51,16 @@ def test_kinematic_plant_is_the_physics_steady_state(cfg, u):
     assert om == pytest.approx(om_k, rel=0.03, abs=0.02)
 
 
-def test_speed_noise_is_three_percent(cfg):
-    plant = TruePlant(cfg, ["follower_1"])
+def test_speed_noise_is_the_configured_fraction_of_each_value(cfg):
+    frac = 0.05
+    plant = TruePlant(with_overrides(cfg, {"plant.speed_noise_frac": frac}), ["follower_1"])
     rng = np.random.default_rng(1)
     v = np.full(200_000, 0.2)
     om = np.full(200_000, -3.0)
     vn, omn = plant.add_speed_noise(v, om, rng)
     assert np.mean(vn) == pytest.approx(0.2, rel=1e-3)
-    assert np.std(vn) == pytest.approx(0.03 * 0.2, rel=0.01)
-    assert np.std(omn) == pytest.approx(0.03 * 3.0, rel=0.01)
+    assert np.std(vn) == pytest.approx(frac * 0.2, rel=0.01)
+    assert np.std(omn) == pytest.approx(frac * 3.0, rel=0.01)
     assert abs(np.corrcoef(vn, omn)[0, 1]) < 0.01
 
 
@@ -76,9 +77,11 @@ def test_step_noise_and_changes(cfg):
     assert weak._dead_zone == pytest.approx(plant._dead_zone / 0.7)
     worn = TruePlant(cfg, ["follower_1", "follower_2"], PlantChange(tyre_radius=(0.95, 0.95)))
     assert worn.twist(u)[0] == pytest.approx(0.95 * plant.twist(u)[0])
-    swapped = TruePlant(cfg, ["follower_2", "follower_3"], PlantChange(mismatch=True))
-    assert cfg.evaluate.robustness.mismatch["follower_2"] == "follower_3"
-    assert swapped.twist(u)[0] == pytest.approx(TruePlant(cfg, ["follower_3", "follower_2"]).twist(u)[0])
+    names = ["follower_2", "follower_3"]
+    swapped = TruePlant(cfg, names, PlantChange(mismatch=True))
+    partners = [cfg.evaluate.robustness.mismatch[n] for n in names]
+    assert swapped.twist(u)[0] == pytest.approx(TruePlant(cfg, partners).twist(u)[0])  # each drives as its partner
+    assert not np.allclose(swapped.twist(u)[0], TruePlant(cfg, names).twist(u)[0])  # and not as itself
     obs = plant.observe(clean[:, -1], np.random.default_rng(0))
     assert 0 < np.abs(obs - clean[:, -1])[:, :2].max() < 0.02
 
@@ -104,8 +107,9 @@ def test_physical_changes_slow_the_physics_robot(cfg):
 
 
 def test_physics_backend_holds_state_and_resets(cfg):
+    cfg = with_overrides(cfg, {"plant.backend": "mujoco"})
     dyn = make_dynamics("plant", cfg, ["follower_1"])
-    assert cfg.plant.backend == "mujoco" and dyn.stateful
+    assert dyn.stateful
     idx = np.array([0])
     dyn.reset(np.zeros((1, 3)), idx)
     first = dyn.rollout(np.zeros((1, 3)), np.array([[40.0, 40.0]]), idx, 20, 0.01, None)
@@ -117,7 +121,9 @@ def test_physics_backend_holds_state_and_resets(cfg):
     assert np.array_equal(again, first)  # a reset starts at rest: the same trajectory
     with pytest.raises(ValueError, match="steps all of its robots"):
         make_dynamics("mujoco", cfg, ["follower_1", "follower_2"]).reset(np.zeros((1, 3)), idx)
+    # on the physics plant its kinematic counterpart is evaluated too; on the kinematic plant only the plant
     assert evaluated_backends(cfg) == ("gp", "plant", "kinematic")
+    assert evaluated_backends(with_overrides(cfg, {"plant.backend": "kinematic"})) == ("gp", "plant")
 
 
 HIDDEN = {

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
+from gptd3.config import with_overrides
 from gptd3.envs.dynamics import make_dynamics
 from gptd3.envs.tracking import ErrorTracker, TrackingEnv, sample_start
 from gptd3.gp import FastGPPredictor
@@ -29,7 +30,11 @@ def test_check_env(cfg, predictor):
         check_env(e, skip_render_check=True)
 
 
-def test_action_scaling_and_mixing(env):
+def test_action_scaling_and_mixing(cfg, predictor):
+    cfg = with_overrides(
+        cfg, {"stage1.action_range": 40.0, "robot.wheel_limit_rad_s": 50.0, "scenario.control_every": 20}
+    )
+    env = TrackingEnv(cfg, make_dynamics("gp", cfg, ["follower_1"], predictor), ["follower_1"], record=True)
     env.reset(seed=0)
     _, _, terminated, truncated, info = env.step(np.array([0.5, 0.25]))
     # (u_x, u_y) = 40 * a = (20, 10) -> u_l = 10, u_r = 30
@@ -39,7 +44,11 @@ def test_action_scaling_and_mixing(env):
     assert info["k"] == 40 and not terminated and not truncated
 
 
-def test_episode_is_truncated_not_terminated(cfg, env):
+def test_episode_is_truncated_not_terminated(cfg, predictor):
+    """600 physics steps at one control step per 20 are 30 control steps, then the episode is truncated."""
+    cfg = with_overrides(cfg, {"scenario.episode_steps": 600, "scenario.control_every": 20})
+    robots = list(cfg.stage1.train_robots)
+    env = TrackingEnv(cfg, make_dynamics("gp", cfg, robots, predictor), robots, record=True)
     env.reset(seed=1)
     n, done = 0, False
     while not done:
@@ -47,10 +56,10 @@ def test_episode_is_truncated_not_terminated(cfg, env):
         assert not terminated
         n += 1
         done = truncated
-    assert n == cfg.scenario.control_steps == 150
+    assert n == 30
     arr = env.trace.arrays()
-    assert arr["pose"].shape == (cfg.scenario.episode_steps + 1, 3)
-    assert arr["reward"].shape == (150,)
+    assert arr["pose"].shape == (601, 3)
+    assert arr["reward"].shape == (30,)
 
 
 def test_observation_is_normalised_errors(cfg, env):
@@ -82,9 +91,11 @@ def test_training_starts_avoid_the_untrained_start(cfg):
     rng = np.random.default_rng(0)
     d = cfg.stage1.train_starts
     starts = np.array([sample_start(d, rng) for _ in range(3000)])
-    dist = np.hypot(starts[:, 0] - 2.2, starts[:, 1] - 0.1)
-    assert dist.min() > 0.3
-    assert starts[:, 0].min() >= d.x_range_m[0] and starts[:, 1].max() <= d.y_range_m[1]
+    x, y = cfg.scenario.starts["untrained"][:2]
+    assert d.exclude_radius_m > 0
+    assert np.hypot(starts[:, 0] - x, starts[:, 1] - y).min() > d.exclude_radius_m
+    assert d.x_range_m[0] <= starts[:, 0].min() and starts[:, 0].max() <= d.x_range_m[1]
+    assert d.y_range_m[0] <= starts[:, 1].min() and starts[:, 1].max() <= d.y_range_m[1]
 
 
 def test_gp_backend_is_deterministic_plant_is_noisy(cfg, predictor):

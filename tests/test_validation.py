@@ -103,7 +103,7 @@ def test_the_set_is_a_multiple_of_eight(cfg):
 
 @pytest.fixture(scope="module")
 def small_set_cfg(cfg):
-    return with_overrides(cfg, {"stage1.validation.scenarios": 8})
+    return with_overrides(cfg, {"stage1.validation.scenarios": 8, "stage1.train_dynamics": "select"})
 
 
 def test_changing_the_test_scenarios_leaves_the_choice_unchanged(small_set_cfg, all_gps):

@@ -7,13 +7,16 @@ import numpy as np
 import pytest
 
 from gptd3 import gp
-from gptd3.config import ConfigError, load_config, parse_config, read_params
+from gptd3.config import ConfigError, parse_config, read_params, with_overrides
 from gptd3.envs.dynamics import TrainingGPDynamics, make_dynamics
 from gptd3.envs.tracking import ResidualTrackingEnv, TrackingEnv
 from gptd3.evaluation.selection import ranking
 from gptd3.evaluation.tracking import rollout
+from gptd3.io import write_json
 from gptd3.kinematics import integrate_substeps
 from gptd3.laws import Kanayama, Residual
+from gptd3.paths import Paths
+from gptd3.rl.jobs import selected_dynamics, selection_path
 from gptd3.scenario import sample_path
 
 U = np.array([[[10.0, 10.0], [-30.0, 20.0], [50.0, 50.0], [0.0, 0.0], [45.0, -45.0]]])
@@ -149,4 +152,17 @@ def test_variant_seeds_and_ranges_are_checked(repo):
     raw["stage1"]["randomisation"]["wheel_gain"] = [1.05, 0.65]
     with pytest.raises(ConfigError, match="wheel_gain"):
         parse_config(raw)
-    assert load_config(repo / "params.yaml").stage1.train_dynamics == "select"
+
+
+def test_the_default_families_train_in_the_named_or_the_selected_dynamics(cfg, tmp_path):
+    """A named ``stage1.train_dynamics`` is used as it is; ``select`` reads stage 03's choice for each family
+    from selection.json, and says which stage writes it when it is missing."""
+    paths = Paths(tmp_path)
+    named = with_overrides(cfg, {"stage1.train_dynamics": "randomised"})
+    assert selected_dynamics(named, paths) == selected_dynamics(named, paths, "residual") == "randomised"
+    select = with_overrides(cfg, {"stage1.train_dynamics": "select"})
+    with pytest.raises(FileNotFoundError, match="train_stage1"):
+        selected_dynamics(select, paths)
+    write_json(selection_path(paths), {"td3_1": {"chosen": "posterior"}, "td3_residual": {"chosen": "mean"}})
+    assert selected_dynamics(select, paths) == "posterior"
+    assert selected_dynamics(select, paths, "residual") == "mean"
