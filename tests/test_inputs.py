@@ -256,7 +256,11 @@ def test_a_policy_zip_that_is_not_ours_is_refused_in_one_line(tmp_path, model_zi
     one_line(exc, path, fault, stage="train_stage1")
 
 
-def test_a_valid_policy_zip_loads(tmp_path, model_zip):
+def test_a_valid_policy_zip_loads_as_the_policy_it_holds(tmp_path, model_zip):
+    """The same actions as stable-baselines3's own loader gives the zip (not merely some policy)."""
     path = tmp_path / "td3.zip"
     path.write_bytes(model_zip)
-    assert load_model(path).policy is not None
+    obs = np.random.default_rng(0).uniform(-1.0, 1.0, (5, 3)).astype(np.float32)
+    ours, sb3 = load_model(path).predict(obs, deterministic=True)[0], TD3.load(path).predict(obs, deterministic=True)[0]
+    assert ours.shape == (5, 1) and np.abs(ours).max() > 0  # an untrained net still acts
+    np.testing.assert_array_equal(ours, sb3)
