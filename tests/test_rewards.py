@@ -7,6 +7,7 @@ import dataclasses
 import numpy as np
 import pytest
 
+from gptd3.config import RewardConfig
 from gptd3.rewards import (
     StepErrors,
     action_reward,
@@ -57,8 +58,24 @@ NEAR = StepErrors(
 )
 
 
-def test_dual_layer_far_regime(cfg):
-    rc = cfg.stage1.reward.model_copy(update=dict(variant="literal"))
+PAPER = RewardConfig(
+    variant="literal",
+    p_threshold_m=0.35,
+    k_d=5.0,
+    r1=0.2,
+    u_min_rad_s=10.0,
+    action_penalty=-2.0,
+    k_p=5.0,
+    k_dx=20.0,
+    k_dy=20.0,
+    k_e=2.0,
+)
+"""The paper's reward constants (5.3) and a dense weight of 2, written here so that the hand-computed values
+below hold whatever params.yaml says."""
+
+
+def test_dual_layer_far_regime():
+    rc = PAPER
     r, t = dual_layer_reward(FAR, rc)
     assert t["r_dphi"] == pytest.approx(5.0 * 0.05)
     assert t["r_a"] == pytest.approx(0.2)
@@ -67,8 +84,8 @@ def test_dual_layer_far_regime(cfg):
     assert r == pytest.approx(0.25 + 0.2 + 0.18)
 
 
-def test_dual_layer_near_regime(cfg):
-    rc = cfg.stage1.reward.model_copy(update=dict(variant="literal"))
+def test_dual_layer_near_regime():
+    rc = PAPER
     r, t = dual_layer_reward(NEAR, rc)
     assert t["r_dphi_x"] == pytest.approx(20.0 * 0.02)
     assert t["r_dphi_y"] == pytest.approx(20.0 * 0.06)
@@ -77,15 +94,15 @@ def test_dual_layer_near_regime(cfg):
     assert r == pytest.approx(0.4 + 1.2 + np.exp(-0.5 / (2 * np.pi)) - 1.0)
 
 
-def test_regime_follows_the_error_before_the_action(cfg):
-    rc = cfg.stage1.reward.model_copy(update=dict(variant="literal"))
+def test_regime_follows_the_error_before_the_action():
+    rc = PAPER
     crossing = dataclasses.replace(FAR, e_d_prev=0.36, e_d=0.30)  # enters the threshold in this step
     _, t = dual_layer_reward(crossing, rc)
     assert t["r_dphi"] == pytest.approx(5.0 * 0.06) and t["r_dphi_x"] == 0.0
 
 
-def test_dense_and_distance_variants(cfg):
-    rc = cfg.stage1.reward.model_copy(update=dict(variant="dense", k_e=2.0))
+def test_dense_and_distance_variants():
+    rc = PAPER.model_copy(update=dict(variant="dense"))
     r_lit, _ = dual_layer_reward(FAR, rc.model_copy(update=dict(variant="literal")))
     r, t = dual_layer_reward(FAR, rc)
     assert t["r_dense"] == pytest.approx(-2.0 * 0.45)
