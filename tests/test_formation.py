@@ -8,6 +8,7 @@ import torch
 from pettingzoo.test import parallel_api_test
 from stable_baselines3 import TD3
 
+from gptd3.config import with_overrides
 from gptd3.envs.dynamics import make_dynamics
 from gptd3.envs.formation import FormationEnv, consensus_error
 from gptd3.envs.tracking import TrackingEnv
@@ -40,7 +41,25 @@ def test_consensus_error_by_hand():
     assert consensus_error(pos, slots) == pytest.approx([0.5, 0.5, 1.0])
 
 
+HAND = {
+    "scenario.path": "circle",
+    "scenario.paths.circle.center_m": [0.8, 0.8],
+    "scenario.paths.circle.radius_m": 0.8,
+    "formation.slots_m.follower_1": [-0.15, 0.10],
+    "formation.starts.follower_1": [0.0, 0.0, 0.0],
+    "formation.starts.follower_2": [-0.5, -0.2, 0.0],
+    "formation.neighbour_scale_m": 0.5,
+    "stage2.k_d2": 50.0,
+    "stage2.k_c": 1.0,
+    "stage1.action_range": 40.0,
+    "stage2.action_range": 2.5,
+}
+"""The paper's (and our V formation's) values that the hand-computed numbers below use, set here so that
+they hold whatever params.yaml says."""
+
+
 def test_errors_rewards_and_starts(cfg, predictor):
+    cfg = with_overrides(cfg, HAND)
     env = _env(cfg, predictor, record=True)
     obs, infos = env.reset(seed=0)
     assert env.pose == pytest.approx(np.array([cfg.formation.starts[a] for a in FOLLOWERS]))
@@ -91,6 +110,7 @@ def test_adapter_shares_one_buffer(cfg, predictor, all_gps):
 
 
 def test_adapter_action_composition(cfg, predictor):
+    cfg = with_overrides(cfg, {"stage1.action_range": 40.0, "stage2.action_range": 2.5})  # the paper's ranges
     t1_env = TrackingEnv(cfg, make_dynamics("gp", cfg, ["follower_1"], predictor), ["follower_1"])
     td3_1 = TD3("MlpPolicy", t1_env, policy_kwargs={"net_arch": [16]}, seed=0, device="cpu")
     venv = FollowerVecEnv(_env(cfg, predictor), "compensation", td3_1)
