@@ -5,7 +5,48 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from gptd3.config import with_overrides
 from gptd3.scenario import leader_trajectory, settling_bound_steps, slot_trajectory
+
+DESIGN = {
+    "scenario.dt_s": 0.01,
+    "scenario.control_every": 20,
+    "scenario.episode_steps": 3000,
+    "scenario.path": "circle",
+    "scenario.paths.circle": {
+        "kind": "circle",
+        "center_m": [0.8, 0.8],
+        "radius_m": 0.8,
+        "period_s": 30.0,
+        "heading_rad": 0.0,
+        "speed_m_s": 0.0,
+    },
+    "scenario.paths.line": {
+        "kind": "line",
+        "center_m": [0.8, 0.0],
+        "radius_m": 0.0,
+        "period_s": 30.0,
+        "heading_rad": 0.785398,
+        "speed_m_s": 0.168,
+    },
+    "scenario.paths.figure_eight": {
+        "kind": "figure_eight",
+        "center_m": [0.8, 0.8],
+        "radius_m": 0.8,
+        "period_s": 30.0,
+        "heading_rad": 0.0,
+        "speed_m_s": 0.0,
+    },
+    "robot.wheel_radius_m": 0.0075,
+    "robot.wheel_limit_rad_s": 50.0,
+}
+"""The scenario the hand-computed values below describe (a 0.8 m circle lapped in 30 s from its bottom, a
+0.168 m/s line, a figure-eight, a 0.375 m/s robot), set here so that they hold whatever params.yaml says."""
+
+
+@pytest.fixture()
+def cfg(cfg):
+    return with_overrides(cfg, DESIGN)
 
 
 def test_circle_matches_design(cfg):
