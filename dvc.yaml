@@ -408,6 +408,7 @@ stages:
     cmd: python -m gptd3.run report
     deps:
       - notebooks/07_report.ipynb
+      - reports/templates/claims.md.j2
       - reports/templates/report.md.j2
       - reports/templates/results.md.j2
       - reports/metrics/data.json

@@ -15,19 +15,11 @@ import re
 import numpy as np
 
 from gptd3.adapt import MAX_M, MAX_N, RATIO, SETTLED, planner_recovery, recovery
-from gptd3.claims import UNDECIDED_ABOVE, Run, pct, replicates, steps
+from gptd3.claims import STARTS, UNDECIDED_ABOVE, Run, pct, replicates, start_label, steps
 from gptd3.evaluation.resample import flip_probability
-
-STARTS = ("origin", "untrained")
 
 SLOWER_GP = 0.97
 """The GP robot counts as slower than the true one below this share of the true top speed."""
-
-
-def start_label(run: Run, start: str) -> str:
-    """A test start in words, from ``scenario.starts``: ``(0, 0)``, ``(2.2, 0.1)``."""
-    x, y = run.cfg.scenario.starts[start][:2]
-    return f"({x:g}, {y:g})"
 
 
 def starts_text(run: Run) -> str:

@@ -18,15 +18,11 @@ import sys
 from collections import Counter
 from pathlib import Path
 
-import jinja2
+from gptd3.claims import ENVIRONMENT, STARTS, TEMPLATES, Run, render
+from gptd3.findings import SELECTED, findings
 
-from gptd3.claims import STARTS, Run, fmt, pct
-from gptd3.findings import SELECTED, findings, start_label
-
-TEMPLATES = Path(__file__).resolve().parents[1] / "reports" / "templates"
-"""The documents' templates, beside what they render, in the checkout this module comes from (not the working
-directory's): ``report.md.j2`` (REPORT.md) includes ``results.md.j2`` (the README's results). They are deps of
-the report stage in dvc.yaml (a test checks it)."""
+__all__ = ["ENVIRONMENT", "TEMPLATES", "render"]
+"""The templates' environment and location (:mod:`gptd3.claims`), re-exported beside the documents they render."""
 
 BACKENDS = ("gp", "plant", "kinematic")
 """Backends of the tables, where present (``kinematic`` only beside the physics plant)."""
@@ -108,25 +104,7 @@ def over_bound(run: Run, start: str, b: str, median: float | None) -> list[str]:
     return [str(bound), "never" if median is None else f"{median / bound:.2f}"]
 
 
-ENVIRONMENT = jinja2.Environment(
-    loader=jinja2.FileSystemLoader(TEMPLATES),
-    undefined=jinja2.StrictUndefined,  # a missing name raises
-    keep_trailing_newline=True,
-    trim_blocks=True,  # a block tag alone on its line leaves no line behind
-    lstrip_blocks=True,
-    autoescape=False,  # the output is Markdown
-)
-"""The templates' environment. Filters: ``x|num(spec)`` is ``f"{x:spec}"``; ``fmt``, ``pct``, ``verdict`` and
-``judged`` format as the functions of those names; ``run|bound(start, backend, median)`` is :func:`over_bound`;
-``run|start_label(start)`` names a test start."""
-ENVIRONMENT.filters.update(
-    num=format, fmt=fmt, pct=pct, verdict=verdict, judged=judged, bound=over_bound, start_label=start_label
-)
-
-
-def render(template: str, context: dict) -> str:
-    """``template`` (a file name in :data:`TEMPLATES`) rendered with ``context``."""
-    return ENVIRONMENT.get_template(template).render(context)
+ENVIRONMENT.filters.update(verdict=verdict, judged=judged, bound=over_bound)
 
 
 def results_context(run: Run, claims: list[dict], timings: dict) -> dict:
