@@ -156,7 +156,7 @@ class Claim:
         paper: The paper's value, as the paper gives it (may use ``{name}`` of ``t``).
         metric: Dotted path of our headline number in :class:`Run`.
         values: ``(run) -> dict``: the numbers behind our reading.
-        criterion: ``(values, t) -> bool | None`` (None: nothing to judge).
+        criterion: The name of its criterion in :data:`CRITERIA`.
         t: The paper's numbers and our thresholds, named (the criterion and the sentences read them).
         shared: Prefixes of macros it shares with other claims, where it has no ``<id>_`` macro of a part.
         requires: A metric path that must exist for the claim to be reported (e.g. an ablation).
@@ -168,7 +168,7 @@ class Claim:
     paper: str
     metric: str
     values: Callable[[Run], dict]
-    criterion: Callable[[dict, dict], bool | None]
+    criterion: str
     t: dict = field(default_factory=dict)
     shared: tuple[str, ...] = ()
     requires: str | None = None
@@ -184,7 +184,7 @@ class Claim:
     def judge(self, run: Run) -> dict:
         """This claim's row of the claims table."""
         v = self.values(run)
-        held = self.criterion(v, self.t)
+        held = CRITERIA[self.criterion](v, self.t)
         return {
             "id": self.id,
             "claim": self.say("claim", v, run),
@@ -202,7 +202,7 @@ class Claim:
     def held_on(self, run: Run) -> bool | None | str:
         """The verdict on one replicate (``"error"`` where its numbers cannot be read there)."""
         try:
-            return self.criterion(self.values(run), self.t)
+            return CRITERIA[self.criterion](self.values(run), self.t)
         except (KeyError, TypeError, ValueError, ZeroDivisionError):
             return "error"
 
@@ -281,57 +281,35 @@ def judge_both(run: Run, reps: list[Run] | None = None) -> list[dict]:
     return rows
 
 
-# --------------------------------------------------------------------------------------------------
-# The criteria: (values, t) -> verdict
-# --------------------------------------------------------------------------------------------------
-
-
-def below_noise(v: dict, t: dict) -> bool:
-    return bool(v["worst_ratio_v"] < t["max_ratio"] and v["worst_ratio_omega"] < t["max_ratio"])
-
-
-def settles_within(v: dict, t: dict) -> bool:
-    return bool(v["settled"] == 1 and v["median"] is not None and v["median"] <= t["max_steps"])
-
-
-def faster_than_pid(v: dict, t: dict) -> bool:
-    pid, red = v["pid"], v["reduction_pct"]
-    return bool(pid is not None and pid <= t["max_steps"] and red is not None and red >= t["min_reduction_pct"])
-
-
-def never_settles(v: dict, t: dict) -> bool:
-    return v["pid"] is None
-
-
-def not_judged(v: dict, t: dict) -> None:
-    return None
-
-
-def ci_above_zero(v: dict, t: dict) -> bool:
-    return bool(v["ci95"][0] > 0)
-
-
-def gain_at_least(v: dict, t: dict) -> bool:
-    return bool(v["k960_median"] >= t["min_gain_pct"] and v["k960_ci95"][0] > 0)
-
-
-def only_gptd3_converges(v: dict, t: dict) -> bool:
-    """DDPG and TD3 end outside the settling tolerance of their slots, GPTD3 inside, with the most reward."""
-    tol, reward = v["tol_m"], v["gptd3_reward"]
-    apart = v["ddpg_final_e_d"] > tol and v["td3_final_e_d"] > tol and v["gptd3_final_e_d"] <= tol
-    return bool(apart and reward > max(v["ddpg_reward"], v["td3_reward"]))
-
-
-def literal_settles(v: dict, t: dict) -> bool:
-    return bool(v["literal_origin"] == 1 and v["literal_untrained"] == 1)
-
-
-def settles_often(v: dict, t: dict) -> bool:
-    return bool(v["origin"] >= t["min_fraction"] and v["untrained"] >= t["min_fraction"])
-
-
-def recovered(v: dict, t: dict) -> bool:
-    return bool(v["met"])
+CRITERIA: dict[str, Callable[[dict, dict], bool | None]] = {
+    "below the noise": lambda v, t: bool(
+        v["worst_ratio_v"] < t["max_ratio"] and v["worst_ratio_omega"] < t["max_ratio"]
+    ),
+    "settles within": lambda v, t: bool(
+        v["settled"] == 1 and v["median"] is not None and v["median"] <= t["max_steps"]
+    ),
+    "faster than PID": lambda v, t: bool(
+        v["pid"] is not None
+        and v["pid"] <= t["max_steps"]
+        and v["reduction_pct"] is not None
+        and v["reduction_pct"] >= t["min_reduction_pct"]
+    ),
+    "never settles": lambda v, t: v["pid"] is None,
+    "not judged": lambda v, t: None,
+    "CI above 0": lambda v, t: bool(v["ci95"][0] > 0),
+    "gain at least": lambda v, t: bool(v["k960_median"] >= t["min_gain_pct"] and v["k960_ci95"][0] > 0),
+    # DDPG and TD3 end outside the settling tolerance of their slots, GPTD3 inside, and with the most reward
+    "only GPTD3 converges": lambda v, t: bool(
+        v["ddpg_final_e_d"] > v["tol_m"]
+        and v["td3_final_e_d"] > v["tol_m"]
+        and v["gptd3_final_e_d"] <= v["tol_m"]
+        and v["gptd3_reward"] > max(v["ddpg_reward"], v["td3_reward"])
+    ),
+    "literal settles": lambda v, t: bool(v["literal_origin"] == 1 and v["literal_untrained"] == 1),
+    "settles often": lambda v, t: bool(v["origin"] >= t["min_fraction"] and v["untrained"] >= t["min_fraction"]),
+    "recovered": lambda v, t: bool(v["met"]),
+}
+"""The criteria by name: ``(values, t) -> verdict`` (None: nothing to judge)."""
 
 
 # --------------------------------------------------------------------------------------------------
@@ -488,13 +466,20 @@ _S1 = "stage1.{}.{}.gp.settling_step_median".format
 _IMPROVEMENT = "stage2.improvement.{}.{}".format
 
 CLAIMS: list[Claim] = [
-    Claim("gp_mse", "v 0.00168, ω 0.00197 (units not stated)", "gp.mse_v", _gp_values, below_noise, {"max_ratio": 1.0}),
+    Claim(
+        "gp_mse",
+        "v 0.00168, ω 0.00197 (units not stated)",
+        "gp.mse_v",
+        _gp_values,
+        "below the noise",
+        {"max_ratio": 1.0},
+    ),
     Claim(
         "td3_1_origin",
         "{paper_steps} steps",
         _S1("td3_1", "origin"),
         _td3_1_at("origin"),
-        settles_within,
+        "settles within",
         {"paper_steps": 350, "max_steps": 700},
         shared=("settling", "td3_1"),
     ),
@@ -503,7 +488,7 @@ CLAIMS: list[Claim] = [
         "{paper_steps} steps (TD3_1 {min_reduction_pct} % fewer)",
         _S1("pid", "origin"),
         _pid_origin,
-        faster_than_pid,
+        "faster than PID",
         {"paper_steps": 1500, "max_steps": 3000, "min_reduction_pct": 75},
         shared=("deterministic",),
     ),
@@ -512,7 +497,7 @@ CLAIMS: list[Claim] = [
         "{paper_steps} steps",
         _S1("td3_1", "untrained"),
         _td3_1_at("untrained"),
-        settles_within,
+        "settles within",
         {"paper_steps": 750, "max_steps": 1000},
         shared=("settling", "td3_1"),
     ),
@@ -521,7 +506,7 @@ CLAIMS: list[Claim] = [
         "fails",
         _S1("pid", "untrained"),
         _paths(pid=_S1("pid", "untrained")),
-        never_settles,
+        "never settles",
         shared=("deterministic",),
     ),
     Claim(
@@ -529,7 +514,7 @@ CLAIMS: list[Claim] = [
         "not in the paper",
         _S1("kanayama", "origin"),
         _paths(**{s: _S1("kanayama", s) for s in STARTS}),
-        not_judged,
+        "not judged",
         shared=("deterministic",),
     ),
     Claim(
@@ -537,7 +522,7 @@ CLAIMS: list[Claim] = [
         "+20.93",
         _IMPROVEMENT("gp", "total_reward_delta_median"),
         _gptd3_values,
-        ci_above_zero,
+        "CI above 0",
         shared=("paired",),
     ),
     Claim(
@@ -545,7 +530,7 @@ CLAIMS: list[Claim] = [
         "+{min_gain_pct} %",
         _IMPROVEMENT("gp", "reward_k960_gain_pct_median"),
         _gptd3_values,
-        gain_at_least,
+        "gain at least",
         {"min_gain_pct": 7},
         shared=("paired",),
     ),
@@ -554,14 +539,14 @@ CLAIMS: list[Claim] = [
         "do not converge (Fig. 5); GPTD3 does",
         "stage2.td3.gp.final_e_d",
         _joint_values,
-        only_gptd3_converges,
+        "only GPTD3 converges",
     ),
     Claim(
         "reward_literal",
         "yes (it is the paper's reward)",
         "evaluate.stage1_ablations.td3_1_literal.origin.gp.settled_fraction",
         _literal_values,
-        literal_settles,
+        "literal settles",
         requires="evaluate.stage1_ablations.td3_1_literal",
     ),
     *(
@@ -570,7 +555,7 @@ CLAIMS: list[Claim] = [
             "not tested",
             f"stage1.{fam}.origin.plant.settled_fraction",
             _plant_values(fam),
-            settles_often,
+            "settles often",
             {"min_fraction": 0.8},
             shared=("plant",),
             requires=f"stage1.{fam}",
@@ -582,7 +567,7 @@ CLAIMS: list[Claim] = [
         "not tested",
         f"adapt.controllers.{ADAPT_CHANGE}",
         _adapt_values,
-        recovered,
+        "recovered",
         {"max_n": MAX_N, "max_m": MAX_M, "settled": SETTLED, "ratio": RATIO},
         requires=f"adapt.controllers.{ADAPT_CHANGE}",
         true_plant_only=True,
@@ -596,7 +581,7 @@ CLAIMS: list[Claim] = [
             ci95=_IMPROVEMENT("plant", "e_c_reduction_pct_ci95"),
             reward_delta=_IMPROVEMENT("plant", "total_reward_delta_median"),
         ),
-        ci_above_zero,
+        "CI above 0",
         requires="stage2.improvement.plant",
     ),
 ]
