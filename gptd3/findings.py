@@ -10,16 +10,16 @@ beside it, and a finding that flips in more than 10 % of redraws is worded as un
 
 from __future__ import annotations
 
+import functools
 import re
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
 from gptd3.adapt import MAX_M, MAX_N, RATIO, SETTLED, planner_recovery, recovery
-from gptd3.claims import STARTS, UNDECIDED_ABOVE, Run, pct, replicates, start_label, steps
+from gptd3.claims import ENVIRONMENT, STARTS, UNDECIDED_ABOVE, Run, pct, replicates, start_label, steps
 from gptd3.evaluation.resample import flip_probability
-
-SLOWER_GP = 0.97
-"""The GP robot counts as slower than the true one below this share of the true top speed."""
 
 
 def starts_text(run: Run) -> str:
@@ -27,89 +27,55 @@ def starts_text(run: Run) -> str:
     return " / ".join(start_label(run, s) for s in STARTS)
 
 
-def _both(d: dict) -> str:
-    return f"{pct(d['origin']['settled_fraction'])} / {pct(d['untrained']['settled_fraction'])}"
+def per_start(d: dict, key: str, backend: str | None = None) -> list:
+    """``d[start][backend][key]`` (``d[start][key]`` without a backend) from each test start."""
+    return [(d[s][backend] if backend else d[s])[key] for s in STARTS]
 
 
-def _settled(per_family: dict, fam: str) -> float:
-    """Settled fractions from both starts, summed: how often ``fam`` settles under one condition."""
-    return sum(per_family[fam][s]["settled_fraction"] for s in STARTS)
+def _both(d: dict, backend: str | None = None) -> str:
+    """The settled fractions from both starts: ``100% / 75%``."""
+    return " / ".join(pct(x) for x in per_start(d, "settled_fraction", backend))
 
 
-def kanayama_vs_td3_1(run: Run) -> str:
-    s1 = run.stage1
-    if not {"td3_1", "kanayama", "pid"} <= set(s1["families"]):
-        return ""
-    t, k, p = s1["td3_1"], s1["kanayama"], s1["pid"]
-    o, u = (start_label(run, s) for s in STARTS)
-    out = (
-        f"* **Kanayama vs TD3_1 (GP models).** From {o} TD3_1 settles at "
-        f"{steps(t['origin']['gp']['settling_step_median'])} (median), Kanayama at "
-        f"{steps(k['origin']['gp']['settling_step_median'])}; from {u} TD3_1 at "
-        f"{steps(t['untrained']['gp']['settling_step_median'])}, Kanayama at "
-        f"{steps(k['untrained']['gp']['settling_step_median'])}. Integrated error from {o}: TD3_1 "
-        f"{t['origin']['gp']['iae_median']:.2f} m·s, Kanayama {k['origin']['gp']['iae_median']:.2f} m·s."
-    )
-    if all(k[s]["gp"]["settled_fraction"] == 1 and p[s]["gp"]["settled_fraction"] == 0 for s in STARTS):
-        out += (
-            " A tracking law that knows the reference's speed and turn rate settles from both starts, the "
-            "paper's PID from neither."
-        )
-    return out
+def _settled(d: dict, backend: str | None = None) -> float:
+    """Settled fractions from both starts, summed: how often a controller settles under one condition."""
+    return sum(per_start(d, "settled_fraction", backend))
 
 
-def model_based(run: Run) -> str:
-    """Where planning on the GP (GP-MPPI) stands against the learned policy and the model-free law, on the
-    true plant: settled fractions and median settling from both starts."""
-    s1 = run.stage1
-    fams = [f for f in ("mppi", "td3_1", "kanayama") if f in s1["families"]]
-    if "mppi" not in fams:
-        return ""
-
-    def cell(f: str) -> str:
-        d = s1[f]
-        med = " / ".join(steps(d[s]["plant"]["settling_step_median"]) for s in STARTS)
-        return f"{f} {_both({s: d[s]['plant'] for s in STARTS})} ({med})"
-
-    best = max(fams, key=lambda f: sum(s1[f][s]["plant"]["settled_fraction"] for s in STARTS))
-    return (
-        f"* **Planning on the GP (GP-MPPI) vs learning on it (TD3_1) vs no model (Kanayama)**, on the "
-        f"{run.cfg.plant.backend} plant, settled fraction from {starts_text(run)} and median settling: "
-        + "; ".join(cell(f) for f in fams)
-        + f". Most often settled: {best}."
-    )
+ENVIRONMENT.filters.update(
+    starts_text=starts_text,
+    per_start=per_start,
+    both=_both,
+    all_in=lambda names, collection: set(names) <= set(collection),
+    most_settled=lambda names, per, backend: max(names, key=lambda f: _settled(per[f], backend)),
+    argmax=lambda per, key: max(per, key=lambda f: per[f][key]),
+)
 
 
-def _slower(gp_trained: dict, nominal: dict) -> str:
-    ratios = []
-    for s in STARTS:
-        a, b = gp_trained[s]["plant"], nominal[s]["plant"]
-        if a["settled_fraction"] < 1 or b["settled_fraction"] < 1:
-            return ""
-        ratios.append(b["settling_step_median"] / a["settling_step_median"])
-    word = "more" if min(ratios) > 1 else ("fewer" if max(ratios) < 1 else "about as many")
-    return (
-        f" Both always settle; the nominal-model policy needs {ratios[0]:.1f}× / {ratios[1]:.1f}× as many "
-        f"steps ({word} than the GP-trained one)."
-    )
+@functools.cache
+def _macros() -> Any:
+    """The macros of ``findings.md.j2``."""
+    return ENVIRONMENT.get_template("findings.md.j2").module
 
 
-def value_of_gp(run: Run) -> str:
-    ab = run.evaluate["stage1_ablations"]
-    if "td3_1_nominal" not in ab:
-        return ""
-    n, g = ab["td3_1_nominal"], ab["td3_1"]
+def _worded(name: str) -> Callable[[Run], str]:
+    """The finding ``name`` of ``findings.md.j2``: ``(run) -> bullet``."""
 
-    def med(d):
-        return " / ".join(steps(d[s]["plant"]["settling_step_median"]) for s in STARTS)
+    def finding(run: Run) -> str:
+        return getattr(_macros(), name)(run)
 
-    return (
-        "* **The value of the GP model.** On the true plant, TD3_1 trained in the GP models settles in "
-        f"{pct(g['origin']['plant']['settled_fraction'])} / {pct(g['untrained']['plant']['settled_fraction'])} of runs "
-        f"(median {med(g)}); trained in the nominal kinematic model it settles in "
-        f"{pct(n['origin']['plant']['settled_fraction'])} / {pct(n['untrained']['plant']['settled_fraction'])} "
-        f"(median {med(n)}), from {starts_text(run)}." + _slower(g, n)
-    )
+    finding.__name__ = finding.__qualname__ = name
+    return finding
+
+
+kanayama_vs_td3_1 = _worded("kanayama_vs_td3_1")
+model_based = _worded("model_based")
+value_of_gp = _worded("value_of_gp")
+classical_formation = _worded("classical_formation")
+generalisation = _worded("generalisation")
+reachability = _worded("reachability")
+validation = _worded("validation")
+hardest_formation = _worded("hardest_formation")
 
 
 def residual_finding(w: dict, wo: dict) -> str:
@@ -132,115 +98,6 @@ def residual_finding(w: dict, wo: dict) -> str:
     )
 
 
-def classical_formation(run: Run) -> str:
-    s2 = run.stage2
-    if not {"classical", "gptd3", "td3"} <= set(s2["methods"]):
-        return ""
-    c, g, t3 = (s2[m]["gp"] for m in ("classical", "gptd3", "td3"))
-    out = (
-        "* **A classical formation law (ours: Kanayama on each slot, slot targets nudged by a consensus term).** "
-        f"In the GP models it earns a total reward of {c['total_reward_median']:.2f} against GPTD3's "
-        f"{g['total_reward_median']:.2f} (TD3 from scratch {t3['total_reward_median']:.2f}), ends "
-        f"{c['final_e_d']:.3f} m from its slots (GPTD3 {g['final_e_d']:.3f} m) and keeps a mean formation error "
-        f"e_c of {c['mean_e_c']:.3f} m (GPTD3 {g['mean_e_c']:.3f} m)."
-    )
-    if c["total_reward_median"] >= g["total_reward_median"] and c["mean_e_c"] > g["mean_e_c"]:
-        out += (
-            " On the paper's own reward the hand-written law does at least as well as the learned compensation, "
-            "while GPTD3 keeps the formation's shape better on the way to the slots."
-        )
-    return out
-
-
-def generalisation(run: Run) -> str:
-    gen = run.evaluate["generalisation"]["paths"]
-    parts = [
-        f"{p}: " + ", ".join(f"{fam} {pct(d['settled_fraction'])}" for fam, d in per.items()) for p, per in gen.items()
-    ]
-    return (
-        "* **Generalisation** (settled fraction over the start grid; the learned families trained on the "
-        f"`{run.cfg.scenario.path}` path only): " + "; ".join(parts) + "."
-    )
-
-
-def reachability(run: Run) -> str:
-    """Which paths outrun the evaluated robot on its GP model but not as the true robot, and how the
-    controllers settle on such a path on the true plant."""
-    r = run.evaluate.get("reachability")
-    if not r:
-        return ""
-    top, tol = r["top_speed_m_s"], r["settle_tol_m"]
-    out = (
-        f"* **Keeping up with the path:** within the ±{r['action_range']:g} rad/s range {r['robot']} drives at most "
-        f"{top['gp']:.3f} m/s on its GP model and {top['true_steady_state']:.3f} m/s as the true robot"
-    )
-    out += (
-        " (the GP models one control period from wherever the previous command left the robot, so it "
-        "underestimates speeds held for longer)."
-        if top["gp"] < SLOWER_GP * top["true_steady_state"]
-        else "."
-    )
-    gen = run.evaluate["generalisation"]
-    plant = gen.get("plant", {"paths": {}})
-    for p, d in r["paths"].items():
-        b_gp, b_true = d["gp"]["lag_bound_m"], d["true_steady_state"]["lag_bound_m"]
-        if b_gp <= tol:
-            continue
-        out += (
-            f" The `{p}` target reaches {d['peak_speed_m_s']:.3f} m/s: on the GP it outruns the robot for "
-            f"{d['gp']['outrun_s']:.1f} s and opens a gap of {100 * b_gp:.1f} cm, more than the "
-            f"{100 * tol:g} cm tolerance, so a controller on the target when that stretch begins leaves the "
-            "tolerance before it ends"
-        )
-        out += (
-            "; the true robot keeps up with it" + (f" (gap bound {100 * b_true:.1f} cm)." if b_true > 0 else ".")
-            if b_true <= tol
-            else f"; even the true robot falls {100 * b_true:.1f} cm behind."
-        )
-        if p in plant["paths"] and p in gen["paths"]:
-            cells = ", ".join(
-                f"{fam} {pct(gen['paths'][p][fam]['settled_fraction'])} → {pct(dd['settled_fraction'])}"
-                for fam, dd in plant["paths"][p].items()
-            )
-            out += f" Settled on its start grid, GP backend → true plant ({plant['backend']}): {cells}."
-            on_plant = plant["paths"][p]
-            if {"mppi", "kanayama"} <= set(on_plant):
-                k, m = (on_plant[f]["settled_fraction"] for f in ("kanayama", "mppi"))
-                if k != m:
-                    more, less = ("kanayama", "mppi") if k > m else ("mppi", "kanayama")
-                    out += (
-                        f" On the true plant {more} settles more often than {less} ({pct(max(k, m))} against "
-                        f"{pct(min(k, m))}): MPPI plans on the GP model, Kanayama's law uses none."
-                    )
-    return out
-
-
-def validation(run: Run) -> str:
-    """How every compared controller settles on the blind validation set (every seed; feasible scenarios),
-    and whether the residual TD3_1 settles more often than Kanayama, the law it corrects."""
-    val = run.evaluate.get("validation")
-    if not val:
-        return ""
-    fams = val["families"]
-    cells = ", ".join(f"{f} {pct(d['settled_fraction'])}" for f, d in fams.items())
-    best = max(fams, key=lambda f: fams[f]["settled_fraction"])
-    n = next(iter(fams.values())).get("n_feasible", val["episodes"])
-    out = (
-        f"* **The validation set** ({n} feasible of {val['episodes']} scenarios: circles both ways, lines, sines, "
-        f"near and far starts, GP posterior functions, randomised wheel gains and delays): settled {cells}. Most "
-        f"often settled: {best}."
-    )
-    if {"td3_residual", "kanayama"} <= set(fams):
-        diff = 100 * (fams["td3_residual"]["settled_fraction"] - fams["kanayama"]["settled_fraction"])
-        if diff > 0:
-            out += f" The learned correction settles {diff:.0f} points more often than Kanayama alone."
-        elif diff < 0:
-            out += f" The learned correction settles {-diff:.0f} points less often than Kanayama alone."
-        else:
-            out += " The learned correction settles as often as Kanayama alone."
-    return out
-
-
 def robustness(run: Run) -> str:
     rob = run.evaluate["robustness"]
     s1 = rob["stage1"]
@@ -259,7 +116,7 @@ def robustness(run: Run) -> str:
     learned_wins = [
         label
         for label, d in s1["change"].items()
-        if "td3_1" in d and all(_settled(d, "td3_1") > _settled(d, f) for f in others)
+        if "td3_1" in d and all(_settled(d["td3_1"]) > _settled(d[f]) for f in others)
     ]
     wins = (
         " TD3_1 settles more often than every other controller under: "
@@ -281,14 +138,6 @@ def robustness(run: Run) -> str:
     )
 
 
-def hardest_formation(run: Run) -> str:
-    imp = run.evaluate["robustness"]["stage2"]["hardest"]["hardest"].get("improvement")
-    if not imp:
-        return ""
-    change = -imp["e_c_reduction_pct_median"]
-    return f"* **TD3_2 under the hardest plant** changes e_c by {change:+.1f} % relative to TD3_1 alone."
-
-
 SELECTED = {"train_dynamics": "td3_1", "residual_dynamics": "td3_residual"}
 """The selection records of ``stage1.json`` and the family each chose the training dynamics of."""
 
@@ -307,7 +156,7 @@ def training_dynamics(run: Run) -> str:
         variants = [f"{fam}_{v}" for v in (sel or {}).get("variants", {})]
         if not sel or not set(variants) <= set(s1["families"]):
             continue
-        cells = "; ".join(f"{f} {_both({s: s1[f][s]['plant'] for s in STARTS})}" for f in variants)
+        cells = "; ".join(f"{f} {_both(s1[f], 'plant')}" for f in variants)
         top = max(plant_score(f) for f in variants)
         best = [f for f in variants if plant_score(f) == top]
         chosen = f"{fam}_{sel['chosen']}"
@@ -418,7 +267,7 @@ def learned_vs_kanayama(run: Run) -> str:
             r, kr = d["rmse_median"], kd["rmse_median"]
             if r is not None and kr is not None and r < kr:
                 where.append(f"lower RMSE after settling from {name} ({r:.4f} vs {kr:.4f} m)")
-        wins = [c for c, d in conds.items() if f in d and "kanayama" in d and _settled(d, f) > _settled(d, "kanayama")]
+        wins = [c for c, d in conds.items() if f in d and "kanayama" in d and _settled(d[f]) > _settled(d["kanayama"])]
         if wins:
             where.append("settles more often under " + ", ".join(f"{c} ({_both(conds[c][f])})" for c in wins))
         return "; ".join(where) if where else "nowhere in these metrics"
@@ -426,8 +275,8 @@ def learned_vs_kanayama(run: Run) -> str:
     parts = [
         f"{f}: median settling {ratio(f, 'origin')} from {start_label(run, 'origin')} and {ratio(f, 'untrained')} "
         f"from {start_label(run, 'untrained')} "
-        f"against Kanayama, settled {_both({s: s1[f][s]['plant'] for s in STARTS})} against "
-        f"{_both({s: k[s]['plant'] for s in STARTS})}; better than Kanayama: {better(f)}"
+        f"against Kanayama, settled {_both(s1[f], 'plant')} against "
+        f"{_both(k, 'plant')}; better than Kanayama: {better(f)}"
         for f in fams
     ]
     return f"* **Learned controllers against Kanayama on the {run.cfg.plant.backend} plant.** " + ". ".join(parts) + "."
