@@ -15,6 +15,7 @@ import re
 from collections.abc import Callable
 from typing import Any
 
+import jinja2
 import numpy as np
 
 from gptd3.adapt import MAX_M, MAX_N, RATIO, SETTLED, planner_recovery, recovery
@@ -42,6 +43,14 @@ def _settled(d: dict, backend: str | None = None) -> float:
     return sum(per_start(d, "settled_fraction", backend))
 
 
+def wins_of(conds: dict, fam: str, others: list[str]) -> list[str]:
+    """The conditions under which ``fam`` settles more often (both starts) than each of ``others``."""
+    return [
+        c for c, d in conds.items() if fam in d and all(o in d and _settled(d[fam]) > _settled(d[o]) for o in others)
+    ]
+
+
+ENVIRONMENT.globals.update(MAX_N=MAX_N, MAX_M=MAX_M, SETTLED=SETTLED, RATIO=RATIO)
 ENVIRONMENT.filters.update(
     starts_text=starts_text,
     per_start=per_start,
@@ -49,6 +58,9 @@ ENVIRONMENT.filters.update(
     all_in=lambda names, collection: set(names) <= set(collection),
     most_settled=lambda names, per, backend: max(names, key=lambda f: _settled(per[f], backend)),
     argmax=lambda per, key: max(per, key=lambda f: per[f][key]),
+    least_settled=lambda conds, fam: min(conds, key=lambda c: _settled(conds[c][fam])),
+    wins_of=wins_of,
+    pcts=lambda frac: " / ".join(pct(frac[s]) for s in STARTS),
 )
 
 
@@ -76,6 +88,9 @@ generalisation = _worded("generalisation")
 reachability = _worded("reachability")
 validation = _worded("validation")
 hardest_formation = _worded("hardest_formation")
+robustness = _worded("robustness")
+training_dynamics = _worded("training_dynamics")
+adaptation = _worded("adaptation")
 
 
 def residual_finding(w: dict, wo: dict) -> str:
@@ -98,89 +113,48 @@ def residual_finding(w: dict, wo: dict) -> str:
     )
 
 
-def robustness(run: Run) -> str:
-    rob = run.evaluate["robustness"]
-    s1 = rob["stage1"]
-    hh = s1["hardest"]["hardest"]
-    fams = list(hh)
-
-    def worst(fam: str) -> str:
-        label = min(s1["change"], key=lambda c: sum(s1["change"][c][fam][s]["settled_fraction"] for s in STARTS))
-        return f"{fam} {_both(s1['change'][label][fam])} ({label})"
-
-    def noise_range(fam: str) -> str:
-        vals = [v[fam][s]["settled_fraction"] for v in s1["noise"].values() for s in STARTS]
-        return f"{pct(min(vals))}–{pct(max(vals))}"
-
-    others = [f for f in fams if f != "td3_1"]
-    learned_wins = [
-        label
-        for label, d in s1["change"].items()
-        if "td3_1" in d and all(_settled(d["td3_1"]) > _settled(d[f]) for f in others)
-    ]
-    wins = (
-        " TD3_1 settles more often than every other controller under: "
-        + ", ".join(f"{c} (TD3_1 {_both(s1['change'][c]['td3_1'])})" for c in learned_wins)
-        + "."
-        if learned_wins
-        else " Under no physical change does TD3_1 settle more often than every other controller."
-    )
-    return (
-        f"* **Robustness** on the {rob['conditions']['plant']} plant (settled fraction, origin / untrained). "
-        "Under the physical change that hurts each controller most: "
-        + ", ".join(worst(f) for f in fams)
-        + "; in the hardest case: "
-        + ", ".join(f"{f} {_both(hh[f])}" for f in fams)
-        + ". Over the noise sweep: "
-        + ", ".join(f"{f} {noise_range(f)}" for f in fams)
-        + "."
-        + wins
-    )
-
-
 SELECTED = {"train_dynamics": "td3_1", "residual_dynamics": "td3_residual"}
 """The selection records of ``stage1.json`` and the family each chose the training dynamics of."""
 
 
-def training_dynamics(run: Run) -> str:
-    """For TD3_1 and the residual TD3_1: which training dynamics settles most often on the true plant (both
-    starts), and whether that is the variant the validation set chose; then the weaker-motors condition."""
-    s1 = run.stage1
-
-    def plant_score(f: str) -> float:
-        return float(np.mean([s1[f][s]["plant"]["settled_fraction"] for s in STARTS]))
-
-    parts = []
+def dynamics_choices(s1: dict) -> list[dict]:
+    """Per selection of :data:`SELECTED` whose variants all ran: the variants, those that settle most often
+    on the true plant (both starts) and the one the validation set chose."""
+    out = []
     for key, fam in SELECTED.items():
         sel = s1.get(key)
         variants = [f"{fam}_{v}" for v in (sel or {}).get("variants", {})]
-        if not sel or not set(variants) <= set(s1["families"]):
-            continue
-        cells = "; ".join(f"{f} {_both(s1[f], 'plant')}" for f in variants)
-        top = max(plant_score(f) for f in variants)
-        best = [f for f in variants if plant_score(f) == top]
-        chosen = f"{fam}_{sel['chosen']}"
-        if len(best) > 1:
-            verdict = f"{', '.join(best[:-1])} and {best[-1]} settle equally often (validation chose {chosen})"
-        else:
-            agree = "the variant validation chose" if best[0] == chosen else f"not the one validation chose ({chosen})"
-            verdict = f"{best[0]} settles most often, {agree}"
-        parts.append(f"{cells}: {verdict}")
-    if not parts:
-        return ""
-    out = (
-        f"* **What the learned controllers train in.** On the {run.cfg.plant.backend} plant, settled from "
-        f"{starts_text(run)}: " + ". ".join(parts) + "."
-    )
-    change = run.evaluate.get("robustness", {}).get("stage1", {}).get("change", {})
-    weak = change.get("motor_both_0.7")
-    if weak and {"td3_1", "td3_residual", "kanayama"} <= set(weak):
-        out += (
-            " With both motors at 70 %: "
-            + "; ".join(f"{f} {_both(weak[f])}" for f in ("td3_1", "td3_residual", "kanayama"))
-            + "."
+        if sel and set(variants) <= set(s1["families"]):
+            score = {f: float(np.mean(per_start(s1[f], "settled_fraction", "plant"))) for f in variants}
+            best = [f for f in variants if score[f] == max(score.values())]
+            out.append({"variants": variants, "best": best, "chosen": f"{fam}_{sel['chosen']}"})
+    return out
+
+
+def adapt_outcomes(a: dict) -> list[dict]:
+    """Per changed robot: Kanayama's settled fractions, TD3_1's recovery (:func:`gptd3.adapt.recovery`), MPPI's
+    on the refitted GP (:func:`gptd3.adapt.planner_recovery`, with its best where it never recovers), and
+    whether the planner recovers with no more data than TD3_1's best budget (the policy limits TD3_1)."""
+    out = []
+    for label, per_f in a["controllers"].items():
+        r, p = recovery(a, label), planner_recovery(a, label)
+        best = r["best"] if r["first"] is None else None
+        out.append(
+            {
+                "label": label,
+                "kanayama": {s: per_f["kanayama"]["0"][s]["settled_fraction"] for s in STARTS},
+                "recovery": r,
+                "planner": p,
+                "planner_best": max(p["settled"].values(), key=lambda f: min(f.values()))
+                if p["first"] is None
+                else None,
+                "policy_limits": bool(best and p["first"] is not None and p["first"] <= best["n"]),
+            }
         )
     return out
+
+
+ENVIRONMENT.filters.update(dynamics_choices=dynamics_choices, adapt_outcomes=adapt_outcomes)
 
 
 LEARNED = ("td3_1", "td3_residual", "td3_1_mean")
@@ -267,7 +241,7 @@ def learned_vs_kanayama(run: Run) -> str:
             r, kr = d["rmse_median"], kd["rmse_median"]
             if r is not None and kr is not None and r < kr:
                 where.append(f"lower RMSE after settling from {name} ({r:.4f} vs {kr:.4f} m)")
-        wins = [c for c, d in conds.items() if f in d and "kanayama" in d and _settled(d[f]) > _settled(d["kanayama"])]
+        wins = wins_of(conds, f, ["kanayama"])
         if wins:
             where.append("settles more often under " + ", ".join(f"{c} ({_both(conds[c][f])})" for c in wins))
         return "; ".join(where) if where else "nowhere in these metrics"
@@ -280,60 +254,6 @@ def learned_vs_kanayama(run: Run) -> str:
         for f in fams
     ]
     return f"* **Learned controllers against Kanayama on the {run.cfg.plant.backend} plant.** " + ". ".join(parts) + "."
-
-
-def adaptation(run: Run) -> str:
-    """Which budget of new data and fine-tuning brings TD3_1 back on each changed robot (if any), how soon
-    MPPI on the refitted GP is back, and from those two which part limits TD3_1: the model or the policy."""
-
-    def both(frac: dict) -> str:
-        return f"{pct(frac['origin'])} / {pct(frac['untrained'])}"
-
-    a = run.adapt
-    parts, limits = [], []
-    for label, per_f in a["controllers"].items():
-        r = recovery(a, label)
-        p = planner_recovery(a, label)
-        kan = {s: per_f["kanayama"]["0"][s]["settled_fraction"] for s in STARTS}
-        planner = (
-            f"MPPI on the refitted GP from N = {p['first']} on (on the old GP {both(p['settled'][0])})"
-            if p["first"] is not None
-            else f"MPPI on the refitted GP at most {both(max(p['settled'].values(), key=lambda f: min(f.values())))}"
-        )
-        text = f"`{label}`: Kanayama {both(kan)}, un-adapted TD3_1 {both(r['unadapted'])}, {planner}"
-        if r["first"] is not None:
-            f = r["first"]
-            text += f"; N = {f['n']} samples and M = {f['m']} steps bring TD3_1 to {both(f['settled'])}"
-        elif r["best"] is not None:
-            b = r["best"]
-            text += (
-                f"; TD3_1 not recovered within N <= {MAX_N}, M <= {MAX_M} (best: N = {b['n']}, M = {b['m']}, "
-                f"{both(b['settled'])})"
-            )
-            if p["first"] is not None and p["first"] <= b["n"]:
-                limits.append(label)
-        parts.append(text)
-    if not parts:
-        return ""
-    out = (
-        f"* **When a robot changes** (settled from {starts_text(run)} on the true plant; recovered = "
-        f"{SETTLED * 100:.0f} % from both starts, median within {RATIO}x of the unchanged robot's): "
-        + "; ".join(parts)
-        + "."
-    )
-    if limits:
-        unchanged = {s: run.stage1["td3_1"][s]["plant"]["settled_fraction"] for s in STARTS}
-        out += (
-            f" On {', '.join(f'`{lb}`' for lb in limits)} the refitted GP is good enough to plan on, so what limits "
-            "TD3_1 is its policy, not the model"
-            + (
-                f": it settles in only {both(unchanged)} of runs on the unchanged robot"
-                if min(unchanged.values()) < SETTLED
-                else ""
-            )
-            + "."
-        )
-    return out
 
 
 def _residual(run: Run) -> str:
@@ -372,7 +292,7 @@ def wording(text: str) -> str:
 def _reading(finding, run: Run) -> str:
     try:
         return wording(finding(run))
-    except (KeyError, TypeError, ValueError, ZeroDivisionError, IndexError):
+    except (KeyError, TypeError, ValueError, ZeroDivisionError, IndexError, jinja2.UndefinedError):
         return "error"
 
 
