@@ -143,8 +143,7 @@ def report_context(
         **results_context(run, claims, timings),
         "starts": STARTS,
         "backends": BACKENDS,
-        "motors": motors_text(run) if run.data.get("motor_response") else None,
-        "previous_claims": previous_claims_table(claims, previous, PREVIOUS) if previous else None,
+        "previous": previous_context(claims, previous) if previous else None,
         # the families of the stage-1 table: the variants of a selection have a table of their own
         "stage1_families": [
             f
@@ -264,37 +263,12 @@ PREVIOUS = "previous run on the torque-limited plant"
 """What the report calls the run whose claims ``reports/previous/torque_limited/`` keeps."""
 
 
-def motors_text(run: Run) -> str:
-    """A generated sentence on the motors: does a one-hold sample measure the steady response?"""
-    m = run.data["motor_response"]
-    worst = {label: max(max(r["hold_bias_v"], r["hold_bias_omega"]) for r in per.values()) for label, per in m.items()}
-    parts = [
-        f"with the {MOTOR_LABELS.get(label, label)} the largest hold-sample bias over the robots is "
-        f"{w:.3g} x the sensor-noise variance ({'below' if w < 1 else 'above'} the noise)"
-        for label, w in worst.items()
-    ]
-    text = "; ".join(parts) + "."
-    return text[0].upper() + text[1:]
-
-
-def previous_claims_table(claims: list[dict], previous: list[dict], before: str) -> str:
-    """Every claim's number and verdict in a previous run beside this run's, and a sentence on what changed."""
+def previous_context(claims: list[dict], previous: list[dict]) -> dict:
+    """Every claim's row with its row in a previous run (``old``, None where it was not judged) and the
+    claims whose verdict changed."""
     old = {c["id"]: c for c in previous}
-    rows = [
-        [c["claim"]]
-        + ([old[c["id"]]["ours"], verdict(old[c["id"]]["held"])] if c["id"] in old else ["(not judged)", ""])
-        + [c["ours"], judged(c, c["seeds"])]
-        for c in claims
-    ]
-    table = _table(["claim", f"ours, {before}", "verdict", "ours, this run", "verdict"], rows)
-    changed = [c for c in claims if c["id"] in old and old[c["id"]]["held"] != c["held"]]
-    if not changed:
-        return table + f"\n\nNo claim changes verdict between the {before} and this run."
-    return table + (
-        f"\n\n{len(changed)} of {len(claims)} claims change verdict between the {before} and this run: "
-        + "; ".join(f"{c['claim']} ({verdict(old[c['id']]['held'])} → {judged(c, c['seeds'])})" for c in changed)
-        + "."
-    )
+    rows = [{**c, "old": old.get(c["id"])} for c in claims]
+    return {"label": PREVIOUS, "rows": rows, "changed": [c for c in rows if c["old"] and c["old"]["held"] != c["held"]]}
 
 
 STAGE_FILES = {
