@@ -409,6 +409,7 @@ stages:
     deps:
       - notebooks/07_report.ipynb
       - reports/templates/claims.md.j2
+      - reports/templates/claims.yaml
       - reports/templates/findings.md.j2
       - reports/templates/report.md.j2
       - reports/templates/results.md.j2

@@ -19,12 +19,12 @@ from typing import Any
 
 import jinja2
 import numpy as np
+import yaml
 
 from gptd3.adapt import MAX_M, MAX_N, RATIO, SETTLED, recovery
 from gptd3.config import Config
 from gptd3.evaluation.metrics import settling_ci
 from gptd3.evaluation.resample import flip_probability, replicate_fn
-from gptd3.evaluation.tracking import STARTS
 
 STAGE_METRICS = ("data", "gp", "stage1", "stage2", "evaluate", "adapt")
 """The metrics files of the stages a :class:`Run` holds (``reports/metrics/<name>.json``)."""
@@ -127,7 +127,9 @@ ENVIRONMENT = jinja2.Environment(
 test start."""
 ENVIRONMENT.filters.update(num=format, fmt=fmt, steps=steps, lower=lower, pct=pct, speed=path_speed)
 ENVIRONMENT.filters.update(start_label=start_label, ratio=lambda x: "never" if x is None else f"{x:.2f}x")
-ENVIRONMENT.globals["PAPER_CONFIGURATION"] = PAPER_CONFIGURATION
+ENVIRONMENT.globals.update(
+    PAPER_CONFIGURATION=PAPER_CONFIGURATION, MAX_N=MAX_N, MAX_M=MAX_M, SETTLED=SETTLED, RATIO=RATIO
+)
 
 
 def render(template: str, context: dict) -> str:
@@ -155,7 +157,7 @@ class Claim:
             ``<id>_claim``, ``_ours``, ``_criterion``, ``_why_not`` and ``_seeds`` of ``claims.md.j2``.
         paper: The paper's value, as the paper gives it (may use ``{name}`` of ``t``).
         metric: Dotted path of our headline number in :class:`Run`.
-        values: ``(run) -> dict``: the numbers behind our reading.
+        values: ``(run, t) -> dict``: the numbers behind our reading.
         criterion: The name of its criterion in :data:`CRITERIA`.
         t: The paper's numbers and our thresholds, named (the criterion and the sentences read them).
         shared: Prefixes of macros it shares with other claims, where it has no ``<id>_`` macro of a part.
@@ -167,7 +169,7 @@ class Claim:
     id: str
     paper: str
     metric: str
-    values: Callable[[Run], dict]
+    values: Callable[[Run, dict], dict]
     criterion: str
     t: dict = field(default_factory=dict)
     shared: tuple[str, ...] = ()
@@ -183,7 +185,7 @@ class Claim:
 
     def judge(self, run: Run) -> dict:
         """This claim's row of the claims table."""
-        v = self.values(run)
+        v = self.values(run, self.t)
         held = CRITERIA[self.criterion](v, self.t)
         return {
             "id": self.id,
@@ -202,7 +204,7 @@ class Claim:
     def held_on(self, run: Run) -> bool | None | str:
         """The verdict on one replicate (``"error"`` where its numbers cannot be read there)."""
         try:
-            return CRITERIA[self.criterion](self.values(run), self.t)
+            return CRITERIA[self.criterion](self.values(run, self.t), self.t)
         except (KeyError, TypeError, ValueError, ZeroDivisionError):
             return "error"
 
@@ -317,12 +319,12 @@ CRITERIA: dict[str, Callable[[dict, dict], bool | None]] = {
 # --------------------------------------------------------------------------------------------------
 
 
-def _paths(**paths: str) -> Callable[[Run], dict]:
+def _paths(paths: dict[str, str]) -> Callable[[Run, dict], dict]:
     """Values read from metric paths, by name."""
-    return lambda run: {name: run.get(p) for name, p in paths.items()}
+    return lambda run, t: {name: run.get(p) for name, p in paths.items()}
 
 
-def _gp_values(run: Run) -> dict:
+def _gp_values(run: Run, t: dict) -> dict:
     per = run.gp["per_robot"]
     ratio = {o: {n: r[f"mse_{o}"] / r[f"noise_var_{o}"] for n, r in per.items()} for o in ("v", "omega")}
     worst = {o: max(ratio[o], key=ratio[o].get) for o in ratio}
@@ -355,22 +357,18 @@ def _settling(run: Run, fam: str, start: str, backend: str = "gp") -> dict:
     }
 
 
-def _td3_1_at(start: str) -> Callable[[Run], dict]:
-    """The default TD3_1 from ``start``, with its physical bounds and the paper's configuration beside it."""
-
-    def values(run: Run) -> dict:
-        paper = PAPER_CONFIGURATION in run.stage1["families"]
-        return {
-            **_settling(run, "td3_1", start),
-            "bound": run.stage1["bound_steps"][start],
-            "bound_action_range": run.stage1["bound_steps_action_range"][start],
-            "paper_configuration": _settling(run, PAPER_CONFIGURATION, start) if paper else None,
-        }
-
-    return values
+def _td3_1_at(run: Run, t: dict) -> dict:
+    """The default TD3_1 from ``t["start"]``, with its physical bounds and the paper's configuration beside it."""
+    start, paper = t["start"], PAPER_CONFIGURATION in run.stage1["families"]
+    return {
+        **_settling(run, "td3_1", start),
+        "bound": run.stage1["bound_steps"][start],
+        "bound_action_range": run.stage1["bound_steps_action_range"][start],
+        "paper_configuration": _settling(run, PAPER_CONFIGURATION, start) if paper else None,
+    }
 
 
-def _pid_origin(run: Run) -> dict:
+def _pid_origin(run: Run, t: dict) -> dict:
     pid, t = _settling(run, "pid", "origin"), _settling(run, "td3_1", "origin")
     red = None if pid["median"] is None or t["median"] is None else 100 * (1 - t["median"] / pid["median"])
     return {
@@ -383,7 +381,7 @@ def _pid_origin(run: Run) -> dict:
     }
 
 
-def _gptd3_values(run: Run) -> dict:
+def _gptd3_values(run: Run, t: dict) -> dict:
     imp = run.stage2["improvement"]["gp"]
     return {
         "median": imp["total_reward_delta_median"],
@@ -397,7 +395,7 @@ def _gptd3_values(run: Run) -> dict:
     }
 
 
-def _joint_values(run: Run) -> dict:
+def _joint_values(run: Run, t: dict) -> dict:
     g, dd, tt = (run.stage2[m]["gp"] for m in ("gptd3", "ddpg", "td3"))
     return {
         "ddpg_final_e_d": dd["final_e_d"],
@@ -410,7 +408,7 @@ def _joint_values(run: Run) -> dict:
     }
 
 
-def _literal_values(run: Run) -> dict:
+def _literal_values(run: Run, t: dict) -> dict:
     lit, t = run.evaluate["stage1_ablations"]["td3_1_literal"], run.stage1["td3_1"]
     return {
         "literal_origin": lit["origin"]["gp"]["settled_fraction"],
@@ -421,29 +419,22 @@ def _literal_values(run: Run) -> dict:
     }
 
 
-def _plant_values(fam: str) -> Callable[[Run], dict]:
-    """Controller family ``fam`` on the true plant from both test starts, with Kanayama's medians."""
-
-    def values(run: Run) -> dict:
-        d, k = run.stage1[fam], run.stage1["kanayama"]
-        return {
-            "kanayama_median_origin": k["origin"]["plant"]["settling_step_median"],
-            "kanayama_median_untrained": k["untrained"]["plant"]["settling_step_median"],
-            "origin": d["origin"]["plant"]["settled_fraction"],
-            "untrained": d["untrained"]["plant"]["settled_fraction"],
-            "median_origin": d["origin"]["plant"]["settling_step_median"],
-            "median_untrained": d["untrained"]["plant"]["settling_step_median"],
-        }
-
-    return values
+def _plant_values(run: Run, t: dict) -> dict:
+    """Controller family ``t["family"]`` on the true plant from both test starts, with Kanayama's medians."""
+    d, k = run.stage1[t["family"]], run.stage1["kanayama"]
+    return {
+        "kanayama_median_origin": k["origin"]["plant"]["settling_step_median"],
+        "kanayama_median_untrained": k["untrained"]["plant"]["settling_step_median"],
+        "origin": d["origin"]["plant"]["settled_fraction"],
+        "untrained": d["untrained"]["plant"]["settled_fraction"],
+        "median_origin": d["origin"]["plant"]["settling_step_median"],
+        "median_untrained": d["untrained"]["plant"]["settling_step_median"],
+    }
 
 
-ADAPT_CHANGE = "motor_one_0.7"
-"""The changed robot the adaptation claim is judged on (one motor at 70 % strength)."""
-
-
-def _adapt_values(run: Run) -> dict:
-    r = recovery(run.adapt, ADAPT_CHANGE)
+def _adapt_values(run: Run, t: dict) -> dict:
+    """TD3_1's recovery on the changed robot ``t["change"]`` (:func:`gptd3.adapt.recovery`)."""
+    r = recovery(run.adapt, t["change"])
     shown = r["first"] or r["best"]
     return {
         "met": r["first"] is not None,
@@ -458,134 +449,36 @@ def _adapt_values(run: Run) -> dict:
     }
 
 
-# --------------------------------------------------------------------------------------------------
-# The claims
-# --------------------------------------------------------------------------------------------------
+VALUES = {
+    "gp": _gp_values,
+    "td3_1": _td3_1_at,
+    "pid_origin": _pid_origin,
+    "gptd3": _gptd3_values,
+    "joint": _joint_values,
+    "literal": _literal_values,
+    "plant": _plant_values,
+    "adapt": _adapt_values,
+}
+"""The functions the claims table names for the numbers behind a reading: ``(run, t) -> values``."""
 
-_S1 = "stage1.{}.{}.gp.settling_step_median".format
-_IMPROVEMENT = "stage2.improvement.{}.{}".format
 
-CLAIMS: list[Claim] = [
-    Claim(
-        "gp_mse",
-        "v 0.00168, ω 0.00197 (units not stated)",
-        "gp.mse_v",
-        _gp_values,
-        "below the noise",
-        {"max_ratio": 1.0},
-    ),
-    Claim(
-        "td3_1_origin",
-        "{paper_steps} steps",
-        _S1("td3_1", "origin"),
-        _td3_1_at("origin"),
-        "settles within",
-        {"paper_steps": 350, "max_steps": 700},
-        shared=("settling", "td3_1"),
-    ),
-    Claim(
-        "pid_origin",
-        "{paper_steps} steps (TD3_1 {min_reduction_pct} % fewer)",
-        _S1("pid", "origin"),
-        _pid_origin,
-        "faster than PID",
-        {"paper_steps": 1500, "max_steps": 3000, "min_reduction_pct": 75},
-        shared=("deterministic",),
-    ),
-    Claim(
-        "td3_1_untrained",
-        "{paper_steps} steps",
-        _S1("td3_1", "untrained"),
-        _td3_1_at("untrained"),
-        "settles within",
-        {"paper_steps": 750, "max_steps": 1000},
-        shared=("settling", "td3_1"),
-    ),
-    Claim(
-        "pid_untrained",
-        "fails",
-        _S1("pid", "untrained"),
-        _paths(pid=_S1("pid", "untrained")),
-        "never settles",
-        shared=("deterministic",),
-    ),
-    Claim(
-        "kanayama",
-        "not in the paper",
-        _S1("kanayama", "origin"),
-        _paths(**{s: _S1("kanayama", s) for s in STARTS}),
-        "not judged",
-        shared=("deterministic",),
-    ),
-    Claim(
-        "gptd3_reward",
-        "+20.93",
-        _IMPROVEMENT("gp", "total_reward_delta_median"),
-        _gptd3_values,
-        "CI above 0",
-        shared=("paired",),
-    ),
-    Claim(
-        "gptd3_k960",
-        "+{min_gain_pct} %",
-        _IMPROVEMENT("gp", "reward_k960_gain_pct_median"),
-        _gptd3_values,
-        "gain at least",
-        {"min_gain_pct": 7},
-        shared=("paired",),
-    ),
-    Claim(
-        "joint_training",
-        "do not converge (Fig. 5); GPTD3 does",
-        "stage2.td3.gp.final_e_d",
-        _joint_values,
-        "only GPTD3 converges",
-    ),
-    Claim(
-        "reward_literal",
-        "yes (it is the paper's reward)",
-        "evaluate.stage1_ablations.td3_1_literal.origin.gp.settled_fraction",
-        _literal_values,
-        "literal settles",
-        requires="evaluate.stage1_ablations.td3_1_literal",
-    ),
-    *(
-        Claim(
-            f"{fam}_plant",
-            "not tested",
-            f"stage1.{fam}.origin.plant.settled_fraction",
-            _plant_values(fam),
-            "settles often",
-            {"min_fraction": 0.8},
-            shared=("plant",),
-            requires=f"stage1.{fam}",
-        )
-        for fam in ("td3_1", "mppi")
-    ),
-    Claim(
-        "adapt_motor",
-        "not tested",
-        f"adapt.controllers.{ADAPT_CHANGE}",
-        _adapt_values,
-        "recovered",
-        {"max_n": MAX_N, "max_m": MAX_M, "settled": SETTLED, "ratio": RATIO},
-        requires=f"adapt.controllers.{ADAPT_CHANGE}",
-        true_plant_only=True,
-    ),
-    Claim(
-        "gptd3_plant",
-        "not tested",
-        _IMPROVEMENT("plant", "e_c_reduction_pct_median"),
-        _paths(
-            median=_IMPROVEMENT("plant", "e_c_reduction_pct_median"),
-            ci95=_IMPROVEMENT("plant", "e_c_reduction_pct_ci95"),
-            reward_delta=_IMPROVEMENT("plant", "total_reward_delta_median"),
-        ),
-        "CI above 0",
-        requires="stage2.improvement.plant",
-    ),
-]
-"""Every claim of the paper we compare with, and ours, in report order."""
+def _claim(row: dict) -> Claim:
+    """A row of ``claims.yaml`` as a :class:`Claim` (its paths formatted with its ``t``)."""
+    t, values, requires = row.get("t", {}), row["values"], row.get("requires")
+    return Claim(
+        **{
+            **row,
+            "t": t,
+            "shared": tuple(row.get("shared", ())),
+            "metric": row["metric"].format(**t),
+            "values": VALUES[values] if isinstance(values, str) else _paths(values),
+            "requires": requires and requires.format(**t),
+        }
+    )
+
+
+CLAIMS = [_claim(row) for row in yaml.safe_load((TEMPLATES / "claims.yaml").read_text())]
+"""Every claim of the paper we compare with, and ours, in report order (``reports/templates/claims.yaml``)."""
 
 PAPER_CLAIMS = (
     "gp_mse",

@@ -18,9 +18,10 @@ from typing import Any
 import jinja2
 import numpy as np
 
-from gptd3.adapt import MAX_M, MAX_N, RATIO, SETTLED, planner_recovery, recovery
-from gptd3.claims import ENVIRONMENT, STARTS, UNDECIDED_ABOVE, Run, pct, replicates, start_label, steps
+from gptd3.adapt import planner_recovery, recovery
+from gptd3.claims import ENVIRONMENT, UNDECIDED_ABOVE, Run, pct, replicates, start_label, steps
 from gptd3.evaluation.resample import flip_probability
+from gptd3.evaluation.tracking import STARTS
 
 
 def starts_text(run: Run) -> str:
@@ -50,7 +51,6 @@ def wins_of(conds: dict, fam: str, others: list[str]) -> list[str]:
     ]
 
 
-ENVIRONMENT.globals.update(MAX_N=MAX_N, MAX_M=MAX_M, SETTLED=SETTLED, RATIO=RATIO)
 ENVIRONMENT.filters.update(
     starts_text=starts_text,
     per_start=per_start,

@@ -18,7 +18,8 @@ import sys
 from collections import Counter
 from pathlib import Path
 
-from gptd3.claims import ENVIRONMENT, STARTS, TEMPLATES, Run, render
+from gptd3.claims import ENVIRONMENT, TEMPLATES, Run, render
+from gptd3.evaluation.tracking import STARTS
 from gptd3.findings import SELECTED, findings
 
 __all__ = ["ENVIRONMENT", "TEMPLATES", "render"]
