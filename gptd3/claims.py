@@ -320,8 +320,8 @@ CRITERIA: dict[str, Callable[[dict, dict], bool | None]] = {
 
 
 def _paths(paths: dict[str, str]) -> Callable[[Run, dict], dict]:
-    """Values read from metric paths, by name."""
-    return lambda run, t: {name: run.get(p) for name, p in paths.items()}
+    """Values read from metric paths by name (formatted with the claim's ``t``)."""
+    return lambda run, t: {name: run.get(p.format(**t)) for name, p in paths.items()}
 
 
 def _gp_values(run: Run, t: dict) -> dict:
@@ -381,20 +381,6 @@ def _pid_origin(run: Run, t: dict) -> dict:
     }
 
 
-def _gptd3_values(run: Run, t: dict) -> dict:
-    imp = run.stage2["improvement"]["gp"]
-    return {
-        "median": imp["total_reward_delta_median"],
-        "ci95": imp["total_reward_delta_ci95"],
-        "k960_median": imp["reward_k960_gain_pct_median"],
-        "k960_ci95": imp["reward_k960_gain_pct_ci95"],
-        "e_c_k960_reduction_pct_median": imp["e_c_k960_reduction_pct_median"],
-        "e_c_reduction_pct_median": imp["e_c_reduction_pct_median"],
-        "final_e_d_gptd3": run.stage2["gptd3"]["gp"]["final_e_d"],
-        "final_e_d_td3_1": run.stage2["td3_1"]["gp"]["final_e_d"],
-    }
-
-
 def _joint_values(run: Run, t: dict) -> dict:
     g, dd, tt = (run.stage2[m]["gp"] for m in ("gptd3", "ddpg", "td3"))
     return {
@@ -405,30 +391,6 @@ def _joint_values(run: Run, t: dict) -> dict:
         "td3_reward": tt["total_reward_median"],
         "gptd3_reward": g["total_reward_median"],
         "tol_m": run.cfg.scenario.settle_tol_m,
-    }
-
-
-def _literal_values(run: Run, t: dict) -> dict:
-    lit, t = run.evaluate["stage1_ablations"]["td3_1_literal"], run.stage1["td3_1"]
-    return {
-        "literal_origin": lit["origin"]["gp"]["settled_fraction"],
-        "literal_untrained": lit["untrained"]["gp"]["settled_fraction"],
-        "literal_final_error": lit["origin"]["gp"]["final_error_median"],
-        "default_origin": t["origin"]["gp"]["settled_fraction"],
-        "default_untrained": t["untrained"]["gp"]["settled_fraction"],
-    }
-
-
-def _plant_values(run: Run, t: dict) -> dict:
-    """Controller family ``t["family"]`` on the true plant from both test starts, with Kanayama's medians."""
-    d, k = run.stage1[t["family"]], run.stage1["kanayama"]
-    return {
-        "kanayama_median_origin": k["origin"]["plant"]["settling_step_median"],
-        "kanayama_median_untrained": k["untrained"]["plant"]["settling_step_median"],
-        "origin": d["origin"]["plant"]["settled_fraction"],
-        "untrained": d["untrained"]["plant"]["settled_fraction"],
-        "median_origin": d["origin"]["plant"]["settling_step_median"],
-        "median_untrained": d["untrained"]["plant"]["settling_step_median"],
     }
 
 
@@ -453,10 +415,7 @@ VALUES = {
     "gp": _gp_values,
     "td3_1": _td3_1_at,
     "pid_origin": _pid_origin,
-    "gptd3": _gptd3_values,
     "joint": _joint_values,
-    "literal": _literal_values,
-    "plant": _plant_values,
     "adapt": _adapt_values,
 }
 """The functions the claims table names for the numbers behind a reading: ``(run, t) -> values``."""
