@@ -315,7 +315,7 @@ CRITERIA: dict[str, Callable[[dict, dict], bool | None]] = {
 
 
 # --------------------------------------------------------------------------------------------------
-# The numbers behind each reading: (run) -> values
+# The numbers behind each reading: (run, t) -> values
 # --------------------------------------------------------------------------------------------------
 
 
