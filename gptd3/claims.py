@@ -1,10 +1,11 @@
-"""The paper's claims as data: one record each, judged against the metrics of one run.
+"""The paper's claims as data: one row each, judged against the metrics of one run.
 
-A :class:`Claim` is a row of :data:`CLAIMS`: the paper's value, the metric it is compared with (a dotted path
-into the run's metrics), the numbers behind our reading, its criterion (one of the named functions below)
-with the paper's numbers and our thresholds, and the seeds behind it. What the table says of it (the claim in
-words, our reading, the criterion, what the numbers show when it does not hold, the seeds) is written in
-``reports/templates/claims.md.j2``, formatted from the metrics and the resolved configuration; nothing
+The claims table is ``reports/templates/claims.yaml``; each row becomes a :class:`Claim` of :data:`CLAIMS`:
+the paper's value, the metric it is compared with (a dotted path into the run's metrics), the numbers
+behind our reading (metric paths or a function of :data:`VALUES`), its criterion (a name in
+:data:`CRITERIA`) and ``t``, the paper's numbers and our thresholds. What the table says of it (the claim
+in words, our reading, the criterion, what the numbers show when it does not hold, the seeds) is written
+in ``reports/templates/claims.md.j2``, formatted from the metrics and the resolved configuration; nothing
 empirical is typed in. This module also holds the templates' environment and the number formats they share.
 """
 
