@@ -1,7 +1,9 @@
 """The report's findings beyond the paper: sentences built from one run's metrics.
 
-Each function returns one bullet (or nothing, when the metrics it needs are absent). Whatever a sentence
-concludes is chosen by the numbers: a comparison is worded by its sign, a conclusion appears only when
+Each finding is ``(run) -> one bullet`` (or nothing, when the metrics it needs are absent). Those that read
+a few numbers and word them are macros of ``reports/templates/findings.md.j2`` (:func:`_worded`); those that
+rank, pair or search are functions here, and the helpers both share are the templates' filters. Whatever a
+sentence concludes is chosen by the numbers: a comparison is worded by its sign, a conclusion appears only when
 the condition it states holds. :func:`findings` then redraws the seeds (bootstrap replicates of the run,
 :func:`gptd3.claims.replicates`) and reads each finding again on every replicate with its numbers blanked
 (:func:`wording`): the share of redraws whose reading differs is the finding's flip probability, shown
@@ -51,6 +53,7 @@ def wins_of(conds: dict, fam: str, others: list[str]) -> list[str]:
     ]
 
 
+# the findings template's filters: the helpers above, and which family or condition settles most or least often
 ENVIRONMENT.filters.update(
     starts_text=starts_text,
     per_start=per_start,
