@@ -102,18 +102,8 @@ def residual_finding(w: dict, wo: dict) -> str:
     w_c = [w["e_c_reduction_pct"][w["seeds"].index(s)] for s in common]
     wo_c = [wo["e_c_reduction_pct"][wo["seeds"].index(s)] for s in common]
     diffs = [a - b for a, b in zip(w_c, wo_c, strict=True)]
-    if all(d > 0 for d in diffs):
-        verdict = ": with the action input TD3_2 does better on every seed."
-    elif all(d < 0 for d in diffs):
-        verdict = ": without the action input TD3_2 does better on every seed."
-    else:
-        verdict = f": the sign changes between seeds, so {len(common)} seeds do not settle the question."
-    return (
-        "* **Does TD3_2 need the TD3_1 action?** On the seeds both variants were trained with "
-        f"({', '.join(str(s) for s in common)}), TD3_2 lowers e_c in the GP models by a median "
-        f"{float(np.median(w_c)):.1f} % with the TD3_1 action in its input and {float(np.median(wo_c)):.1f} % without "
-        f"it (paired differences {', '.join(f'{d:+.1f}' for d in diffs)} percentage points)" + verdict
-    )
+    sign = 1 if all(d > 0 for d in diffs) else -1 if all(d < 0 for d in diffs) else 0
+    return _macros().residual(common, float(np.median(w_c)), float(np.median(wo_c)), diffs, sign)
 
 
 SELECTED = {"train_dynamics": "td3_1", "residual_dynamics": "td3_residual"}
@@ -186,13 +176,9 @@ def learned_conditions(run: Run) -> dict[str, dict[str, dict]]:
     return {c: d for c, d in out.items() if len(d) > 1}
 
 
-def best_learned(run: Run) -> str:
-    """Which learned controller is best where: per condition of :func:`learned_conditions`, the one that
-    settles most often (ties: the lower median settling step; a full tie names none)."""
-    conds = learned_conditions(run)
-    if not conds:
-        return ""
-    never = run.cfg.scenario.episode_steps + 1
+def learned_wins(conds: dict[str, dict[str, dict]], never: int) -> list[tuple[str, list[str]]]:
+    """Per learned controller, the conditions of :func:`learned_conditions` where it settles most often (ties:
+    the lower median settling step, ``never`` for none); a full tie counts for "none", last."""
     wins: dict[str, list[str]] = {}
     for cond, per in conds.items():
 
@@ -201,17 +187,13 @@ def best_learned(run: Run) -> str:
             return (-per[f]["settled_fraction"], never if m is None else m)
 
         ranked = sorted(per, key=key)
-        winner = ranked[0] if key(ranked[0]) != key(ranked[1]) else "tie"
-        wins.setdefault(winner, []).append(cond)
-    parts = [f"{f} in {len(cs)} ({', '.join(cs)})" for f, cs in wins.items() if f != "tie"]
-    if "tie" in wins:
-        parts.append(f"none in {len(wins['tie'])} ({', '.join(wins['tie'])})")
-    return (
-        f"* **Which learned controller is best where** (most often settled, then the earlier median, among "
-        f"{', '.join(f for f in LEARNED if f in run.stage1['families'])}; of {len(conds)} conditions): "
-        + "; ".join(parts)
-        + "."
-    )
+        wins.setdefault(ranked[0] if key(ranked[0]) != key(ranked[1]) else "none", []).append(cond)
+    return sorted(wins.items(), key=lambda w: w[0] == "none")
+
+
+ENVIRONMENT.filters.update(learned_conditions=learned_conditions, learned_wins=learned_wins)
+ENVIRONMENT.globals["LEARNED"] = LEARNED
+best_learned = _worded("best_learned")
 
 
 def learned_vs_kanayama(run: Run) -> str:
