@@ -18,9 +18,10 @@ import sys
 from collections import Counter
 from pathlib import Path
 
-from gptd3.claims import ENVIRONMENT, TEMPLATES, Run, render
+from gptd3.claims import ENVIRONMENT, STAGE_METRICS, TEMPLATES, Run, render
 from gptd3.evaluation.tracking import STARTS
 from gptd3.findings import SELECTED, findings
+from gptd3.run import STAGES
 
 __all__ = ["ENVIRONMENT", "TEMPLATES", "render"]
 """The templates' environment and location (:mod:`gptd3.claims`), re-exported beside the documents they render."""
@@ -272,20 +273,10 @@ def previous_context(claims: list[dict], previous: list[dict]) -> dict:
     return {"label": PREVIOUS, "rows": rows, "changed": [c for c in rows if c["old"] and c["old"]["held"] != c["held"]]}
 
 
-STAGE_FILES = {
-    "synthesize": "data",
-    "fit_gp": "gp",
-    "train_stage1": "stage1",
-    "train_stage2": "stage2",
-    "evaluate": "evaluate",
-    "adapt": "adapt",
-}
-"""Each stage and the metrics file that records its wall time."""
-
-
 def stage_timings(run: Run) -> dict:
-    """Wall time of each stage as recorded in its metrics file (the stage's work, without kernel start)."""
-    t = {stage: float(getattr(run, name)["wall_seconds"]) for stage, name in STAGE_FILES.items()}
+    """Wall time of each stage as recorded in its metrics file (the stage's work, without kernel start): the
+    stages of :data:`gptd3.run.STAGES` before the report, each of which writes one of ``STAGE_METRICS``, in order."""
+    t = {stage: float(getattr(run, name)["wall_seconds"]) for stage, name in zip(STAGES, STAGE_METRICS, strict=False)}
     t["total"] = round(sum(t.values()), 1)
     t["total_minutes"] = round(t["total"] / 60, 1)
     return t
