@@ -488,6 +488,9 @@ stages:
     cmd: python -m gptd3.run report
     deps:
       - notebooks/08_report.ipynb
+      - reports/templates/claims.md.j2
+      - reports/templates/claims.yaml
+      - reports/templates/findings.md.j2
       - reports/templates/report.md.j2
       - reports/templates/results.md.j2
       - reports/metrics/data.json

@@ -1,7 +1,9 @@
 """The report's findings beyond the paper: sentences built from one run's metrics.
 
-Each function returns one bullet (or nothing, when the metrics it needs are absent). Whatever a sentence
-concludes is chosen by the numbers: a comparison is worded by its sign, a conclusion appears only when
+Each finding is ``(run) -> one bullet`` (or nothing, when the metrics it needs are absent). Those that read
+a few numbers and word them are macros of ``reports/templates/findings.md.j2`` (:func:`_worded`); those that
+rank, pair or search are functions here, and the helpers both share are the templates' filters. Whatever a
+sentence concludes is chosen by the numbers: a comparison is worded by its sign, a conclusion appears only when
 the condition it states holds. :func:`findings` then redraws the seeds (bootstrap replicates of the run,
 :func:`gptd3.claims.replicates`) and reads each finding again on every replicate with its numbers blanked
 (:func:`wording`): the share of redraws whose reading differs is the finding's flip probability, shown
@@ -10,24 +12,18 @@ beside it, and a finding that flips in more than 10 % of redraws is worded as un
 
 from __future__ import annotations
 
+import functools
 import re
+from collections.abc import Callable
+from typing import Any
 
+import jinja2
 import numpy as np
 
-from gptd3.adapt import MAX_M, MAX_N, RATIO, SETTLED, planner_recovery, recovery
-from gptd3.claims import UNDECIDED_ABOVE, Run, pct, replicates, steps
+from gptd3.adapt import planner_recovery, recovery
+from gptd3.claims import ENVIRONMENT, UNDECIDED_ABOVE, Run, pct, replicates, start_label, steps
 from gptd3.evaluation.resample import flip_probability
-
-STARTS = ("origin", "untrained")
-
-SLOWER_GP = 0.97
-"""The GP robot counts as slower than the true one below this share of the true top speed."""
-
-
-def start_label(run: Run, start: str) -> str:
-    """A test start in words, from ``scenario.starts``: ``(0, 0)``, ``(2.2, 0.1)``."""
-    x, y = run.cfg.scenario.starts[start][:2]
-    return f"({x:g}, {y:g})"
+from gptd3.evaluation.tracking import STARTS
 
 
 def starts_text(run: Run) -> str:
@@ -35,89 +31,69 @@ def starts_text(run: Run) -> str:
     return " / ".join(start_label(run, s) for s in STARTS)
 
 
-def _both(d: dict) -> str:
-    return f"{pct(d['origin']['settled_fraction'])} / {pct(d['untrained']['settled_fraction'])}"
+def per_start(d: dict, key: str, backend: str | None = None) -> list:
+    """``d[start][backend][key]`` (``d[start][key]`` without a backend) from each test start."""
+    return [(d[s][backend] if backend else d[s])[key] for s in STARTS]
 
 
-def _settled(per_family: dict, fam: str) -> float:
-    """Settled fractions from both starts, summed: how often ``fam`` settles under one condition."""
-    return sum(per_family[fam][s]["settled_fraction"] for s in STARTS)
+def _both(d: dict, backend: str | None = None) -> str:
+    """The settled fractions from both starts: ``100% / 75%``."""
+    return " / ".join(pct(x) for x in per_start(d, "settled_fraction", backend))
 
 
-def kanayama_vs_td3_1(run: Run) -> str:
-    s1 = run.stage1
-    if not {"td3_1", "kanayama", "pid"} <= set(s1["families"]):
-        return ""
-    t, k, p = s1["td3_1"], s1["kanayama"], s1["pid"]
-    o, u = (start_label(run, s) for s in STARTS)
-    out = (
-        f"* **Kanayama vs TD3_1 (GP models).** From {o} TD3_1 settles at "
-        f"{steps(t['origin']['gp']['settling_step_median'])} (median), Kanayama at "
-        f"{steps(k['origin']['gp']['settling_step_median'])}; from {u} TD3_1 at "
-        f"{steps(t['untrained']['gp']['settling_step_median'])}, Kanayama at "
-        f"{steps(k['untrained']['gp']['settling_step_median'])}. Integrated error from {o}: TD3_1 "
-        f"{t['origin']['gp']['iae_median']:.2f} m·s, Kanayama {k['origin']['gp']['iae_median']:.2f} m·s."
-    )
-    if all(k[s]["gp"]["settled_fraction"] == 1 and p[s]["gp"]["settled_fraction"] == 0 for s in STARTS):
-        out += (
-            " A tracking law that knows the reference's speed and turn rate settles from both starts, the "
-            "paper's PID from neither."
-        )
-    return out
+def _settled(d: dict, backend: str | None = None) -> float:
+    """Settled fractions from both starts, summed: how often a controller settles under one condition."""
+    return sum(per_start(d, "settled_fraction", backend))
 
 
-def model_based(run: Run) -> str:
-    """Where planning on the GP (GP-MPPI) stands against the learned policy and the model-free law, on the
-    true plant: settled fractions and median settling from both starts."""
-    s1 = run.stage1
-    fams = [f for f in ("mppi", "td3_1", "kanayama") if f in s1["families"]]
-    if "mppi" not in fams:
-        return ""
-
-    def cell(f: str) -> str:
-        d = s1[f]
-        med = " / ".join(steps(d[s]["plant"]["settling_step_median"]) for s in STARTS)
-        return f"{f} {_both({s: d[s]['plant'] for s in STARTS})} ({med})"
-
-    best = max(fams, key=lambda f: sum(s1[f][s]["plant"]["settled_fraction"] for s in STARTS))
-    return (
-        f"* **Planning on the GP (GP-MPPI) vs learning on it (TD3_1) vs no model (Kanayama)**, on the "
-        f"{run.cfg.plant.backend} plant, settled fraction from {starts_text(run)} and median settling: "
-        + "; ".join(cell(f) for f in fams)
-        + f". Most often settled: {best}."
-    )
+def wins_of(conds: dict, fam: str, others: list[str]) -> list[str]:
+    """The conditions under which ``fam`` settles more often (both starts) than each of ``others``."""
+    return [
+        c for c, d in conds.items() if fam in d and all(o in d and _settled(d[fam]) > _settled(d[o]) for o in others)
+    ]
 
 
-def _slower(gp_trained: dict, nominal: dict) -> str:
-    ratios = []
-    for s in STARTS:
-        a, b = gp_trained[s]["plant"], nominal[s]["plant"]
-        if a["settled_fraction"] < 1 or b["settled_fraction"] < 1:
-            return ""
-        ratios.append(b["settling_step_median"] / a["settling_step_median"])
-    word = "more" if min(ratios) > 1 else ("fewer" if max(ratios) < 1 else "about as many")
-    return (
-        f" Both always settle; the nominal-model policy needs {ratios[0]:.1f}× / {ratios[1]:.1f}× as many "
-        f"steps ({word} than the GP-trained one)."
-    )
+# the findings template's filters: the helpers above, and which family or condition settles most or least often
+ENVIRONMENT.filters.update(
+    starts_text=starts_text,
+    per_start=per_start,
+    both=_both,
+    all_in=lambda names, collection: set(names) <= set(collection),
+    most_settled=lambda names, per, backend: max(names, key=lambda f: _settled(per[f], backend)),
+    argmax=lambda per, key: max(per, key=lambda f: per[f][key]),
+    least_settled=lambda conds, fam: min(conds, key=lambda c: _settled(conds[c][fam])),
+    wins_of=wins_of,
+    pcts=lambda frac: " / ".join(pct(frac[s]) for s in STARTS),
+)
 
 
-def value_of_gp(run: Run) -> str:
-    ab = run.evaluate["stage1_ablations"]
-    if "td3_1_nominal" not in ab:
-        return ""
-    n, g = ab["td3_1_nominal"], ab["td3_1"]
+@functools.cache
+def _macros() -> Any:
+    """The macros of ``findings.md.j2``."""
+    return ENVIRONMENT.get_template("findings.md.j2").module
 
-    def med(d):
-        return " / ".join(steps(d[s]["plant"]["settling_step_median"]) for s in STARTS)
 
-    return (
-        "* **The value of the GP model.** On the true plant, TD3_1 trained in the GP models settles in "
-        f"{pct(g['origin']['plant']['settled_fraction'])} / {pct(g['untrained']['plant']['settled_fraction'])} of runs "
-        f"(median {med(g)}); trained in the nominal kinematic model it settles in "
-        f"{pct(n['origin']['plant']['settled_fraction'])} / {pct(n['untrained']['plant']['settled_fraction'])} "
-        f"(median {med(n)}), from {starts_text(run)}." + _slower(g, n)
-    )
+def _worded(name: str) -> Callable[[Run], str]:
+    """The finding ``name`` of ``findings.md.j2``: ``(run) -> bullet``."""
+
+    def finding(run: Run) -> str:
+        return getattr(_macros(), name)(run)
+
+    finding.__name__ = finding.__qualname__ = name
+    return finding
+
+
+kanayama_vs_td3_1 = _worded("kanayama_vs_td3_1")
+model_based = _worded("model_based")
+value_of_gp = _worded("value_of_gp")
+classical_formation = _worded("classical_formation")
+generalisation = _worded("generalisation")
+reachability = _worded("reachability")
+validation = _worded("validation")
+hardest_formation = _worded("hardest_formation")
+robustness = _worded("robustness")
+training_dynamics = _worded("training_dynamics")
+adaptation = _worded("adaptation")
 
 
 def residual_finding(w: dict, wo: dict) -> str:
@@ -126,220 +102,52 @@ def residual_finding(w: dict, wo: dict) -> str:
     w_c = [w["e_c_reduction_pct"][w["seeds"].index(s)] for s in common]
     wo_c = [wo["e_c_reduction_pct"][wo["seeds"].index(s)] for s in common]
     diffs = [a - b for a, b in zip(w_c, wo_c, strict=True)]
-    if all(d > 0 for d in diffs):
-        verdict = ": with the action input TD3_2 does better on every seed."
-    elif all(d < 0 for d in diffs):
-        verdict = ": without the action input TD3_2 does better on every seed."
-    else:
-        verdict = f": the sign changes between seeds, so {len(common)} seeds do not settle the question."
-    return (
-        "* **Does TD3_2 need the TD3_1 action?** On the seeds both variants were trained with "
-        f"({', '.join(str(s) for s in common)}), TD3_2 lowers e_c in the GP models by a median "
-        f"{float(np.median(w_c)):.1f} % with the TD3_1 action in its input and {float(np.median(wo_c)):.1f} % without "
-        f"it (paired differences {', '.join(f'{d:+.1f}' for d in diffs)} percentage points)" + verdict
-    )
-
-
-def classical_formation(run: Run) -> str:
-    s2 = run.stage2
-    if not {"classical", "gptd3", "td3"} <= set(s2["methods"]):
-        return ""
-    c, g, t3 = (s2[m]["gp"] for m in ("classical", "gptd3", "td3"))
-    out = (
-        "* **A classical formation law (ours: Kanayama on each slot, slot targets nudged by a consensus term).** "
-        f"In the GP models it earns a total reward of {c['total_reward_median']:.2f} against GPTD3's "
-        f"{g['total_reward_median']:.2f} (TD3 from scratch {t3['total_reward_median']:.2f}), ends "
-        f"{c['final_e_d']:.3f} m from its slots (GPTD3 {g['final_e_d']:.3f} m) and keeps a mean formation error "
-        f"e_c of {c['mean_e_c']:.3f} m (GPTD3 {g['mean_e_c']:.3f} m)."
-    )
-    if c["total_reward_median"] >= g["total_reward_median"] and c["mean_e_c"] > g["mean_e_c"]:
-        out += (
-            " On the paper's own reward the hand-written law does at least as well as the learned compensation, "
-            "while GPTD3 keeps the formation's shape better on the way to the slots."
-        )
-    return out
-
-
-def generalisation(run: Run) -> str:
-    gen = run.evaluate["generalisation"]["paths"]
-    parts = [
-        f"{p}: " + ", ".join(f"{fam} {pct(d['settled_fraction'])}" for fam, d in per.items()) for p, per in gen.items()
-    ]
-    return (
-        "* **Generalisation** (settled fraction over the start grid; the learned families trained on the "
-        f"`{run.cfg.scenario.path}` path only): " + "; ".join(parts) + "."
-    )
-
-
-def reachability(run: Run) -> str:
-    """Which paths outrun the evaluated robot on its GP model but not as the true robot, and how the
-    controllers settle on such a path on the true plant."""
-    r = run.evaluate.get("reachability")
-    if not r:
-        return ""
-    top, tol = r["top_speed_m_s"], r["settle_tol_m"]
-    out = (
-        f"* **Keeping up with the path:** within the ±{r['action_range']:g} rad/s range {r['robot']} drives at most "
-        f"{top['gp']:.3f} m/s on its GP model and {top['true_steady_state']:.3f} m/s as the true robot"
-    )
-    out += (
-        " (the GP models one control period from wherever the previous command left the robot, so it "
-        "underestimates speeds held for longer)."
-        if top["gp"] < SLOWER_GP * top["true_steady_state"]
-        else "."
-    )
-    gen = run.evaluate["generalisation"]
-    plant = gen.get("plant", {"paths": {}})
-    for p, d in r["paths"].items():
-        b_gp, b_true = d["gp"]["lag_bound_m"], d["true_steady_state"]["lag_bound_m"]
-        if b_gp <= tol:
-            continue
-        out += (
-            f" The `{p}` target reaches {d['peak_speed_m_s']:.3f} m/s: on the GP it outruns the robot for "
-            f"{d['gp']['outrun_s']:.1f} s and opens a gap of {100 * b_gp:.1f} cm, more than the "
-            f"{100 * tol:g} cm tolerance, so a controller on the target when that stretch begins leaves the "
-            "tolerance before it ends"
-        )
-        out += (
-            "; the true robot keeps up with it" + (f" (gap bound {100 * b_true:.1f} cm)." if b_true > 0 else ".")
-            if b_true <= tol
-            else f"; even the true robot falls {100 * b_true:.1f} cm behind."
-        )
-        if p in plant["paths"] and p in gen["paths"]:
-            cells = ", ".join(
-                f"{fam} {pct(gen['paths'][p][fam]['settled_fraction'])} → {pct(dd['settled_fraction'])}"
-                for fam, dd in plant["paths"][p].items()
-            )
-            out += f" Settled on its start grid, GP backend → true plant ({plant['backend']}): {cells}."
-            on_plant = plant["paths"][p]
-            if {"mppi", "kanayama"} <= set(on_plant):
-                k, m = (on_plant[f]["settled_fraction"] for f in ("kanayama", "mppi"))
-                if k != m:
-                    more, less = ("kanayama", "mppi") if k > m else ("mppi", "kanayama")
-                    out += (
-                        f" On the true plant {more} settles more often than {less} ({pct(max(k, m))} against "
-                        f"{pct(min(k, m))}): MPPI plans on the GP model, Kanayama's law uses none."
-                    )
-    return out
-
-
-def validation(run: Run) -> str:
-    """How every compared controller settles on the blind validation set (every seed; feasible scenarios),
-    and whether the residual TD3_1 settles more often than Kanayama, the law it corrects."""
-    val = run.evaluate.get("validation")
-    if not val:
-        return ""
-    fams = val["families"]
-    cells = ", ".join(f"{f} {pct(d['settled_fraction'])}" for f, d in fams.items())
-    best = max(fams, key=lambda f: fams[f]["settled_fraction"])
-    n = next(iter(fams.values())).get("n_feasible", val["episodes"])
-    out = (
-        f"* **The validation set** ({n} feasible of {val['episodes']} scenarios: circles both ways, lines, sines, "
-        f"near and far starts, GP posterior functions, randomised wheel gains and delays): settled {cells}. Most "
-        f"often settled: {best}."
-    )
-    if {"td3_residual", "kanayama"} <= set(fams):
-        diff = 100 * (fams["td3_residual"]["settled_fraction"] - fams["kanayama"]["settled_fraction"])
-        if diff > 0:
-            out += f" The learned correction settles {diff:.0f} points more often than Kanayama alone."
-        elif diff < 0:
-            out += f" The learned correction settles {-diff:.0f} points less often than Kanayama alone."
-        else:
-            out += " The learned correction settles as often as Kanayama alone."
-    return out
-
-
-def robustness(run: Run) -> str:
-    rob = run.evaluate["robustness"]
-    s1 = rob["stage1"]
-    hh = s1["hardest"]["hardest"]
-    fams = list(hh)
-
-    def worst(fam: str) -> str:
-        label = min(s1["change"], key=lambda c: sum(s1["change"][c][fam][s]["settled_fraction"] for s in STARTS))
-        return f"{fam} {_both(s1['change'][label][fam])} ({label})"
-
-    def noise_range(fam: str) -> str:
-        vals = [v[fam][s]["settled_fraction"] for v in s1["noise"].values() for s in STARTS]
-        return f"{pct(min(vals))}–{pct(max(vals))}"
-
-    others = [f for f in fams if f != "td3_1"]
-    learned_wins = [
-        label
-        for label, d in s1["change"].items()
-        if "td3_1" in d and all(_settled(d, "td3_1") > _settled(d, f) for f in others)
-    ]
-    wins = (
-        " TD3_1 settles more often than every other controller under: "
-        + ", ".join(f"{c} (TD3_1 {_both(s1['change'][c]['td3_1'])})" for c in learned_wins)
-        + "."
-        if learned_wins
-        else " Under no physical change does TD3_1 settle more often than every other controller."
-    )
-    return (
-        f"* **Robustness** on the {rob['conditions']['plant']} plant (settled fraction, origin / untrained). "
-        "Under the physical change that hurts each controller most: "
-        + ", ".join(worst(f) for f in fams)
-        + "; in the hardest case: "
-        + ", ".join(f"{f} {_both(hh[f])}" for f in fams)
-        + ". Over the noise sweep: "
-        + ", ".join(f"{f} {noise_range(f)}" for f in fams)
-        + "."
-        + wins
-    )
-
-
-def hardest_formation(run: Run) -> str:
-    imp = run.evaluate["robustness"]["stage2"]["hardest"]["hardest"].get("improvement")
-    if not imp:
-        return ""
-    change = -imp["e_c_reduction_pct_median"]
-    return f"* **TD3_2 under the hardest plant** changes e_c by {change:+.1f} % relative to TD3_1 alone."
+    sign = 1 if all(d > 0 for d in diffs) else -1 if all(d < 0 for d in diffs) else 0
+    return _macros().residual(common, float(np.median(w_c)), float(np.median(wo_c)), diffs, sign)
 
 
 SELECTED = {"train_dynamics": "td3_1", "residual_dynamics": "td3_residual"}
 """The selection records of ``stage1.json`` and the family each chose the training dynamics of."""
 
 
-def training_dynamics(run: Run) -> str:
-    """For TD3_1 and the residual TD3_1: which training dynamics settles most often on the true plant (both
-    starts), and whether that is the variant the validation set chose; then the weaker-motors condition."""
-    s1 = run.stage1
-
-    def plant_score(f: str) -> float:
-        return float(np.mean([s1[f][s]["plant"]["settled_fraction"] for s in STARTS]))
-
-    parts = []
+def dynamics_choices(s1: dict) -> list[dict]:
+    """Per selection of :data:`SELECTED` whose variants all ran: the variants, those that settle most often
+    on the true plant (both starts) and the one the validation set chose."""
+    out = []
     for key, fam in SELECTED.items():
         sel = s1.get(key)
         variants = [f"{fam}_{v}" for v in (sel or {}).get("variants", {})]
-        if not sel or not set(variants) <= set(s1["families"]):
-            continue
-        cells = "; ".join(f"{f} {_both({s: s1[f][s]['plant'] for s in STARTS})}" for f in variants)
-        top = max(plant_score(f) for f in variants)
-        best = [f for f in variants if plant_score(f) == top]
-        chosen = f"{fam}_{sel['chosen']}"
-        if len(best) > 1:
-            verdict = f"{', '.join(best[:-1])} and {best[-1]} settle equally often (validation chose {chosen})"
-        else:
-            agree = "the variant validation chose" if best[0] == chosen else f"not the one validation chose ({chosen})"
-            verdict = f"{best[0]} settles most often, {agree}"
-        parts.append(f"{cells}: {verdict}")
-    if not parts:
-        return ""
-    out = (
-        f"* **What the learned controllers train in.** On the {run.cfg.plant.backend} plant, settled from "
-        f"{starts_text(run)}: " + ". ".join(parts) + "."
-    )
-    change = run.evaluate.get("robustness", {}).get("stage1", {}).get("change", {})
-    weak = change.get("motor_both_0.7")
-    if weak and {"td3_1", "td3_residual", "kanayama"} <= set(weak):
-        out += (
-            " With both motors at 70 %: "
-            + "; ".join(f"{f} {_both(weak[f])}" for f in ("td3_1", "td3_residual", "kanayama"))
-            + "."
+        if sel and set(variants) <= set(s1["families"]):
+            score = {f: float(np.mean(per_start(s1[f], "settled_fraction", "plant"))) for f in variants}
+            best = [f for f in variants if score[f] == max(score.values())]
+            out.append({"variants": variants, "best": best, "chosen": f"{fam}_{sel['chosen']}"})
+    return out
+
+
+def adapt_outcomes(a: dict) -> list[dict]:
+    """Per changed robot: Kanayama's settled fractions, TD3_1's recovery (:func:`gptd3.adapt.recovery`), MPPI's
+    on the refitted GP (:func:`gptd3.adapt.planner_recovery`, with its best where it never recovers), and
+    whether the planner recovers with no more data than TD3_1's best budget (the policy limits TD3_1)."""
+    out = []
+    for label, per_f in a["controllers"].items():
+        r, p = recovery(a, label), planner_recovery(a, label)
+        best = r["best"] if r["first"] is None else None
+        out.append(
+            {
+                "label": label,
+                "kanayama": {s: per_f["kanayama"]["0"][s]["settled_fraction"] for s in STARTS},
+                "recovery": r,
+                "planner": p,
+                "planner_best": max(p["settled"].values(), key=lambda f: min(f.values()))
+                if p["first"] is None
+                else None,
+                "policy_limits": bool(best and p["first"] is not None and p["first"] <= best["n"]),
+            }
         )
     return out
+
+
+ENVIRONMENT.filters.update(dynamics_choices=dynamics_choices, adapt_outcomes=adapt_outcomes)
 
 
 LEARNED = ("td3_1", "td3_residual", "td3_1_mean")
@@ -368,13 +176,9 @@ def learned_conditions(run: Run) -> dict[str, dict[str, dict]]:
     return {c: d for c, d in out.items() if len(d) > 1}
 
 
-def best_learned(run: Run) -> str:
-    """Which learned controller is best where: per condition of :func:`learned_conditions`, the one that
-    settles most often (ties: the lower median settling step; a full tie names none)."""
-    conds = learned_conditions(run)
-    if not conds:
-        return ""
-    never = run.cfg.scenario.episode_steps + 1
+def learned_wins(conds: dict[str, dict[str, dict]], never: int) -> list[tuple[str, list[str]]]:
+    """Per learned controller, the conditions of :func:`learned_conditions` where it settles most often (ties:
+    the lower median settling step, ``never`` for none); a full tie counts for "none", last."""
     wins: dict[str, list[str]] = {}
     for cond, per in conds.items():
 
@@ -383,17 +187,13 @@ def best_learned(run: Run) -> str:
             return (-per[f]["settled_fraction"], never if m is None else m)
 
         ranked = sorted(per, key=key)
-        winner = ranked[0] if key(ranked[0]) != key(ranked[1]) else "tie"
-        wins.setdefault(winner, []).append(cond)
-    parts = [f"{f} in {len(cs)} ({', '.join(cs)})" for f, cs in wins.items() if f != "tie"]
-    if "tie" in wins:
-        parts.append(f"none in {len(wins['tie'])} ({', '.join(wins['tie'])})")
-    return (
-        f"* **Which learned controller is best where** (most often settled, then the earlier median, among "
-        f"{', '.join(f for f in LEARNED if f in run.stage1['families'])}; of {len(conds)} conditions): "
-        + "; ".join(parts)
-        + "."
-    )
+        wins.setdefault(ranked[0] if key(ranked[0]) != key(ranked[1]) else "none", []).append(cond)
+    return sorted(wins.items(), key=lambda w: w[0] == "none")
+
+
+ENVIRONMENT.filters.update(learned_conditions=learned_conditions, learned_wins=learned_wins)
+ENVIRONMENT.globals["LEARNED"] = LEARNED
+best_learned = _worded("best_learned")
 
 
 def learned_vs_kanayama(run: Run) -> str:
@@ -426,7 +226,7 @@ def learned_vs_kanayama(run: Run) -> str:
             r, kr = d["rmse_median"], kd["rmse_median"]
             if r is not None and kr is not None and r < kr:
                 where.append(f"lower RMSE after settling from {name} ({r:.4f} vs {kr:.4f} m)")
-        wins = [c for c, d in conds.items() if f in d and "kanayama" in d and _settled(d, f) > _settled(d, "kanayama")]
+        wins = wins_of(conds, f, ["kanayama"])
         if wins:
             where.append("settles more often under " + ", ".join(f"{c} ({_both(conds[c][f])})" for c in wins))
         return "; ".join(where) if where else "nowhere in these metrics"
@@ -434,65 +234,11 @@ def learned_vs_kanayama(run: Run) -> str:
     parts = [
         f"{f}: median settling {ratio(f, 'origin')} from {start_label(run, 'origin')} and {ratio(f, 'untrained')} "
         f"from {start_label(run, 'untrained')} "
-        f"against Kanayama, settled {_both({s: s1[f][s]['plant'] for s in STARTS})} against "
-        f"{_both({s: k[s]['plant'] for s in STARTS})}; better than Kanayama: {better(f)}"
+        f"against Kanayama, settled {_both(s1[f], 'plant')} against "
+        f"{_both(k, 'plant')}; better than Kanayama: {better(f)}"
         for f in fams
     ]
     return f"* **Learned controllers against Kanayama on the {run.cfg.plant.backend} plant.** " + ". ".join(parts) + "."
-
-
-def adaptation(run: Run) -> str:
-    """Which budget of new data and fine-tuning brings TD3_1 back on each changed robot (if any), how soon
-    MPPI on the refitted GP is back, and from those two which part limits TD3_1: the model or the policy."""
-
-    def both(frac: dict) -> str:
-        return f"{pct(frac['origin'])} / {pct(frac['untrained'])}"
-
-    a = run.adapt
-    parts, limits = [], []
-    for label, per_f in a["controllers"].items():
-        r = recovery(a, label)
-        p = planner_recovery(a, label)
-        kan = {s: per_f["kanayama"]["0"][s]["settled_fraction"] for s in STARTS}
-        planner = (
-            f"MPPI on the refitted GP from N = {p['first']} on (on the old GP {both(p['settled'][0])})"
-            if p["first"] is not None
-            else f"MPPI on the refitted GP at most {both(max(p['settled'].values(), key=lambda f: min(f.values())))}"
-        )
-        text = f"`{label}`: Kanayama {both(kan)}, un-adapted TD3_1 {both(r['unadapted'])}, {planner}"
-        if r["first"] is not None:
-            f = r["first"]
-            text += f"; N = {f['n']} samples and M = {f['m']} steps bring TD3_1 to {both(f['settled'])}"
-        elif r["best"] is not None:
-            b = r["best"]
-            text += (
-                f"; TD3_1 not recovered within N <= {MAX_N}, M <= {MAX_M} (best: N = {b['n']}, M = {b['m']}, "
-                f"{both(b['settled'])})"
-            )
-            if p["first"] is not None and p["first"] <= b["n"]:
-                limits.append(label)
-        parts.append(text)
-    if not parts:
-        return ""
-    out = (
-        f"* **When a robot changes** (settled from {starts_text(run)} on the true plant; recovered = "
-        f"{SETTLED * 100:.0f} % from both starts, median within {RATIO}x of the unchanged robot's): "
-        + "; ".join(parts)
-        + "."
-    )
-    if limits:
-        unchanged = {s: run.stage1["td3_1"][s]["plant"]["settled_fraction"] for s in STARTS}
-        out += (
-            f" On {', '.join(f'`{lb}`' for lb in limits)} the refitted GP is good enough to plan on, so what limits "
-            "TD3_1 is its policy, not the model"
-            + (
-                f": it settles in only {both(unchanged)} of runs on the unchanged robot"
-                if min(unchanged.values()) < SETTLED
-                else ""
-            )
-            + "."
-        )
-    return out
 
 
 def _residual(run: Run) -> str:
@@ -531,7 +277,7 @@ def wording(text: str) -> str:
 def _reading(finding, run: Run) -> str:
     try:
         return wording(finding(run))
-    except (KeyError, TypeError, ValueError, ZeroDivisionError, IndexError):
+    except (KeyError, TypeError, ValueError, ZeroDivisionError, IndexError, jinja2.UndefinedError):
         return "error"
 
 
