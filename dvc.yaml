@@ -55,16 +55,20 @@ stages:
       - data/test.csv
       - gptd3/__init__.py
       - gptd3/config.py
+      - gptd3/data.py
       - gptd3/figures/__init__.py
       - gptd3/figures/common.py
       - gptd3/figures/models.py
       - gptd3/gp.py
       - gptd3/headline.py
       - gptd3/io.py
+      - gptd3/kinematics.py
       - gptd3/notebook.py
       - gptd3/numerics.py
       - gptd3/palette.py
       - gptd3/paths.py
+      - gptd3/physics.py
+      - gptd3/plant.py
       - gptd3/progress.py
       - gptd3/run.py
       - gptd3/stages/__init__.py
@@ -96,6 +100,7 @@ stages:
       - gptd3/codebase.py
       - gptd3/config.py
       - gptd3/control.py
+      - gptd3/data.py
       - gptd3/envs/__init__.py
       - gptd3/envs/batch.py
       - gptd3/envs/dynamics.py
@@ -174,6 +179,7 @@ stages:
       - gptd3/__init__.py
       - gptd3/codebase.py
       - gptd3/config.py
+      - gptd3/data.py
       - gptd3/envs/__init__.py
       - gptd3/envs/dynamics.py
       - gptd3/envs/formation.py
@@ -256,6 +262,7 @@ stages:
       - gptd3/codebase.py
       - gptd3/config.py
       - gptd3/control.py
+      - gptd3/data.py
       - gptd3/envs/__init__.py
       - gptd3/envs/batch.py
       - gptd3/envs/dynamics.py
@@ -493,12 +500,14 @@ stages:
       - reports/templates/findings.md.j2
       - reports/templates/report.md.j2
       - reports/templates/results.md.j2
+      - reports/templates/state_gp.md.j2
       - reports/metrics/data.json
       - reports/metrics/gp.json
       - reports/metrics/stage1.json
       - reports/metrics/stage2.json
       - reports/metrics/evaluate.json
       - reports/metrics/adapt.json
+      - reports/metrics/state_gp.json
       - reports/previous/torque_limited/claims.json
       - gptd3/__init__.py
       - gptd3/adapt.py

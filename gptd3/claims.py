@@ -42,6 +42,8 @@ class Run:
     evaluate: dict
     adapt: dict
     cfg: Config
+    state_gp: dict | None = None
+    """Stage 07's metrics (the state-aware GP), where the run has them; no claim reads them."""
 
     def get(self, path: str) -> Any:
         """A value by dotted path, e.g. ``stage1.td3_1.origin.gp.settling_step_median``. A key may hold dots

@@ -322,3 +322,61 @@ def findings(run: Run, reps: list[Run] | None = None) -> str:
             flip = flip_probability(lambda r, f=finding: _reading(f, r), reps, original)
             items.append(with_stability(text, flip, seeds_of(finding, run)))
     return "\n".join(items)
+
+
+def _span(xs: list[float], spec: str = ".1f") -> str:
+    lo, hi = min(xs), max(xs)
+    return f"{lo:{spec}}" if f"{lo:{spec}}" == f"{hi:{spec}}" else f"{lo:{spec}}-{hi:{spec}}"
+
+
+def _state_gp_motors(run: Run, motors: str, sg: dict) -> str:
+    """The state-aware GP against the paper's on one motor model, in one sentence with its reading."""
+    base, aware = list(sg["inputs"])
+    per = sg["gp"][motors]
+    pairs = [
+        (per[base]["one_step"][r][o], per[aware]["one_step"][r][o])
+        for r in per[base]["one_step"]
+        for o in ("v", "omega")
+    ]
+    worse = sum(a["mse"] > b["mse_ci95"][1] for b, a in pairs)
+    better = sum(a["mse"] < b["mse_ci95"][0] for b, a in pairs)
+    ratio = [b["mse"] / a["mse"] for b, a in pairs]
+    speed = {i: per[i]["top_speed_m_s"]["gp_over_true"] for i in (base, aware)}
+    control = sg["control"][motors]
+
+    def settled(i: str, fam: str) -> str:
+        d = control[i][fam]
+        grid = ", ".join(f"{g['settled_fraction']:.0%} of the feasible {p} grid" for p, g in d["grid"].items())
+        starts = " / ".join(pct(d["starts"][s]["settled_fraction"]) for s in STARTS)
+        medians = " / ".join(steps(d["starts"][s]["settling_step_median"]) for s in STARTS)
+        return f"{starts} of runs from {starts_text(run)} (median {medians}) and {grid}"
+
+    text = (
+        f"With the {MOTOR_WORDS.get(motors, motors)}, the state-aware GP's one-step error is "
+        f"{_span([a['mse_over_noise'] for _, a in pairs])}x the noise variance against "
+        f"{_span([b['mse_over_noise'] for b, _ in pairs])}x for the paper's GP (the paper's over the state-aware: "
+        f"{_span(ratio)}x); lower than the paper's GP's interval on {better} and higher on {worse} of "
+        f"{len(pairs)} robot-outputs; its robot's top speed is {speed[aware]:.1%} of the true robot's (the "
+        f"paper's GP {speed[base]:.1%}). GP-MPPI planning on it settles in {settled(aware, 'mppi')}; on the "
+        f"paper's GP in {settled(base, 'mppi')}"
+    )
+    if "td3_1" in control[aware]:
+        n = len(sg["td3_seeds"])
+        text += (
+            f". TD3_1 trained in it ({n} seeds, a table entry, not a conclusion) settles in "
+            f"{settled(aware, 'td3_1')}; trained in the paper's GP in {settled(base, 'td3_1')}"
+        )
+    return text + "."
+
+
+MOTOR_WORDS = {"webots": "paper's Webots motors", "torque_limited": "slow torque-limited motors"}
+
+
+def state_gp_finding(run: Run) -> str:
+    """Stage 07's finding: the state-aware GP against the paper's on each motor model ("" without its metrics).
+    It compares models, and GP-MPPI on them (deterministic); the TD3_1 numbers rest on a few seeds and are
+    stated as such, not concluded on."""
+    sg = run.state_gp
+    if not sg:
+        return ""
+    return "* **A GP that sees the robot's state.** " + " ".join(_state_gp_motors(run, m, sg) for m in sg["gp"])

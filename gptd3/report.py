@@ -20,7 +20,7 @@ from pathlib import Path
 
 from gptd3.claims import ENVIRONMENT, STAGE_METRICS, TEMPLATES, Run, render
 from gptd3.evaluation.tracking import STARTS
-from gptd3.findings import SELECTED, findings
+from gptd3.findings import SELECTED, findings, state_gp_finding
 from gptd3.run import STAGES
 
 __all__ = ["ENVIRONMENT", "TEMPLATES", "render"]
@@ -182,6 +182,7 @@ def report_context(
             ],
         },
         "findings": findings(run, reps),
+        "state_gp_finding": state_gp_finding(run),
         "not_held": [c for c in claims if c["held"] is False],
     }
 

@@ -37,12 +37,12 @@ from gptd3.evaluation.generalisation import grid_feasibility, grid_starts, grid_
 from gptd3.evaluation.metrics import median_or_none, settled_fraction
 from gptd3.evaluation.parallel import pmap, worker_cached
 from gptd3.evaluation.reachability import gp_top_speed, true_top_speed
-from gptd3.evaluation.tracking import STARTS
 from gptd3.mppi import GPMPPI
 from gptd3.paths import Paths
 from gptd3.rl.jobs import td3_1_jobs
 from gptd3.rl.policies import NumpyActor
 from gptd3.rl.train import TrainJob, load_model
+from gptd3.scenario import STARTS
 
 INPUTS = tuple(gp_mod.INPUTS)
 """The compared ``gp.inputs``: the paper's first."""

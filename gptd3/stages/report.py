@@ -1,5 +1,5 @@
-"""Stage 07 ``report``: the claims table, ``reports/REPORT.md``, the README's results section and the
-stage wall times, rendered from the metrics of stages 01-06 (seconds, no training or evaluation)."""
+"""Stage 08 ``report``: the claims table, ``reports/REPORT.md``, the README's results section and the
+stage wall times, rendered from the metrics of stages 01-07 (seconds, no training or evaluation)."""
 
 from __future__ import annotations
 
@@ -17,8 +17,10 @@ from gptd3.stages.common import StageResult
 
 
 def load_run(cfg: Config, paths: Paths) -> Run:
-    """The metrics of stages 01-06 in ``paths`` with the configuration they were run with."""
-    return Run(**{name: paths.read_metric(name) for name in STAGE_METRICS}, cfg=cfg)
+    """The metrics of stages 01-07 in ``paths`` with the configuration they were run with."""
+    return Run(
+        **{name: paths.read_metric(name) for name in STAGE_METRICS}, cfg=cfg, state_gp=paths.read_metric("state_gp")
+    )
 
 
 PREVIOUS_CLAIMS = "reports/previous/torque_limited/claims.json"
