@@ -39,6 +39,9 @@ log = logging.getLogger(__name__)
 BENCHMARKS = (
     "gp_predict_us_fast",
     "gp_predict_us_gpytorch",
+    "gp_predict_us_fast_state_aware",
+    "gp_planning_us_static",
+    "gp_planning_us_state_aware",
     "plant_step_us_kinematic",
     "plant_step_us_mujoco",
     "env_step_us_gp",
@@ -79,6 +82,35 @@ def _gp_models(cfg: Config, paths: Paths) -> dict[str, gp.FittedGP]:
     return models
 
 
+def _state_aware_models(cfg: Config, paths: Paths) -> dict[str, gp.FittedGP]:
+    saved = paths.state_gp_models(cfg.plant.motors, "command_and_twist")
+    if saved.is_file():
+        return gp.load_models(saved)
+    log.warning("%s missing: fitting state-aware GPs from freshly synthesised data for the benchmark", saved)
+    gcfg = cfg.gp.model_copy(update={"inputs": "command_and_twist"})
+    models, _ = gp.fit_all(data.synthesize_samples(cfg), gcfg, cfg.stage1.train_robots)
+    return models
+
+
+def bench_state_aware(cfg: Config, paths: Paths, fast: gp.FastGPPredictor, u, idx, n: int, rep: int) -> dict:
+    """The state-aware GP's fast predictor (stage 07's GPs of the run's motors) on the same queries as the
+    paper's, with a previous twist beside each command; and one MPPI horizon step of each (one robot's
+    ``baselines.mppi.samples`` queries through :meth:`~gptd3.gp.FastGPPredictor.planning_mean`)."""
+    aware = gp.FastGPPredictor(_state_aware_models(cfg, paths), fast.names)
+    rng = np.random.default_rng(1)
+    twist = np.c_[rng.uniform(-0.25, 0.25, len(u)), rng.uniform(-8.0, 8.0, len(u))]
+    q = np.c_[u, twist]
+    k = cfg.baselines.mppi.samples
+    lim = cfg.data.command_limit_rad_s
+    plan_u = rng.uniform(-lim, lim, (k, 2))
+    plan_q = np.c_[plan_u, rng.uniform(-0.25, 0.25, k), rng.uniform(-8.0, 8.0, k)]
+    return {
+        "gp_predict_us_fast_state_aware": median_us(lambda: aware.mean(q, idx), n, rep),
+        "gp_planning_us_static": median_us(lambda: fast.planning_mean(plan_u, 0), n, rep),
+        "gp_planning_us_state_aware": median_us(lambda: aware.planning_mean(plan_q, 0), n, rep),
+    }
+
+
 def bench_foundation(cfg: Config, paths: Paths, quick: bool = False) -> dict[str, float]:
     """GP prediction (fast vs GPyTorch), one query per training robot (``stage1.train_robots``) with commands
     drawn from the data's command square; one control step of the whole team on the kinematic true plant
@@ -102,6 +134,7 @@ def bench_foundation(cfg: Config, paths: Paths, quick: bool = False) -> dict[str
             models[name].predict_mean(u[j : j + 1])
 
     out["gp_predict_us_gpytorch"] = median_us(gpytorch_predict, max(n // 20, 5), rep)
+    out.update(bench_state_aware(cfg, paths, fast, u, idx, n, rep))
     # one control step (control_every physics steps) of the whole team, kinematic and physics plants
     team = cfg.robot_names
     plant = TruePlant(cfg, team)
