@@ -1,9 +1,10 @@
 """Typed, validated configuration loaded from ``params.yaml`` (pydantic v2 models).
 
 ``params.yaml`` is the single source of every number in the pipeline. It is read with ``yaml.safe_load``
-into frozen pydantic models, one per section (``extra="forbid"``: no unknown keys; no field has a default,
-so a missing key fails too). Every problem raises :class:`ConfigError` with a one-line message naming the
-file, the dotted key, what was expected and what was found, e.g.
+into frozen pydantic models, one per section (no unknown keys; a field has no default unless leaving its key
+out has a documented meaning, so a missing key fails). The checks are pydantic's own (strict types, bounds,
+lengths, literals, model validators); :func:`_message` words the first error as a one-line
+:class:`ConfigError` naming the file, the dotted key, what was expected and what was found, e.g.
 ``params.yaml: data.n_samples: expected an integer > 0, got -5``.
 
 Profiles: ``params.yaml`` may hold ``profiles: {NAME: {section: {key: value}}}``. A profile is a nested
@@ -22,15 +23,13 @@ from __future__ import annotations
 
 import copy
 import json
-import math
 import os
 import sys
-import typing
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import yaml
-from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, WrapValidator, model_validator
 from pydantic_core import PydanticCustomError
 
 from gptd3.io import write_json
@@ -43,71 +42,63 @@ class ConfigError(ValueError):
 
 
 # --------------------------------------------------------------------------------------------------
-# Scalar types: one validator each, with the whole expectation in the message
+# Types: pydantic constraints, each with the whole expectation for its error message
 # --------------------------------------------------------------------------------------------------
 
-_WORDS = {"gt": ">", "ge": ">=", "lt": "<", "le": "<="}
-_OPS = {"gt": float.__gt__, "ge": float.__ge__, "lt": float.__lt__, "le": float.__le__}
+
+def _expect(what: str, items: bool = False) -> WrapValidator:
+    """Word any error of the value as ``expected WHAT`` (``items``: errors inside the value pass through)."""
+
+    def wrap(value: Any, handler: Any) -> Any:
+        try:
+            return handler(value)
+        except ValidationError as exc:
+            errors = exc.errors()
+            if items and all(e["loc"] and e["type"] != "missing" for e in errors):
+                raise
+            finite = any(e["type"] == "finite_number" for e in errors)
+            raise PydanticCustomError(
+                "expected", "expected {what}", {"what": "a finite number" if finite else what}
+            ) from None
+
+    return WrapValidator(wrap)
 
 
 def _bounded(what: str, bounds: dict[str, float]) -> str:
-    parts = [f"{_WORDS[k]} {v:g}" for k, v in bounds.items()]
-    return what + (" " + " and ".join(parts) if parts else "")
-
-
-def _scalar(kind: type, bounds: dict[str, float]):
-    what = _bounded("an integer" if kind is int else "a number", bounds)
-
-    def check(value: Any) -> Any:
-        ok_type = isinstance(value, int) if kind is int else isinstance(value, (int, float))
-        if isinstance(value, bool) or not ok_type:
-            raise PydanticCustomError("gptd3", "expected {what}", {"what": what})
-        if kind is float:
-            value = float(value)
-            if not math.isfinite(value):
-                raise PydanticCustomError("gptd3", "expected {what}", {"what": "a finite number"})
-        if not all(_OPS[k](float(value), float(v)) for k, v in bounds.items()):
-            raise PydanticCustomError("gptd3", "expected {what}", {"what": what})
-        return value
-
-    return check
+    words = {"gt": ">", "ge": ">=", "lt": "<", "le": "<="}
+    return " ".join([what, " and ".join(f"{words[k]} {v:g}" for k, v in bounds.items())]).strip()
 
 
 def Num(**bounds: float) -> Any:  # noqa: N802 (a type, spelt like one)
     """A finite float (ints accepted, bools and strings not) within ``gt/ge/lt/le`` bounds."""
-    return Annotated[float, BeforeValidator(_scalar(float, bounds))]
+    return Annotated[float, Field(strict=True, allow_inf_nan=False, **bounds), _expect(_bounded("a number", bounds))]
 
 
 def Int(**bounds: float) -> Any:  # noqa: N802
     """An int (bools and floats not accepted) within ``gt/ge/lt/le`` bounds."""
-    return Annotated[int, BeforeValidator(_scalar(int, bounds))]
+    return Annotated[int, Field(strict=True, **bounds), _expect(_bounded("an integer", bounds))]
 
 
-def _flag(value: Any) -> bool:
-    if not isinstance(value, bool):
-        raise PydanticCustomError("gptd3", "expected {what}", {"what": "true or false"})
-    return value
+def Fixed(item: Any, n: int = 2) -> Any:  # noqa: N802
+    """A list of exactly ``n`` items (a tuple)."""
+    return Annotated[tuple[(item,) * n], _expect(f"a list of {n} numbers", items=True)]
 
 
-def _name(value: Any) -> str:
-    if not isinstance(value, str) or not value:
-        raise PydanticCustomError("gptd3", "expected {what}", {"what": "a non-empty string"})
-    return value
+def List(item: Any, plural: str, min_length: int = 1) -> Any:  # noqa: N802
+    """A list of any length >= ``min_length`` (a tuple)."""
+    what = f"a {'non-empty ' if min_length else ''}list of {plural}"
+    return Annotated[tuple[item, ...], Field(min_length=min_length), _expect(what, items=True)]
 
 
-def _workers(value: Any) -> int | str:
-    if value == "auto" or (isinstance(value, int) and not isinstance(value, bool) and value > 0):
-        return value
-    raise PydanticCustomError("gptd3", "expected {what}", {"what": '"auto" or a whole number > 0'})
-
-
-Flag = Annotated[bool, BeforeValidator(_flag)]
-Workers = Annotated[int | str, BeforeValidator(_workers)]
+Flag = Annotated[bool, Field(strict=True), _expect("true or false")]
+Name = Annotated[str, Field(strict=True, min_length=1), _expect("a non-empty string")]
+Workers = Annotated[Literal["auto"] | Annotated[int, Field(strict=True, gt=0)], _expect('"auto" or a whole number > 0')]
 """Parallel processes: ``auto`` (every core this process may use, :func:`gptd3.numerics.usable_cores`) or a
 number (capped by those cores). Results never depend on it."""
-Name = Annotated[str, BeforeValidator(_name)]
-Pair = tuple[Num(), Num()]
-Pose = tuple[Num(), Num(), Num()]
+Pair = Fixed(Num())
+Pose = Fixed(Num(), 3)
+Seeds = List(Int(ge=0), "integers")
+Names = List(Name, "names")
 
 
 def EvalOnly(**kw: Any) -> Any:  # noqa: N802
@@ -115,17 +106,15 @@ def EvalOnly(**kw: Any) -> Any:  # noqa: N802
     return Field(json_schema_extra={"training": False}, **kw)
 
 
-class Section(BaseModel):
-    """Base of every section: frozen, no unknown keys, field docstrings as descriptions."""
-
-    model_config = ConfigDict(frozen=True, extra="forbid", use_attribute_docstrings=True)
+def _keyed(text: str, sep: str = ".") -> PydanticCustomError:
+    """An error whose ``text`` starts with a key relative to the model that raises it; the formatter joins
+    the model's location and the text with ``sep`` (``": "`` where the whole model is at fault)."""
+    return PydanticCustomError("gptd3_keyed", "{text}", {"text": text, "sep": sep})
 
 
 def _cross(key: str, expected: str, got: Any, sep: str = ".") -> PydanticCustomError:
-    """A cross-field error; ``key`` is relative to the model that raises it and joins its location with
-    ``sep`` (``": "`` where the whole model is at fault rather than the one field)."""
-    text = f"{key}: expected {expected}, got {_shown(got)}"
-    return PydanticCustomError("gptd3_cross", "{text}", {"text": text, "sep": sep})
+    """A cross-field error: ``key: expected EXPECTED, got GOT``."""
+    return _keyed(f"{key}: expected {expected}, got {_shown(got)}", sep)
 
 
 def _shown(value: Any) -> str:
@@ -134,6 +123,32 @@ def _shown(value: Any) -> str:
     if isinstance(value, (list, tuple)) and all(isinstance(v, (int, float, str)) for v in value):
         return json.dumps(list(value))
     return type(value).__name__
+
+
+def _check_ranges(ranges: dict[str, tuple], expected: str, ok: Any) -> None:
+    """Raise for the first ``name: (low, high)`` that ``ok(low, high)`` rejects (the model is at fault)."""
+    for name, (lo, hi) in ranges.items():
+        if not ok(lo, hi):
+            raise _cross(name, expected, [lo, hi], sep=": ")
+
+
+class Section(BaseModel):
+    """Base of every section: frozen, no unknown keys, field docstrings as descriptions."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid", use_attribute_docstrings=True)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _keys(cls, data: Any) -> Any:
+        """Unknown and missing keys, with the keys a section takes or the missing field's description."""
+        if isinstance(data, dict):
+            for key in data:
+                if key not in cls.model_fields:
+                    raise _keyed(f"{key}: unknown key (expected one of: {', '.join(cls.model_fields)})")
+            for key, info in cls.model_fields.items():
+                if info.is_required() and key not in data:
+                    raise _keyed(f"{key}: missing key ({(info.description or 'required').splitlines()[0]})")
+        return data
 
 
 # --------------------------------------------------------------------------------------------------
@@ -165,13 +180,13 @@ class RobotBuildConfig(Section):
     Only :mod:`gptd3.plant` may read these values (a test guards that).
     """
 
-    motor_strength: tuple[Num(gt=0, le=1.5), Num(gt=0, le=1.5)]
+    motor_strength: Fixed(Num(gt=0, le=1.5))
     """Scale of each motor's velocity servo (1.0 nominal, 0.7 = a weak motor): steady speed ~ strength x command."""
-    torque_limit_nm: tuple[Num(gt=0), Num(gt=0)]
+    torque_limit_nm: Fixed(Num(gt=0))
     """Motor torque limit (N m)."""
-    wheel_friction_nm: tuple[Num(ge=0), Num(ge=0)]
+    wheel_friction_nm: Fixed(Num(ge=0))
     """Coulomb friction on the wheel joint (N m): a dead zone of friction / (kv x strength) rad/s."""
-    tyre_radius_scale: tuple[Num(gt=0.5, le=1.5), Num(gt=0.5, le=1.5)]
+    tyre_radius_scale: Fixed(Num(gt=0.5, le=1.5))
     """Tyre radius / nominal radius (0.95 = 5 % worn)."""
     payload_kg: Num(ge=0)
     """Extra mass carried at the chassis centre (kg)."""
@@ -196,7 +211,7 @@ class PhysicsConfig(Section):
     """Wheel-joint damping standing in for back-EMF (N m per rad/s)."""
     armature_kg_m2: Num(ge=0)
     """Rotor inertia seen through the gearbox (kg m^2)."""
-    tyre_friction: tuple[Num(ge=0), Num(ge=0), Num(ge=0)]
+    tyre_friction: Fixed(Num(ge=0), 3)
     """MuJoCo (slide, torsional, rolling) friction of the tyre on the nominal floor."""
 
 
@@ -273,7 +288,7 @@ class PathConfig(Section):
     """Direction of the line or sine (rad)."""
     speed_m_s: Num(ge=0)
     """Speed along the line, or the sine's speed along its axis (m/s)."""
-    clockwise: bool = False
+    clockwise: Flag = False
     """Drive the circle clockwise (circles only)."""
 
     @model_validator(mode="after")
@@ -329,11 +344,7 @@ class ScenarioConfig(Section):
             raise _cross("episode_steps", f"a multiple of control_every ({self.control_every})", self.episode_steps)
         for name in ("origin", "untrained"):
             if name not in self.starts:
-                raise PydanticCustomError(
-                    "gptd3_cross",
-                    "{text}",
-                    {"text": f"starts.{name}: missing key (the paper's two stage-1 test starts)", "sep": "."},
-                )
+                raise _keyed(f"starts.{name}: missing key (the paper's two stage-1 test starts)")
         if self.settle_dwell_steps >= self.episode_steps:
             raise _cross(
                 "settle_dwell_s",
@@ -370,10 +381,8 @@ class StartDistribution(Section):
 
     @model_validator(mode="after")
     def _ordered(self) -> StartDistribution:
-        for name in ("x_range_m", "y_range_m"):
-            lo, hi = getattr(self, name)
-            if not lo < hi:
-                raise _cross(name, "[low, high] with low < high", [lo, hi], sep=": ")
+        ranges = {"x_range_m": self.x_range_m, "y_range_m": self.y_range_m}
+        _check_ranges(ranges, "[low, high] with low < high", lambda lo, hi: lo < hi)
         return self
 
 
@@ -425,9 +434,9 @@ class TD3Config(Section):
     """Target policy smoothing noise std."""
     target_noise_clip: Num(ge=0)
     """Target policy smoothing noise clip."""
-    actor_hidden: tuple[Int(gt=0), ...] = Field(min_length=1)
+    actor_hidden: List(Int(gt=0), "integers")
     """Hidden layer sizes of the actor (of each path, for the dual-path TD3_1 actor)."""
-    critic_hidden: tuple[Int(gt=0), ...] = Field(min_length=1)
+    critic_hidden: List(Int(gt=0), "integers")
     """Hidden layer sizes of each critic."""
     train_freq: Int(gt=0)
     """Environment steps between updates."""
@@ -441,8 +450,6 @@ class TD3Config(Section):
         return self
 
 
-Seeds = tuple[Int(ge=0), ...]
-
 TRAIN_DYNAMICS = ("mean", "posterior", "randomised")
 """The TD3_1 training-dynamics variants (see :class:`RandomisationConfig` and docs/method.md)."""
 
@@ -455,12 +462,12 @@ class RandomisationConfig(Section):
 
     wheel_gain: Pair
     """Multiplier of each wheel command, drawn per wheel (an actuator that is weaker or stronger)."""
-    delay_steps: tuple[Int(ge=0), Int(ge=0)]
+    delay_steps: Fixed(Int(ge=0))
     """Command delay in physics steps, an integer drawn from [low, high]: the previous command stays on
     for this long at the start of each control period."""
     line_fraction: Num(ge=0, le=1)
     """Share of episodes whose leader drives a straight line (the others drive a circle)."""
-    circle_center_m: tuple[Pair, Pair]
+    circle_center_m: Fixed(Pair)
     """Circle centre: x range, y range (m)."""
     circle_radius_m: Pair
     """Circle radius range (m)."""
@@ -470,30 +477,20 @@ class RandomisationConfig(Section):
     """Share of the circles driven clockwise. Tracking is symmetric under reflection, so a family that
     turns one way only is a defect (docs/method.md): params.yaml draws both ways equally (0.5). At 0 no draw
     is made (the episodes of a family without the option)."""
-    line_start_m: tuple[Pair, Pair]
+    line_start_m: Fixed(Pair)
     """Line start point: x range, y range (m)."""
     line_speed_m_s: Pair
     """Line speed range (m/s); the heading is uniform on the circle."""
 
     @model_validator(mode="after")
     def _ordered(self) -> RandomisationConfig:
-        pairs = {
-            "wheel_gain": self.wheel_gain,
-            "delay_steps": self.delay_steps,
-            "circle_center_m[0]": self.circle_center_m[0],
-            "circle_center_m[1]": self.circle_center_m[1],
-            "circle_radius_m": self.circle_radius_m,
-            "circle_speed_m_s": self.circle_speed_m_s,
-            "line_start_m[0]": self.line_start_m[0],
-            "line_start_m[1]": self.line_start_m[1],
-            "line_speed_m_s": self.line_speed_m_s,
+        positive = {
+            k: getattr(self, k) for k in ("wheel_gain", "circle_radius_m", "circle_speed_m_s", "line_speed_m_s")
         }
-        for name, (lo, hi) in pairs.items():
-            if not lo <= hi:
-                raise _cross(name, "[low, high] with low <= high", [lo, hi], sep=": ")
-        for name in ("wheel_gain", "circle_radius_m", "circle_speed_m_s", "line_speed_m_s"):
-            if getattr(self, name)[0] <= 0:
-                raise _cross(name, "a positive range", list(getattr(self, name)), sep=": ")
+        boxes = {f"{k}[{i}]": getattr(self, k)[i] for k in ("circle_center_m", "line_start_m") for i in (0, 1)}
+        ranges = {**positive, "delay_steps": self.delay_steps, **boxes}
+        _check_ranges(ranges, "[low, high] with low <= high", lambda lo, hi: lo <= hi)
+        _check_ranges(positive, "a positive range", lambda lo, hi: lo > 0)
         return self
 
 
@@ -526,17 +523,15 @@ class ValidationConfig(Section):
     def _shape(self) -> ValidationConfig:
         if self.scenarios % 8:
             raise _cross("scenarios", "a multiple of 8 (four path kinds x near / far starts)", self.scenarios)
-        for name in ("near_m", "far_m", "sine_amplitude_m", "sine_period_s"):
-            lo, hi = getattr(self, name)
-            if not 0 < lo <= hi:
-                raise _cross(name, "[low, high] with 0 < low <= high", [lo, hi], sep=": ")
+        ranges = {k: getattr(self, k) for k in ("near_m", "far_m", "sine_amplitude_m", "sine_period_s")}
+        _check_ranges(ranges, "[low, high] with 0 < low <= high", lambda lo, hi: 0 < lo <= hi)
         return self
 
 
 class Stage1Config(Section):
     """Stage 03: TD3_1 single-robot tracking, trained in the GP virtual environment."""
 
-    seeds: Seeds = EvalOnly(min_length=1)
+    seeds: Seeds = EvalOnly()
     """One TD3_1 per seed."""
     total_steps: Int(gt=0)
     """Learning steps (control steps) per seed."""
@@ -545,7 +540,7 @@ class Stage1Config(Section):
     length; model selection runs at every checkpoint)."""
     workers: Workers = EvalOnly()
     """Parallel training processes (seeds): ``auto`` or a number, at most the cores this process may use."""
-    train_robots: tuple[Name, ...] = Field(min_length=1)
+    train_robots: Names
     """GP models sampled per training episode (one robot each)."""
     eval_robot: Name = EvalOnly()
     """The robot every stage-1 controller is evaluated on."""
@@ -569,7 +564,7 @@ class Stage1Config(Section):
     trained in: ``mean`` the GP posterior mean (the paper), ``posterior`` one function drawn from each GP
     posterior per episode, ``randomised`` that plus ``randomisation``; ``select``: for each of the two
     families, the variant that scores best on the validation set (``validation``)."""
-    variant_seeds: Seeds = EvalOnly(min_length=1)
+    variant_seeds: Seeds = EvalOnly()
     """Seeds on which every training-dynamics variant of TD3_1 and of the residual TD3_1 is trained (the
     ablation table; a subset of ``seeds``)."""
     validation: ValidationConfig = EvalOnly()
@@ -602,9 +597,9 @@ class FormationConfig(Section):
 class Stage2Config(Section):
     """Stage 04: TD3_2 compensation shared by the followers, and the joint-training baselines."""
 
-    seeds: Seeds = EvalOnly(min_length=1)
+    seeds: Seeds = EvalOnly()
     """One TD3_2 per seed; TD3_2 seed s is trained on top of TD3_1 seed s (so these are stage-1 seeds)."""
-    baseline_seeds: Seeds = EvalOnly(min_length=1)
+    baseline_seeds: Seeds = EvalOnly()
     """Seeds of the DDPG and TD3 trained from scratch on the formation task."""
     total_steps: Int(gt=0)
     """Formation-environment control steps per training run (each gives one transition per follower)."""
@@ -693,20 +688,24 @@ class GridConfig(Section):
     """Range of start y (m)."""
     n: Int(ge=2)
     """Positions per axis."""
-    headings_rad: tuple[Num(), ...] = Field(min_length=1)
+    headings_rad: List(Num(), "numbers")
     """Start headings tried at every position (rad)."""
-    plant_paths: tuple[Name, ...] = ()
+    plant_paths: List(Name, "names", min_length=0)
     """Leader paths whose grid is also driven on the true plant (``plant.backend``; keys of scenario.paths)."""
-    plant_noise_runs: Int(gt=0) = 1
+    plant_noise_runs: Int(gt=0)
     """Noise realisations per start on the true-plant grid."""
+
+
+Factors = Annotated[tuple[Num(gt=0), Num(gt=0)], _expect("factors > 0")]
+"""Two multipliers (left, right)."""
 
 
 class PlantChange(Section):
     """A change of the true robots or floor, as multipliers of their hidden values (1.0 = unchanged)."""
 
-    motor_strength: Pair = (1.0, 1.0)
+    motor_strength: Factors = (1.0, 1.0)
     """Multiplies each motor's strength (left, right): 0.7 = 30 % weaker."""
-    tyre_radius: Pair = (1.0, 1.0)
+    tyre_radius: Factors = (1.0, 1.0)
     """Multiplies each tyre's radius (0.95 = 5 % wear)."""
     payload_frac: Num(ge=0) = 0.0
     """Extra payload as a fraction of the robot's nominal mass (0.5 = +50 %)."""
@@ -719,19 +718,11 @@ class PlantChange(Section):
     motors: Literal["unchanged", "torque_limited"] = "unchanged"
     """``torque_limited`` swaps in the slow motors of earlier runs (see plant.motors)."""
 
-    @model_validator(mode="after")
-    def _positive(self) -> PlantChange:
-        for key in ("motor_strength", "tyre_radius"):
-            for v in getattr(self, key):
-                if v <= 0:
-                    raise _cross(key, "factors > 0", list(getattr(self, key)))
-        return self
-
 
 class RobustnessConfig(Section):
     """Changes of the true plant for the robustness sweeps (stage 05)."""
 
-    noise_fracs: tuple[Num(ge=0), ...] = Field(min_length=1)
+    noise_fracs: List(Num(ge=0), "numbers")
     """Speed-noise std levels, as fractions of the value (0.03 is the nominal 3 %)."""
     changes: dict[Name, PlantChange] = Field(min_length=1)
     """Named physical changes of the robots or the floor (label -> change)."""
@@ -745,11 +736,11 @@ class AblationConfig(Section):
     """Seeds of the ablations of the evaluate stage's table (each a subset of the stage-1 seeds); stage 03
     trains the TD3_1 ablations and stage 04 the TD3_2 one."""
 
-    nominal_seeds: Seeds = Field(min_length=1)
+    nominal_seeds: Seeds
     """TD3_1 trained in the nominal kinematic model (ideal actuators, no GP)."""
-    literal_seeds: Seeds = Field(min_length=1)
+    literal_seeds: Seeds
     """TD3_1 trained with the literal reading of the dual-layer reward."""
-    no_action_seeds: Seeds = Field(min_length=1)
+    no_action_seeds: Seeds
     """TD3_2 without the TD3_1 action in its input (on TD3_1 of the same seed)."""
 
 
@@ -762,11 +753,11 @@ class AdaptConfig(Section):
     """Parallel processes (one per changed robot and sample budget): ``auto`` or a number."""
     changes: dict[Name, PlantChange] = Field(min_length=1)
     """The changed robots (label -> change of the true robot)."""
-    new_samples: tuple[Int(ge=0), ...] = Field(min_length=1)
+    new_samples: List(Int(ge=0), "integers")
     """Budgets N of new samples (0 = no new data: the old GP and the un-adapted TD3_1)."""
-    finetune_steps: tuple[Int(ge=0), ...] = Field(min_length=1)
+    finetune_steps: List(Int(ge=0), "integers")
     """Budgets M of TD3_1 fine-tuning steps in the refitted GP (0 = the refitted GP alone, for MPPI)."""
-    finetune_at: dict[Name, tuple[Int(gt=0), ...]]
+    finetune_at: dict[Name, List(Int(gt=0), "integers", min_length=0)]
     """The changes and sample budgets N at which every TD3_1 seed is fine-tuned (change -> N budgets). The
     refit, MPPI, Kanayama and the un-adapted TD3_1 cover every change and N; fine-tuning, 6 seeds x 5000
     steps, is the one costly part, so the default profile fine-tunes where the question is asked."""
@@ -780,7 +771,7 @@ class AdaptConfig(Section):
     """Held-out accuracy on the changed robot: an n x n command grid, driven as stage 01's test set."""
     seed: Int(ge=0)
     """Seed of the new samples' commands and sensor noise."""
-    paths: tuple[Name, ...] = Field(min_length=1)
+    paths: Names
     """Leader paths of the evaluation besides the test starts on ``scenario.path`` (keys of scenario.paths)."""
 
     @model_validator(mode="after")
@@ -802,7 +793,7 @@ class EvaluateConfig(Section):
 
     workers: Workers
     """Parallel processes for the start-grid, validation and robustness evaluations: ``auto`` or a number."""
-    paths: tuple[Name, ...] = Field(min_length=1)
+    paths: Names
     """Leader paths of the generalisation test (keys of scenario.paths)."""
     grid: GridConfig
     """Start-pose grid."""
@@ -853,80 +844,67 @@ class Config(Section):
         return self.model_dump(mode="json")
 
     @model_validator(mode="after")
-    def _cross_sections(self) -> Config:
-        """Checks that span sections: names that must refer to robots, paths or seeds, and limits."""
-        for key, name in self._robot_refs():
+    def _names(self) -> Config:
+        """Names that must refer to robots, paths or mismatch partners."""
+        robots = f"{ROBOT_NAMES_HINT} ({', '.join(self.robot_names)})"
+        s1, ev, sc = self.stage1, self.evaluate, self.scenario
+        refs = [(f"stage1.train_robots[{i}]", n) for i, n in enumerate(s1.train_robots)]
+        refs += [("stage1.eval_robot", s1.eval_robot), *((f"formation.slots_m.{n}", n) for n in self.formation.slots_m)]
+        for a, b in ev.robustness.mismatch.items():
+            refs += [(f"evaluate.robustness.mismatch.{a}", a), (f"evaluate.robustness.mismatch.{a}", b)]
+        for key, name in [*refs, ("gp.figure_robot", self.gp.figure_robot)]:
             if name not in self.plant.robots:
-                raise _cross(key, f"{ROBOT_NAMES_HINT} ({', '.join(self.robot_names)})", name)
-        s1, s2, sc, ev = self.stage1, self.stage2, self.scenario, self.evaluate
-        if len(set(s1.seeds)) != len(s1.seeds):
-            raise _cross("stage1.seeds", "distinct seeds", list(s1.seeds))
-        extra = sorted(set(s2.seeds) - set(s1.seeds))
-        if extra:
-            raise _cross("stage2.seeds", "stage-1 seeds (TD3_2 seed s builds on TD3_1 seed s)", extra)
-        extra = sorted(set(s1.variant_seeds) - set(s1.seeds))
-        if extra:
-            raise _cross("stage1.variant_seeds", "stage-1 seeds", extra)
-        for key in ("nominal_seeds", "literal_seeds", "no_action_seeds"):
-            extra = sorted(set(getattr(ev.ablations, key)) - set(s1.seeds))
-            if extra:
-                raise _cross(f"evaluate.ablations.{key}", "stage-1 seeds", extra)
-        for sec in ("stage1", "stage2"):
-            every = getattr(self, sec).checkpoint_every
-            if every % sc.control_steps:
-                raise _cross(
-                    f"{sec}.checkpoint_every",
-                    f"a multiple of the episode length ({sc.control_steps} control steps)",
-                    every,
-                )
-        limit = self.robot.wheel_limit_rad_s
-        if s1.action_range > limit:
-            raise _cross("stage1.action_range", f"<= robot.wheel_limit_rad_s ({limit:g})", s1.action_range)
-        for i, p in enumerate(ev.paths):
-            if p not in sc.paths:
-                raise _cross(f"evaluate.paths[{i}]", f"one of {', '.join(sc.paths)}", p)
-        for i, p in enumerate(ev.grid.plant_paths):
-            if p not in sc.paths:
-                raise _cross(f"evaluate.grid.plant_paths[{i}]", f"one of {', '.join(sc.paths)}", p)
+                raise _cross(key, robots, name)
+        for key, paths in (("paths", ev.paths), ("grid.plant_paths", ev.grid.plant_paths)):
+            for i, p in enumerate(paths):
+                if p not in sc.paths:
+                    raise _cross(f"evaluate.{key}[{i}]", f"one of {', '.join(sc.paths)}", p)
         for need in (s1.eval_robot, *self.formation.slots_m):
             if need not in ev.robustness.mismatch:
-                raise PydanticCustomError(
-                    "gptd3_cross",
-                    "{text}",
-                    {"text": f"evaluate.robustness.mismatch.{need}: missing key (every evaluated robot needs one)"},
-                )
-        ph = self.plant.physics
-        for name, b in self.plant.robots.items():
-            for k, f in enumerate(b.wheel_friction_nm):
-                if f >= ph.motor_kv_nm_s * b.motor_strength[k] * limit:
-                    raise _cross(
-                        f"plant.robots.{name}.wheel_friction_nm",
-                        f"< kv x strength x wheel limit ({ph.motor_kv_nm_s * b.motor_strength[k] * limit:g} N m; "
-                        "more would stop the wheel)",
-                        f,
-                    )
-            for f, tau in zip(b.wheel_friction_nm, b.torque_limit_nm, strict=True):
-                hold = ph.back_emf_nm_s * limit + f
-                if tau <= hold:
-                    raise _cross(
-                        f"plant.robots.{name}.torque_limit_nm",
-                        f"> what holding full speed needs (back-EMF x wheel limit + friction = {hold:g} N m)",
-                        tau,
-                    )
-        substeps = sc.dt_s / ph.timestep_s
-        if abs(substeps - round(substeps)) > 1e-9 or round(substeps) < 1:
-            raise _cross("plant.physics.timestep_s", f"a divisor of scenario.dt_s ({sc.dt_s:g} s)", ph.timestep_s)
-        if self.gp.figure_robot not in self.plant.robots:
-            raise _cross("gp.figure_robot", f"{ROBOT_NAMES_HINT} ({', '.join(self.robot_names)})", self.gp.figure_robot)
+                raise _keyed(f"evaluate.robustness.mismatch.{need}: missing key (every evaluated robot needs one)")
         return self
 
-    def _robot_refs(self) -> list[tuple[str, str]]:
-        refs = [(f"stage1.train_robots[{i}]", n) for i, n in enumerate(self.stage1.train_robots)]
-        refs.append(("stage1.eval_robot", self.stage1.eval_robot))
-        refs += [(f"formation.slots_m.{n}", n) for n in self.formation.slots_m]
-        for a, b in self.evaluate.robustness.mismatch.items():
-            refs += [(f"evaluate.robustness.mismatch.{a}", a), (f"evaluate.robustness.mismatch.{a}", b)]
-        return refs
+    @model_validator(mode="after")
+    def _seeds_and_budgets(self) -> Config:
+        """Seed sets built on the stage-1 seeds, checkpoints at episode ends, the action range in the wheel limit."""
+        s1, ab = self.stage1, self.evaluate.ablations
+        if len(set(s1.seeds)) != len(s1.seeds):
+            raise _cross("stage1.seeds", "distinct seeds", list(s1.seeds))
+        subsets = {
+            "stage2.seeds": ("stage-1 seeds (TD3_2 seed s builds on TD3_1 seed s)", self.stage2.seeds),
+            "stage1.variant_seeds": ("stage-1 seeds", s1.variant_seeds),
+            **{f"evaluate.ablations.{k}": ("stage-1 seeds", getattr(ab, k)) for k in type(ab).model_fields},
+        }
+        for key, (expected, seeds) in subsets.items():
+            if extra := sorted(set(seeds) - set(s1.seeds)):
+                raise _cross(key, expected, extra)
+        steps = self.scenario.control_steps
+        for key, every in (("stage1", s1.checkpoint_every), ("stage2", self.stage2.checkpoint_every)):
+            if every % steps:
+                raise _cross(
+                    f"{key}.checkpoint_every", f"a multiple of the episode length ({steps} control steps)", every
+                )
+        if s1.action_range > (limit := self.robot.wheel_limit_rad_s):
+            raise _cross("stage1.action_range", f"<= robot.wheel_limit_rad_s ({limit:g})", s1.action_range)
+        return self
+
+    @model_validator(mode="after")
+    def _physics(self) -> Config:
+        """Every robot's wheels can turn and hold full speed; the MuJoCo step divides the physics step."""
+        ph, limit, dt = self.plant.physics, self.robot.wheel_limit_rad_s, self.scenario.dt_s
+        for name, b in self.plant.robots.items():
+            for f, strength in zip(b.wheel_friction_nm, b.motor_strength, strict=True):
+                if f >= (stop := ph.motor_kv_nm_s * strength * limit):
+                    expected = f"< kv x strength x wheel limit ({stop:g} N m; more would stop the wheel)"
+                    raise _cross(f"plant.robots.{name}.wheel_friction_nm", expected, f)
+            for f, tau in zip(b.wheel_friction_nm, b.torque_limit_nm, strict=True):
+                if tau <= (hold := ph.back_emf_nm_s * limit + f):
+                    expected = f"> what holding full speed needs (back-EMF x wheel limit + friction = {hold:g} N m)"
+                    raise _cross(f"plant.robots.{name}.torque_limit_nm", expected, tau)
+        substeps = dt / ph.timestep_s
+        if abs(substeps - round(substeps)) > 1e-9 or round(substeps) < 1:
+            raise _cross("plant.physics.timestep_s", f"a divisor of scenario.dt_s ({dt:g} s)", ph.timestep_s)
+        return self
 
 
 SECTIONS: tuple[str, ...] = tuple(n for n in Config.model_fields if n not in ("profile", "source"))
@@ -1006,7 +984,7 @@ def parse_config(raw: dict[str, Any], fname: str = "params.yaml", profile: str =
     try:
         return Config.model_validate({**raw, "profile": profile, "source": fname})
     except ValidationError as exc:
-        raise ConfigError(f"{fname}: {_message(exc.errors()[0], raw)}") from None
+        raise ConfigError(f"{fname}: {_message(exc.errors()[0])}") from None
 
 
 def with_overrides(cfg: Config, overrides: dict[str, Any]) -> Config:
@@ -1064,86 +1042,23 @@ def _merge(base: Any, over: Any, where: str, fname: str) -> Any:
     return over
 
 
-def _dotted(loc: tuple) -> str:
-    out = ""
-    for part in loc:
-        out += f"[{part}]" if isinstance(part, int) else (f".{part}" if out else str(part))
-    return out
-
-
-def _message(err: dict, raw: dict) -> str:
+def _message(err: dict) -> str:
     """One pydantic error as ``key: expected ..., got ...``."""
-    loc, kind = tuple(err["loc"]), err["type"]
-    key = _dotted(loc)
-    tp = _type_at(loc)
-    if kind == "gptd3_cross":
-        return f"{key}{err['ctx'].get('sep', '.')}{err['msg']}" if key else err["msg"]
-    if kind == "extra_forbidden":
-        parent = _type_at(loc[:-1])
-        fields = ", ".join(parent.model_fields) if isinstance(parent, type) and issubclass(parent, BaseModel) else ""
-        return f"{key}: unknown key (expected one of: {fields})"
-    if kind == "missing" and loc and isinstance(loc[-1], int):  # a fixed-length list that is too short
-        return f"{_dotted(loc[:-1])}: expected {_describe(_type_at(loc[:-1]))}, got {_shown(_value_at(raw, loc[:-1]))}"
-    if kind == "missing":
-        parent = _type_at(loc[:-1])
-        info = parent.model_fields.get(loc[-1]) if isinstance(parent, type) and issubclass(parent, BaseModel) else None
-        doc = (info.description or "").split("\n")[0] if info else ""
-        return f"{key}: missing key ({doc or 'required'})"
-    if kind == "gptd3":
+    key = "".join(f"[{p}]" if isinstance(p, int) else f".{p}" for p in err["loc"]).lstrip(".")
+    kind, ctx = err["type"], err.get("ctx") or {}
+    if kind == "gptd3_keyed":
+        return f"{key}{ctx['sep']}{err['msg']}" if key else err["msg"]
+    if kind == "expected":
+        what = ctx["what"]
+    elif kind == "literal_error":
+        what = "one of " + ctx["expected"].replace("'", "").replace(" or ", ", ")
+    elif kind in ("model_type", "dict_type", "model_attributes_type"):
+        what = "a mapping"
+    elif kind == "too_short":
+        what = "a non-empty mapping" if ctx["min_length"] == 1 else f"a mapping of {ctx['min_length']} or more entries"
+    else:
         return f"{key}: {err['msg']}, got {_shown(err['input'])}"
-    if kind == "literal_error":
-        choices = ", ".join(map(str, typing.get_args(tp))) if typing.get_origin(tp) is Literal else ""
-        return f"{key}: expected one of {choices}, got {_shown(err['input'])}"
-    return f"{key}: expected {_describe(tp)}, got {_shown(err['input'])}"
-
-
-def _value_at(raw: Any, loc: tuple) -> Any:
-    for part in loc:
-        try:
-            raw = raw[part]
-        except (KeyError, IndexError, TypeError):
-            return None
-    return raw
-
-
-def _type_at(loc: tuple) -> Any:
-    """The annotation that validates the value at ``loc`` (models, dicts and tuples walked through)."""
-    tp: Any = Config
-    for part in loc:
-        tp = _unwrap(tp)
-        if isinstance(tp, type) and issubclass(tp, BaseModel):
-            info = tp.model_fields.get(part)
-            if info is None:
-                return None
-            tp = info.annotation
-        elif typing.get_origin(tp) is dict:
-            tp = typing.get_args(tp)[1]
-        elif typing.get_origin(tp) is tuple:
-            args = typing.get_args(tp)
-            tp = args[0] if len(args) == 2 and args[1] is Ellipsis else args[min(int(part), len(args) - 1)]
-        else:
-            return None
-    return _unwrap(tp)
-
-
-def _unwrap(tp: Any) -> Any:
-    return typing.get_args(tp)[0] if typing.get_origin(tp) is Annotated else tp
-
-
-_PLURAL = {float: "numbers", int: "integers", str: "names"}
-
-
-def _describe(tp: Any) -> str:
-    tp = _unwrap(tp)
-    origin = typing.get_origin(tp)
-    if origin is tuple:
-        args = typing.get_args(tp)
-        if len(args) == 2 and args[1] is Ellipsis:
-            return "a non-empty list of " + _PLURAL.get(_unwrap(args[0]), "values")
-        return f"a list of {len(args)} numbers"
-    if origin is dict or (isinstance(tp, type) and issubclass(tp, BaseModel)):
-        return "a mapping" if origin is not dict else "a non-empty mapping"
-    return {float: "a number", int: "an integer", bool: "true or false", str: "a string"}.get(tp, str(tp))
+    return f"{key}: expected {what}, got {_shown(err['input'])}"
 
 
 def check_robot_name(cfg: Config, name: str, key: str) -> str:
