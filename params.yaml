@@ -87,7 +87,7 @@ stage1:                      # stage 03 train_stage1: TD3_1 in the GP virtual en
     k_dx: 20.0
     k_dy: 20.0
     k_e: 2.0                 # ours: the added dense term (variant dense)
-  td3:
+  td3: &td3                  # the TD3 settings; stage2.td3 takes them all (the YAML merge key <<) but the buffer
     learning_rate: 0.001
     buffer_size: 100000
     batch_size: 128
@@ -156,20 +156,8 @@ stage2:                      # stage 04 train_stage2
   eval_plant_episodes: 2
   consensus_gain: 0.5
   td3:
-    learning_rate: 0.001
+    <<: *td3                 # stage1.td3's settings, with:
     buffer_size: 120000
-    batch_size: 128
-    gamma: 0.99
-    tau: 0.005
-    learning_starts: 1500
-    action_noise_std: 0.1
-    policy_delay: 2
-    target_noise: 0.2
-    target_noise_clip: 0.5
-    actor_hidden: [64, 64]
-    critic_hidden: [64, 64]
-    train_freq: 1
-    gradient_steps: 1
 
 evaluate:                    # stage 05
   workers: auto
@@ -184,13 +172,13 @@ evaluate:                    # stage 05
   robustness:                # changes of the true plant (multipliers of the hidden values)
     noise_fracs: [0.0, 0.03, 0.06, 0.1]
     changes:
-      motor_one_0.7: {motor_strength: [0.7, 1.0]}
+      motor_one_0.7: &weak_motor {motor_strength: [0.7, 1.0]}   # the anchors (&) are adapt.changes' too
       motor_both_0.7: {motor_strength: [0.7, 0.7]}
-      tyre_-5%: {tyre_radius: [0.95, 0.95]}
-      payload_+50%: {payload_frac: 0.5}
+      tyre_-5%: &worn_tyres {tyre_radius: [0.95, 0.95]}
+      payload_+50%: &payload {payload_frac: 0.5}
       floor_friction_0.5: {floor_friction: 0.5}
       swapped_builds: {mismatch: true}
-      torque_limited: {motors: torque_limited}   # the slow motors of earlier runs
+      torque_limited: &slow_motors {motors: torque_limited}   # the slow motors of earlier runs
     mismatch: {follower_1: follower_4, follower_2: follower_3, follower_3: follower_2, follower_4: follower_1}
     hardest: {motor_strength: [0.7, 0.7], tyre_radius: [0.95, 0.95], payload_frac: 0.5, floor_friction: 0.5, speed_noise_frac: 0.1, mismatch: true}
   ablations:                 # trained by stages 03 (nominal, literal) and 04 (no_action), 2 seeds each
@@ -200,12 +188,12 @@ evaluate:                    # stage 05
 
 adapt:                       # stage 06: a changed robot, new data, refit, fine-tune (on stage1.eval_robot)
   workers: auto
-  changes:
-    motor_one_0.7: {motor_strength: [0.7, 1.0]}
-    tyre_-5%: {tyre_radius: [0.95, 0.95]}
-    payload_+50%: {payload_frac: 0.5}
-    combined: {motor_strength: [0.7, 1.0], tyre_radius: [0.95, 0.95], payload_frac: 0.5}
-    torque_limited: {motors: torque_limited}
+  changes:                   # four of evaluate.robustness.changes (its anchors) and the first three at once
+    motor_one_0.7: *weak_motor
+    tyre_-5%: *worn_tyres
+    payload_+50%: *payload
+    combined: {<<: [*weak_motor, *worn_tyres, *payload]}
+    torque_limited: *slow_motors
   new_samples: [0, 25, 50, 100, 200]
   finetune_steps: [0, 2000, 5000]
   finetune_at:               # where every TD3_1 seed is fine-tuned (change: [N, ...]); the rest of the grid
@@ -238,14 +226,14 @@ profiles:
       validation_episodes: 2
       variant_seeds: [0]
       validation: {scenarios: 8}
-      td3: {learning_starts: 150, buffer_size: 2000}
+      td3: &smoke_td3 {learning_starts: 150, buffer_size: 2000}
     stage2:
       seeds: [0, 1]
       baseline_seeds: [0]
       total_steps: 300
       checkpoint_every: 150
       eval_plant_episodes: 1
-      td3: {learning_starts: 150, buffer_size: 2000}
+      td3: *smoke_td3
     evaluate:
       paths: [circle, figure_eight]
       grid: {n: 2, headings_rad: [0.0]}
