@@ -74,8 +74,7 @@ stage1:                      # stage 03 train_stage1: TD3_1 in the GP virtual en
   train_starts:
     x_range_m: [-0.6, 2.6]
     y_range_m: [-0.6, 2.2]
-    exclude_center_m: [2.2, 0.1]   # the untrained test start and a 0.3 m neighbourhood stay out
-    exclude_radius_m: 0.3
+    exclude_radius_m: 0.3    # the untrained test start (scenario.starts.untrained) and this neighbourhood stay out
   reward:                    # paper 5.3 constants; variant: see gptd3/rewards.py
     variant: dense
     p_threshold_m: 0.35

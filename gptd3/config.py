@@ -375,7 +375,8 @@ class StartDistribution(Section):
     y_range_m: Pair
     """Range of start y (m)."""
     exclude_center_m: Pair
-    """Centre of the disc no training episode starts in: the untrained test start (m)."""
+    """Centre of the disc no training episode starts in (m). Left out of params.yaml it is the untrained test
+    start's (x, y), scenario.starts.untrained (see :meth:`Config._untrained_disc`)."""
     exclude_radius_m: Num(ge=0)
     """Radius of that disc (m)."""
 
@@ -833,6 +834,19 @@ class Config(Section):
     """Name of the profile these values were resolved for (not a key of params.yaml)."""
     source: str = Field(default="params.yaml", exclude=True)
     """File the values came from (not a key of params.yaml)."""
+
+    @model_validator(mode="before")
+    @classmethod
+    def _untrained_disc(cls, data: Any) -> Any:
+        """Fill in ``stage1.train_starts.exclude_center_m`` where params.yaml leaves it out."""
+        try:
+            starts, untrained = data["stage1"]["train_starts"], data["scenario"]["starts"]["untrained"]
+        except (KeyError, TypeError):
+            return data
+        if isinstance(starts, dict) and "exclude_center_m" not in starts and isinstance(untrained, (list, tuple)):
+            starts = {**starts, "exclude_center_m": list(untrained[:2])}
+            data = {**data, "stage1": {**data["stage1"], "train_starts": starts}}
+        return data
 
     @property
     def robot_names(self) -> tuple[str, ...]:
