@@ -47,7 +47,7 @@ def test_claim_verdicts_are_the_judged_ones(repo, committed):
 
 def test_the_headline_stays_small(repo):
     files = sorted(repo.joinpath("reports", "metrics", "headline").glob("*.json"))
-    assert len(files) == len(STAGE_METRICS) + 1
+    assert len(files) == len(STAGE_METRICS) + 2  # and the state-aware GP's stage 07 and the claims
     assert sum(len(json.loads(f.read_text())) for f in files) <= MAX_VALUES
 
 

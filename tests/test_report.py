@@ -26,9 +26,9 @@ def _load(repo, name):
 def committed(repo):
     if not (repo / "reports" / "metrics" / "claims.json").is_file():
         pytest.fail("reports/metrics/claims.json is missing: run the default pipeline (dvc repro) and commit")
-    out = {n: _load(repo, n) for n in (*STAGE_METRICS, "claims", "timings")}
+    out = {n: _load(repo, n) for n in (*STAGE_METRICS, "state_gp", "claims", "timings")}
     cfg = load_config(repo / "params.yaml", out["claims"]["profile"])
-    out["run"] = Run(**{n: out[n] for n in STAGE_METRICS}, cfg=cfg)
+    out["run"] = Run(**{n: out[n] for n in STAGE_METRICS}, cfg=cfg, state_gp=out["state_gp"])
     return out
 
 
