@@ -32,22 +32,20 @@ import pandas as pd
 from gptd3 import data
 from gptd3 import gp as gp_mod
 from gptd3.config import Config, with_overrides
+from gptd3.control import PolicyController
 from gptd3.evaluation import tracking
-from gptd3.evaluation.generalisation import grid_feasibility, grid_starts, grid_summary
+from gptd3.evaluation.generalisation import PLANT_BLOCK, grid_feasibility, grid_starts, grid_summary
 from gptd3.evaluation.metrics import median_or_none, settled_fraction
 from gptd3.evaluation.parallel import pmap, worker_cached
 from gptd3.evaluation.reachability import gp_top_speed, true_top_speed
 from gptd3.mppi import GPMPPI
 from gptd3.paths import Paths
 from gptd3.rl.jobs import td3_1_jobs
-from gptd3.rl.policies import NumpyActor
 from gptd3.rl.train import TrainJob, load_model
 from gptd3.scenario import STARTS
 
 INPUTS = tuple(gp_mod.INPUTS)
 """The compared ``gp.inputs``: the paper's first."""
-PLANT_BLOCK = 5
-"""Grid starts per evaluation task on the true plant."""
 
 
 def motors_config(cfg: Config, motors: str) -> Config:
@@ -104,22 +102,10 @@ def _controllers(cfg: Config, gp_path: str, family: str, models: tuple[str, ...]
         predictor = gp_mod.FastGPPredictor(gp_mod.load_models(gp_path))
         if family == "mppi":
             return predictor, {"mppi": GPMPPI(cfg, predictor)}
-        return predictor, {p.rsplit("/", 1)[-1][:-4]: _Policy(load_model(p)) for p in models}
+        names = [p.rsplit("/", 1)[-1][:-4] for p in models]
+        return predictor, {n: PolicyController(load_model(p), n) for n, p in zip(names, models, strict=True)}
 
     return worker_cached(("state_gp", gp_path, family, models), build)
-
-
-class _Policy:
-    """A trained TD3_1 behind the controller interface (deterministic, batched row by row)."""
-
-    def __init__(self, model) -> None:
-        self.actor = NumpyActor(model)
-
-    def reset(self, n: int = 1) -> None:
-        pass
-
-    def act_batch(self, obs: np.ndarray, info: dict) -> np.ndarray:
-        return self.actor(obs)
 
 
 def _task(cfg: Config, gp_path: str, family: str, models: tuple[str, ...], starts: list, path: str | None, runs: int):
