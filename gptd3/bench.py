@@ -13,7 +13,7 @@ import platform
 import time
 from collections.abc import Callable
 
-from gptd3.numerics import pin
+from gptd3.numerics import machine, pin
 
 pin()  # the pipeline's code paths and one thread each, before numpy and torch load
 
@@ -303,7 +303,7 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
         print(f"{k:<{width}}  {v:>12.1f} {unit}")
     payload = dict(results)
     payload["machine"] = {
-        "cpu": platform.processor() or platform.machine(),
+        **machine(),
         "python": platform.python_version(),
         "torch": torch.__version__,
         "threads": 1,

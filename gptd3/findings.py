@@ -310,18 +310,22 @@ def seeds_of(finding, run: Run) -> str:
     return special[finding]() if finding in special else f"{n1} TD3_1 seeds"
 
 
-def findings(run: Run, reps: list[Run] | None = None) -> str:
-    """Every finding bullet of the report, in order, each with its stability under a redraw of the seeds
-    (``reps``: replicates of ``run``, default :func:`gptd3.claims.replicates`)."""
+def readings(run: Run, reps: list[Run] | None = None) -> dict[Callable[[Run], str], tuple[str, float | None]]:
+    """Each finding the run has -> its bullet text and the share of seed redraws (``reps``: replicates of
+    ``run``, default :func:`gptd3.claims.replicates`) on which its reading (:func:`wording`) changes."""
     reps = replicates(run) if reps is None else reps
-    items = []
+    out = {}
     for finding in FINDINGS:
         text = finding(run)
         if text:
-            original = wording(text)
-            flip = flip_probability(lambda r, f=finding: _reading(f, r), reps, original)
-            items.append(with_stability(text, flip, seeds_of(finding, run)))
-    return "\n".join(items)
+            out[finding] = (text, flip_probability(lambda r, f=finding: _reading(f, r), reps, wording(text)))
+    return out
+
+
+def findings(run: Run, reps: list[Run] | None = None) -> str:
+    """Every finding bullet of the report, in order, each with its stability under a redraw of the seeds
+    (:func:`readings`)."""
+    return "\n".join(with_stability(text, flip, seeds_of(f, run)) for f, (text, flip) in readings(run, reps).items())
 
 
 def _span(xs: list[float], spec: str = ".1f") -> str:

@@ -21,19 +21,30 @@ is (set one explicitly to choose another path; :func:`pin` returns the values in
   split by the core count of the machine (the pipeline runs processes in parallel instead; training and
   the GP fit also call ``torch.set_num_threads(1)``).
 
+* ``NPY_DISABLE_CPU_FEATURES``: NumPy's own SIMD loops. NumPy picks, per function, the widest of its
+  dispatch targets the CPU has; its AVX-512 targets (``X86_V4``, ``AVX512_ICL``, ``AVX512_SPR`` in NumPy
+  2.4) run other ``np.sin``, ``np.cos``, ``np.exp`` code than its AVX2 one (``X86_V3``), with other last
+  bits. On an AVX-512 machine that alone moved 31 values of the physics data's motor metrics and, through
+  the simulated headings, every trained policy. Pinned to the :data:`NUMPY_AVX512` targets off, so that a
+  CPU with AVX-512 runs NumPy's AVX2 loops as a CPU without it does (``tests/test_numerics.py`` checks
+  that no dispatch target above ``X86_V3`` is on).
+
 Not pinned, on purpose: NumPy's OpenBLAS is built with ``DYNAMIC_ARCH`` and picks its kernels per CPU
-(``OPENBLAS_CORETYPE`` overrides that choice; a machine may set it, and this code never touches it), and
-NumPy's own SIMD loops (``np.exp``, ``np.sin``) follow the CPU's features (``NPY_DISABLE_CPU_FEATURES``).
+(``OPENBLAS_CORETYPE`` overrides that choice; a machine may set it, and this code never touches it).
 ``make check-repro`` (:mod:`gptd3.tools.check_repro`) measures what a narrower instruction set changes.
 """
 
 from __future__ import annotations
 
 import os
+import platform
+import sys
 from collections.abc import MutableMapping
 from pathlib import Path
 
 THREADS = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
+NUMPY_AVX512 = "X86_V4 AVX512_ICL AVX512_SPR"
+"""NumPy 2.4's dispatch targets above AVX2 (another NumPy may name them otherwise: the test fails then)."""
 
 
 def _has_avx2() -> bool:
@@ -49,8 +60,43 @@ def pins() -> dict[str, str]:
     """The pinned value of every variable, for this CPU."""
     isa = "avx2" if _has_avx2() else "default"
     out = {"ATEN_CPU_CAPABILITY": isa, "MKL_CBWR": "AVX2" if isa == "avx2" else "COMPATIBLE"}
+    out["NPY_DISABLE_CPU_FEATURES"] = NUMPY_AVX512
     out.update(dict.fromkeys(THREADS, "1"))
     return out
+
+
+def _cpu_model() -> str:
+    """The CPU's model name, family and model number as Linux reports them (``/proc/cpuinfo``; a virtual
+    machine may name only the vendor's line, "AMD EPYC", so the numbers tell generations apart), else the
+    platform's processor string."""
+    try:
+        fields = dict(ln.split(":", 1) for ln in Path("/proc/cpuinfo").read_text().split("\n\n")[0].splitlines())
+    except (OSError, ValueError):
+        return platform.processor() or platform.machine()
+    get = {k.strip(): v.strip() for k, v in fields.items()}.get
+    return f"{get('model name', platform.machine())} (family {get('cpu family', '?')}, model {get('model', '?')})"
+
+
+def machine() -> dict[str, object]:
+    """Which machine and code paths a stage ran on, for its metrics (two runs can then say whether they
+    shared them): the CPU model, its core count, whether it has AVX2 and AVX-512, and the kernels NumPy and
+    (where the stage loaded it) torch ran; the pins make the last two the same on AVX2 and AVX-512 machines.
+    Imports NumPy, so call it only after :func:`pin`."""
+    from numpy._core._multiarray_umath import __cpu_dispatch__, __cpu_features__  # noqa: PLC0415 (lazy: after pin)
+
+    try:
+        flags = next(ln for ln in Path("/proc/cpuinfo").read_text().splitlines() if ln.startswith("flags")).split()
+    except (OSError, StopIteration):
+        flags = []
+    torch = sys.modules.get("torch")  # not loaded here: a stage without torch ran none of its kernels
+    return {
+        "cpu": _cpu_model(),
+        "cores": usable_cores(),
+        "avx2": "avx2" in flags,
+        "avx512": "avx512f" in flags,
+        "torch_kernels": torch.backends.cpu.get_cpu_capability() if torch is not None else None,
+        "numpy_loops": next((t for t in reversed(__cpu_dispatch__) if __cpu_features__.get(t)), "baseline"),
+    }
 
 
 def pin(environ: MutableMapping[str, str] = os.environ) -> dict[str, str]:

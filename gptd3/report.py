@@ -13,6 +13,7 @@ character for character.
 
 from __future__ import annotations
 
+import json
 import re
 import sys
 from collections import Counter
@@ -109,6 +110,20 @@ def over_bound(run: Run, start: str, b: str, median: float | None) -> list[str]:
 ENVIRONMENT.filters.update(verdict=verdict, judged=judged, bound=over_bound)
 
 
+def machine_text(run: Run) -> str:
+    """Where the run's stages ran, from the ``machine`` record of each stage's metrics: one machine's CPU,
+    cores and instruction sets, with the kernels the pins chose, or "N machines" when the stages differ."""
+    records = [m for n in STAGE_METRICS if (m := getattr(run, n).get("machine"))]
+    where = {json.dumps({k: v for k, v in m.items() if k != "torch_kernels"}, sort_keys=True) for m in records}
+    torch = {m["torch_kernels"] for m in records} - {None}
+    if len(where) != 1 or len(torch) > 1:
+        return f"{max(len(where), len(torch))} machines or settings" if records else "machine not recorded"
+    m = records[0]
+    isa = "AVX-512" if m["avx512"] else ("AVX2" if m["avx2"] else "no AVX2")
+    kernels = f"torch's kernels {next(iter(torch))}, " if torch else ""
+    return f"{m['cpu']}, {m['cores']} cores, {isa}; {kernels}NumPy's loops {m['numpy_loops']}"
+
+
 def results_context(run: Run, claims: list[dict], timings: dict) -> dict:
     """What ``results.md.j2`` shows: the run, the claims table, the plant sentence and the timings."""
     return {
@@ -118,6 +133,7 @@ def results_context(run: Run, claims: list[dict], timings: dict) -> dict:
         "claims_table": claims_markdown(claims),
         "plant_change": plant_change_text(claims, run.cfg.plant.backend),
         "timings_table": timings_markdown(timings),
+        "machine": machine_text(run),
     }
 
 

@@ -1,7 +1,7 @@
 """Shared fixtures: the repo's config, small fitted GPs, and one smoke-profile run of the notebooks.
 
 First of all it pins the numerical code paths (:func:`gptd3.numerics.pin`) as the stage runner does, before
-anything imports torch: the tests compute what the pipeline computes, and the runs they start inherit it.
+anything imports torch or NumPy: the tests compute what the pipeline computes, and the runs they start inherit it.
 """
 
 from __future__ import annotations
@@ -11,7 +11,8 @@ import sys
 from gptd3.numerics import pin
 
 pin()
-assert "torch" not in sys.modules, "torch was imported before tests/conftest.py could pin its code paths"
+for _module in ("torch", "numpy"):
+    assert _module not in sys.modules, f"{_module} was imported before tests/conftest.py could pin its code paths"
 
 from pathlib import Path  # noqa: E402
 

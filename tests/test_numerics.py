@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import os
 
-from gptd3.numerics import THREADS, pin, pins
+from gptd3.numerics import THREADS, _has_avx2, pin, pins
 
 
 def test_pin_sets_what_is_unset_and_keeps_explicit_values():
@@ -21,3 +21,27 @@ def test_the_tests_run_on_the_pinned_kernels():
 
     assert all(k in os.environ for k in pins())
     assert torch.backends.cpu.get_cpu_capability() == os.environ["ATEN_CPU_CAPABILITY"].upper()
+
+
+def test_the_tests_run_numpys_avx2_loops():
+    """conftest.py pinned NumPy before it loaded: none of its dispatch targets above AVX2 (``X86_V3``) is on,
+    and where the CPU has AVX2, the AVX2 target is (the pin takes away no more than AVX-512)."""
+    from numpy._core._multiarray_umath import __cpu_dispatch__, __cpu_features__
+
+    assert os.environ["NPY_DISABLE_CPU_FEATURES"] == pins()["NPY_DISABLE_CPU_FEATURES"]
+    wider = __cpu_dispatch__[__cpu_dispatch__.index("X86_V3") + 1 :]
+    assert wider and not [t for t in wider if __cpu_features__.get(t)]
+    assert __cpu_features__["X86_V3"] == _has_avx2()
+
+
+def test_the_machine_record_names_the_cpu_and_the_pinned_paths():
+    """Each stage's metrics say where it ran: what the CPU has, and the kernels torch and NumPy ran, which
+    the pins make AVX2 ones on any CPU with AVX2, AVX-512 or not."""
+    import torch  # noqa: F401 (loaded: the record names its kernels)
+
+    from gptd3.numerics import machine
+
+    m = machine()
+    assert set(m) == {"cpu", "cores", "avx2", "avx512", "torch_kernels", "numpy_loops"}
+    assert m["cpu"] and m["cores"] >= 1 and m["avx2"] == _has_avx2()
+    assert (m["torch_kernels"], m["numpy_loops"]) == (("AVX2", "X86_V3") if m["avx2"] else ("DEFAULT", "baseline"))

@@ -24,6 +24,10 @@ def test_differences_skip_timings_and_name_each_key():
     assert list(differences(rates, {"steps_per_s": 21.8, "episodes_per_s_alone": 2.0, "per_seed": [2]})) == [
         "per_seed.0: 1 != 2"
     ]
+    # where a stage ran is a run fact, not a result; a "machines" key is still compared
+    here, there = {"machine": {"cpu": "A", "avx512": True}}, {"machine": {"cpu": "B", "avx512": False}}
+    assert list(differences(here, there)) == []
+    assert list(differences({"machines": 1}, {"machines": 2})) == ["machines: 1 != 2"]
 
 
 def test_compare_runs(tmp_path, capsys):
@@ -51,3 +55,25 @@ def test_check_repro_verdict(tmp_path):
         "check-repro: x and y: 1 differing keys (2 metric files):",
         "  gp.json:mll.1: 2.0 != 2.0000000000000004",
     ]
+
+
+def test_compare_verdicts_tells_a_contradiction_from_an_undecided_lean():
+    """Two runs' claims: a verdict both call decided and disagree on is contradicted (exit 1); one decided in
+    only one run is listed, not counted; findings reverse only where both readings are decided."""
+    from gptd3.tools.compare_verdicts import claim_changes, finding_changes
+
+    def claim(id_, held, decided, flip):
+        return {"id": id_, "held": held, "decided": decided, "flip_probability": flip}
+
+    a = [claim("same", True, True, 0.0), claim("flip", True, True, 0.0), claim("lean", True, False, 0.4)]
+    b = [claim("same", True, True, 0.02), claim("flip", False, True, 0.05), claim("lean", False, True, 0.0)]
+    lines, contradicted = claim_changes(a, b)
+    assert contradicted == 1 and len(lines) == 2
+    assert lines[0].startswith("claim flip: CONTRADICTED")
+    assert lines[1].startswith("claim lean: decided in one run only")
+    fa = {"x": ("A beats B by 3 %.", 0.0), "y": ("A beats B by 3 %.", 0.3), "z": ("A beats B.", 0.0)}
+    fb = {"x": ("B beats A by 4 %.", 0.05), "y": ("B beats A by 1 %.", 0.0), "z": ("A beats B.", 0.2)}
+    lines, reversed_ = finding_changes(fa, fb)
+    assert reversed_ == 1
+    assert [ln.split(":")[0] for ln in lines if ln.startswith("finding")] == ["finding x", "finding y"]
+    assert finding_changes({"x": ("A by 3 %.", 0.0)}, {"x": ("A by 7 %.", 0.0)}) == ([], 0)  # numbers only

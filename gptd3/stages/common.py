@@ -25,6 +25,7 @@ from gptd3.figures.common import save_figure
 from gptd3.headline import headline
 from gptd3.io import atomic_path, write_json
 from gptd3.notebook import readable, settling_cell
+from gptd3.numerics import machine
 from gptd3.paths import Paths, cause
 
 SAMPLE_COLUMNS = {c: {"robot": "robot", "sample": "integer"}.get(c, "number") for c in data.SAMPLE_COLUMNS}
@@ -60,8 +61,10 @@ class StageResult:
 
 def write_metrics(cfg: Config, paths: Paths, name: str, metrics: dict) -> None:
     """Write a stage's detailed metrics (``reports/metrics/<name>.json``, read by the report) and its
-    headline values (``reports/metrics/headline/<name>.json``, DVC's metrics: :mod:`gptd3.headline`)."""
-    write_json(paths.metric(name), metrics)
+    headline values (``reports/metrics/headline/<name>.json``, DVC's metrics: :mod:`gptd3.headline`). The
+    detailed file also says which machine and numerical code paths ran the stage (``machine``,
+    :func:`gptd3.numerics.machine`; ``compare_metrics`` leaves it out, as it does wall times)."""
+    write_json(paths.metric(name), {**metrics, "machine": machine()})
     write_json(paths.headline(name), headline(name, metrics, cfg))
 
 

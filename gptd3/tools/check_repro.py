@@ -4,7 +4,8 @@
 Reruns the smoke profile's stages synthesize, fit_gp and train_stage1 twice, each into its own temporary
 root, through the stage runner (which pins the numerical paths, :mod:`gptd3.numerics`): once as the
 runner pins them (``pinned``), once with :data:`NARROW` set on top (``narrow``: MKL and oneDNN told that
-the CPU has a narrower instruction set; ``--aten`` tells torch's own kernels so too), then compares every
+the CPU has a narrower instruction set; ``--aten`` tells torch's own kernels so too, ``--numpy`` NumPy's
+loops), then compares every
 metric of the two runs as :mod:`gptd3.tools.compare_metrics` does (timings left out). Prints a line per
 stage and each differing key; exits 0 when the metrics are identical, 1 when some differ, 2 when a stage
 failed. ``--keep`` keeps the two roots (for ``compare_metrics`` or a look at the executed notebooks).
@@ -21,6 +22,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from gptd3.numerics import NUMPY_AVX512
 from gptd3.paths import find_repo
 from gptd3.tools.compare_metrics import METRICS, compare
 
@@ -36,6 +38,10 @@ NARROW = {
 NARROW_ATEN = {"ATEN_CPU_CAPABILITY": "default"}
 """Added by ``--aten``: torch's own kernels in plain C++ instead of AVX2. This overrides the runner's pin
 (an explicit value is kept), so it shows what the pin protects against, and is expected to differ."""
+
+NARROW_NUMPY = {"NPY_DISABLE_CPU_FEATURES": f"X86_V3 {NUMPY_AVX512}"}
+"""Added by ``--numpy``: NumPy's SIMD loops at its baseline (no AVX2 target either), as on a CPU without AVX2.
+This overrides the runner's pin (which turns off only the AVX-512 targets), and is expected to differ."""
 
 
 def run_setting(name: str, extra: dict[str, str], root: Path, repo: Path, profile: str = "smoke") -> bool:
@@ -74,13 +80,15 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--keep", action="store_true", help="keep the two run roots (their paths are printed)")
     parser.add_argument("--aten", action="store_true", help="narrow torch's own kernels too (ATEN_CPU_CAPABILITY)")
+    parser.add_argument("--numpy", action="store_true", help="narrow NumPy's loops too (NPY_DISABLE_CPU_FEATURES)")
     args = parser.parse_args(argv)
-    settings = {"pinned": {}, "narrow": NARROW | (NARROW_ATEN if args.aten else {})}
+    narrow = NARROW | (NARROW_ATEN if args.aten else {}) | (NARROW_NUMPY if args.numpy else {})
+    settings = {"pinned": {}, "narrow": narrow}
     repo = find_repo()
     tmp = Path(tempfile.mkdtemp(prefix="check_repro_"))
     roots = {name: tmp / name for name in settings}
-    narrow = " ".join(f"{k}={v}" for k, v in settings["narrow"].items())
-    print(f"check-repro: smoke stages {', '.join(STAGES)}; narrow: {narrow}", file=sys.stderr)
+    shown = " ".join(f"{k}={v}" for k, v in settings["narrow"].items())
+    print(f"check-repro: smoke stages {', '.join(STAGES)}; narrow: {shown}", file=sys.stderr)
     try:
         for name, extra in settings.items():
             if not run_setting(name, extra, roots[name], repo):

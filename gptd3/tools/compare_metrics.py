@@ -3,7 +3,8 @@
 Reads every JSON under ``<root>/reports/metrics/`` of both runs and prints each key whose value differs
 (or that only one run has), as a path such as ``stage1.json:controllers.pid.settling_step``. Timings are
 left out: ``timings.json``, every key containing ``seconds``, ``wall`` or ``minutes`` and every rate per
-second (``steps_per_s``, ``episodes_per_s_batched``; not ``per_seed``): they differ between any two runs.
+second (``steps_per_s``, ``episodes_per_s_batched``; not ``per_seed``): they differ between any two runs; so
+does ``machine``, which says where a stage ran.
 Exits 1 when anything else differs, else 0: a refactoring that must not change a number passes when the
 metrics of a run before and after it compare equal.
 """
@@ -21,12 +22,14 @@ from typing import Any
 METRICS = Path("reports") / "metrics"
 SKIPPED_FILES = frozenset({"timings.json"})
 TIMING_WORDS = ("seconds", "wall", "minutes")
+RUN_FACTS = frozenset({"machine"})
+"""Keys that describe where a run ran (:func:`gptd3.numerics.machine`), not what it computed."""
 RATE = re.compile(r"per_s(_|$)")
 """A rate per second (``steps_per_s``, ``eval_episodes_per_s_alone``), which ``per_seed`` is not."""
 
 
 def _is_timing(key: str) -> bool:
-    return any(w in key for w in TIMING_WORDS) or RATE.search(key) is not None
+    return key in RUN_FACTS or any(w in key for w in TIMING_WORDS) or RATE.search(key) is not None
 
 
 def differences(a: Any, b: Any, where: str = "") -> Iterator[str]:
