@@ -221,9 +221,9 @@ runner: local                # where training jobs run: local processes or ray (
 profiles:
   smoke:                     # CI: the same code path with small budgets
     data:
-      test_grid_n: 32
+      test_grid_n: 16
     gp:
-      iterations: 80
+      iterations: 40
     baselines:
       mppi: {samples: 64, horizon_steps: 5}
     stage1:
@@ -243,11 +243,14 @@ profiles:
       eval_plant_episodes: 1
       td3: *smoke_td3
     evaluate:
-      paths: [circle, figure_eight]
+      paths: [figure_eight]
       grid: {n: 2, headings_rad: [0.0]}
-      robustness: {noise_fracs: [0.0, 0.1]}
+      robustness:
+        noise_fracs: [0.1]
+        changes: {motor_both_0.7: ~, tyre_-5%: ~, payload_+50%: ~, floor_friction_0.5: ~, swapped_builds: ~}   # ~ drops an entry
       ablations: {nominal_seeds: [0], literal_seeds: [0], no_action_seeds: [0]}
     adapt:
+      changes: {tyre_-5%: ~, payload_+50%: ~, combined: ~}
       new_samples: [0, 25]
       finetune_steps: [0, 200]
       finetune_at: {motor_one_0.7: [25]}

@@ -8,8 +8,10 @@ lengths, literals, model validators); :func:`_message` words the first error as 
 ``params.yaml: data.n_samples: expected an integer > 0, got -5``.
 
 Profiles: ``params.yaml`` may hold ``profiles: {NAME: {section: {key: value}}}``. A profile is a nested
-override of budgets only (sample counts, training steps, seeds); it is merged over the defaults before
-validation, so it cannot introduce unknown keys either. ``profile="auto"`` picks ``smoke`` when the ``CI``
+override of budgets only (sample counts, training steps, seeds, which named conditions run); it is merged
+over the defaults before validation, so it cannot introduce unknown keys either. A profile key set to null
+(``~``) drops that entry of the defaults: how a profile runs fewer of the named conditions of a mapping
+such as ``evaluate.robustness.changes``. ``profile="auto"`` picks ``smoke`` when the ``CI``
 environment variable is set and ``default`` otherwise.
 
 Fields that decide what a training job produces are in its checkpoint fingerprint (see
@@ -248,9 +250,9 @@ class DataConfig(Section):
     """Wheel commands are drawn uniform in [-limit, limit]^2 (rad/s)."""
     hold_s: Num(gt=0)
     """Each command is held this long while the pose integrates the noiseless truth (s)."""
-    test_grid_n: Int(ge=32)
-    """Held-out noise-free test set: the centres of an n x n grid over the command square (n >= 32, so at
-    least 1024 points)."""
+    test_grid_n: Int(ge=16)
+    """Held-out noise-free test set: the centres of an n x n grid over the command square (n >= 16, so at
+    least 256 points; the default's 40 gives 1600, the smoke profile's 16 only checks the code path)."""
 
 
 class GPConfig(Section):
@@ -1083,7 +1085,10 @@ def _merge(base: Any, over: Any, where: str, fname: str) -> Any:
         for k, v in over.items():
             if k not in base:
                 raise ConfigError(f"{fname}: {where}.{k}: unknown key (a profile may only override existing keys)")
-            out[k] = _merge(base[k], v, f"{where}.{k}", fname)
+            if v is None:
+                del out[k]  # dropped (a required key then fails validation as missing)
+            else:
+                out[k] = _merge(base[k], v, f"{where}.{k}", fname)
         return out
     return over
 

@@ -321,10 +321,12 @@ def _scene(rec: Recording, leader_pos: np.ndarray, *poses: np.ndarray) -> tuple[
     return k, floor
 
 
-def record_tracking(rows: list[dict], cfg, path: Path, name: str = "stage1") -> None:
-    """Stage-1 episodes into one ``.rrd`` (see :func:`tracking_layout`)."""
+def record_tracking(
+    rows: list[dict], cfg, path: Path, name: str = "stage1", titles: dict[str, str] | None = None
+) -> None:
+    """Stage-1 episodes into one ``.rrd`` (see :func:`tracking_layout`, which ``titles`` goes to)."""
     with Recording(path, name) as rec:
-        tracking_layout(rec, rows, cfg)
+        tracking_layout(rec, rows, cfg, titles)
 
 
 def _shaded(rows: list[dict], key: str) -> dict[str, str]:

@@ -123,6 +123,24 @@ def test_cross_section_checks(raw):
     assert "scenario.episode_steps: expected a multiple of control_every" in msg
 
 
+def test_a_profile_drops_named_entries_with_null(tmp_path, repo, cfg):
+    """``key: ~`` in a profile removes that entry of the defaults (the rest merge as before); dropping a
+    required key is the usual missing-key error, and a dropped key that does not exist is unknown."""
+    text = (repo / "params.yaml").read_text()
+    assert text.rstrip().splitlines()[-1].startswith("      ")  # the profiles mapping ends the file
+    p = tmp_path / "params.yaml"
+    p.write_text(text + "  thin:\n    evaluate: {robustness: {changes: {tyre_-5%: ~, swapped_builds: ~}}}\n")
+    thin = load_config(p, "thin").evaluate.robustness.changes
+    assert list(thin) == [k for k in cfg.evaluate.robustness.changes if k not in ("tyre_-5%", "swapped_builds")]
+    assert all(thin[k] == cfg.evaluate.robustness.changes[k] for k in thin)
+    p.write_text(text + "  thin:\n    gp: {iterations: ~}\n")
+    with pytest.raises(ConfigError, match=r"gp.iterations: .*missing"):
+        load_config(p, "thin")
+    p.write_text(text + "  thin:\n    adapt: {changes: {no_such_change: ~}}\n")
+    with pytest.raises(ConfigError, match=r"profiles.thin.adapt.changes.no_such_change: unknown key"):
+        load_config(p, "thin")
+
+
 def test_unknown_robot_name(cfg):
     with pytest.raises(ConfigError, match=r"robot name: expected a robot listed under plant.robots .*follower_9"):
         TruePlant(cfg, ["follower_9"])
@@ -134,7 +152,7 @@ def test_profile_errors(tmp_path, repo):
     p.write_text(text)
     with pytest.raises(ConfigError, match="profiles.huge: unknown profile"):
         load_config(p, "huge")
-    p.write_text(text.replace("      iterations: 80", "      iteration: 80"))
+    p.write_text(text.replace("      iterations: 40", "      iteration: 40"))
     with pytest.raises(ConfigError, match=r"profiles.smoke.gp.iteration: unknown key"):
         load_config(p, "smoke")
     with pytest.raises(ConfigError, match="file not found"):

@@ -88,8 +88,9 @@ def run(cfg: Config, paths: Paths) -> StageResult:
         control.setdefault(c["motors"], {}).setdefault(c["inputs"], {})[c["family"]] = summary
         for r in rs:
             if r["path"] is None:
+                tab = f"{r['backend']}_{c['motors']}"  # one recording tab per motor model
                 shown.append(
-                    {**r, "family": f"{c['family']}", "controller": f"{c['motors']}/{c['inputs']}/{r['controller']}"}
+                    {**r, "family": c["family"], "backend": tab, "controller": f"{c['inputs']}/{r['controller']}"}
                 )
     metrics = {
         "profile": cfg.profile,
@@ -106,7 +107,8 @@ def run(cfg: Config, paths: Paths) -> StageResult:
     }
     figures = {"state_gp": plot_state_gp(metrics)}
     save_figures(figures, paths)
-    record_tracking(shown, cfg, paths.recordings / "state_gp.rrd", name="state_gp")
+    tabs = {f"plant_{m}": f"true plant, {m} motors" for m in cfg.state_gp.motors}
+    record_tracking(shown, cfg, paths.recordings / "state_gp.rrd", name="state_gp", titles=tabs)
     metrics["wall_seconds"] = round(time.perf_counter() - t0, 1)
     write_metrics(cfg, paths, "state_gp", metrics)
     table = pd.DataFrame(
