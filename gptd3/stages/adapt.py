@@ -26,7 +26,7 @@ from gptd3 import gp as gp_mod
 from gptd3.config import Config, PlantChange
 from gptd3.envs.tracking import make_tracking_env
 from gptd3.evaluation import adaptation
-from gptd3.evaluation.parallel import one_thread, pmap
+from gptd3.evaluation.parallel import one_thread, pmap, shared_pools
 from gptd3.figures.adapt import plot_data_efficiency
 from gptd3.paths import Paths
 from gptd3.plant import NO_CHANGE
@@ -80,6 +80,7 @@ def finetune_task(cfg: Config, root: str, label: str, n: int, seed: int) -> dict
     return {"label": label, "n": n, "seed": seed, "seconds": seconds}
 
 
+@shared_pools()  # its sweeps share one set of worker processes
 def run(cfg: Config, paths: Paths) -> StageResult:
     """The whole adaptation grid; writes ``reports/metrics/adapt.json`` and the data-efficiency figure."""
     t0 = time.perf_counter()

@@ -28,6 +28,7 @@ from gptd3.control import families
 from gptd3.evaluation import formation as feval
 from gptd3.evaluation import tracking
 from gptd3.evaluation.generalisation import generalisation, validation
+from gptd3.evaluation.parallel import shared_pools
 from gptd3.evaluation.reachability import reachability
 from gptd3.evaluation.robustness import feasibility_under_changes, formation_robustness, tracking_robustness
 from gptd3.figures import evaluation as figs
@@ -54,6 +55,7 @@ def ablations(cfg: Config, paths: Paths, stage1: dict, stage2: dict) -> tuple[di
     return stage1_ablations, residual
 
 
+@shared_pools()  # its sweeps share one set of worker processes
 def run(cfg: Config, paths: Paths) -> StageResult:
     """Train the ablations, run every evaluation, write evaluate.json, figures and the recording."""
     t0 = time.perf_counter()

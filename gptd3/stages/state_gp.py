@@ -19,6 +19,7 @@ import pandas as pd
 from gptd3 import gp as gp_mod
 from gptd3.config import Config
 from gptd3.evaluation import state_gp as sg
+from gptd3.evaluation.parallel import shared_pools
 from gptd3.figures.state_gp import plot_state_gp
 from gptd3.paths import Paths
 from gptd3.progress import Progress
@@ -73,6 +74,7 @@ def conditions(cfg: Config, paths: Paths) -> list[dict]:
     return out
 
 
+@shared_pools()  # its sweeps share one set of worker processes
 def run(cfg: Config, paths: Paths) -> StageResult:
     """Stage 07: fit, train, evaluate, write the metrics and the recording."""
     t0 = time.perf_counter()
