@@ -101,11 +101,12 @@ def _smoke_stage(repo: Path, scratch: Path, logs: Path) -> Callable[[str], int]:
 
     def run(stage: str) -> int:
         log = logs / f"{stage}.log"
-        cmd = [sys.executable, "-m", "gptd3.run", stage, "--params", str(repo / "params.yaml"), "--profile", "smoke"]
+        cmd = [sys.executable, "-m", "gptd3.run", stage, "--params", str(repo / "params.yaml")]
+        cmd += ["--profile", "smoke", "--root", str(scratch)]
         print(f"  {stage}: started (log: {log.relative_to(scratch.parent)})", flush=True)
         t0 = time.perf_counter()
         with log.open("w") as out:
-            code = subprocess.call([*cmd, "--root", str(scratch)], stdout=out, stderr=subprocess.STDOUT, cwd=repo)
+            code = subprocess.call(cmd, stdout=out, stderr=subprocess.STDOUT, cwd=repo)
         if code:
             tail = log.read_text(errors="replace").strip().splitlines()[-5:]
             print(f"  {stage}: failed (exit {code}); the end of its log:\n    " + "\n    ".join(tail), flush=True)
