@@ -29,8 +29,15 @@ is (set one explicitly to choose another path; :func:`pin` returns the values in
   CPU with AVX-512 runs NumPy's AVX2 loops as a CPU without it does (``tests/test_numerics.py`` checks
   that no dispatch target above ``X86_V3`` is on).
 
-Not pinned, on purpose: NumPy's OpenBLAS is built with ``DYNAMIC_ARCH`` and picks its kernels per CPU
-(``OPENBLAS_CORETYPE`` overrides that choice; a machine may set it, and this code never touches it).
+* ``OPENBLAS_CORETYPE``: NumPy's OpenBLAS (its matrix products: the closed-form GP predictor, the physics
+  and data code) is built with ``DYNAMIC_ARCH`` and picks its kernels per CPU, by CPU generation rather than
+  by instruction set: on an AMD EPYC of family 25 it takes ``SkylakeX`` (AVX-512), on one of family 26
+  ``Haswell``, and the two give other last bits (the validation scenarios' top speeds moved by up to 1.2e-12,
+  and through them every trained policy). Pinned to :data:`OPENBLAS_AVX2` (``Haswell``, the AVX2 kernels,
+  which the committed run used) where the CPU has AVX2, else to :data:`OPENBLAS_BASELINE` (``Nehalem``,
+  SSE4.2, which every CPU that NumPy 2.4's own baseline (``X86_V2``) runs on has).
+  ``tests/test_numerics.py`` checks with ``threadpoolctl`` that OpenBLAS runs the core type pinned.
+
 ``make check-repro`` (:mod:`gptd3.tools.check_repro`) measures what a narrower instruction set changes.
 """
 
@@ -45,6 +52,10 @@ from pathlib import Path
 THREADS = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
 NUMPY_AVX512 = "X86_V4 AVX512_ICL AVX512_SPR"
 """NumPy 2.4's dispatch targets above AVX2 (another NumPy may name them otherwise: the test fails then)."""
+OPENBLAS_AVX2 = "Haswell"
+"""OpenBLAS's core type pinned where the CPU has AVX2 (its AVX2 + FMA kernels, on any AVX2 CPU, AVX-512 or not)."""
+OPENBLAS_BASELINE = "Nehalem"
+"""OpenBLAS's core type pinned where the CPU lacks AVX2 (SSE4.2 kernels, NumPy's own baseline)."""
 
 
 def _has_avx2() -> bool:
@@ -61,6 +72,7 @@ def pins() -> dict[str, str]:
     isa = "avx2" if _has_avx2() else "default"
     out = {"ATEN_CPU_CAPABILITY": isa, "MKL_CBWR": "AVX2" if isa == "avx2" else "COMPATIBLE"}
     out["NPY_DISABLE_CPU_FEATURES"] = NUMPY_AVX512
+    out["OPENBLAS_CORETYPE"] = OPENBLAS_AVX2 if isa == "avx2" else OPENBLAS_BASELINE
     out.update(dict.fromkeys(THREADS, "1"))
     return out
 
@@ -80,7 +92,8 @@ def _cpu_model() -> str:
 def machine() -> dict[str, object]:
     """Which machine and code paths a stage ran on, for its metrics (two runs can then say whether they
     shared them): the CPU model, its core count, whether it has AVX2 and AVX-512, and the kernels NumPy and
-    (where the stage loaded it) torch ran; the pins make the last two the same on AVX2 and AVX-512 machines.
+    (where the stage loaded it) torch ran, and OpenBLAS's core type; the pins make the kernels the same on
+    every AVX2 machine, AVX-512 or not.
     Imports NumPy, so call it only after :func:`pin`."""
     from numpy._core._multiarray_umath import __cpu_dispatch__, __cpu_features__  # noqa: PLC0415 (lazy: after pin)
 
@@ -96,7 +109,17 @@ def machine() -> dict[str, object]:
         "avx512": "avx512f" in flags,
         "torch_kernels": torch.backends.cpu.get_cpu_capability() if torch is not None else None,
         "numpy_loops": next((t for t in reversed(__cpu_dispatch__) if __cpu_features__.get(t)), "baseline"),
+        "openblas_kernels": openblas_kernels(),
     }
+
+
+def openblas_kernels() -> str | None:
+    """The core type whose kernels NumPy's OpenBLAS runs (``threadpoolctl``'s ``architecture``, e.g.
+    ``"Haswell"``), None where NumPy links another BLAS. Imports NumPy, so call it only after :func:`pin`."""
+    import numpy  # noqa: F401, PLC0415 (lazy: after pin; loads OpenBLAS, which threadpoolctl then finds)
+    from threadpoolctl import threadpool_info  # noqa: PLC0415
+
+    return next((lib.get("architecture") for lib in threadpool_info() if lib.get("internal_api") == "openblas"), None)
 
 
 def pin(environ: MutableMapping[str, str] = os.environ) -> dict[str, str]:

@@ -121,7 +121,8 @@ def machine_text(run: Run) -> str:
     m = records[0]
     isa = "AVX-512" if m["avx512"] else ("AVX2" if m["avx2"] else "no AVX2")
     kernels = f"torch's kernels {next(iter(torch))}, " if torch else ""
-    return f"{m['cpu']}, {m['cores']} cores, {isa}; {kernels}NumPy's loops {m['numpy_loops']}"
+    blas = f", OpenBLAS's {m['openblas_kernels']} kernels" if m.get("openblas_kernels") else ""
+    return f"{m['cpu']}, {m['cores']} cores, {isa}; {kernels}NumPy's loops {m['numpy_loops']}{blas}"
 
 
 def results_context(run: Run, claims: list[dict], timings: dict) -> dict:

@@ -1,14 +1,17 @@
 """Do the pinned numerical paths hold under a narrower instruction set? ``python -m gptd3.tools.check_repro``
 (``make check-repro``).
 
-Reruns the smoke profile's stages synthesize, fit_gp and train_stage1 twice, each into its own temporary
-root, through the stage runner (which pins the numerical paths, :mod:`gptd3.numerics`): once as the
-runner pins them (``pinned``), once with :data:`NARROW` set on top (``narrow``: MKL and oneDNN told that
-the CPU has a narrower instruction set; ``--aten`` tells torch's own kernels so too, ``--numpy`` NumPy's
-loops), then compares every
-metric of the two runs as :mod:`gptd3.tools.compare_metrics` does (timings left out). Prints a line per
-stage and each differing key; exits 0 when the metrics are identical, 1 when some differ, 2 when a stage
-failed. ``--keep`` keeps the two roots (for ``compare_metrics`` or a look at the executed notebooks).
+Reruns the smoke profile's stages synthesize, fit_gp and train_stage1 three times, each into its own
+temporary root, through the stage runner (which pins the numerical paths, :mod:`gptd3.numerics`): once as
+the runner pins them (``pinned``), once with :data:`NARROW` set on top (``narrow``: MKL and oneDNN told
+that the CPU has a narrower instruction set; ``--aten`` tells torch's own kernels so too, ``--numpy``
+NumPy's loops), and once with OpenBLAS on another core type (``openblas``, :data:`NARROW_OPENBLAS`: this
+overrides a pin, so it shows what the pin protects against). It compares every metric of ``narrow`` and of
+``openblas`` with ``pinned`` as :mod:`gptd3.tools.compare_metrics` does (timings and the machine record
+left out). Prints a line per comparison and each differing key; exits 0 when ``pinned`` and ``narrow``
+are identical, 1 when they differ (what ``openblas`` moves is reported, not judged: it is expected to
+differ), 2 when a stage failed. ``--keep`` keeps the roots (for ``compare_metrics`` or a look at the
+executed notebooks); ``--no-openblas`` skips the third run.
 """
 
 from __future__ import annotations
@@ -42,6 +45,11 @@ NARROW_ATEN = {"ATEN_CPU_CAPABILITY": "default"}
 NARROW_NUMPY = {"NPY_DISABLE_CPU_FEATURES": f"X86_V3 {NUMPY_AVX512}"}
 """Added by ``--numpy``: NumPy's SIMD loops at its baseline (no AVX2 target either), as on a CPU without AVX2.
 This overrides the runner's pin (which turns off only the AVX-512 targets), and is expected to differ."""
+
+
+NARROW_OPENBLAS = {"OPENBLAS_CORETYPE": "Sandybridge"}
+"""The ``openblas`` setting: OpenBLAS's AVX kernels (no AVX2, no FMA) instead of the pinned ``Haswell``, as
+another CPU generation would make OpenBLAS choose other kernels. Overrides a pin: expected to differ."""
 
 
 def run_setting(name: str, extra: dict[str, str], root: Path, repo: Path, profile: str = "smoke") -> bool:
@@ -81,9 +89,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--keep", action="store_true", help="keep the two run roots (their paths are printed)")
     parser.add_argument("--aten", action="store_true", help="narrow torch's own kernels too (ATEN_CPU_CAPABILITY)")
     parser.add_argument("--numpy", action="store_true", help="narrow NumPy's loops too (NPY_DISABLE_CPU_FEATURES)")
+    parser.add_argument("--no-openblas", action="store_true", help="skip the run on another OpenBLAS core type")
     args = parser.parse_args(argv)
     narrow = NARROW | (NARROW_ATEN if args.aten else {}) | (NARROW_NUMPY if args.numpy else {})
-    settings = {"pinned": {}, "narrow": narrow}
+    settings = {"pinned": {}, "narrow": narrow} | ({} if args.no_openblas else {"openblas": NARROW_OPENBLAS})
     repo = find_repo()
     tmp = Path(tempfile.mkdtemp(prefix="check_repro_"))
     roots = {name: tmp / name for name in settings}
@@ -95,6 +104,10 @@ def main(argv: list[str] | None = None) -> int:
                 return 2
         lines, code = verdict(roots["pinned"], roots["narrow"])
         print("\n".join(lines))
+        if "openblas" in settings:
+            moved, _ = verdict(roots["pinned"], roots["openblas"], ("pinned", "openblas"))
+            why = f"(OPENBLAS_CORETYPE={NARROW_OPENBLAS['OPENBLAS_CORETYPE']} overrides a pin: expected to differ)"
+            print("\n".join([f"{moved[0]} {why}", *moved[1:]]))
         return code
     finally:
         if args.keep:
