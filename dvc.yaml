@@ -15,7 +15,6 @@ stages:
       - gptd3/figures/__init__.py
       - gptd3/figures/common.py
       - gptd3/figures/models.py
-      - gptd3/headline.py
       - gptd3/io.py
       - gptd3/kinematics.py
       - gptd3/notebook.py
@@ -43,9 +42,6 @@ stages:
           cache: false
       - reports/metrics/data.json:
           cache: false
-    metrics:
-      - reports/metrics/headline/data.json:
-          cache: false
 
   fit_gp:
     cmd: python -m gptd3.run fit_gp
@@ -60,7 +56,6 @@ stages:
       - gptd3/figures/common.py
       - gptd3/figures/models.py
       - gptd3/gp.py
-      - gptd3/headline.py
       - gptd3/io.py
       - gptd3/kinematics.py
       - gptd3/notebook.py
@@ -86,9 +81,6 @@ stages:
       - reports/figures/gp_transient.png:
           cache: false
       - reports/metrics/gp.json:
-          cache: false
-    metrics:
-      - reports/metrics/headline/gp.json:
           cache: false
 
   train_stage1:
@@ -116,7 +108,6 @@ stages:
       - gptd3/figures/common.py
       - gptd3/figures/tracking.py
       - gptd3/gp.py
-      - gptd3/headline.py
       - gptd3/io.py
       - gptd3/kinematics.py
       - gptd3/laws.py
@@ -166,9 +157,6 @@ stages:
           cache: false
       - reports/metrics/stage1.json:
           cache: false
-    metrics:
-      - reports/metrics/headline/stage1.json:
-          cache: false
 
   train_stage2:
     cmd: python -m gptd3.run train_stage2
@@ -192,7 +180,6 @@ stages:
       - gptd3/figures/formation.py
       - gptd3/formation.py
       - gptd3/gp.py
-      - gptd3/headline.py
       - gptd3/io.py
       - gptd3/kinematics.py
       - gptd3/laws.py
@@ -245,9 +232,6 @@ stages:
           cache: false
       - reports/metrics/stage2.json:
           cache: false
-    metrics:
-      - reports/metrics/headline/stage2.json:
-          cache: false
 
   evaluate:
     cmd: python -m gptd3.run evaluate
@@ -282,7 +266,6 @@ stages:
       - gptd3/figures/evaluation.py
       - gptd3/formation.py
       - gptd3/gp.py
-      - gptd3/headline.py
       - gptd3/io.py
       - gptd3/kinematics.py
       - gptd3/laws.py
@@ -330,9 +313,6 @@ stages:
           cache: false
       - reports/metrics/evaluate.json:
           cache: false
-    metrics:
-      - reports/metrics/headline/evaluate.json:
-          cache: false
 
   adapt:
     cmd: python -m gptd3.run adapt
@@ -362,7 +342,6 @@ stages:
       - gptd3/figures/adapt.py
       - gptd3/figures/common.py
       - gptd3/gp.py
-      - gptd3/headline.py
       - gptd3/io.py
       - gptd3/kinematics.py
       - gptd3/laws.py
@@ -407,9 +386,6 @@ stages:
           cache: false
       - reports/metrics/adapt.json:
           cache: false
-    metrics:
-      - reports/metrics/headline/adapt.json:
-          cache: false
 
   state_gp:
     cmd: python -m gptd3.run state_gp
@@ -439,7 +415,6 @@ stages:
       - gptd3/figures/common.py
       - gptd3/figures/state_gp.py
       - gptd3/gp.py
-      - gptd3/headline.py
       - gptd3/io.py
       - gptd3/kinematics.py
       - gptd3/laws.py
@@ -486,9 +461,6 @@ stages:
       - reports/recordings/state_gp.rrd:
           cache: false
       - reports/metrics/state_gp.json:
-          cache: false
-    metrics:
-      - reports/metrics/headline/state_gp.json:
           cache: false
 
   report:
@@ -562,7 +534,7 @@ stages:
       - reports/metrics/timings.json:
           cache: false
     metrics:
-      - reports/metrics/headline/claims.json:
+      - reports/metrics/headline.json:
           cache: false
 
 plots:

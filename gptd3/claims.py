@@ -286,6 +286,21 @@ def judge_both(run: Run, reps: list[Run] | None = None) -> list[dict]:
     return rows
 
 
+def summary(claims: list[dict]) -> dict[str, int | float | None]:
+    """What the claims say in a few numbers, for the headline (:mod:`gptd3.headline`): how many are held,
+    not held (both decided), undecided (a judged verdict that flips in more than :data:`UNDECIDED_ABOVE` of
+    the seed redraws) and not judged, and the GP's worst MSE over the noise variance (any robot, v or omega)."""
+    judged = [c for c in claims if isinstance(c["held"], bool)]
+    gp = next((c["values"] for c in claims if c["id"] == "gp_mse"), None)
+    return {
+        "held": sum(c["held"] and c["decided"] for c in judged),
+        "not_held": sum(not c["held"] and c["decided"] for c in judged),
+        "undecided": sum(not c["decided"] for c in judged),
+        "not_judged": len(claims) - len(judged),
+        "gp_worst_mse_over_noise": max(gp["worst_ratio_v"], gp["worst_ratio_omega"]) if gp else None,
+    }
+
+
 CRITERIA: dict[str, Callable[[dict, dict], bool | None]] = {
     "below the noise": lambda v, t: bool(
         v["worst_ratio_v"] < t["max_ratio"] and v["worst_ratio_omega"] < t["max_ratio"]

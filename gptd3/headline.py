@@ -1,68 +1,42 @@
-"""Headline metrics: a few named numbers per stage, read from its detailed metrics, for DVC's tables.
+"""The headline: at most eight named numbers that answer the paper's question at a glance, for DVC's tables.
 
-``dvc metrics show`` and ``dvc exp show`` print every value of every declared metrics file, so the stages'
-detailed JSON files (thousands of values: per robot, per start, per budget) are outputs for the report,
-and each stage also writes ``reports/metrics/headline/<stage>.json``: the values below, each copied from
-the detailed file (or the ratio of two of its values), never typed in. Those small files are the
-pipeline's DVC metrics, so ``dvc metrics diff`` between two commits lists what changed.
+``dvc metrics show`` prints one row per declared metrics file and one column per metric name across all of
+them, so the pipeline declares a single small file, ``reports/metrics/headline.json``, written by the report
+stage. Each value is copied from a detailed metrics file (``reports/metrics/<name>.json``, never typed in);
+those detailed files (thousands of values) stay plain outputs, which ``dvc metrics show FILE`` and
+``dvc metrics diff --targets FILE`` still read.
 
-Paths are dotted keys into the detailed metrics (a list index is a number).
+A path is ``(file, dotted key)``; a list index in the key is a number.
 """
 
 from __future__ import annotations
 
 from typing import Any
 
-from gptd3.config import Config
+MAX_VALUES = 8
+"""At most this many values, so that ``dvc metrics show`` fits a terminal."""
 
-_FAMILIES = ("td3_1", "td3_residual", "kanayama", "mppi")
-"""The stage-1 families whose true-plant settling is a headline (the default TD3_1, the residual, the
-strongest classical law and the planner)."""
+HEADLINE: dict[str, tuple[str, str]] = {
+    "gp_mse_noise": ("claims", "summary.gp_worst_mse_over_noise"),
+    "val_td3_1": ("evaluate", "validation.families.td3_1.settled_fraction"),
+    "val_resid": ("evaluate", "validation.families.td3_residual.settled_fraction"),
+    "plant_td3_1": ("stage1", "td3_1.origin.plant.settled_fraction"),
+    "plant_mppi": ("stage1", "mppi.origin.plant.settled_fraction"),
+    "ec_cut_pct": ("stage2", "improvement.plant.e_c_reduction_pct_median"),
+    "held": ("claims", "summary.held"),
+    "undecided": ("claims", "summary.undecided"),
+}
+"""Headline name -> where its value lives:
 
-
-def spec(stage: str, cfg: Config) -> dict[str, str | tuple[str, str]]:
-    """Headline name -> the path of its value in ``stage``'s detailed metrics (or a ratio of two)."""
-    robot, motors, starts = cfg.stage1.eval_robot, cfg.plant.motors, tuple(cfg.scenario.starts)
-    wall = {"wall_s": "wall_seconds"}
-    return {
-        "data": {
-            f"hold_bias_v_over_noise_{robot}": f"motor_response.{motors}.{robot}.hold_bias_v",
-            f"rise_s_{robot}": f"motor_response.{motors}.{robot}.rise_s",
-            **wall,
-        },
-        "gp": {
-            "gp_mse_v_over_noise": ("mse_v", "noise_var_v"),
-            "gp_mse_omega_over_noise": ("mse_omega", "noise_var_omega"),
-            **wall,
-        },
-        "stage1": {
-            **{f"{f}_{s}_plant_settled": f"{f}.{s}.plant.settled_fraction" for f in _FAMILIES for s in starts},
-            **{f"td3_1_{s}_plant_median_step": f"td3_1.{s}.plant.settling_step_median" for s in starts},
-            **wall,
-        },
-        "stage2": {
-            "gptd3_e_c_reduction_pct_plant": "improvement.plant.e_c_reduction_pct_median",
-            "gptd3_e_c_reduction_pct_plant_ci_low": "improvement.plant.e_c_reduction_pct_ci95.0",
-            "gptd3_e_c_reduction_pct_plant_ci_high": "improvement.plant.e_c_reduction_pct_ci95.1",
-            **wall,
-        },
-        "evaluate": {
-            "top_speed_m_s_gp": "reachability.top_speed_m_s.gp",
-            "top_speed_m_s_true": "reachability.top_speed_m_s.true_steady_state",
-            "td3_1_validation_settled": "validation.families.td3_1.settled_fraction",
-            "td3_1_validation_settled_ci_low": "validation.families.td3_1.ci95.0",
-            "td3_1_validation_settled_ci_high": "validation.families.td3_1.ci95.1",
-            "td3_residual_validation_settled": "validation.families.td3_residual.settled_fraction",
-            **wall,
-        },
-        "adapt": wall,
-        "state_gp": {
-            "mppi_torque_limited_twist_gp_origin_settled": (
-                "control.torque_limited.command_and_twist.mppi.starts.origin.settled_fraction"
-            ),
-            **wall,
-        },
-    }.get(stage, {})
+* ``gp_mse_noise``: the GP's one-step MSE over the sensor-noise variance, on the worst robot and output;
+* ``val_td3_1``, ``val_resid``: the share of the blind validation scenarios that the chosen TD3_1 and the
+  residual TD3_1 settle in (all seeds);
+* ``plant_td3_1``, ``plant_mppi``: the share of runs from (0, 0) that TD3_1 and GP-MPPI settle in on the
+  true plant;
+* ``ec_cut_pct``: the median reduction of the formation error e_c that TD3_2 adds on the true plant (%);
+* ``held``, ``undecided``: how many claims are held (decided) and how many are undecided (the rest of the
+  judged claims are not held; ``summary.not_held`` in claims.json)."""
+assert len(HEADLINE) <= MAX_VALUES
 
 
 def lookup(metrics: Any, path: str) -> Any:
@@ -78,27 +52,18 @@ def lookup(metrics: Any, path: str) -> Any:
     return node
 
 
-def _number(x: Any) -> float | None:
-    return float(x) if isinstance(x, (int, float)) and not isinstance(x, bool) else None
+def _number(x: Any) -> float | int | None:
+    return x if isinstance(x, (int, float)) and not isinstance(x, bool) else None
 
 
-def headline(stage: str, metrics: dict, cfg: Config) -> dict[str, float | None]:
-    """The headline values of ``stage`` from its detailed ``metrics`` (names whose path is absent, as in a
-    profile that skips a family, are left out; a missing number such as "never settled" stays None)."""
-    out: dict[str, float | None] = {}
-    for name, path in spec(stage, cfg).items():
+def headline(metrics: dict[str, dict]) -> dict[str, float | int | None]:
+    """The headline values from the detailed metrics by file name (``{"stage1": {...}, "claims": {...}}``).
+    A name whose path is absent (a profile that skips a family) is left out; a missing number (a family that
+    never settled) stays None."""
+    out: dict[str, float | int | None] = {}
+    for name, (file, path) in HEADLINE.items():
         try:
-            if isinstance(path, tuple):
-                num, den = (_number(lookup(metrics, p)) for p in path)
-                value = None if num is None or not den else num / den
-            else:
-                value = _number(lookup(metrics, path))
+            out[name] = _number(lookup(metrics[file], path))
         except KeyError:
             continue
-        out[name] = value
     return out
-
-
-def claims_headline(claims: list[dict]) -> dict[str, int]:
-    """Every judged claim's verdict as 1 (held) or 0 (not held); claims with nothing to judge are left out."""
-    return {f"held_{c['id']}": int(c["held"]) for c in claims if isinstance(c["held"], bool)}

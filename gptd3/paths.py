@@ -203,9 +203,10 @@ class Paths:
         """``reports/metrics/<name>.json``."""
         return self.metrics / f"{name}.json"
 
-    def headline(self, name: str) -> Path:
-        """``reports/metrics/headline/<name>.json``: the few values DVC shows (:mod:`gptd3.headline`)."""
-        return self.metrics / "headline" / f"{name}.json"
+    @property
+    def headline(self) -> Path:
+        """``reports/metrics/headline.json``: the few values DVC shows (:mod:`gptd3.headline`)."""
+        return self.metrics / "headline.json"
 
     def figure(self, name: str) -> Path:
         """``reports/figures/<name>.png``."""

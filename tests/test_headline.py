@@ -1,58 +1,48 @@
-"""The headline metrics DVC shows: each value is read from the stage's detailed metrics, and they stay few."""
+"""The headline DVC shows: at most eight values, each copied from a detailed metrics file of the same run."""
 
 from __future__ import annotations
 
 import json
 
 import pytest
+import yaml
 
-from gptd3.claims import STAGE_METRICS
 from gptd3.config import load_config
-from gptd3.headline import claims_headline, headline, lookup, spec
-
-MAX_VALUES = 45
-"""What ``dvc metrics show`` may print in all."""
+from gptd3.headline import HEADLINE, MAX_VALUES, headline, lookup
 
 
-def _read(repo, *parts):
-    return json.loads(repo.joinpath("reports", "metrics", *parts).read_text())
+def _read(repo, name):
+    return json.loads(repo.joinpath("reports", "metrics", f"{name}.json").read_text())
 
 
-@pytest.fixture(scope="module")
-def committed(repo):
-    claims = _read(repo, "claims.json")
-    return load_config(repo / "params.yaml", claims["profile"]), claims
+def test_the_headline_is_small_and_every_value_is_a_detailed_value(repo):
+    shown = _read(repo, "headline")
+    assert 0 < len(shown) <= MAX_VALUES and set(shown) <= set(HEADLINE)
+    for name, value in shown.items():
+        file, path = HEADLINE[name]
+        assert value == lookup(_read(repo, file), path), name
+    detailed = {file: _read(repo, file) for file, _ in HEADLINE.values()}
+    assert shown == headline(detailed)
 
 
-def test_every_headline_value_is_a_detailed_value(repo, committed):
-    cfg, _ = committed
-    for stage in STAGE_METRICS:
-        detailed, shown = _read(repo, f"{stage}.json"), _read(repo, "headline", f"{stage}.json")
-        assert shown == headline(stage, detailed, cfg)
-        for name, value in shown.items():
-            path = spec(stage, cfg)[name]
-            if isinstance(path, tuple):
-                assert value == pytest.approx(lookup(detailed, path[0]) / lookup(detailed, path[1]), rel=1e-12)
-            else:
-                assert value == lookup(detailed, path)
+def test_dvc_declares_only_the_headline_as_metrics(repo):
+    """One metrics file, so `dvc metrics show` prints one row; the detailed files stay plain outputs."""
+    stages = yaml.safe_load((repo / "dvc.yaml").read_text())["stages"]
+    declared = [next(iter(m)) if isinstance(m, dict) else m for s in stages.values() for m in s.get("metrics", [])]
+    assert declared == ["reports/metrics/headline.json"]
 
 
-def test_claim_verdicts_are_the_judged_ones(repo, committed):
-    _, claims = committed
-    shown = _read(repo, "headline", "claims.json")
-    assert shown == claims_headline(claims["claims"])
-    assert set(shown.values()) <= {0, 1}
-    assert {k.removeprefix("held_") for k in shown} == {c["id"] for c in claims["claims"] if c["held"] is not None}
-
-
-def test_the_headline_stays_small(repo):
-    files = sorted(repo.joinpath("reports", "metrics", "headline").glob("*.json"))
-    assert len(files) == len(STAGE_METRICS) + 2  # and the state-aware GP's stage 07 and the claims
-    assert sum(len(json.loads(f.read_text())) for f in files) <= MAX_VALUES
+def test_the_claims_summary_counts_every_judged_claim(repo):
+    claims = _read(repo, "claims")
+    s, rows = claims["summary"], claims["claims"]
+    assert s["held"] + s["not_held"] + s["undecided"] + s["not_judged"] == len(rows)
+    assert s["undecided"] == sum(not c["decided"] for c in rows if c["held"] is not None)
+    gp = next(c["values"] for c in rows if c["id"] == "gp_mse")
+    assert s["gp_worst_mse_over_noise"] == max(gp["worst_ratio_v"], gp["worst_ratio_omega"])
 
 
 def test_a_missing_path_is_left_out_and_a_bad_one_named():
-    assert headline("adapt", {}, load_config("params.yaml", "smoke")) == {}
+    assert headline({"stage1": {}, "claims": {}, "evaluate": {}, "stage2": {}}) == {}
     with pytest.raises(KeyError, match="stage1.x: no 'x'"):
         lookup({"stage1": {}}, "stage1.x")
 
@@ -60,8 +50,6 @@ def test_a_missing_path_is_left_out_and_a_bad_one_named():
 def test_dvc_plots_draw_every_seed_of_the_default_profile(repo):
     """The learning-curve plots of dvc.yaml name one column per trained seed of the default profile (the
     columns `write_curves_csv` writes), so `dvc plots show` draws every seed, no more and no fewer."""
-    import yaml
-
     cfg = load_config(repo / "params.yaml", "default")
     plots = [p for p in yaml.safe_load((repo / "dvc.yaml").read_text())["plots"] if isinstance(p, dict)]  # not images
     ys = {name: spec["y"] for p in plots for name, spec in p.items()}

@@ -121,5 +121,5 @@ def run(cfg: Config, paths: Paths) -> StageResult:
     }
     figures = {"adapt_data_efficiency": plot_data_efficiency(metrics)}
     save_figures(figures, paths)
-    write_metrics(cfg, paths, "adapt", metrics)
+    write_metrics(paths, "adapt", metrics)
     return StageResult(metrics, {}, figures, metrics["wall_seconds"])

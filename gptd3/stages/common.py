@@ -22,7 +22,6 @@ from matplotlib.figure import Figure
 from gptd3 import data
 from gptd3.config import Config
 from gptd3.figures.common import save_figure
-from gptd3.headline import headline
 from gptd3.io import atomic_path, write_json
 from gptd3.notebook import readable, settling_cell
 from gptd3.numerics import machine
@@ -59,13 +58,12 @@ class StageResult:
         self.tables = {name: readable(table) for name, table in self.tables.items()}
 
 
-def write_metrics(cfg: Config, paths: Paths, name: str, metrics: dict) -> None:
-    """Write a stage's detailed metrics (``reports/metrics/<name>.json``, read by the report) and its
-    headline values (``reports/metrics/headline/<name>.json``, DVC's metrics: :mod:`gptd3.headline`). The
-    detailed file also says which machine and numerical code paths ran the stage (``machine``,
-    :func:`gptd3.numerics.machine`; ``compare_metrics`` leaves it out, as it does wall times)."""
+def write_metrics(paths: Paths, name: str, metrics: dict) -> None:
+    """Write a stage's detailed metrics (``reports/metrics/<name>.json``, read by the report; the report
+    stage copies the few headline values DVC shows from them, :mod:`gptd3.headline`). The file also says
+    which machine and numerical code paths ran the stage (``machine``, :func:`gptd3.numerics.machine`;
+    ``compare_metrics`` leaves it out, as it does wall times)."""
     write_json(paths.metric(name), {**metrics, "machine": machine()})
-    write_json(paths.headline(name), headline(name, metrics, cfg))
 
 
 def write_csv(df: pd.DataFrame, path: Path) -> None:

@@ -106,5 +106,5 @@ def run(cfg: Config, paths: Paths) -> StageResult:
     save_figures(figures, paths)
     record_hardest(cfg, hardest1, hardest2, paths.recordings / "evaluate.rrd")
     metrics["wall_seconds"] = round(time.perf_counter() - t0, 1)
-    write_metrics(cfg, paths, "evaluate", metrics)
+    write_metrics(paths, "evaluate", metrics)
     return StageResult(metrics, {}, figures, metrics["wall_seconds"], episodes=hardest1 + hardest2)

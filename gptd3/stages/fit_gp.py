@@ -53,6 +53,6 @@ def run(cfg: Config, paths: Paths) -> StageResult:
     }
     save_figures(figures, paths)
     metrics["wall_seconds"] = round(time.perf_counter() - t0, 2)
-    write_metrics(cfg, paths, "gp", metrics)
+    write_metrics(paths, "gp", metrics)
     table = pd.DataFrame(metrics["per_robot"]).T
     return StageResult(metrics, {"accuracy": table}, figures, metrics["wall_seconds"], policies={"gp": models})

@@ -7,9 +7,9 @@ import json
 
 import pandas as pd
 
-from gptd3.claims import STAGE_METRICS, Run, judge_both, replicates
+from gptd3.claims import STAGE_METRICS, Run, judge_both, replicates, summary
 from gptd3.config import Config
-from gptd3.headline import claims_headline
+from gptd3.headline import headline
 from gptd3.io import atomic_path, write_json
 from gptd3.paths import Paths, find_repo
 from gptd3.report import render_report, render_results, stage_timings
@@ -34,13 +34,15 @@ def previous_claims() -> list[dict] | None:
 
 
 def run(cfg: Config, paths: Paths) -> StageResult:
-    """Judge every claim, write claims.json, timings.json, REPORT.md and results.md."""
+    """Judge every claim, write claims.json, the headline (DVC's metrics), timings.json, REPORT.md and
+    results.md."""
     r = load_run(cfg, paths)
     reps = replicates(r)  # one set of seed redraws for the claims and the findings
     claims = judge_both(r, reps)
     timings = stage_timings(r)
-    write_json(paths.metric("claims"), {"profile": cfg.profile, "claims": claims})
-    write_json(paths.headline("claims"), claims_headline(claims))
+    verdicts = {"profile": cfg.profile, "claims": claims, "summary": summary(claims)}
+    write_json(paths.metric("claims"), verdicts)
+    write_json(paths.headline, headline({**{n: getattr(r, n) for n in STAGE_METRICS}, "claims": verdicts}))
     write_json(paths.metric("timings"), timings)
     for target, text in (
         (paths.reports / "REPORT.md", render_report(r, claims, timings, previous_claims(), reps)),

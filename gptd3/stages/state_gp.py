@@ -112,7 +112,7 @@ def run(cfg: Config, paths: Paths) -> StageResult:
     tabs = {f"plant_{m}": f"true plant, {m} motors" for m in cfg.state_gp.motors}
     record_tracking(shown, cfg, paths.recordings / "state_gp.rrd", name="state_gp", titles=tabs)
     metrics["wall_seconds"] = round(time.perf_counter() - t0, 1)
-    write_metrics(cfg, paths, "state_gp", metrics)
+    write_metrics(paths, "state_gp", metrics)
     table = pd.DataFrame(
         [
             {"motors": m, "inputs": i, "robot": r, **{f"{o}_mse/noise": d[o]["mse_over_noise"] for o in gp_mod.OUTPUTS}}

@@ -32,5 +32,5 @@ def run(cfg: Config, paths: Paths) -> StageResult:
         "motor_response": data_mod.motor_metrics(cfg, test),
         "wall_seconds": round(time.perf_counter() - t0, 2),
     }
-    write_metrics(cfg, paths, "data", metrics)
+    write_metrics(paths, "data", metrics)
     return StageResult(metrics, {"summary": summary}, figures, metrics["wall_seconds"])

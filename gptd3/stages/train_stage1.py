@@ -136,7 +136,7 @@ def run(cfg: Config, paths: Paths) -> StageResult:
     save_figures(figures, paths)
     record_tracking(shown, cfg, paths.recordings / "stage1.rrd")
     metrics["wall_seconds"] = round(time.perf_counter() - t0, 1)
-    write_metrics(cfg, paths, "stage1", metrics)
+    write_metrics(paths, "stage1", metrics)
     tables = {"summary": summary_table(summary, metrics["families"]), "selection": selection_table(selection)}
     return StageResult(metrics, tables, figures, metrics["wall_seconds"], episodes=rows, policies=ctrls)
 

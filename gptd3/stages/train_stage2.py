@@ -50,7 +50,7 @@ def run(cfg: Config, paths: Paths) -> StageResult:
     save_figures(figures, paths)
     record_formation(rows, cfg, paths.recordings / "stage2.rrd")
     metrics["wall_seconds"] = round(time.perf_counter() - t0, 1)
-    write_metrics(cfg, paths, "stage2", metrics)
+    write_metrics(paths, "stage2", metrics)
     tables = {"summary": _summary_table(metrics), "improvement": pd.DataFrame(metrics["improvement"]).T}
     return StageResult(
         metrics, tables, figures, metrics["wall_seconds"], episodes=rows, policies={"runs": {r.name: r for r in runs}}
