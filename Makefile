@@ -24,9 +24,9 @@ test: lint  ## the test suite (what CI runs), its files spread over every core (
 	$(PY) -m pytest -n auto --dist loadfile
 
 reproduce: setup  ## check params.yaml, run the whole DVC pipeline on the default profile, refresh the README
-	@$(PY) -m gptd3.config params.yaml
+	@$(PY) -m gptd3.core.config params.yaml
 	dvc repro
-	$(PY) -m gptd3.report
+	$(PY) -m gptd3.report.render
 
 check-repro: setup  ## rerun the smoke stages synthesize, fit_gp, train_stage1 pinned and on a narrower instruction set; list the metrics that differ (exit 1 if any)
 	$(PY) -m gptd3.tools.check_repro
@@ -35,7 +35,7 @@ sweep: setup  ## train + evaluate TD3_1 over settings x seeds, e.g. ARGS="--prof
 	$(PY) -m gptd3.sweep $(ARGS)
 
 readme: setup  ## copy the generated results (reports/results.md) into README.md
-	$(PY) -m gptd3.report
+	$(PY) -m gptd3.report.render
 
 bench: setup  ## micro-benchmarks -> reports/metrics/bench.json
 	$(PY) -m gptd3.bench
@@ -59,7 +59,7 @@ review-shots: setup  ## a screenshot of every recording in the Rerun web viewer 
 	PATH=$(VENV)/bin:$$PATH PYTHONPATH=. .venv-review/bin/python -m gptd3.review --plots --rerun $(VENV)/bin/rerun --dvc $(VENV)/bin/dvc --chromium $$(command -v chromium) $(ARGS)
 
 dvc-deps: setup  ## rewrite the gptd3/ deps of every dvc.yaml stage from its notebook's import closure
-	$(PY) -m gptd3.codebase
+	$(PY) -m gptd3.core.codebase
 
 lock: setup  ## refresh environment/constraints.txt from the installed environment
 	$(PY) -m pip freeze --exclude-editable | grep -v '^torch==' > environment/constraints.txt.new

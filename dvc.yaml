@@ -10,24 +10,27 @@ stages:
     deps:
       - notebooks/01_synthesize_data.ipynb
       - gptd3/__init__.py
-      - gptd3/config.py
-      - gptd3/data.py
-      - gptd3/figures/__init__.py
-      - gptd3/figures/common.py
-      - gptd3/figures/models.py
-      - gptd3/io.py
-      - gptd3/kinematics.py
-      - gptd3/notebook.py
-      - gptd3/numerics.py
-      - gptd3/palette.py
-      - gptd3/paths.py
-      - gptd3/physics.py
-      - gptd3/plant.py
-      - gptd3/progress.py
+      - gptd3/core/__init__.py
+      - gptd3/core/config.py
+      - gptd3/core/io.py
+      - gptd3/core/notebook.py
+      - gptd3/core/numerics.py
+      - gptd3/core/paths.py
+      - gptd3/core/progress.py
+      - gptd3/robot/__init__.py
+      - gptd3/robot/data.py
+      - gptd3/robot/kinematics.py
+      - gptd3/robot/physics.py
+      - gptd3/robot/plant.py
       - gptd3/run.py
       - gptd3/stages/__init__.py
       - gptd3/stages/common.py
       - gptd3/stages/synthesize.py
+      - gptd3/viz/__init__.py
+      - gptd3/viz/figures/__init__.py
+      - gptd3/viz/figures/common.py
+      - gptd3/viz/figures/models.py
+      - gptd3/viz/palette.py
     params:
       - robot
       - plant
@@ -50,25 +53,29 @@ stages:
       - data/samples.csv
       - data/test.csv
       - gptd3/__init__.py
-      - gptd3/config.py
-      - gptd3/data.py
-      - gptd3/figures/__init__.py
-      - gptd3/figures/common.py
-      - gptd3/figures/models.py
-      - gptd3/gp.py
-      - gptd3/io.py
-      - gptd3/kinematics.py
-      - gptd3/notebook.py
-      - gptd3/numerics.py
-      - gptd3/palette.py
-      - gptd3/paths.py
-      - gptd3/physics.py
-      - gptd3/plant.py
-      - gptd3/progress.py
+      - gptd3/core/__init__.py
+      - gptd3/core/config.py
+      - gptd3/core/io.py
+      - gptd3/core/notebook.py
+      - gptd3/core/numerics.py
+      - gptd3/core/paths.py
+      - gptd3/core/progress.py
+      - gptd3/models/__init__.py
+      - gptd3/models/gp.py
+      - gptd3/robot/__init__.py
+      - gptd3/robot/data.py
+      - gptd3/robot/kinematics.py
+      - gptd3/robot/physics.py
+      - gptd3/robot/plant.py
       - gptd3/run.py
       - gptd3/stages/__init__.py
       - gptd3/stages/common.py
       - gptd3/stages/fit_gp.py
+      - gptd3/viz/__init__.py
+      - gptd3/viz/figures/__init__.py
+      - gptd3/viz/figures/common.py
+      - gptd3/viz/figures/models.py
+      - gptd3/viz/palette.py
     params:
       - gp
     outs:
@@ -89,39 +96,34 @@ stages:
       - notebooks/03_train_stage1.ipynb
       - models/gp
       - gptd3/__init__.py
-      - gptd3/codebase.py
-      - gptd3/config.py
-      - gptd3/control.py
-      - gptd3/data.py
+      - gptd3/agents/__init__.py
+      - gptd3/agents/trackers.py
+      - gptd3/control/__init__.py
+      - gptd3/control/laws.py
+      - gptd3/control/mppi.py
+      - gptd3/core/__init__.py
+      - gptd3/core/codebase.py
+      - gptd3/core/config.py
+      - gptd3/core/io.py
+      - gptd3/core/notebook.py
+      - gptd3/core/numerics.py
+      - gptd3/core/paths.py
+      - gptd3/core/progress.py
+      - gptd3/core/registry.py
       - gptd3/envs/__init__.py
       - gptd3/envs/batch.py
       - gptd3/envs/dynamics.py
       - gptd3/envs/formation.py
+      - gptd3/envs/rewards.py
       - gptd3/envs/tracking.py
       - gptd3/evaluation/__init__.py
       - gptd3/evaluation/metrics.py
       - gptd3/evaluation/reachability.py
       - gptd3/evaluation/selection.py
-      - gptd3/evaluation/tracking.py
+      - gptd3/evaluation/tracking_rollouts.py
       - gptd3/evaluation/validation.py
-      - gptd3/figures/__init__.py
-      - gptd3/figures/common.py
-      - gptd3/figures/tracking.py
-      - gptd3/gp.py
-      - gptd3/io.py
-      - gptd3/kinematics.py
-      - gptd3/laws.py
-      - gptd3/mppi.py
-      - gptd3/notebook.py
-      - gptd3/numerics.py
-      - gptd3/palette.py
-      - gptd3/paths.py
-      - gptd3/physics.py
-      - gptd3/plant.py
-      - gptd3/progress.py
-      - gptd3/recording.py
-      - gptd3/registry.py
-      - gptd3/rewards.py
+      - gptd3/models/__init__.py
+      - gptd3/models/gp.py
       - gptd3/rl/__init__.py
       - gptd3/rl/adapters.py
       - gptd3/rl/fused.py
@@ -129,11 +131,22 @@ stages:
       - gptd3/rl/policies.py
       - gptd3/rl/runner.py
       - gptd3/rl/train.py
+      - gptd3/robot/__init__.py
+      - gptd3/robot/data.py
+      - gptd3/robot/kinematics.py
+      - gptd3/robot/physics.py
+      - gptd3/robot/plant.py
+      - gptd3/robot/scenario.py
       - gptd3/run.py
-      - gptd3/scenario.py
       - gptd3/stages/__init__.py
       - gptd3/stages/common.py
       - gptd3/stages/train_stage1.py
+      - gptd3/viz/__init__.py
+      - gptd3/viz/figures/__init__.py
+      - gptd3/viz/figures/common.py
+      - gptd3/viz/figures/tracking.py
+      - gptd3/viz/palette.py
+      - gptd3/viz/recording.py
     params:
       - robot
       - plant
@@ -165,34 +178,29 @@ stages:
       - models/gp
       - models/stage1
       - gptd3/__init__.py
-      - gptd3/codebase.py
-      - gptd3/config.py
-      - gptd3/data.py
+      - gptd3/agents/__init__.py
+      - gptd3/agents/formations.py
+      - gptd3/control/__init__.py
+      - gptd3/control/laws.py
+      - gptd3/core/__init__.py
+      - gptd3/core/codebase.py
+      - gptd3/core/config.py
+      - gptd3/core/io.py
+      - gptd3/core/notebook.py
+      - gptd3/core/numerics.py
+      - gptd3/core/paths.py
+      - gptd3/core/progress.py
+      - gptd3/core/registry.py
       - gptd3/envs/__init__.py
       - gptd3/envs/dynamics.py
       - gptd3/envs/formation.py
+      - gptd3/envs/rewards.py
       - gptd3/envs/tracking.py
       - gptd3/evaluation/__init__.py
-      - gptd3/evaluation/formation.py
+      - gptd3/evaluation/formation_rollouts.py
       - gptd3/evaluation/metrics.py
-      - gptd3/figures/__init__.py
-      - gptd3/figures/common.py
-      - gptd3/figures/formation.py
-      - gptd3/formation.py
-      - gptd3/gp.py
-      - gptd3/io.py
-      - gptd3/kinematics.py
-      - gptd3/laws.py
-      - gptd3/notebook.py
-      - gptd3/numerics.py
-      - gptd3/palette.py
-      - gptd3/paths.py
-      - gptd3/physics.py
-      - gptd3/plant.py
-      - gptd3/progress.py
-      - gptd3/recording.py
-      - gptd3/registry.py
-      - gptd3/rewards.py
+      - gptd3/models/__init__.py
+      - gptd3/models/gp.py
       - gptd3/rl/__init__.py
       - gptd3/rl/adapters.py
       - gptd3/rl/fused.py
@@ -200,11 +208,22 @@ stages:
       - gptd3/rl/policies.py
       - gptd3/rl/runner.py
       - gptd3/rl/train.py
+      - gptd3/robot/__init__.py
+      - gptd3/robot/data.py
+      - gptd3/robot/kinematics.py
+      - gptd3/robot/physics.py
+      - gptd3/robot/plant.py
+      - gptd3/robot/scenario.py
       - gptd3/run.py
-      - gptd3/scenario.py
       - gptd3/stages/__init__.py
       - gptd3/stages/common.py
       - gptd3/stages/train_stage2.py
+      - gptd3/viz/__init__.py
+      - gptd3/viz/figures/__init__.py
+      - gptd3/viz/figures/common.py
+      - gptd3/viz/figures/formation.py
+      - gptd3/viz/palette.py
+      - gptd3/viz/recording.py
     params:
       - robot
       - plant
@@ -243,54 +262,60 @@ stages:
       - reports/metrics/stage1.json
       - reports/metrics/stage2.json
       - gptd3/__init__.py
-      - gptd3/codebase.py
-      - gptd3/config.py
-      - gptd3/control.py
-      - gptd3/data.py
+      - gptd3/agents/__init__.py
+      - gptd3/agents/formations.py
+      - gptd3/agents/trackers.py
+      - gptd3/control/__init__.py
+      - gptd3/control/laws.py
+      - gptd3/control/mppi.py
+      - gptd3/core/__init__.py
+      - gptd3/core/codebase.py
+      - gptd3/core/config.py
+      - gptd3/core/io.py
+      - gptd3/core/notebook.py
+      - gptd3/core/numerics.py
+      - gptd3/core/paths.py
+      - gptd3/core/progress.py
+      - gptd3/core/registry.py
       - gptd3/envs/__init__.py
       - gptd3/envs/batch.py
       - gptd3/envs/dynamics.py
       - gptd3/envs/formation.py
+      - gptd3/envs/rewards.py
       - gptd3/envs/tracking.py
       - gptd3/evaluation/__init__.py
-      - gptd3/evaluation/formation.py
+      - gptd3/evaluation/formation_rollouts.py
       - gptd3/evaluation/generalisation.py
       - gptd3/evaluation/metrics.py
       - gptd3/evaluation/parallel.py
       - gptd3/evaluation/reachability.py
       - gptd3/evaluation/robustness.py
-      - gptd3/evaluation/tracking.py
+      - gptd3/evaluation/tracking_rollouts.py
       - gptd3/evaluation/validation.py
-      - gptd3/figures/__init__.py
-      - gptd3/figures/common.py
-      - gptd3/figures/evaluation.py
-      - gptd3/formation.py
-      - gptd3/gp.py
-      - gptd3/io.py
-      - gptd3/kinematics.py
-      - gptd3/laws.py
-      - gptd3/mppi.py
-      - gptd3/notebook.py
-      - gptd3/numerics.py
-      - gptd3/palette.py
-      - gptd3/paths.py
-      - gptd3/physics.py
-      - gptd3/plant.py
-      - gptd3/progress.py
-      - gptd3/recording.py
-      - gptd3/registry.py
-      - gptd3/rewards.py
+      - gptd3/models/__init__.py
+      - gptd3/models/gp.py
       - gptd3/rl/__init__.py
       - gptd3/rl/adapters.py
       - gptd3/rl/fused.py
       - gptd3/rl/jobs.py
       - gptd3/rl/policies.py
       - gptd3/rl/train.py
+      - gptd3/robot/__init__.py
+      - gptd3/robot/data.py
+      - gptd3/robot/kinematics.py
+      - gptd3/robot/physics.py
+      - gptd3/robot/plant.py
+      - gptd3/robot/scenario.py
       - gptd3/run.py
-      - gptd3/scenario.py
       - gptd3/stages/__init__.py
       - gptd3/stages/common.py
       - gptd3/stages/evaluate.py
+      - gptd3/viz/__init__.py
+      - gptd3/viz/figures/__init__.py
+      - gptd3/viz/figures/common.py
+      - gptd3/viz/figures/evaluation.py
+      - gptd3/viz/palette.py
+      - gptd3/viz/recording.py
     params:
       - robot
       - plant
@@ -323,50 +348,56 @@ stages:
       - models/stage1
       - reports/metrics/stage1.json
       - gptd3/__init__.py
-      - gptd3/adapt.py
-      - gptd3/codebase.py
-      - gptd3/config.py
-      - gptd3/control.py
-      - gptd3/data.py
+      - gptd3/agents/__init__.py
+      - gptd3/agents/trackers.py
+      - gptd3/control/__init__.py
+      - gptd3/control/laws.py
+      - gptd3/control/mppi.py
+      - gptd3/core/__init__.py
+      - gptd3/core/codebase.py
+      - gptd3/core/config.py
+      - gptd3/core/io.py
+      - gptd3/core/notebook.py
+      - gptd3/core/numerics.py
+      - gptd3/core/paths.py
+      - gptd3/core/progress.py
+      - gptd3/core/registry.py
       - gptd3/envs/__init__.py
       - gptd3/envs/batch.py
       - gptd3/envs/dynamics.py
       - gptd3/envs/formation.py
+      - gptd3/envs/rewards.py
       - gptd3/envs/tracking.py
       - gptd3/evaluation/__init__.py
+      - gptd3/evaluation/adapt.py
       - gptd3/evaluation/adaptation.py
       - gptd3/evaluation/metrics.py
       - gptd3/evaluation/parallel.py
-      - gptd3/evaluation/tracking.py
-      - gptd3/figures/__init__.py
-      - gptd3/figures/adapt.py
-      - gptd3/figures/common.py
-      - gptd3/gp.py
-      - gptd3/io.py
-      - gptd3/kinematics.py
-      - gptd3/laws.py
-      - gptd3/mppi.py
-      - gptd3/notebook.py
-      - gptd3/numerics.py
-      - gptd3/palette.py
-      - gptd3/paths.py
-      - gptd3/physics.py
-      - gptd3/plant.py
-      - gptd3/progress.py
-      - gptd3/recording.py
-      - gptd3/registry.py
-      - gptd3/rewards.py
+      - gptd3/evaluation/tracking_rollouts.py
+      - gptd3/models/__init__.py
+      - gptd3/models/gp.py
       - gptd3/rl/__init__.py
       - gptd3/rl/adapters.py
       - gptd3/rl/fused.py
       - gptd3/rl/jobs.py
       - gptd3/rl/policies.py
       - gptd3/rl/train.py
+      - gptd3/robot/__init__.py
+      - gptd3/robot/data.py
+      - gptd3/robot/kinematics.py
+      - gptd3/robot/physics.py
+      - gptd3/robot/plant.py
+      - gptd3/robot/scenario.py
       - gptd3/run.py
-      - gptd3/scenario.py
       - gptd3/stages/__init__.py
       - gptd3/stages/adapt.py
       - gptd3/stages/common.py
+      - gptd3/viz/__init__.py
+      - gptd3/viz/figures/__init__.py
+      - gptd3/viz/figures/adapt.py
+      - gptd3/viz/figures/common.py
+      - gptd3/viz/palette.py
+      - gptd3/viz/recording.py
     params:
       - robot
       - plant
@@ -394,14 +425,25 @@ stages:
       - data/samples.csv
       - data/test.csv
       - gptd3/__init__.py
-      - gptd3/codebase.py
-      - gptd3/config.py
-      - gptd3/control.py
-      - gptd3/data.py
+      - gptd3/agents/__init__.py
+      - gptd3/agents/trackers.py
+      - gptd3/control/__init__.py
+      - gptd3/control/laws.py
+      - gptd3/control/mppi.py
+      - gptd3/core/__init__.py
+      - gptd3/core/codebase.py
+      - gptd3/core/config.py
+      - gptd3/core/io.py
+      - gptd3/core/notebook.py
+      - gptd3/core/numerics.py
+      - gptd3/core/paths.py
+      - gptd3/core/progress.py
+      - gptd3/core/registry.py
       - gptd3/envs/__init__.py
       - gptd3/envs/batch.py
       - gptd3/envs/dynamics.py
       - gptd3/envs/formation.py
+      - gptd3/envs/rewards.py
       - gptd3/envs/tracking.py
       - gptd3/evaluation/__init__.py
       - gptd3/evaluation/generalisation.py
@@ -409,26 +451,10 @@ stages:
       - gptd3/evaluation/parallel.py
       - gptd3/evaluation/reachability.py
       - gptd3/evaluation/state_gp.py
-      - gptd3/evaluation/tracking.py
+      - gptd3/evaluation/tracking_rollouts.py
       - gptd3/evaluation/validation.py
-      - gptd3/figures/__init__.py
-      - gptd3/figures/common.py
-      - gptd3/figures/state_gp.py
-      - gptd3/gp.py
-      - gptd3/io.py
-      - gptd3/kinematics.py
-      - gptd3/laws.py
-      - gptd3/mppi.py
-      - gptd3/notebook.py
-      - gptd3/numerics.py
-      - gptd3/palette.py
-      - gptd3/paths.py
-      - gptd3/physics.py
-      - gptd3/plant.py
-      - gptd3/progress.py
-      - gptd3/recording.py
-      - gptd3/registry.py
-      - gptd3/rewards.py
+      - gptd3/models/__init__.py
+      - gptd3/models/gp.py
       - gptd3/rl/__init__.py
       - gptd3/rl/adapters.py
       - gptd3/rl/fused.py
@@ -436,11 +462,22 @@ stages:
       - gptd3/rl/policies.py
       - gptd3/rl/runner.py
       - gptd3/rl/train.py
+      - gptd3/robot/__init__.py
+      - gptd3/robot/data.py
+      - gptd3/robot/kinematics.py
+      - gptd3/robot/physics.py
+      - gptd3/robot/plant.py
+      - gptd3/robot/scenario.py
       - gptd3/run.py
-      - gptd3/scenario.py
       - gptd3/stages/__init__.py
       - gptd3/stages/common.py
       - gptd3/stages/state_gp.py
+      - gptd3/viz/__init__.py
+      - gptd3/viz/figures/__init__.py
+      - gptd3/viz/figures/common.py
+      - gptd3/viz/figures/state_gp.py
+      - gptd3/viz/palette.py
+      - gptd3/viz/recording.py
     params:
       - robot
       - plant
@@ -482,40 +519,46 @@ stages:
       - reports/metrics/state_gp.json
       - reports/previous/torque_limited/claims.json
       - gptd3/__init__.py
-      - gptd3/adapt.py
-      - gptd3/claims.py
-      - gptd3/config.py
-      - gptd3/data.py
+      - gptd3/control/__init__.py
+      - gptd3/control/laws.py
+      - gptd3/core/__init__.py
+      - gptd3/core/config.py
+      - gptd3/core/io.py
+      - gptd3/core/notebook.py
+      - gptd3/core/numerics.py
+      - gptd3/core/paths.py
+      - gptd3/core/progress.py
       - gptd3/envs/__init__.py
       - gptd3/envs/batch.py
       - gptd3/envs/dynamics.py
+      - gptd3/envs/rewards.py
       - gptd3/envs/tracking.py
       - gptd3/evaluation/__init__.py
+      - gptd3/evaluation/adapt.py
       - gptd3/evaluation/metrics.py
       - gptd3/evaluation/resample.py
-      - gptd3/evaluation/tracking.py
-      - gptd3/figures/__init__.py
-      - gptd3/figures/common.py
-      - gptd3/findings.py
-      - gptd3/gp.py
-      - gptd3/headline.py
-      - gptd3/io.py
-      - gptd3/kinematics.py
-      - gptd3/laws.py
-      - gptd3/notebook.py
-      - gptd3/numerics.py
-      - gptd3/palette.py
-      - gptd3/paths.py
-      - gptd3/physics.py
-      - gptd3/plant.py
-      - gptd3/progress.py
-      - gptd3/report.py
-      - gptd3/rewards.py
+      - gptd3/evaluation/tracking_rollouts.py
+      - gptd3/models/__init__.py
+      - gptd3/models/gp.py
+      - gptd3/report/__init__.py
+      - gptd3/report/claims.py
+      - gptd3/report/findings.py
+      - gptd3/report/headline.py
+      - gptd3/report/render.py
+      - gptd3/robot/__init__.py
+      - gptd3/robot/data.py
+      - gptd3/robot/kinematics.py
+      - gptd3/robot/physics.py
+      - gptd3/robot/plant.py
+      - gptd3/robot/scenario.py
       - gptd3/run.py
-      - gptd3/scenario.py
       - gptd3/stages/__init__.py
       - gptd3/stages/common.py
       - gptd3/stages/report.py
+      - gptd3/viz/__init__.py
+      - gptd3/viz/figures/__init__.py
+      - gptd3/viz/figures/common.py
+      - gptd3/viz/palette.py
     params:
       - robot
       - plant

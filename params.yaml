@@ -7,7 +7,7 @@ robot:                       # public Khepera I geometry (Webots Khepera1 model)
   wheel_limit_rad_s: 50.0    # paper 5.1 raises the limit from 10 to 50
   body_radius_m: 0.0275      # round body 55 mm across
 
-plant:                       # the hidden "true" plant; only gptd3.plant reads the robot builds
+plant:                       # the hidden "true" plant; only gptd3.robot.plant reads the robot builds
   backend: mujoco            # mujoco (physics, the default) or kinematic (the same robots' steady-state map)
   speed_noise_frac: 0.03     # 3 % Gaussian noise on measured v, omega (paper 5.2); also on wheel set-points
   pose_noise_xy_m: 0.003     # pose-measurement noise seen by controllers on the plant backends
@@ -76,7 +76,7 @@ stage1:                      # stage 03 train_stage1: TD3_1 in the GP virtual en
     x_range_m: [-0.6, 2.6]
     y_range_m: [-0.6, 2.2]
     exclude_radius_m: 0.3    # the untrained test start (scenario.starts.untrained) and this neighbourhood stay out
-  reward:                    # paper 5.3 constants; variant: see gptd3/rewards.py
+  reward:                    # paper 5.3 constants; variant: see gptd3/envs/rewards.py
     variant: dense
     p_threshold_m: 0.35
     k_d: 5.0
@@ -126,8 +126,8 @@ stage1:                      # stage 03 train_stage1: TD3_1 in the GP virtual en
 
 baselines:
   pid: {kp: [20.0, 8.0], ki: [2.0, 5.0], kd: [0.1, 0.05]}   # paper 5.3 (x / y)
-  kanayama: {k_x: 4.0, k_y: 100.0, k_theta: 20.0}           # ours, Khepera scale (see gptd3/control.py)
-  mppi: {horizon_steps: 10, samples: 256, temperature: 3.0, position_scale_m: 0.01, noise_std_rad_s: 5.0, variance_weight: 0.0, seed: 0}   # GP-MPPI (gptd3/mppi.py); picked on 8 training-distribution starts
+  kanayama: {k_x: 4.0, k_y: 100.0, k_theta: 20.0}           # ours, Khepera scale (see gptd3/agents/trackers.py)
+  mppi: {horizon_steps: 10, samples: 256, temperature: 3.0, position_scale_m: 0.01, noise_std_rad_s: 5.0, variance_weight: 0.0, seed: 0}   # GP-MPPI (gptd3/control/mppi.py); picked on 8 training-distribution starts
 
 formation:                   # paper 5.4 starts; V formation behind the leader (ours)
   slots_m:

@@ -13,27 +13,29 @@ import platform
 import time
 from collections.abc import Callable
 
-from gptd3.numerics import machine, pin
+from gptd3.core.numerics import machine, pin
 
 pin()  # the pipeline's code paths and one thread each, before numpy and torch load
 
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
-from gptd3 import adapt, data, gp, physics  # noqa: E402
-from gptd3.config import Config, PlantChange, load_config  # noqa: E402
-from gptd3.control import PolicyController, ResidualController  # noqa: E402
+from gptd3.agents.trackers import PolicyController, ResidualController  # noqa: E402
+from gptd3.control.laws import PID, Kanayama  # noqa: E402
+from gptd3.control.mppi import GPMPPI  # noqa: E402
+from gptd3.core.config import Config, PlantChange, load_config  # noqa: E402
+from gptd3.core.io import write_json  # noqa: E402
+from gptd3.core.paths import Paths  # noqa: E402
 from gptd3.envs.dynamics import make_dynamics  # noqa: E402
 from gptd3.envs.tracking import TrackingEnv  # noqa: E402
-from gptd3.evaluation import tracking  # noqa: E402
+from gptd3.evaluation import adapt  # noqa: E402
+from gptd3.evaluation import tracking_rollouts as tracking  # noqa: E402
 from gptd3.evaluation.generalisation import GRID_BLOCK, grid_starts  # noqa: E402
-from gptd3.io import write_json  # noqa: E402
-from gptd3.laws import PID, Kanayama  # noqa: E402
-from gptd3.mppi import GPMPPI  # noqa: E402
-from gptd3.paths import Paths  # noqa: E402
-from gptd3.plant import TruePlant  # noqa: E402
+from gptd3.models import gp
 from gptd3.rl.policies import DualPathTD3Policy  # noqa: E402
 from gptd3.rl.train import TrainJob, build_model  # noqa: E402
+from gptd3.robot import data, physics
+from gptd3.robot.plant import TruePlant  # noqa: E402
 
 log = logging.getLogger(__name__)
 BENCHMARKS = (
@@ -95,7 +97,7 @@ def _state_aware_models(cfg: Config, paths: Paths) -> dict[str, gp.FittedGP]:
 def bench_state_aware(cfg: Config, paths: Paths, fast: gp.FastGPPredictor, u, idx, n: int, rep: int) -> dict:
     """The state-aware GP's fast predictor (stage 07's GPs of the run's motors) on the same queries as the
     paper's, with a previous twist beside each command; and one MPPI horizon step of each (one robot's
-    ``baselines.mppi.samples`` queries through :meth:`~gptd3.gp.FastGPPredictor.planning_mean`)."""
+    ``baselines.mppi.samples`` queries through :meth:`~gptd3.models.gp.FastGPPredictor.planning_mean`)."""
     aware = gp.FastGPPredictor(_state_aware_models(cfg, paths), fast.names)
     rng = np.random.default_rng(1)
     twist = np.c_[rng.uniform(-0.25, 0.25, len(u)), rng.uniform(-8.0, 8.0, len(u))]
@@ -114,7 +116,7 @@ def bench_state_aware(cfg: Config, paths: Paths, fast: gp.FastGPPredictor, u, id
 def bench_foundation(cfg: Config, paths: Paths, quick: bool = False) -> dict[str, float]:
     """GP prediction (fast vs GPyTorch), one query per training robot (``stage1.train_robots``) with commands
     drawn from the data's command square; one control step of the whole team on the kinematic true plant
-    and on the MuJoCo physics plant (nominal robots, :func:`gptd3.physics.step_cost_us`)."""
+    and on the MuJoCo physics plant (nominal robots, :func:`gptd3.robot.physics.step_cost_us`)."""
     n, rep = (50, 5) if quick else (500, 30)
     robots = tuple(cfg.stage1.train_robots)
     models = _gp_models(cfg, paths)
@@ -243,7 +245,7 @@ def _controllers(cfg: Config, predictor: gp.FastGPPredictor, model) -> dict:
 def bench_evaluation(cfg: Config, predictor: gp.FastGPPredictor, model, quick: bool = False) -> dict[str, float]:
     """Evaluated episodes per second on the GP backend, one block of the generalisation grid (10 start
     poses around the figure-eight, every controller of :func:`_controllers`): one episode at a time
-    (:func:`~gptd3.evaluation.tracking.rollout`) and batched (:func:`~gptd3.evaluation.tracking.evaluate`,
+    (:func:`~gptd3.evaluation.tracking_rollouts.rollout`) and batched (:func:`~gptd3.evaluation.tracking_rollouts.evaluate`,
     one batch per controller)."""
     ctrls = {name: {name: c} for name, c in _controllers(cfg, predictor, model).items()}
     starts = grid_starts(cfg)[: 2 if quick else GRID_BLOCK]

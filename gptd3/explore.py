@@ -30,21 +30,21 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
-from gptd3 import gp as gp_mod
-from gptd3 import palette
-from gptd3.config import Config, load_config, with_overrides
-from gptd3.control import PolicyController, build_controllers
-from gptd3.evaluation import tracking
-from gptd3.figures.common import new_figure
-from gptd3.io import read_json
-from gptd3.laws import Controller
-from gptd3.notebook import inline_figures, readable, resolve_params
-from gptd3.paths import Paths, find_repo, scratch_root
-from gptd3.recording import Recording, record_tracking, tracking_layout
+from gptd3.agents.trackers import PolicyController, build_controllers
+from gptd3.control.laws import Controller
+from gptd3.core.config import Config, load_config, with_overrides
+from gptd3.core.io import read_json
+from gptd3.core.notebook import inline_figures, readable, resolve_params
+from gptd3.core.paths import Paths, find_repo, scratch_root
+from gptd3.evaluation import tracking_rollouts as tracking
+from gptd3.models import gp as gp_mod
 from gptd3.rl.jobs import selection_path, tracking_jobs
 from gptd3.rl.runner import run_jobs
 from gptd3.rl.train import load_model
-from gptd3.scenario import stage1_target
+from gptd3.robot.scenario import stage1_target
+from gptd3.viz import palette
+from gptd3.viz.figures.common import new_figure
+from gptd3.viz.recording import Recording, record_tracking, tracking_layout
 
 # serve the viewer from the installed rerun-notebook (same pinned version, works offline) unless told otherwise
 os.environ.setdefault("RERUN_NOTEBOOK_ASSET", "serve-local")
@@ -129,7 +129,7 @@ class Lab:
         """Episodes of the named controllers (run or family names, or ``{family: {run: controller}}``) from
         ``start`` (a pose ``(x, y, theta)`` or the name of a test start) on each backend (``gp``,
         ``plant``, ``nominal``), on ``path`` (default ``scenario.path``). One dict per episode, with its
-        metrics and ``trace`` arrays (see :func:`gptd3.evaluation.tracking.evaluate`)."""
+        metrics and ``trace`` arrays (see :func:`gptd3.evaluation.tracking_rollouts.evaluate`)."""
         ctrls = names if isinstance(names, dict) else self.pick(names)
         start = start if isinstance(start, str) else tuple(float(v) for v in start)
         return tracking.evaluate(self.cfg, ctrls, self.predictor, starts=[start], backends=backends, path=path)

@@ -5,7 +5,7 @@ Every ``dvc.yaml`` command is this runner. It validates ``params.yaml`` first (a
 papermill into ``reports/notebooks/``, draws the stage's progress bars in this terminal (the kernel's own
 output goes into the executed notebook), and on failure ends with one line naming the error and the
 executed notebook to open. Before the kernel starts it pins the numerical code paths in its own
-environment (:func:`gptd3.numerics.pin`: torch's kernels, MKL's reproducibility branch, one thread each),
+environment (:func:`gptd3.core.numerics.pin`: torch's kernels, MKL's reproducibility branch, one thread each),
 which the kernel and the training workers it spawns inherit; a variable set explicitly is kept.
 """
 
@@ -19,22 +19,10 @@ import threading
 import time
 from pathlib import Path
 
-from gptd3.config import ConfigError, load_config
-from gptd3.numerics import pin
-from gptd3.paths import PIPELINE_ENV, find_repo
-from gptd3.progress import CHANNEL_ENV, follow
-
-STAGES = {
-    "synthesize": "01_synthesize_data",
-    "fit_gp": "02_fit_gp",
-    "train_stage1": "03_train_stage1",
-    "train_stage2": "04_train_stage2",
-    "evaluate": "05_evaluate",
-    "adapt": "06_adapt",
-    "state_gp": "07_state_gp",
-    "report": "08_report",
-}
-"""Pipeline stage -> its notebook under ``notebooks/`` (one stage = one notebook = one dvc.yaml stage)."""
+from gptd3.core.config import ConfigError, load_config
+from gptd3.core.numerics import pin
+from gptd3.core.paths import PIPELINE_ENV, STAGES, find_repo
+from gptd3.core.progress import CHANNEL_ENV, follow
 
 
 def run_stage(stage: str, params: str = "params.yaml", profile: str = "auto", root: str = ".") -> int:

@@ -35,27 +35,27 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from gptd3.numerics import pin
+from gptd3.core.numerics import pin
 
 pin()  # the stage runner's numerical paths, before numpy and torch load (the training workers inherit them)
 
 import numpy as np  # noqa: E402
 import yaml  # noqa: E402
 
-from gptd3 import gp  # noqa: E402
-from gptd3.config import Config, ConfigError, load_config, with_overrides  # noqa: E402
-from gptd3.control import PolicyController, ResidualController  # noqa: E402
-from gptd3.evaluation import tracking  # noqa: E402
+from gptd3.agents.trackers import PolicyController, ResidualController  # noqa: E402
+from gptd3.core.config import Config, ConfigError, load_config, with_overrides  # noqa: E402
+from gptd3.core.io import atomic_path, write_json  # noqa: E402
+from gptd3.core.paths import Paths, find_repo  # noqa: E402
+from gptd3.evaluation import tracking_rollouts as tracking  # noqa: E402
 from gptd3.evaluation.generalisation import grid_starts  # noqa: E402
 from gptd3.evaluation.metrics import bootstrap_ci, median_or_none, settled_fraction, settling_ci  # noqa: E402
 from gptd3.evaluation.parallel import one_thread, pmap  # noqa: E402
 from gptd3.evaluation.validation import ValidationSet  # noqa: E402
-from gptd3.io import atomic_path, write_json  # noqa: E402
-from gptd3.paths import Paths, find_repo  # noqa: E402
+from gptd3.models import gp  # noqa: E402
 from gptd3.rl.jobs import tracking_jobs  # noqa: E402
 from gptd3.rl.runner import resolve_runner, run_jobs  # noqa: E402
 from gptd3.rl.train import TrainJob, load_model  # noqa: E402
-from gptd3.scenario import STARTS  # noqa: E402
+from gptd3.robot.scenario import STARTS  # noqa: E402
 
 STAGES = ("stage1",)
 """The stages a sweep can run (stage 1: TD3_1 in the GP virtual environment)."""

@@ -28,8 +28,7 @@ from pathlib import Path
 
 import yaml
 
-from gptd3.paths import Paths, find_repo, scratch_root
-from gptd3.run import STAGES
+from gptd3.core.paths import STAGES, Paths, find_repo, scratch_root
 
 SLOTS = 2
 """Stages run at once (each spreads its own work over the cores too; two overlap one's idle moments)."""

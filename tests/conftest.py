@@ -1,6 +1,6 @@
 """Shared fixtures: the repo's config, small fitted GPs, and one smoke-profile run of the notebooks.
 
-First of all it pins the numerical code paths (:func:`gptd3.numerics.pin`) as the stage runner does, before
+First of all it pins the numerical code paths (:func:`gptd3.core.numerics.pin`) as the stage runner does, before
 anything imports torch or NumPy: the tests compute what the pipeline computes, and the runs they start inherit it.
 """
 
@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import sys
 
-from gptd3.numerics import pin
+from gptd3.core.numerics import pin
 
 pin()
 for _module in ("torch", "numpy"):
@@ -18,7 +18,7 @@ from pathlib import Path  # noqa: E402
 
 import pytest  # noqa: E402
 
-from gptd3.config import Config, load_config  # noqa: E402
+from gptd3.core.config import Config, load_config  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 PARAMS = REPO / "params.yaml"
@@ -42,7 +42,7 @@ def smoke_cfg() -> Config:
 
 @pytest.fixture(scope="session")
 def samples_and_test(cfg):
-    from gptd3 import data
+    from gptd3.robot import data
 
     return data.synthesize_samples(cfg), data.synthesize_test_set(cfg)
 
@@ -50,7 +50,7 @@ def samples_and_test(cfg):
 @pytest.fixture(scope="session")
 def fitted_gps(cfg, samples_and_test):
     """GPs of two robots, fitted with the default settings (a few seconds)."""
-    from gptd3 import gp
+    from gptd3.models import gp
 
     samples, _ = samples_and_test
     models, _ = gp.fit_all(samples, cfg.gp, ["follower_1", "follower_4"])
@@ -60,7 +60,7 @@ def fitted_gps(cfg, samples_and_test):
 @pytest.fixture(scope="session")
 def all_gps(cfg, samples_and_test):
     """GPs of every robot with a short fit (enough for environments and controllers in tests)."""
-    from gptd3 import gp
+    from gptd3.models import gp
 
     samples, _ = samples_and_test
     g = cfg.gp.model_copy(update={"iterations": 80})

@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 from stable_baselines3 import TD3
 
-from gptd3 import adapt
-from gptd3.config import PlantChange, with_overrides
+from gptd3.core.config import PlantChange, with_overrides
 from gptd3.envs.dynamics import make_dynamics
 from gptd3.envs.tracking import TrackingEnv
-from gptd3.gp import FastGPPredictor
+from gptd3.evaluation import adapt
+from gptd3.models.gp import FastGPPredictor
 from gptd3.rl.policies import DualPathTD3Policy, NumpyActor
 
 
@@ -83,7 +83,7 @@ def test_finetune_starts_from_the_trained_policy(acfg, all_gps):
 
 
 def test_budgets_must_start_at_zero_and_increase(cfg):
-    from gptd3.config import ConfigError, parse_config, read_params
+    from gptd3.core.config import ConfigError, parse_config, read_params
 
     raw = read_params("params.yaml")
     raw.pop("profiles")
@@ -134,7 +134,7 @@ def test_recovery_picks_the_cheapest_budget_that_meets_the_criterion():
 
 
 def test_the_stage_names_a_missing_input_before_it_writes_anything(tmp_path, cfg):
-    from gptd3.paths import Paths
+    from gptd3.core.paths import Paths
     from gptd3.stages import adapt as stage
 
     with pytest.raises(FileNotFoundError, match=r"samples.*python -m gptd3.run synthesize"):

@@ -12,16 +12,16 @@ import numpy as np
 import pytest
 from stable_baselines3 import TD3
 
-from gptd3.config import with_overrides
-from gptd3.control import PolicyController, ResidualController
+from gptd3.agents.trackers import PolicyController, ResidualController
+from gptd3.control.laws import PID, Kanayama, stack_infos
+from gptd3.control.mppi import GPMPPI
+from gptd3.core.config import with_overrides
 from gptd3.envs.batch import BatchTrackingEnv
 from gptd3.envs.dynamics import make_dynamics
+from gptd3.envs.rewards import StepErrors, dual_layer_reward, dual_layer_reward_batch
 from gptd3.envs.tracking import TrackingEnv
-from gptd3.evaluation import tracking
-from gptd3.gp import FastGPPredictor
-from gptd3.laws import PID, Kanayama, stack_infos
-from gptd3.mppi import GPMPPI
-from gptd3.rewards import StepErrors, dual_layer_reward, dual_layer_reward_batch
+from gptd3.evaluation import tracking_rollouts as tracking
+from gptd3.models.gp import FastGPPredictor
 from gptd3.rl.policies import DualPathTD3Policy, NumpyActor
 
 ROBOT = "follower_1"

@@ -13,7 +13,7 @@ from gptd3 import bench
 
 
 def test_bench_reports_every_declared_benchmark(tmp_path, repo, all_gps):
-    from gptd3.gp import save_models
+    from gptd3.models.gp import save_models
 
     save_models(all_gps, tmp_path / "models" / "gp" / "gp_models.pt")
     out = tmp_path / "bench.json"

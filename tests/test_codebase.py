@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import ast
 
-from gptd3.codebase import PACKAGE, REPO, import_closure
+from gptd3.core.codebase import PACKAGE, REPO, import_closure
 
 MAX_FUNCTION_LINES = 80
 MAX_STAGE_MODULE_LINES = 200

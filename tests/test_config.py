@@ -8,8 +8,8 @@ import pytest
 import yaml
 from pydantic import ValidationError
 
-from gptd3.config import ConfigError, load_config, parse_config, resolve_profile, training_settings, with_overrides
-from gptd3.plant import TruePlant
+from gptd3.core.config import ConfigError, load_config, parse_config, resolve_profile, training_settings, with_overrides
+from gptd3.robot.plant import TruePlant
 
 
 @pytest.fixture()

@@ -5,15 +5,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from gptd3.config import KanayamaConfig, PIDConfig
-from gptd3.control import CONTROLLERS, ControllerFamily, build_controllers, families, register
+from gptd3.agents.trackers import CONTROLLERS, ControllerFamily, build_controllers, families, register
+from gptd3.control.laws import PID, Kanayama
+from gptd3.core.config import KanayamaConfig, PIDConfig
+from gptd3.core.paths import Paths
 from gptd3.envs.dynamics import make_dynamics
 from gptd3.envs.tracking import TrackingEnv
 from gptd3.evaluation.metrics import settling_step
-from gptd3.evaluation.tracking import rollout
-from gptd3.kinematics import mix, wheels_to_twist
-from gptd3.laws import PID, Kanayama
-from gptd3.paths import Paths
+from gptd3.evaluation.tracking_rollouts import rollout
+from gptd3.robot.kinematics import mix, wheels_to_twist
 
 GAINS = PIDConfig(kp=(2.0, 3.0), ki=(0.5, 0.25), kd=(0.3, 0.1))
 """Gains of our own for the PID facts below (not the paper's, which params.yaml holds)."""
@@ -148,8 +148,8 @@ def test_registry_builds_every_family_from_config(cfg, tmp_path):
 
 def test_a_new_baseline_is_one_registry_line(cfg, tmp_path, all_gps):
     """Registering a family is all it takes for the evaluation to run it (then it is removed again)."""
-    from gptd3.evaluation import tracking
-    from gptd3.gp import save_models
+    from gptd3.evaluation import tracking_rollouts as tracking
+    from gptd3.models.gp import save_models
 
     save_models(all_gps, Paths(tmp_path).gp_models)  # GP-MPPI plans on them
 

@@ -6,10 +6,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from gptd3 import data
-from gptd3.config import PlantChange, with_overrides
-from gptd3.kinematics import integrate_arc
-from gptd3.plant import PhysicsPlant, TruePlant
+from gptd3.core.config import PlantChange, with_overrides
+from gptd3.robot import data
+from gptd3.robot.kinematics import integrate_arc
+from gptd3.robot.plant import PhysicsPlant, TruePlant
 
 
 def test_samples_shape_and_range(cfg, samples_and_test):

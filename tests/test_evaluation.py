@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from gptd3.config import with_overrides
+from gptd3.core.config import with_overrides
 from gptd3.evaluation.metrics import (
     bootstrap_ci,
     iae,
@@ -15,7 +15,7 @@ from gptd3.evaluation.metrics import (
     settling_ci,
     settling_step,
 )
-from gptd3.evaluation.tracking import Episode, episode_metrics
+from gptd3.evaluation.tracking_rollouts import Episode, episode_metrics
 
 
 def test_settling_step_without_dwell():
@@ -89,9 +89,9 @@ def test_settling_ci_counts_never_as_later_than_any():
 def test_outrun_bound_of_a_line_faster_than_the_robot(cfg):
     """A straight target at v > v_max opens (v - v_max) T over the whole episode: the bound, and the
     outrun time is the whole episode; a robot at least as fast as the target has bound 0."""
-    from gptd3.config import PathConfig
+    from gptd3.core.config import PathConfig
     from gptd3.evaluation.reachability import outrun
-    from gptd3.scenario import path_trajectory
+    from gptd3.robot.scenario import path_trajectory
 
     line = PathConfig(kind="line", center_m=(0.0, 0.0), radius_m=0.0, period_s=30.0, heading_rad=0.3, speed_m_s=0.2)
     target = path_trajectory(cfg.scenario, line)

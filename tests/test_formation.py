@@ -8,11 +8,11 @@ import torch
 from pettingzoo.test import parallel_api_test
 from stable_baselines3 import TD3
 
-from gptd3.config import with_overrides
+from gptd3.core.config import with_overrides
 from gptd3.envs.dynamics import make_dynamics
 from gptd3.envs.formation import FormationEnv, consensus_error
 from gptd3.envs.tracking import TrackingEnv
-from gptd3.gp import FastGPPredictor
+from gptd3.models.gp import FastGPPredictor
 from gptd3.rl.adapters import FollowerVecEnv
 
 FOLLOWERS = ["follower_1", "follower_2", "follower_3", "follower_4"]

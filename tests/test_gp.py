@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from gptd3 import gp
+from gptd3.models import gp
 
 
 def test_fast_predictor_matches_gpytorch(fitted_gps):
@@ -33,8 +33,8 @@ def test_fast_predictor_matches_gpytorch(fitted_gps):
 @pytest.fixture(scope="module")
 def kinematic(cfg):
     """Data of the kinematic plant (a static map: nothing but the sensor noise to filter) and its GP."""
-    from gptd3 import data
-    from gptd3.config import with_overrides
+    from gptd3.core.config import with_overrides
+    from gptd3.robot import data
 
     kcfg = with_overrides(cfg, {"plant.backend": "kinematic"})
     samples, test = data.synthesize_samples(kcfg), data.synthesize_test_set(kcfg)

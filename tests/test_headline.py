@@ -7,8 +7,8 @@ import json
 import pytest
 import yaml
 
-from gptd3.config import load_config
-from gptd3.headline import HEADLINE, MAX_VALUES, headline, lookup
+from gptd3.core.config import load_config
+from gptd3.report.headline import HEADLINE, MAX_VALUES, headline, lookup
 
 
 def _read(repo, name):

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from gptd3.kinematics import (
+from gptd3.robot.kinematics import (
     integrate_arc,
     integrate_substeps,
     mix,

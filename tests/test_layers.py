@@ -2,11 +2,11 @@
 inside a function without a comment saying why.
 
 A job's training fingerprint hashes the source of the import closure of the modules it runs
-(:func:`gptd3.codebase.source_digest`, which follows imports at module level and inside functions alike),
+(:func:`gptd3.core.codebase.source_digest`, which follows imports at module level and inside functions alike),
 so an upward import, even one inside a function, puts a higher module's source into every lower
 module's closure: editing a planner or registering a baseline would then move every TD3 fingerprint.
 The scan below reads the source with ``ast`` (it imports nothing) and counts every import statement,
-wherever it sits (inside functions and under ``TYPE_CHECKING`` too), as :mod:`gptd3.codebase` does.
+wherever it sits (inside functions and under ``TYPE_CHECKING`` too), as :mod:`gptd3.core.codebase` does.
 """
 
 from __future__ import annotations
@@ -17,59 +17,14 @@ from pathlib import Path
 
 import pytest
 
+from gptd3 import LAYERS
+
 PACKAGE = Path(__file__).resolve().parents[1] / "gptd3"
 
-LAYERS = {
-    # 0: foundations: configuration, paths, files, the models of the robot and the task
-    "gptd3": 0,  # the package __init__ (a docstring and the version)
-    "gptd3.config": 0,
-    "gptd3.paths": 0,
-    "gptd3.numerics": 0,  # the pinned numerical code paths (environment variables; imports nothing)
-    "gptd3.io": 0,
-    "gptd3.codebase": 0,
-    "gptd3.progress": 0,
-    "gptd3.palette": 0,
-    "gptd3.registry": 0,  # the generic Registry class (the tables that use it sit in layer 5)
-    "gptd3.kinematics": 0,
-    "gptd3.scenario": 0,
-    "gptd3.rewards": 0,
-    "gptd3.gp": 0,
-    "gptd3.physics": 0,
-    "gptd3.plant": 0,
-    "gptd3.data": 0,
-    "gptd3.headline": 0,  # the headline metrics DVC shows, read from the detailed ones
-    "gptd3.notebook": 0,
-    # 1: pure control laws (PID, Kanayama, the residual composition)
-    "gptd3.laws": 1,
-    # 2: environments (given their base law; they import no controller module)
-    "gptd3.envs": 2,
-    # 3: controllers and planners
-    "gptd3.mppi": 3,
-    # 4: RL training
-    "gptd3.rl": 4,
-    # 5: the tables of controller families and formation methods (learned ones load trained policies)
-    "gptd3.control": 5,
-    "gptd3.formation": 5,
-    # 6: evaluation and what renders it
-    "gptd3.evaluation": 6,
-    "gptd3.adapt": 6,
-    "gptd3.recording": 6,
-    "gptd3.figures": 6,
-    # 7: stages, the report, sweeps and tools
-    "gptd3.stages": 7,
-    "gptd3.claims": 7,
-    "gptd3.findings": 7,
-    "gptd3.report": 7,
-    "gptd3.sweep": 7,
-    "gptd3.bench": 7,
-    "gptd3.explore": 7,
-    "gptd3.review": 7,
-    "gptd3.run": 7,
-    "gptd3.workspace": 7,
-    "gptd3.tools": 7,
-}
-"""Module prefix -> layer (bottom 0); a module's layer is that of its longest listed prefix. A module may
-import modules of its own layer or below, never above."""
+TOP = len(LAYERS)
+"""The layer of the modules directly in ``gptd3/`` (the entry points): above every subpackage."""
+LAYER_OF = {pkg: i for i, group in enumerate(LAYERS) for pkg in group}
+"""Subpackage (a folder of gptd3/) -> its layer, read from :data:`gptd3.LAYERS`."""
 
 REASON = re.compile(r"#.*\b(lazy|optional)\b", re.IGNORECASE)
 """What a comment on an import inside a function must say (on its line or the line above)."""
@@ -106,7 +61,7 @@ def _imports(module: str, tree: ast.AST):
             if node.level:
                 up = package.split(".")[: len(package.split(".")) - (node.level - 1)]
                 base = ".".join(up + ([base] if base else []))
-            # `from gptd3 import gp` imports the submodule gptd3.gp; `from gptd3.gp import X` the module
+            # `from gptd3 import gp` imports the submodule gptd3.models.gp; `from gptd3.models.gp import X` the module
             names = [f"{base}.{a.name}" if f"{base}.{a.name}" in MODULES else base for a in node.names]
         else:
             continue
@@ -127,11 +82,12 @@ def import_graph() -> dict[str, dict[str, int]]:
 
 
 def layer(module: str) -> int:
+    """A module's layer: its folder's (the first folder below ``gptd3/``), or :data:`TOP` for a module
+    directly in ``gptd3/``. KeyError for a folder that :data:`gptd3.LAYERS` does not list."""
     parts = module.split(".")
-    for i in range(len(parts), 0, -1):
-        if (prefix := ".".join(parts[:i])) in LAYERS:
-            return LAYERS[prefix]
-    raise KeyError(module)
+    if len(parts) == 1 or (len(parts) == 2 and MODULES[module].parent == PACKAGE):
+        return TOP
+    return LAYER_OF[parts[1]]
 
 
 def find_cycle(graph: dict[str, dict[str, int]]) -> list[str] | None:
@@ -159,9 +115,11 @@ def find_cycle(graph: dict[str, dict[str, int]]) -> list[str] | None:
 
 def test_the_scan_sees_the_package():
     graph = import_graph()
-    assert {"gptd3.control", "gptd3.laws", "gptd3.envs.tracking", "gptd3.rl.jobs"} <= set(graph)
-    assert "gptd3.laws" in graph["gptd3.envs.tracking"]
-    assert "gptd3.gp" in graph["gptd3.control"]  # `from gptd3 import gp` counts as an edge to gptd3.gp
+    assert {"gptd3.agents.trackers", "gptd3.control.laws", "gptd3.envs.tracking", "gptd3.rl.jobs"} <= set(graph)
+    assert "gptd3.control.laws" in graph["gptd3.envs.tracking"]
+    assert (
+        "gptd3.models.gp" in graph["gptd3.agents.trackers"]
+    )  # `from gptd3 import gp` counts as an edge to gptd3.models.gp
 
 
 def test_no_import_circle():
@@ -174,9 +132,44 @@ def test_find_cycle_finds_one():
     assert find_cycle({"a": {"b": 1}, "b": {}, "c": {"a": 1}}) is None
 
 
-def test_every_module_has_a_layer():
-    missing = [m for m in MODULES if not any(m == p or m.startswith(p + ".") for p in LAYERS)]
-    assert not missing, f"modules without a layer in LAYERS: {missing}"
+def test_every_folder_is_a_layer():
+    folders = {d.name for d in PACKAGE.iterdir() if d.is_dir() and (d / "__init__.py").is_file()}
+    assert folders == set(LAYER_OF), (
+        f"folders not in gptd3.LAYERS: {folders - set(LAYER_OF)}; listed, absent: {set(LAYER_OF) - folders}"
+    )
+
+
+def test_few_modules_sit_directly_in_the_package():
+    top = sorted(f.name for f in PACKAGE.glob("*.py"))
+    assert len(top) <= 8, top
+
+
+PER_STAGE = ("stages", "viz/figures")
+"""Folders that hold one module per pipeline stage (``adapt.py``, ``state_gp.py``, ...), whose names may
+repeat a module's name elsewhere."""
+
+
+def test_no_two_modules_share_a_name():
+    seen: dict[str, list[str]] = {}
+    for f in PACKAGE.rglob("*.py"):
+        rel = f.relative_to(PACKAGE)
+        if f.name != "__init__.py" and str(rel.parent) not in PER_STAGE:
+            seen.setdefault(f.name, []).append(str(rel))
+    assert not {n: p for n, p in seen.items() if len(p) > 1}
+
+
+LONG_MODULES: dict[str, str] = {}
+"""Modules allowed over :data:`MAX_LINES`, with the reason."""
+MAX_LINES = 450
+
+
+def test_no_module_is_long():
+    long = {
+        str(f.relative_to(PACKAGE)): n
+        for f in PACKAGE.rglob("*.py")
+        if (n := len(f.read_text().splitlines())) > MAX_LINES
+    }
+    assert set(long) <= set(LONG_MODULES), long
 
 
 def test_imports_go_down_the_layers():
@@ -228,13 +221,13 @@ def _td3_fingerprints(cfg, paths) -> dict[str, str]:
 
 @pytest.fixture()
 def package_copy(tmp_path, monkeypatch):
-    """A copy of the package that :mod:`gptd3.codebase` reads the source from (edit it freely), and the
+    """A copy of the package that :mod:`gptd3.core.codebase` reads the source from (edit it freely), and the
     paths of a run whose model files exist (their contents do not enter the fingerprints here)."""
     import shutil
 
-    from gptd3 import codebase
-    from gptd3.io import write_json
-    from gptd3.paths import Paths
+    from gptd3.core import codebase
+    from gptd3.core.io import write_json
+    from gptd3.core.paths import Paths
     from gptd3.rl import jobs
 
     copy = tmp_path / "src"
@@ -251,7 +244,7 @@ def _append(f: Path, text: str) -> None:
 
 
 def test_editing_the_planner_leaves_the_td3_fingerprints(cfg, package_copy):
-    from gptd3.codebase import source_digest
+    from gptd3.core.codebase import source_digest
     from gptd3.rl.jobs import td3_1_path
 
     src, paths = package_copy
@@ -260,11 +253,11 @@ def test_editing_the_planner_leaves_the_td3_fingerprints(cfg, package_copy):
         td3_1_path(paths, seed).touch()
     before = _td3_fingerprints(cfg, paths)
     assert any(n.startswith("td3_1_") for n in before) and any(n.startswith("td3_2_") for n in before)
-    table = source_digest(["gptd3.control"])
-    _append(src / "mppi.py", "# an edit of GP-MPPI\n")
-    assert source_digest(["gptd3.control"]) != table  # the edit is seen (the table of families runs GP-MPPI)
+    table = source_digest(["gptd3.agents.trackers"])
+    _append(src / "control" / "mppi.py", "# an edit of GP-MPPI\n")
+    assert source_digest(["gptd3.agents.trackers"]) != table  # the edit is seen (the table of families runs GP-MPPI)
     assert _td3_fingerprints(cfg, paths) == before
-    _append(src / "control.py", "# a new baseline registered\n")
+    _append(src / "agents" / "trackers.py", "# a new baseline registered\n")
     assert _td3_fingerprints(cfg, paths) == before
 
 
@@ -277,7 +270,7 @@ def test_editing_the_reward_moves_the_td3_1_fingerprints(cfg, package_copy):
         return {j.name: j.fingerprint for v in TRACKING_VARIANTS for j in tracking_jobs(cfg, paths, v)}
 
     before = fingerprints()
-    _append(src / "rewards.py", "# an edit of the reward\n")
+    _append(src / "envs" / "rewards.py", "# an edit of the reward\n")
     after = fingerprints()
     assert after.keys() == before.keys()
     assert all(after[n] != before[n] for n in before)

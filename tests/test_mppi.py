@@ -8,14 +8,14 @@ import numpy as np
 import pytest
 import torch
 
-from gptd3.config import with_overrides
-from gptd3.control import build_controllers
+from gptd3.agents.trackers import build_controllers
+from gptd3.control.mppi import GPMPPI
+from gptd3.core.config import with_overrides
+from gptd3.core.paths import Paths
 from gptd3.envs.dynamics import make_dynamics
 from gptd3.envs.tracking import TrackingEnv
-from gptd3.evaluation.tracking import episode_metrics, rollout
-from gptd3.gp import FastGPPredictor, save_models
-from gptd3.mppi import GPMPPI
-from gptd3.paths import Paths
+from gptd3.evaluation.tracking_rollouts import episode_metrics, rollout
+from gptd3.models.gp import FastGPPredictor, save_models
 
 
 @pytest.fixture(scope="module")

@@ -1,4 +1,4 @@
-"""The pinned numerical code paths (:mod:`gptd3.numerics`)."""
+"""The pinned numerical code paths (:mod:`gptd3.core.numerics`)."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import os
 import subprocess
 import sys
 
-from gptd3.numerics import OPENBLAS_AVX2, OPENBLAS_BASELINE, THREADS, _has_avx2, pin, pins
+from gptd3.core.numerics import OPENBLAS_AVX2, OPENBLAS_BASELINE, THREADS, _has_avx2, pin, pins
 
 
 def test_pin_sets_what_is_unset_and_keeps_explicit_values():
@@ -22,7 +22,7 @@ def test_pin_sets_what_is_unset_and_keeps_explicit_values():
 
 def test_the_tests_run_the_pinned_openblas_kernels():
     """conftest.py pinned OpenBLAS's core type before NumPy loaded it: threadpoolctl reports those kernels."""
-    from gptd3.numerics import openblas_kernels
+    from gptd3.core.numerics import openblas_kernels
 
     assert openblas_kernels().lower() == os.environ["OPENBLAS_CORETYPE"].lower()
 
@@ -31,7 +31,7 @@ def test_the_pin_gives_haswell_kernels_on_any_avx2_cpu():
     """In a fresh process whose environment names no core type (OpenBLAS would pick one by CPU generation,
     ``SkylakeX`` on some AVX-512 CPUs), the pin makes OpenBLAS run its AVX2 kernels, ``Haswell``."""
     env = {k: v for k, v in os.environ.items() if k != "OPENBLAS_CORETYPE"}
-    code = "from gptd3.numerics import pin, openblas_kernels; pin(); print(openblas_kernels())"
+    code = "from gptd3.core.numerics import pin, openblas_kernels; pin(); print(openblas_kernels())"
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
     want = OPENBLAS_AVX2 if _has_avx2() else OPENBLAS_BASELINE
     assert out.stdout.strip().lower() == want.lower()
@@ -61,7 +61,7 @@ def test_the_machine_record_names_the_cpu_and_the_pinned_paths():
     the pins make AVX2 ones on any CPU with AVX2, AVX-512 or not."""
     import torch  # noqa: F401 (loaded: the record names its kernels)
 
-    from gptd3.numerics import machine
+    from gptd3.core.numerics import machine
 
     m = machine()
     assert set(m) == {"cpu", "cores", "avx2", "avx512", "torch_kernels", "numpy_loops", "openblas_kernels"}

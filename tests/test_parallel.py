@@ -9,11 +9,10 @@ import time
 
 import pytest
 
-from gptd3 import numerics
+from gptd3.core import numerics
+from gptd3.core.paths import STAGES, find_repo
 from gptd3.evaluation import parallel
 from gptd3.evaluation.parallel import pmap, shared_pools
-from gptd3.paths import find_repo
-from gptd3.run import STAGES
 from gptd3.workspace import run_stages, stage_needs
 
 

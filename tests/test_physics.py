@@ -7,8 +7,8 @@ import dataclasses
 import numpy as np
 import pytest
 
-from gptd3 import physics
-from gptd3.physics import (
+from gptd3.robot import physics
+from gptd3.robot.physics import (
     PhysicsTeam,
     RobotBuild,
     SimSettings,
@@ -227,7 +227,7 @@ SLOW_SIM = dataclasses.replace(SIM, motor_kv_nm_s=SIM.motor_kv_nm_s / 10, back_e
 SLOW = dataclasses.replace(
     NOM, torque_limit_nm=tuple(t / 5 for t in NOM.torque_limit_nm), wheel_friction_nm=(1e-4, 1e-4)
 )
-"""The torque-limited motors of earlier runs (the factors of gptd3.plant.TORQUE_LIMITED)."""
+"""The torque-limited motors of earlier runs (the factors of gptd3.robot.plant.TORQUE_LIMITED)."""
 
 
 def test_webots_motors_reach_the_command_within_the_paper_s_bounds():

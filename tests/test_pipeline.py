@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 import yaml
 
-from gptd3.config import load_config
-from gptd3.run import STAGES
+from gptd3.core.config import load_config
+from gptd3.core.paths import STAGES
 
 NOTEBOOKS = list(STAGES.values())
 EXPLORE = "00_explore"
@@ -58,7 +58,7 @@ def test_stage02_models_round_trip(smoke_run, smoke_cfg):
     """The saved GPs load back (weights only) and score exactly what gp.json says."""
     import pandas as pd
 
-    from gptd3.gp import accuracy_metrics, load_models
+    from gptd3.models.gp import accuracy_metrics, load_models
 
     m = _metrics(smoke_run, "gp")
     assert m["profile"] == "smoke"
@@ -107,7 +107,7 @@ def test_stage03_outputs(smoke_run, smoke_cfg):
 
 
 def test_stage03_recording_reads_back(smoke_run, smoke_cfg):
-    from gptd3.recording import RECORD_STRIDE_DEFAULT, read_back
+    from gptd3.viz.recording import RECORD_STRIDE_DEFAULT, read_back
 
     rows = read_back(smoke_run / "reports" / "recordings" / "stage1.rrd")
     n = smoke_cfg.scenario.episode_steps // RECORD_STRIDE_DEFAULT + 1
@@ -123,7 +123,7 @@ def test_stage03_recording_reads_back(smoke_run, smoke_cfg):
 def test_recordings_are_sound(smoke_run, name):
     """No entity logged twice, every robot has a body, every saved view shows something, at most six world
     views per tab, and robots are drawn at the Khepera's size."""
-    from gptd3.recording import BODY_RADIUS_M, check_recording, inspect_recording
+    from gptd3.viz.recording import BODY_RADIUS_M, check_recording, inspect_recording
 
     path = smoke_run / "reports" / "recordings" / f"{name}.rrd"
     assert check_recording(path) == []
@@ -145,7 +145,7 @@ def test_a_recording_with_a_duplicate_is_flagged(tmp_path):
     import rerun as rr
     import rerun.blueprint as rrb
 
-    from gptd3.recording import check_recording
+    from gptd3.viz.recording import check_recording
 
     path = tmp_path / "bad.rrd"
     rec = rr.RecordingStream("gptd3-test", send_properties=False)
@@ -185,7 +185,7 @@ def test_stage04_outputs(smoke_run, smoke_cfg):
         expect = [g["total_reward"][g["seeds"].index(s)] - t["total_reward"][t["seeds"].index(s)] for s in imp["seeds"]]
         assert imp["total_reward_delta"] == pytest.approx(expect, rel=1e-12)
         assert imp["e_c_reduction_pct_ci95"] == bootstrap_ci(imp["e_c_reduction_pct"])
-    from gptd3.recording import read_back
+    from gptd3.viz.recording import read_back
 
     rows = read_back(smoke_run / "reports" / "recordings" / "stage2.rrd")
     assert "/world/gp/gptd3/follower_1" in rows and "/world/plant/classical/links" in rows
@@ -193,7 +193,7 @@ def test_stage04_outputs(smoke_run, smoke_cfg):
 
 
 def test_stage06_adapt_outputs(smoke_run, smoke_cfg):
-    from gptd3.adapt import REFITS, recovery
+    from gptd3.evaluation.adapt import REFITS, recovery
 
     a = _metrics(smoke_run, "adapt")
     ad = smoke_cfg.adapt
@@ -221,7 +221,7 @@ def test_stage06_adapt_outputs(smoke_run, smoke_cfg):
 
 
 def test_stage05_and_report_outputs(smoke_run, smoke_cfg):
-    from gptd3.claims import PAPER_CLAIMS
+    from gptd3.report.claims import PAPER_CLAIMS
 
     ev = _metrics(smoke_run, "evaluate")
     compared = ["pid", "kanayama", "mppi", "td3_1", "td3_residual"]
@@ -334,12 +334,12 @@ def test_dvc_stages_are_the_runner_stages(repo):
 
 def test_dvc_code_deps_are_generated(repo):
     """Each stage depends on exactly the gptd3 modules its notebook and the runner import (`make dvc-deps`)."""
-    from gptd3.codebase import rewrite_dvc_deps
+    from gptd3.core.codebase import rewrite_dvc_deps
 
     text = (repo / "dvc.yaml").read_text()
     assert rewrite_dvc_deps(text) == text, "dvc.yaml code deps are stale: run `make dvc-deps`"
     deps = _dvc(repo)["stages"]["train_stage1"]["deps"]
-    assert "gptd3/rl/train.py" in deps and "gptd3/report.py" not in deps
+    assert "gptd3/rl/train.py" in deps and "gptd3/report/render.py" not in deps
 
 
 def test_source_notebooks_have_no_outputs(repo):
@@ -382,7 +382,7 @@ def test_a_failing_stage_ends_in_one_line_naming_the_fix(tmp_path, repo):
 
 def test_gp_predictor_matches_the_saved_models(smoke_run):
     """The fast closed-form predictor the environments use equals GPyTorch's posterior on saved models."""
-    from gptd3.gp import FastGPPredictor, load_models
+    from gptd3.models.gp import FastGPPredictor, load_models
 
     models = load_models(smoke_run / "models" / "gp" / "gp_models.pt")
     fast = FastGPPredictor(models)

@@ -9,10 +9,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gptd3.config import PlantChange, with_overrides
+from gptd3.core.config import PlantChange, with_overrides
 from gptd3.envs.dynamics import evaluated_backends, make_dynamics
-from gptd3.kinematics import wheels_to_twist
-from gptd3.plant import NO_CHANGE, PhysicsPlant, TruePlant, actuator_map
+from gptd3.robot.kinematics import wheels_to_twist
+from gptd3.robot.plant import NO_CHANGE, PhysicsPlant, TruePlant, actuator_map
 
 
 def test_actuator_map_values():
@@ -139,7 +139,7 @@ ALLOWED = {"plant.py", "physics.py", "config.py"}
 
 
 def test_hidden_parameters_stay_in_the_plant(repo):
-    """Only gptd3/plant.py and its physics core (and the config that defines them) read the robot builds."""
+    """Only gptd3/robot/plant.py and its physics core (and the config that defines them) read the robot builds."""
     offenders = []
     for path in sorted((repo / "gptd3").rglob("*.py")):
         if path.name in ALLOWED:

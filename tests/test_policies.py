@@ -33,7 +33,7 @@ def test_paths_are_independent():
 
 
 def test_sb3_policy_save_load(cfg, all_gps, tmp_path):
-    from gptd3.gp import FastGPPredictor
+    from gptd3.models.gp import FastGPPredictor
 
     env = TrackingEnv(cfg, make_dynamics("gp", cfg, ["follower_1"], FastGPPredictor(all_gps)), ["follower_1"])
     model = TD3(

@@ -11,10 +11,10 @@ import jinja2
 import pytest
 from jinja2 import meta, nodes
 
-from gptd3 import report
-from gptd3.claims import CLAIMS, PAPER_CLAIMS, STAGE_METRICS, Run, judge_all, judge_both, on_plant
-from gptd3.config import load_config
-from gptd3.findings import residual_finding
+from gptd3.core.config import load_config
+from gptd3.report import render as report
+from gptd3.report.claims import CLAIMS, PAPER_CLAIMS, STAGE_METRICS, Run, judge_all, judge_both, on_plant
+from gptd3.report.findings import residual_finding
 from gptd3.stages.report import previous_claims
 
 
@@ -163,7 +163,7 @@ def test_verdicts_follow_the_numbers(committed):
 
 def test_kinematic_column_reads_the_kinematic_metrics(committed):
     """The second column judges the same claims with every true-plant metric replaced by its kinematic one."""
-    from gptd3.report import plant_change_text
+    from gptd3.report.render import plant_change_text
 
     run = committed["run"]
     alt = on_plant(run)
@@ -196,7 +196,7 @@ def test_residual_finding_pairs_seeds_and_only_concludes_on_agreement():
 
 
 def test_validation_finding_is_worded_by_the_numbers(committed):
-    from gptd3 import findings
+    from gptd3.report import findings
 
     run = copy.deepcopy(committed["run"])
     fams = run.evaluate["validation"]["families"]
@@ -213,7 +213,7 @@ def test_validation_finding_is_worded_by_the_numbers(committed):
 def test_reachability_finding_is_worded_by_the_numbers(committed):
     """The keeping-up finding names a path only when its outrun bound exceeds the tolerance, says whether
     the true robot keeps up, and words the Kanayama / MPPI comparison on the plant by its sign."""
-    from gptd3 import findings
+    from gptd3.report import findings
 
     run = copy.deepcopy(committed["run"])
     reach, plant = run.evaluate["reachability"], run.evaluate["generalisation"]["plant"]["paths"]
@@ -236,7 +236,7 @@ def test_reachability_finding_is_worded_by_the_numbers(committed):
 
 def test_undecided_findings_name_the_seeds_they_rest_on(committed):
     """ "Undecided at N seeds" counts the seeds the finding compares, not always the default TD3_1's."""
-    from gptd3 import findings as fd
+    from gptd3.report import findings as fd
 
     run = committed["run"]
     ab = run.cfg.evaluate.ablations

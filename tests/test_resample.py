@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from gptd3.evaluation.resample import flip_probability, replicate_fn, resample_metrics
-from gptd3.findings import with_stability, wording
+from gptd3.report.findings import with_stability, wording
 
 
 def _summary(steps_by_seed: dict[str, list]) -> dict:

@@ -7,8 +7,8 @@ import dataclasses
 import numpy as np
 import pytest
 
-from gptd3.config import RewardConfig
-from gptd3.rewards import (
+from gptd3.core.config import RewardConfig
+from gptd3.envs.rewards import (
     StepErrors,
     action_reward,
     dual_layer_reward,

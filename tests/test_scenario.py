@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from gptd3.config import with_overrides
-from gptd3.scenario import leader_trajectory, settling_bound_steps, slot_trajectory
+from gptd3.core.config import with_overrides
+from gptd3.robot.scenario import leader_trajectory, settling_bound_steps, slot_trajectory
 
 DESIGN = {
     "scenario.dt_s": 0.01,
@@ -96,7 +96,7 @@ def test_clockwise_circles(cfg):
     """A clockwise circle starts at the bottom heading -x and turns right at the same speed; the
     randomised family draws its direction with one extra number only when clockwise_fraction > 0, so a
     family without clockwise circles draws exactly the paths it drew before the option existed."""
-    from gptd3.scenario import path_trajectory, sample_path
+    from gptd3.robot.scenario import path_trajectory, sample_path
 
     ccw = cfg.scenario.paths["circle"]
     cw = ccw.model_copy(update={"clockwise": True})

@@ -7,15 +7,16 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from gptd3 import adapt, data
-from gptd3 import gp as gp_mod
-from gptd3.config import ConfigError, with_overrides
+from gptd3.control.mppi import GPMPPI
+from gptd3.core.config import ConfigError, with_overrides
 from gptd3.envs.batch import BatchTrackingEnv
 from gptd3.envs.dynamics import GPDynamics, TrainingGPDynamics, hold_twist, make_dynamics
 from gptd3.envs.tracking import TrackingEnv
+from gptd3.evaluation import adapt
 from gptd3.evaluation import state_gp as sg
 from gptd3.evaluation.reachability import held_twist
-from gptd3.mppi import GPMPPI
+from gptd3.models import gp as gp_mod
+from gptd3.robot import data
 
 LAG = 0.6
 """The synthetic robot's twist keeps this share of the previous period's twist (a first-order lag)."""

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from gptd3.notebook import NEVER, NOT_APPLICABLE, readable, step_text
+from gptd3.core.notebook import NEVER, NOT_APPLICABLE, readable, step_text
 from gptd3.stages.common import StageResult, summary_table
 
 

@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-from gptd3.config import with_overrides
+from gptd3.core.config import with_overrides
 from gptd3.envs.dynamics import make_dynamics
 from gptd3.envs.tracking import ErrorTracker, TrackingEnv, sample_start
-from gptd3.gp import FastGPPredictor
-from gptd3.kinematics import to_robot_frame
+from gptd3.models.gp import FastGPPredictor
+from gptd3.robot.kinematics import to_robot_frame
 
 
 @pytest.fixture(scope="module")

@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 import torch
 
-from gptd3.config import with_overrides
+from gptd3.core.config import with_overrides
+from gptd3.core.paths import Paths
 from gptd3.envs.tracking import make_tracking_env, validation_return
-from gptd3.paths import Paths
 from gptd3.rl.jobs import tracking_jobs
 from gptd3.rl.policies import DualPathTD3Policy
 from gptd3.rl.runner import run_jobs
@@ -55,7 +55,7 @@ def _weights(path):
 )
 def test_resume_reproduces_uninterrupted_run(cfg, all_gps, tmp_path, backend, validate):
     """On either learner (rl.backend)."""
-    from gptd3.gp import save_models
+    from gptd3.models.gp import save_models
 
     gp_path = tmp_path / "gp.pt"
     save_models(all_gps, gp_path)
@@ -95,7 +95,7 @@ def test_fingerprint_tracks_settings(cfg, tmp_path):
 
 def test_stage1_fingerprints_cover_every_training_setting(cfg, all_gps, tmp_path):
     """Settings that decide the exported model move the fingerprint; evaluation-only ones do not."""
-    from gptd3.gp import save_models
+    from gptd3.models.gp import save_models
 
     paths = Paths(tmp_path)
     save_models(all_gps, paths.gp_models)
@@ -134,17 +134,17 @@ def test_stage1_fingerprints_cover_every_training_setting(cfg, all_gps, tmp_path
 
 def test_fingerprint_covers_the_code_training_imports(cfg, tmp_path):
     """The job's code digest covers the modules it runs and what they import, not unrelated ones."""
-    from gptd3.codebase import REPO, import_closure
+    from gptd3.core.codebase import REPO, import_closure
 
     job = _job(cfg, tmp_path, tmp_path / "gp.pt")
     files = {str(f.relative_to(REPO)) for f in import_closure(job.code_modules)}
-    assert {"gptd3/rewards.py", "gptd3/envs/tracking.py", "gptd3/rl/policies.py", "gptd3/rl/train.py"} <= files
-    assert "gptd3/recording.py" not in files and "gptd3/report.py" not in files
+    assert {"gptd3/envs/rewards.py", "gptd3/envs/tracking.py", "gptd3/rl/policies.py", "gptd3/rl/train.py"} <= files
+    assert "gptd3/viz/recording.py" not in files and "gptd3/report/render.py" not in files
 
 
 def test_parallel_jobs_do_not_depend_on_the_workers(cfg, all_gps, tmp_path):
     """The same jobs on 1 worker and on 2 (and on "auto") give the same models, bit for bit."""
-    from gptd3.gp import save_models
+    from gptd3.models.gp import save_models
 
     gp_path = tmp_path / "gp.pt"
     save_models(all_gps, gp_path)

@@ -6,14 +6,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from gptd3 import gp
-from gptd3.config import ConfigError, with_overrides
+from gptd3.control.laws import PID, Kanayama
+from gptd3.core.config import ConfigError, with_overrides
 from gptd3.evaluation.metrics import settled_ci_two_way
 from gptd3.evaluation.reachability import feasibility
 from gptd3.evaluation.selection import select_dynamics
 from gptd3.evaluation.validation import KINDS, START_KINDS, ValidationSet, draw_scenarios
-from gptd3.laws import PID, Kanayama
-from gptd3.scenario import path_positions, path_trajectory, stage1_target
+from gptd3.models import gp
+from gptd3.robot.scenario import path_positions, path_trajectory, stage1_target
 
 TEST_SCENARIOS_MOVED = {
     "scenario.starts": {"origin": [0.3, -0.2, 1.0], "untrained": [1.9, 0.4, 0.5]},

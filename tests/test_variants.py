@@ -6,18 +6,18 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from gptd3 import gp
-from gptd3.config import ConfigError, parse_config, read_params, with_overrides
+from gptd3.control.laws import Kanayama, Residual
+from gptd3.core.config import ConfigError, parse_config, read_params, with_overrides
+from gptd3.core.io import write_json
+from gptd3.core.paths import Paths
 from gptd3.envs.dynamics import TrainingGPDynamics, make_dynamics
 from gptd3.envs.tracking import ResidualTrackingEnv, TrackingEnv
 from gptd3.evaluation.selection import ranking
-from gptd3.evaluation.tracking import rollout
-from gptd3.io import write_json
-from gptd3.kinematics import integrate_substeps
-from gptd3.laws import Kanayama, Residual
-from gptd3.paths import Paths
+from gptd3.evaluation.tracking_rollouts import rollout
+from gptd3.models import gp
 from gptd3.rl.jobs import selected_dynamics, selection_path
-from gptd3.scenario import sample_path
+from gptd3.robot.kinematics import integrate_substeps
+from gptd3.robot.scenario import sample_path
 
 U = np.array([[[10.0, 10.0], [-30.0, 20.0], [50.0, 50.0], [0.0, 0.0], [45.0, -45.0]]])
 

@@ -7,7 +7,7 @@ Each quantity is computed with the same operations as in ``TrackingEnv`` (elemen
 along a row), so every episode's trace equals the one ``TrackingEnv`` gives it alone, to the bit
 (tests/test_batch.py). Evaluation uses it for the generalisation grid and the stage-1 tables on the GP
 models; episodes on the noisy or stateful plants run one ``TrackingEnv`` each, in lockstep
-(:func:`gptd3.evaluation.tracking.rollout_batch`).
+(:func:`gptd3.evaluation.tracking_rollouts.rollout_batch`).
 """
 
 from __future__ import annotations
@@ -16,12 +16,12 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from gptd3.config import Config
+from gptd3.core.config import Config
 from gptd3.envs.dynamics import Dynamics
+from gptd3.envs.rewards import dual_layer_reward_batch
 from gptd3.envs.tracking import ErrorTracker, Trace, period
-from gptd3.kinematics import mix, to_robot_frame, wrap_angle
-from gptd3.rewards import dual_layer_reward_batch
-from gptd3.scenario import stage1_target
+from gptd3.robot.kinematics import mix, to_robot_frame, wrap_angle
+from gptd3.robot.scenario import stage1_target
 
 DETERMINISTIC = ("gp", "nominal")
 """Backends a :class:`BatchTrackingEnv` runs on (no noise, no state between control steps)."""

@@ -3,10 +3,10 @@
 * ``gp``: the fitted GP posterior mean, the paper's noise-free virtual environment.
 * ``gp_posterior`` / ``gp_randomised``: what the TD3_1 training variants train in (one GP posterior
   function per episode, and randomised actuators: :class:`TrainingGPDynamics`).
-* ``mujoco``: the physics plant (:class:`~gptd3.plant.PhysicsPlant`): it holds the robots' state (wheel
+* ``mujoco``: the physics plant (:class:`~gptd3.robot.plant.PhysicsPlant`): it holds the robots' state (wheel
   and body velocities carry over from one control step to the next), with relative noise on the wheel
   set-points at every step and pose-measurement noise on what the controller observes.
-* ``kinematic``: the same robots' steady-state wheel map (:class:`~gptd3.plant.TruePlant`), with relative
+* ``kinematic``: the same robots' steady-state wheel map (:class:`~gptd3.robot.plant.TruePlant`), with relative
   noise on the realised v, omega at every step (slip) and the same pose-measurement noise.
 * ``plant``: the true plant of this run, i.e. whichever of the two ``plant.backend`` names.
 * ``nominal``: ideal kinematics (commanded = realised wheel speed), the "no model learning" ablation.
@@ -27,11 +27,11 @@ from typing import Protocol
 
 import numpy as np
 
-from gptd3.config import Config, PlantChange
-from gptd3.gp import FastGPPredictor, PosteriorSample
-from gptd3.kinematics import integrate_substeps, wheels_to_twist
-from gptd3.physics import hold_measurement
-from gptd3.plant import NO_CHANGE, PhysicsPlant, TruePlant
+from gptd3.core.config import Config, PlantChange
+from gptd3.models.gp import FastGPPredictor, PosteriorSample
+from gptd3.robot.kinematics import integrate_substeps, wheels_to_twist
+from gptd3.robot.physics import hold_measurement
+from gptd3.robot.plant import NO_CHANGE, PhysicsPlant, TruePlant
 
 BACKENDS = ("gp", "gp_posterior", "gp_randomised", "plant", "mujoco", "kinematic", "nominal")
 PLANT_BACKENDS = ("mujoco", "kinematic")
@@ -70,7 +70,7 @@ class Dynamics(Protocol):
 
     def measure_twist(self, poses: np.ndarray, dt: float, rng) -> np.ndarray:
         """``(B, n_sub, 3)`` true poses of a control period -> the twist ``(B, 2)`` measured on it as stage 01
-        measures a sample (:func:`~gptd3.physics.hold_measurement`, with the plant's sensor noise)."""
+        measures a sample (:func:`~gptd3.robot.physics.hold_measurement`, with the plant's sensor noise)."""
         ...
 
 
@@ -156,7 +156,7 @@ class TrainingGPDynamics(GPDynamics):
     """The GP models as the ``posterior`` and ``randomised`` TD3_1 variants train in.
 
     At every :meth:`resample` (the environment calls it when an episode begins) it draws one function
-    from each robot's GP posterior (:class:`~gptd3.gp.PosteriorSample`) and, with ``randomisation``, a
+    from each robot's GP posterior (:class:`~gptd3.models.gp.PosteriorSample`) and, with ``randomisation``, a
     gain per wheel and a command delay: the commands reach the GP multiplied by the gains, and for the
     first ``delay`` physics steps of a control period the previous command's twist stays on. A state-aware
     GP's previous twist is the sampled function's own (the gains act on the command alone).
@@ -222,7 +222,7 @@ class ScenarioGPDynamics(TrainingGPDynamics):
 
 
 class PlantDynamics(_SensedTwist, Stateless):
-    """The kinematic true plant with its sensor noise (see :class:`~gptd3.plant.TruePlant`)."""
+    """The kinematic true plant with its sensor noise (see :class:`~gptd3.robot.plant.TruePlant`)."""
 
     def __init__(self, plant: TruePlant) -> None:
         self.plant = plant
@@ -236,7 +236,7 @@ class PlantDynamics(_SensedTwist, Stateless):
 
 
 class PhysicsDynamics(_SensedTwist):
-    """The MuJoCo plant (see :class:`~gptd3.plant.PhysicsPlant`): stateful, all robots stepped together."""
+    """The MuJoCo plant (see :class:`~gptd3.robot.plant.PhysicsPlant`): stateful, all robots stepped together."""
 
     stateful = True
 

@@ -26,12 +26,12 @@ import gymnasium as gym
 import numpy as np
 from pettingzoo import ParallelEnv
 
-from gptd3.config import Config
+from gptd3.core.config import Config
 from gptd3.envs.dynamics import Dynamics
+from gptd3.envs.rewards import formation_reward
 from gptd3.envs.tracking import ErrorTracker
-from gptd3.kinematics import mix, to_robot_frame, wrap_angle
-from gptd3.rewards import formation_reward
-from gptd3.scenario import leader_trajectory, slot_trajectory
+from gptd3.robot.kinematics import mix, to_robot_frame, wrap_angle
+from gptd3.robot.scenario import leader_trajectory, slot_trajectory
 
 
 def consensus_error(pos: np.ndarray, slots_world: np.ndarray) -> np.ndarray:

@@ -26,13 +26,20 @@ from dataclasses import dataclass, field
 import gymnasium as gym
 import numpy as np
 
-from gptd3 import gp as gp_mod
-from gptd3.config import Config, ObservationConfig, PathConfig, RandomisationConfig, RewardConfig, StartDistribution
+from gptd3.control.laws import Residual
+from gptd3.core.config import (
+    Config,
+    ObservationConfig,
+    PathConfig,
+    RandomisationConfig,
+    RewardConfig,
+    StartDistribution,
+)
 from gptd3.envs.dynamics import Dynamics, make_dynamics
-from gptd3.kinematics import mix, to_robot_frame, wrap_angle
-from gptd3.laws import Residual
-from gptd3.rewards import StepErrors, dual_layer_reward
-from gptd3.scenario import Trajectory, path_trajectory, sample_path, slot_trajectory, stage1_target
+from gptd3.envs.rewards import StepErrors, dual_layer_reward
+from gptd3.models import gp as gp_mod
+from gptd3.robot.kinematics import mix, to_robot_frame, wrap_angle
+from gptd3.robot.scenario import Trajectory, path_trajectory, sample_path, slot_trajectory, stage1_target
 
 OBS_LABELS = ("e_x", "sum_e_x", "delta_e_x", "e_y", "sum_e_y", "delta_e_y")
 VALIDATION_SEED = 10_000  # validation episodes use seeds 10000, 10001, ...
@@ -287,7 +294,7 @@ class TrackingEnv(gym.Env):
 
 class ResidualTrackingEnv(TrackingEnv):
     """``TrackingEnv`` whose action is a correction to a base law, ``residual`` (Kanayama's: see
-    :class:`gptd3.laws.Residual`, which :func:`make_tracking_env` gives it): the residual TD3_1 learns in
+    :class:`gptd3.control.laws.Residual`, which :func:`make_tracking_env` gives it): the residual TD3_1 learns in
     it, with the same observation, reward and limits."""
 
     def __init__(

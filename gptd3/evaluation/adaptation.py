@@ -2,7 +2,7 @@
 of changes and budgets, and the recording of one adaptation.
 
 The grid itself (collect, refit, fine-tune) is run by :mod:`gptd3.stages.adapt`; the algorithm is in
-:mod:`gptd3.adapt`. Files: :meth:`gptd3.paths.Paths.adapt_gp` and :meth:`~gptd3.paths.Paths.adapt_model`.
+:mod:`gptd3.evaluation.adapt`. Files: :meth:`gptd3.core.paths.Paths.adapt_gp` and :meth:`~gptd3.core.paths.Paths.adapt_model`.
 """
 
 from __future__ import annotations
@@ -11,19 +11,19 @@ from pathlib import Path
 
 import numpy as np
 
-from gptd3 import gp as gp_mod
-from gptd3.config import Config, PlantChange
-from gptd3.control import PolicyController
-from gptd3.evaluation import tracking
+from gptd3.agents.trackers import PolicyController
+from gptd3.control.laws import Kanayama
+from gptd3.control.mppi import GPMPPI
+from gptd3.core.config import Config, PlantChange
+from gptd3.core.paths import Paths
+from gptd3.evaluation import tracking_rollouts as tracking
 from gptd3.evaluation.metrics import bootstrap_ci, median_or_none, settled_fraction
 from gptd3.evaluation.parallel import one_thread
-from gptd3.laws import Kanayama
-from gptd3.mppi import GPMPPI
-from gptd3.paths import Paths
-from gptd3.recording import Recording, tracking_layout
+from gptd3.models import gp as gp_mod
 from gptd3.rl.jobs import tracking_jobs
 from gptd3.rl.train import load_model
-from gptd3.scenario import STARTS
+from gptd3.robot.scenario import STARTS
+from gptd3.viz.recording import Recording, tracking_layout
 
 
 def finetuned(cfg: Config, label: str, n: int) -> bool:

@@ -8,16 +8,16 @@ from __future__ import annotations
 
 import numpy as np
 
-from gptd3 import gp as gp_mod
-from gptd3.config import Config
-from gptd3.control import build_controllers
-from gptd3.evaluation import tracking
+from gptd3.agents.trackers import build_controllers
+from gptd3.core.config import Config
+from gptd3.core.paths import Paths
+from gptd3.evaluation import tracking_rollouts as tracking
 from gptd3.evaluation.metrics import median_or_none, settled_fraction
 from gptd3.evaluation.parallel import pmap, worker_cached
 from gptd3.evaluation.reachability import feasibility, gp_top_speed, outrun, true_top_speed
 from gptd3.evaluation.validation import ValidationSet
-from gptd3.paths import Paths
-from gptd3.scenario import stage1_target
+from gptd3.models import gp as gp_mod
+from gptd3.robot.scenario import stage1_target
 
 
 def grid_starts(cfg: Config) -> list[tuple[float, float, float]]:

@@ -9,8 +9,8 @@ from contextlib import contextmanager
 
 import torch
 
-from gptd3.numerics import resolve_workers
-from gptd3.progress import Progress
+from gptd3.core.numerics import resolve_workers
+from gptd3.core.progress import Progress
 
 _SHARED: dict[int, ProcessPoolExecutor] | None = None
 """The worker pools of the :func:`shared_pools` block in force, by size; ``None`` outside one."""

@@ -25,11 +25,11 @@ from collections.abc import Callable
 
 import numpy as np
 
-from gptd3 import gp as gp_mod
-from gptd3.config import Config, ScenarioConfig
-from gptd3.kinematics import mix
-from gptd3.plant import NO_CHANGE, TruePlant
-from gptd3.scenario import Trajectory, settling_bound_steps, stage1_target
+from gptd3.core.config import Config, ScenarioConfig
+from gptd3.models import gp as gp_mod
+from gptd3.robot.kinematics import mix
+from gptd3.robot.plant import NO_CHANGE, TruePlant
+from gptd3.robot.scenario import Trajectory, settling_bound_steps, stage1_target
 
 ACTION_GRID = 161
 """Points per action channel of the grid that finds the top speed (a 0.5 rad/s spacing at +-40)."""
@@ -89,7 +89,7 @@ def feasibility(sc: ScenarioConfig, target: Trajectory, start, v_max: float, out
 
     Returns:
         ``{"top_speed_m_s", "outrun_m", "reach_bound_steps", "feasible", "why": []}``; ``reach_bound_steps``
-        is the earliest step the robot can be on the target (:func:`~gptd3.scenario.settling_bound_steps`),
+        is the earliest step the robot can be on the target (:func:`~gptd3.robot.scenario.settling_bound_steps`),
         and ``why`` names what makes it infeasible (``outrun``, ``out of reach``).
     """
     b = outrun(target, v_max)["lag_bound_m"] if outrun_m is None else outrun_m

@@ -4,14 +4,15 @@ combination, for the stage-1 controllers and the stage-2 methods (parallel over 
 
 from __future__ import annotations
 
-from gptd3.config import Config, PlantChange
-from gptd3.evaluation import formation, tracking
+from gptd3.agents.formations import FormationRun
+from gptd3.core.config import Config, PlantChange
+from gptd3.core.paths import Paths
+from gptd3.evaluation import formation_rollouts as formation
+from gptd3.evaluation import tracking_rollouts as tracking
 from gptd3.evaluation.generalisation import compared
 from gptd3.evaluation.parallel import one_thread, pmap
 from gptd3.evaluation.reachability import feasibility, outrun, true_top_speed
-from gptd3.formation import FormationRun
-from gptd3.paths import Paths
-from gptd3.scenario import STARTS, stage1_target
+from gptd3.robot.scenario import STARTS, stage1_target
 
 HARDEST = "hardest"
 TRACKING_KEYS = ("settled_fraction", "settling_step_median", "iae_median", "final_error_median")

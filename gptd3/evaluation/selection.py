@@ -6,7 +6,7 @@ The candidates of a family are its variants (``mean``, ``posterior``, ``randomis
 ``stage1.variant_seeds``. A variant's score is the settled share of its seeds' runs over the feasible
 validation scenarios (dwell definition); ties go to the lower median settling step (a run that never
 settles counts as never), then to the simpler variant (the order of
-:data:`~gptd3.config.TRAIN_DYNAMICS`). The ranking and every variant's score with its 95 % interval are
+:data:`~gptd3.core.config.TRAIN_DYNAMICS`). The ranking and every variant's score with its 95 % interval are
 recorded in ``stage1.json``.
 """
 
@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import pandas as pd
 
-from gptd3.config import TRAIN_DYNAMICS, Config
+from gptd3.core.config import TRAIN_DYNAMICS, Config
 from gptd3.evaluation.validation import ValidationSet
 
 RULE = "highest settled share on the feasible validation scenarios, then the lower median settling step"
@@ -40,7 +40,7 @@ def select_dynamics(cfg: Config, vset: ValidationSet, candidates: dict[str, dict
     Args:
         vset: The validation set.
         candidates: ``{variant: {run name: controller}}`` for the variants of
-            :data:`~gptd3.config.TRAIN_DYNAMICS`.
+            :data:`~gptd3.core.config.TRAIN_DYNAMICS`.
 
     Returns:
         ``{"chosen", "best_on_validation", "mode", "rule", "ranking", "seeds", "variants": {variant:

@@ -29,20 +29,20 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from gptd3 import data
-from gptd3 import gp as gp_mod
-from gptd3.config import Config, with_overrides
-from gptd3.control import PolicyController
-from gptd3.evaluation import tracking
+from gptd3.agents.trackers import PolicyController
+from gptd3.control.mppi import GPMPPI
+from gptd3.core.config import Config, with_overrides
+from gptd3.core.paths import Paths
+from gptd3.evaluation import tracking_rollouts as tracking
 from gptd3.evaluation.generalisation import PLANT_BLOCK, grid_feasibility, grid_starts, grid_summary
 from gptd3.evaluation.metrics import median_or_none, settled_fraction
 from gptd3.evaluation.parallel import pmap, worker_cached
 from gptd3.evaluation.reachability import gp_top_speed, true_top_speed
-from gptd3.mppi import GPMPPI
-from gptd3.paths import Paths
+from gptd3.models import gp as gp_mod
 from gptd3.rl.jobs import td3_1_jobs
 from gptd3.rl.train import TrainJob, load_model
-from gptd3.scenario import STARTS
+from gptd3.robot import data
+from gptd3.robot.scenario import STARTS
 
 INPUTS = tuple(gp_mod.INPUTS)
 """The compared ``gp.inputs``: the paper's first."""

@@ -22,14 +22,14 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from gptd3 import gp as gp_mod
-from gptd3.config import Config, PathConfig
+from gptd3.core.config import Config, PathConfig
 from gptd3.envs.dynamics import ScenarioGPDynamics
 from gptd3.envs.tracking import TrackingEnv
 from gptd3.evaluation.metrics import median_or_none, settled_ci_two_way, settling_step
 from gptd3.evaluation.reachability import feasibility, held_twist, top_speed
-from gptd3.evaluation.tracking import rollout_batch
-from gptd3.scenario import path_positions, path_trajectory, random_circle, random_line
+from gptd3.evaluation.tracking_rollouts import rollout_batch
+from gptd3.models import gp as gp_mod
+from gptd3.robot.scenario import path_positions, path_trajectory, random_circle, random_line
 
 KINDS = ("circle_left", "circle_right", "line", "sine")
 """The path kinds of the set, in equal shares."""

@@ -24,10 +24,10 @@ import numpy as np
 import torch
 from stable_baselines3.common.vec_env import VecEnv
 
-from gptd3 import gp as gp_mod
-from gptd3.config import Config, PlantChange
+from gptd3.core.config import Config, PlantChange
 from gptd3.envs.dynamics import Dynamics, make_dynamics
 from gptd3.envs.formation import FormationEnv
+from gptd3.models import gp as gp_mod
 from gptd3.rl.train import load_model
 
 MODES = ("compensation", "compensation_no_action", "direct")
@@ -51,7 +51,7 @@ class FollowerView:
     """How a learned formation policy sees the followers (one row each) and how its actions reach the
     formation environment, for one adapter mode (see the module docstring).
 
-    Shared by :class:`FollowerVecEnv` (training) and the evaluation policies of :mod:`gptd3.formation`,
+    Shared by :class:`FollowerVecEnv` (training) and the evaluation policies of :mod:`gptd3.agents.formations`,
     so that a policy is evaluated exactly as it was trained.
 
     Args:

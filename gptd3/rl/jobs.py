@@ -1,7 +1,7 @@
 """The training jobs of the pipeline: TD3_1 variants (stage 1) and the formation learners (stage 2).
 
 Each job's ``settings`` are the whole of every config section its stage reads, less the fields that only
-select or evaluate jobs (:func:`gptd3.config.training_settings`), plus the content digests of the model
+select or evaluate jobs (:func:`gptd3.core.config.training_settings`), plus the content digests of the model
 files it builds on; with the training code's source they make the checkpoint fingerprint.
 """
 
@@ -11,10 +11,10 @@ import functools
 from collections.abc import Sequence
 from pathlib import Path
 
-from gptd3.config import Config, training_settings
+from gptd3.core.config import Config, training_settings
+from gptd3.core.io import read_json
+from gptd3.core.paths import Paths
 from gptd3.envs.tracking import make_tracking_env, validation_return
-from gptd3.io import read_json
-from gptd3.paths import Paths
 from gptd3.rl.adapters import make_formation_vec
 from gptd3.rl.policies import DualPathTD3Policy
 from gptd3.rl.train import TrainJob, content_digest

@@ -27,9 +27,9 @@ from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
-from gptd3.io import atomic_path
-from gptd3.numerics import resolve_workers
-from gptd3.progress import Progress
+from gptd3.core.io import atomic_path
+from gptd3.core.numerics import resolve_workers
+from gptd3.core.progress import Progress
 from gptd3.rl.train import TrainJob, train_job
 
 RUNNERS = ("local", "ray")

@@ -10,7 +10,7 @@ the SB3 model, its replay buffer, the random-number states (Python, NumPy, torch
 environment's) and the learning curve so far. ``<fp>`` is a fingerprint of everything that determines
 the result: the job's whole resolved settings (every config value its stage reads except the ones
 that only select or evaluate jobs, and the contents of the model files it builds on) and the source of
-every package module the training imports (:func:`gptd3.codebase.source_digest`). A
+every package module the training imports (:func:`gptd3.core.codebase.source_digest`). A
 rerun after an interruption resumes from the last checkpoint instead of starting over, and a job whose
 fingerprint already has a finished checkpoint is not trained again. Because the random states are
 restored at an episode boundary, a resumed run reproduces the uninterrupted one (a test checks this).
@@ -46,10 +46,10 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.noise import NormalActionNoise
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 
-from gptd3.codebase import source_digest
-from gptd3.config import Config, TD3Config
-from gptd3.io import atomic_path, write_json
-from gptd3.paths import InputError, cause, rebuild_hint
+from gptd3.core.codebase import source_digest
+from gptd3.core.config import Config, TD3Config
+from gptd3.core.io import atomic_path, write_json
+from gptd3.core.paths import InputError, cause, rebuild_hint
 from gptd3.rl import policies  # noqa: F401  (saved TD3_1 models name DualPathTD3Policy: loading imports it)
 from gptd3.rl.fused import FUSED_POLICIES, FusedDDPG, FusedTD3
 
@@ -79,7 +79,7 @@ class TrainJob:
         out_dir: Where the final model and its learning curve go.
         ckpt_dir: Root of the checkpoints.
         settings: The resolved settings the job was built from, as plain data: the config values its stage
-            reads (:func:`gptd3.config.training_settings`) and the content digests of the model files it
+            reads (:func:`gptd3.core.config.training_settings`) and the content digests of the model files it
             builds on. All of it enters the fingerprint.
         policy_kwargs: Extra SB3 policy keyword arguments (merged with the net sizes from ``hp``).
         validate: Optional model-selection score (see the module docstring).
@@ -461,7 +461,7 @@ MODEL_MEMBERS = ("data", "policy.pth")
 def load_model(path: str | Path, algo: str = "td3") -> BaseAlgorithm:
     """Load a saved model for inference (no environment needed). A file that is not a whole stable-baselines3
     model zip (truncated, corrupt, another zip, a zip without ``policy.pth``) or that does not load ends in
-    one :class:`~gptd3.paths.InputError` line naming the file, the fault and the command that rebuilds it."""
+    one :class:`~gptd3.core.paths.InputError` line naming the file, the fault and the command that rebuilds it."""
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"{path}: model not found (run the training stage first)")

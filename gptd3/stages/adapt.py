@@ -4,7 +4,7 @@ For each changed robot of ``adapt.changes`` (on ``stage1.eval_robot``) and each 
 (``adapt.new_samples``):
 
 1. collect the samples on the changed robot, refit its GP warm and keep the better of the two refits on
-   a held-out grid of the changed robot (:mod:`gptd3.adapt`); N = 0 keeps the old GP;
+   a held-out grid of the changed robot (:mod:`gptd3.evaluation.adapt`); N = 0 keeps the old GP;
 2. where ``adapt.finetune_at`` asks for it, fine-tune every TD3_1 seed from its trained weights in the
    refitted GP, for each budget M of ``adapt.finetune_steps`` (one run per seed, saved at every budget on
    the way);
@@ -21,19 +21,18 @@ from __future__ import annotations
 
 import time
 
-from gptd3 import adapt
-from gptd3 import gp as gp_mod
-from gptd3.config import Config, PlantChange
+from gptd3.core.config import Config, PlantChange
+from gptd3.core.paths import Paths
 from gptd3.envs.tracking import make_tracking_env
-from gptd3.evaluation import adaptation
+from gptd3.evaluation import adapt, adaptation
 from gptd3.evaluation.parallel import one_thread, pmap, shared_pools
-from gptd3.figures.adapt import plot_data_efficiency
-from gptd3.paths import Paths
-from gptd3.plant import NO_CHANGE
+from gptd3.models import gp as gp_mod
 from gptd3.rl.jobs import DYNAMICS_BACKENDS, selected_dynamics, tracking_jobs
 from gptd3.rl.train import load_model
-from gptd3.scenario import STARTS
+from gptd3.robot.plant import NO_CHANGE
+from gptd3.robot.scenario import STARTS
 from gptd3.stages.common import StageResult, read_samples, save_figures, write_metrics
+from gptd3.viz.figures.adapt import plot_data_efficiency
 
 
 def prepare(cfg: Config, root: str, label: str, change: PlantChange) -> dict:

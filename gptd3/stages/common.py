@@ -3,7 +3,7 @@
 Every table a stage reads is checked against its schema (:func:`table_schema`) before the stage uses it
 or writes anything: the columns, a finite number (or an integer) in every numeric cell, robot names of
 the configuration, at least one row and rows for every robot the stage needs. A bad file ends in one
-:class:`~gptd3.paths.InputError` line naming the file, the column and row, what was expected and the
+:class:`~gptd3.core.paths.InputError` line naming the file, the column and row, what was expected and the
 command that rebuilds it.
 """
 
@@ -19,18 +19,18 @@ import pandas as pd
 import pandera.pandas as pa
 from matplotlib.figure import Figure
 
-from gptd3 import data
-from gptd3.config import Config
-from gptd3.figures.common import save_figure
-from gptd3.io import atomic_path, write_json
-from gptd3.notebook import readable, settling_cell
-from gptd3.numerics import machine
-from gptd3.paths import Paths, cause
+from gptd3.core.config import Config
+from gptd3.core.io import atomic_path, write_json
+from gptd3.core.notebook import readable, settling_cell
+from gptd3.core.numerics import machine
+from gptd3.core.paths import Paths, cause
+from gptd3.robot import data
+from gptd3.viz.figures.common import save_figure
 
 SAMPLE_COLUMNS = {c: {"robot": "robot", "sample": "integer"}.get(c, "number") for c in data.SAMPLE_COLUMNS}
-"""Stage 01's ``data/samples.csv`` (:data:`gptd3.data.SAMPLE_COLUMNS`): column -> kind of value."""
+"""Stage 01's ``data/samples.csv`` (:data:`gptd3.robot.data.SAMPLE_COLUMNS`): column -> kind of value."""
 TEST_COLUMNS = {c: "robot" if c == "robot" else "number" for c in data.TEST_COLUMNS}
-"""Stage 01's ``data/test.csv`` (:data:`gptd3.data.TEST_COLUMNS`): column -> kind of value."""
+"""Stage 01's ``data/test.csv`` (:data:`gptd3.robot.data.TEST_COLUMNS`): column -> kind of value."""
 
 
 @dataclass
@@ -39,7 +39,7 @@ class StageResult:
 
     Attributes:
         metrics: What the stage wrote to its metrics file.
-        tables: Tables to display, as shown (:func:`gptd3.notebook.readable`: ``never`` where a run never settles).
+        tables: Tables to display, as shown (:func:`gptd3.core.notebook.readable`: ``never`` where a run never settles).
         figures: The figures it saved, by name.
         wall_seconds: The stage's own wall time.
         episodes: The evaluated episodes, one dict each with its metrics and, where kept, its ``trace``
@@ -60,8 +60,8 @@ class StageResult:
 
 def write_metrics(paths: Paths, name: str, metrics: dict) -> None:
     """Write a stage's detailed metrics (``reports/metrics/<name>.json``, read by the report; the report
-    stage copies the few headline values DVC shows from them, :mod:`gptd3.headline`). The file also says
-    which machine and numerical code paths ran the stage (``machine``, :func:`gptd3.numerics.machine`;
+    stage copies the few headline values DVC shows from them, :mod:`gptd3.report.headline`). The file also says
+    which machine and numerical code paths ran the stage (``machine``, :func:`gptd3.core.numerics.machine`;
     ``compare_metrics`` leaves it out, as it does wall times)."""
     write_json(paths.metric(name), {**metrics, "machine": machine()})
 
@@ -133,7 +133,7 @@ def _fault(cases: pd.DataFrame, schema: pa.DataFrameSchema) -> str:
 
 def read_csv(paths: Paths, path: Path, stage: str, schema: pa.DataFrameSchema) -> pd.DataFrame:
     """Read a table a previous stage wrote, checked against ``schema``: a missing file names the command
-    that makes it; an unreadable or bad one ends in one :class:`~gptd3.paths.InputError` line naming the
+    that makes it; an unreadable or bad one ends in one :class:`~gptd3.core.paths.InputError` line naming the
     file, the fault (column and row: row 0 is the first after the header) and that command."""
     try:
         df = pd.read_csv(paths.require(path, stage))

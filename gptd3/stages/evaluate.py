@@ -22,21 +22,21 @@ from __future__ import annotations
 
 import time
 
-from gptd3 import gp as gp_mod
-from gptd3.config import Config
-from gptd3.control import families
-from gptd3.evaluation import formation as feval
-from gptd3.evaluation import tracking
+from gptd3.agents.formations import METHODS, method_runs, methods
+from gptd3.agents.trackers import families
+from gptd3.core.config import Config
+from gptd3.core.paths import Paths
+from gptd3.evaluation import formation_rollouts as feval
+from gptd3.evaluation import tracking_rollouts as tracking
 from gptd3.evaluation.generalisation import generalisation, validation
 from gptd3.evaluation.parallel import shared_pools
 from gptd3.evaluation.reachability import reachability
 from gptd3.evaluation.robustness import feasibility_under_changes, formation_robustness, tracking_robustness
-from gptd3.figures import evaluation as figs
-from gptd3.formation import METHODS, method_runs, methods
-from gptd3.paths import Paths
-from gptd3.recording import record_hardest
-from gptd3.scenario import STARTS, leader_trajectory
+from gptd3.models import gp as gp_mod
+from gptd3.robot.scenario import STARTS, leader_trajectory
 from gptd3.stages.common import StageResult, save_figures, write_metrics
+from gptd3.viz.figures import evaluation as figs
+from gptd3.viz.recording import record_hardest
 
 
 def ablations(cfg: Config, paths: Paths, stage1: dict, stage2: dict) -> tuple[dict, dict]:

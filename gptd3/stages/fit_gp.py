@@ -6,12 +6,12 @@ import time
 
 import pandas as pd
 
-from gptd3 import gp as gp_mod
-from gptd3.config import Config, save_resolved
-from gptd3.figures.models import plot_calibration, plot_gp_surface, plot_transient
-from gptd3.io import write_json
-from gptd3.paths import Paths
+from gptd3.core.config import Config, save_resolved
+from gptd3.core.io import write_json
+from gptd3.core.paths import Paths
+from gptd3.models import gp as gp_mod
 from gptd3.stages.common import StageResult, read_samples, read_test_set, save_figures, write_metrics
+from gptd3.viz.figures.models import plot_calibration, plot_gp_surface, plot_transient
 
 
 def run(cfg: Config, paths: Paths) -> StageResult:

@@ -16,16 +16,16 @@ import time
 
 import pandas as pd
 
-from gptd3 import gp as gp_mod
-from gptd3.config import Config
+from gptd3.core.config import Config
+from gptd3.core.paths import Paths
+from gptd3.core.progress import Progress
 from gptd3.evaluation import state_gp as sg
 from gptd3.evaluation.parallel import shared_pools
-from gptd3.figures.state_gp import plot_state_gp
-from gptd3.paths import Paths
-from gptd3.progress import Progress
-from gptd3.recording import record_tracking
+from gptd3.models import gp as gp_mod
 from gptd3.rl.runner import run_jobs
 from gptd3.stages.common import StageResult, read_samples, read_test_set, save_figures, write_metrics
+from gptd3.viz.figures.state_gp import plot_state_gp
+from gptd3.viz.recording import record_tracking
 
 
 def fit(cfg: Config, paths: Paths, run: tuple) -> dict:

@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import time
 
-from gptd3 import data as data_mod
-from gptd3.config import Config, save_resolved
-from gptd3.figures.models import plot_samples
-from gptd3.paths import Paths
+from gptd3.core.config import Config, save_resolved
+from gptd3.core.paths import Paths
+from gptd3.robot import data as data_mod
 from gptd3.stages.common import StageResult, save_figures, write_csv, write_metrics
+from gptd3.viz.figures.models import plot_samples
 
 
 def run(cfg: Config, paths: Paths) -> StageResult:

@@ -15,26 +15,26 @@ from __future__ import annotations
 import shutil
 import time
 
-from gptd3 import gp as gp_mod
-from gptd3.config import TRAIN_DYNAMICS, Config, save_resolved
-from gptd3.control import PolicyController, ResidualController, build_controllers, families
+from gptd3.agents.trackers import PolicyController, ResidualController, build_controllers, families
+from gptd3.core.config import TRAIN_DYNAMICS, Config, save_resolved
+from gptd3.core.io import atomic_path, read_json, write_json
+from gptd3.core.paths import Paths
+from gptd3.core.progress import Progress
 from gptd3.envs.dynamics import evaluated_backends
-from gptd3.evaluation import tracking
+from gptd3.evaluation import tracking_rollouts as tracking
 from gptd3.evaluation.reachability import feasibility, gp_top_speed, outrun, true_top_speed
 from gptd3.evaluation.selection import select_dynamics, selection_table
 from gptd3.evaluation.validation import ValidationSet
-from gptd3.figures.common import plot_learning_curves
-from gptd3.figures.tracking import plot_fig7
-from gptd3.io import atomic_path, read_json, write_json
-from gptd3.palette import color_of
-from gptd3.paths import Paths
-from gptd3.progress import Progress
-from gptd3.recording import record_tracking
+from gptd3.models import gp as gp_mod
 from gptd3.rl.jobs import SELECTED, VARIANT_OF, selection_path, tracking_jobs
 from gptd3.rl.runner import run_jobs
 from gptd3.rl.train import TrainJob, load_model
-from gptd3.scenario import STARTS, settling_bound_steps, stage1_target
+from gptd3.robot.scenario import STARTS, settling_bound_steps, stage1_target
 from gptd3.stages.common import StageResult, save_figures, summary_table, write_curves_csv, write_metrics
+from gptd3.viz.figures.common import plot_learning_curves
+from gptd3.viz.figures.tracking import plot_fig7
+from gptd3.viz.palette import color_of
+from gptd3.viz.recording import record_tracking
 
 
 def bounds(cfg: Config) -> dict[str, dict[str, int]]:

@@ -9,17 +9,17 @@ import time
 
 import pandas as pd
 
-from gptd3 import gp as gp_mod
-from gptd3.config import Config, save_resolved
-from gptd3.evaluation import formation as feval
-from gptd3.figures.common import plot_learning_curves
-from gptd3.figures.formation import plot_fig8, plot_fig9
-from gptd3.formation import learned_jobs, method_runs
-from gptd3.io import read_json
-from gptd3.paths import Paths
-from gptd3.recording import record_formation
+from gptd3.agents.formations import learned_jobs, method_runs
+from gptd3.core.config import Config, save_resolved
+from gptd3.core.io import read_json
+from gptd3.core.paths import Paths
+from gptd3.evaluation import formation_rollouts as feval
+from gptd3.models import gp as gp_mod
 from gptd3.rl.runner import run_jobs
 from gptd3.stages.common import StageResult, save_figures, write_curves_csv, write_metrics
+from gptd3.viz.figures.common import plot_learning_curves
+from gptd3.viz.figures.formation import plot_fig8, plot_fig9
+from gptd3.viz.recording import record_formation
 
 
 def run(cfg: Config, paths: Paths) -> StageResult:

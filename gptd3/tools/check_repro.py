@@ -2,7 +2,7 @@
 (``make check-repro``).
 
 Reruns the smoke profile's stages synthesize, fit_gp and train_stage1 three times, each into its own
-temporary root, through the stage runner (which pins the numerical paths, :mod:`gptd3.numerics`): once as
+temporary root, through the stage runner (which pins the numerical paths, :mod:`gptd3.core.numerics`): once as
 the runner pins them (``pinned``), once with :data:`NARROW` set on top (``narrow``: MKL and oneDNN told
 that the CPU has a narrower instruction set; ``--aten`` tells torch's own kernels so too, ``--numpy``
 NumPy's loops), and once with OpenBLAS on another core type (``openblas``, :data:`NARROW_OPENBLAS`: this
@@ -25,8 +25,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from gptd3.numerics import NUMPY_AVX512
-from gptd3.paths import find_repo
+from gptd3.core.numerics import NUMPY_AVX512
+from gptd3.core.paths import find_repo
 from gptd3.tools.compare_metrics import METRICS, compare
 
 STAGES = ("synthesize", "fit_gp", "train_stage1")

@@ -23,7 +23,7 @@ METRICS = Path("reports") / "metrics"
 SKIPPED_FILES = frozenset({"timings.json"})
 TIMING_WORDS = ("seconds", "wall", "minutes")
 RUN_FACTS = frozenset({"machine"})
-"""Keys that describe where a run ran (:func:`gptd3.numerics.machine`), not what it computed."""
+"""Keys that describe where a run ran (:func:`gptd3.core.numerics.machine`), not what it computed."""
 RATE = re.compile(r"per_s(_|$)")
 """A rate per second (``steps_per_s``, ``eval_episodes_per_s_alone``), which ``per_seed`` is not."""
 

@@ -1,4 +1,4 @@
-# The claims table, in report order (gptd3/claims.py reads it; claims.md.j2 words each row). Per claim: its id; the
+# The claims table, in report order (gptd3/report/claims.py reads it; claims.md.j2 words each row). Per claim: its id; the
 # paper's value as the paper gives it; the metric it is compared with (a dotted path into the run's metrics); the
 # numbers behind our reading (`values`: a function of claims.VALUES, or metric paths by name, which may use {name} of t); its criterion (a
 # name in claims.CRITERIA); `t`: the paper's numbers, our thresholds and what the claim is about (paper, metric and

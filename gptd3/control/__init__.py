@@ -1,0 +1,1 @@
+"""Hand-written controllers and the planner: PID, Kanayama, the residual composition and GP-MPPI."""

@@ -1,4 +1,0 @@
-"""Matplotlib figures, one module per pipeline stage (so that a figure change reruns only its stage).
-
-Every function returns a Figure; :func:`gptd3.figures.common.save_figure` writes it as a PNG.
-"""

@@ -1,0 +1,1 @@
+"""The Gaussian-process dynamics models (GPyTorch) and their closed-form predictor."""

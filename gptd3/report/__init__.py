@@ -1,0 +1,1 @@
+"""The report: claims judged against the metrics, the findings, the rendered documents and the headline."""

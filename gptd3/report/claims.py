@@ -1,0 +1,471 @@
+"""The paper's claims as data: one row each, judged against the metrics of one run.
+
+The claims table is ``reports/templates/claims.yaml``; each row becomes a :class:`Claim` of :data:`CLAIMS`:
+the paper's value, the metric it is compared with (a dotted path into the run's metrics), the numbers
+behind our reading (metric paths or a function of :data:`VALUES`), its criterion (a name in
+:data:`CRITERIA`) and ``t``, the paper's numbers and our thresholds. What the table says of it (the claim
+in words, our reading, the criterion, what the numbers show when it does not hold, the seeds) is written
+in ``reports/templates/claims.md.j2``, formatted from the metrics and the resolved configuration; nothing
+empirical is typed in. This module also holds the templates' environment and the number formats they share.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import jinja2
+import numpy as np
+import yaml
+
+from gptd3.core.config import Config
+from gptd3.evaluation.adapt import MAX_M, MAX_N, RATIO, SETTLED, recovery
+from gptd3.evaluation.metrics import settling_ci
+from gptd3.evaluation.resample import flip_probability, replicate_fn
+
+STAGE_METRICS = ("data", "gp", "stage1", "stage2", "evaluate", "adapt")
+"""The metrics files of the stages a :class:`Run` holds (``reports/metrics/<name>.json``)."""
+
+
+@dataclass(frozen=True)
+class Run:
+    """The metrics of one pipeline run and the configuration they were produced with."""
+
+    data: dict
+    gp: dict
+    stage1: dict
+    stage2: dict
+    evaluate: dict
+    adapt: dict
+    cfg: Config
+    state_gp: dict | None = None
+    """Stage 07's metrics (the state-aware GP), where the run has them; no claim reads them."""
+
+    def get(self, path: str) -> Any:
+        """A value by dotted path, e.g. ``stage1.td3_1.origin.gp.settling_step_median``. A key may hold dots
+        itself (``adapt.controllers.motor_one_0.7``): the shortest key that exists is taken at each level."""
+        first, *rest = path.split(".")
+        node: Any = getattr(self, first)
+        i = 0
+        while i < len(rest):
+            for j in range(i + 1, len(rest) + 1):
+                key = ".".join(rest[i:j])
+                if isinstance(node, dict) and key in node:
+                    node, i = node[key], j
+                    break
+            else:
+                raise KeyError(f"{path}: no key {rest[i]!r}")
+        return node
+
+    def has(self, path: str) -> bool:
+        try:
+            self.get(path)
+        except (KeyError, TypeError, AttributeError):
+            return False
+        return True
+
+
+# --------------------------------------------------------------------------------------------------
+# Number formats and the templates' environment
+# --------------------------------------------------------------------------------------------------
+
+
+def fmt(x: Any, nd: int = 0) -> str:
+    """A number as the report prints it (``never`` for a missing settling step)."""
+    if x is None:
+        return "never"
+    if isinstance(x, float) and math.isnan(x):
+        return "n/a"
+    return f"{x:.{nd}f}" if isinstance(x, (int, float)) else str(x)
+
+
+def steps(x: Any) -> str:
+    """A settling step with its unit, or ``never``."""
+    return "never" if x is None else f"{x:.0f} steps"
+
+
+def lower(pct: float) -> str:
+    """A reduction in percent as words: ``8.1 % lower`` or ``2.0 % higher``."""
+    return f"{abs(pct):.1f} % {'lower' if pct >= 0 else 'higher'}"
+
+
+def pct(x: float) -> str:
+    return f"{x:.0%}"
+
+
+def start_label(run: Run, start: str) -> str:
+    """A test start in words, from ``scenario.starts``: ``(0, 0)``, ``(2.2, 0.1)``."""
+    x, y = run.cfg.scenario.starts[start][:2]
+    return f"({x:g}, {y:g})"
+
+
+def path_speed(path: Any) -> float:
+    """A leader path's speed (m/s): a circle's circumference over its period, else its ``speed_m_s``."""
+    return 2 * math.pi * path.radius_m / path.period_s if path.kind == "circle" else path.speed_m_s
+
+
+TEMPLATES = Path(__file__).resolve().parents[2] / "reports" / "templates"
+"""The templates, beside what they render, in the checkout this module comes from (not the working directory's):
+``report.md.j2`` (REPORT.md) includes ``results.md.j2`` (the README's results); ``claims.md.j2`` words the claims.
+They are deps of the report stage in dvc.yaml (a test checks it)."""
+
+PAPER_CONFIGURATION = "td3_1_mean"
+"""The paper's literal TD3_1 (trained in the GP posterior means): its numbers are shown beside every
+claim judged on the default TD3_1, which the validation set chose."""
+
+ENVIRONMENT = jinja2.Environment(
+    loader=jinja2.FileSystemLoader(TEMPLATES),
+    undefined=jinja2.StrictUndefined,  # a name the context lacks raises, it does not print a blank
+    keep_trailing_newline=True,
+    trim_blocks=True,  # a block tag alone on its line leaves no line behind
+    lstrip_blocks=True,
+    autoescape=False,  # the output is Markdown
+)
+"""The templates' environment. ``x|num(spec)`` is ``f"{x:spec}"``; ``fmt``, ``steps``, ``lower``, ``pct``,
+``ratio`` and ``speed`` (:func:`path_speed`) format as the functions here; ``run|start_label(start)`` names a
+test start."""
+ENVIRONMENT.filters.update(num=format, fmt=fmt, steps=steps, lower=lower, pct=pct, speed=path_speed)
+ENVIRONMENT.filters.update(start_label=start_label, ratio=lambda x: "never" if x is None else f"{x:.2f}x")
+ENVIRONMENT.globals.update(
+    PAPER_CONFIGURATION=PAPER_CONFIGURATION, MAX_N=MAX_N, MAX_M=MAX_M, SETTLED=SETTLED, RATIO=RATIO
+)
+
+
+def render(template: str, context: dict) -> str:
+    """``template`` (a file name in :data:`TEMPLATES`) rendered with ``context``."""
+    return ENVIRONMENT.get_template(template).render(context)
+
+
+@functools.cache
+def _text() -> Any:
+    """The macros of ``claims.md.j2``."""
+    return ENVIRONMENT.get_template("claims.md.j2").module
+
+
+# --------------------------------------------------------------------------------------------------
+# A claim and how it is judged
+# --------------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Claim:
+    """One claim of the paper (or one of ours, marked "(ours)") and how it is judged.
+
+    Attributes:
+        id: Stable identifier (tests and the README refer to it); its sentences are the macros
+            ``<id>_claim``, ``_ours``, ``_criterion``, ``_why_not`` and ``_seeds`` of ``claims.md.j2``.
+        paper: The paper's value, as the paper gives it (may use ``{name}`` of ``t``).
+        metric: Dotted path of our headline number in :class:`Run`.
+        values: ``(run, t) -> dict``: the numbers behind our reading.
+        criterion: The name of its criterion in :data:`CRITERIA`.
+        t: The paper's numbers and our thresholds, named (the criterion and the sentences read them).
+        shared: Prefixes of macros it shares with other claims, where it has no ``<id>_`` macro of a part.
+        requires: A metric path that must exist for the claim to be reported (e.g. an ablation).
+        true_plant_only: Its numbers exist on the run's true plant only (nothing of it runs on the
+            kinematic plant), so the kinematic column says so instead of "same".
+    """
+
+    id: str
+    paper: str
+    metric: str
+    values: Callable[[Run, dict], dict]
+    criterion: str
+    t: dict = field(default_factory=dict)
+    shared: tuple[str, ...] = ()
+    requires: str | None = None
+    true_plant_only: bool = False
+
+    def say(self, part: str, v: dict, run: Run) -> str:
+        """One sentence of this claim's row (``part``: claim, ours, criterion, why_not or seeds)."""
+        for name in (f"{p}_{part}" for p in (self.id, *self.shared)):
+            if hasattr(_text(), name):
+                return getattr(_text(), name)(v, run, self.t)
+        raise KeyError(f"claims.md.j2 has no {part} for {self.id}")
+
+    def judge(self, run: Run) -> dict:
+        """This claim's row of the claims table."""
+        v = self.values(run, self.t)
+        held = CRITERIA[self.criterion](v, self.t)
+        return {
+            "id": self.id,
+            "claim": self.say("claim", v, run),
+            "paper": self.paper.format(**self.t),
+            "metric": self.metric,
+            "ours": self.say("ours", v, run),
+            "criterion": self.say("criterion", v, run),
+            "held": held,
+            "why_not": self.say("why_not", v, run) if held is False else "",
+            "seeds": self.say("seeds", v, run),
+            "profile": run.stage1["profile"],
+            "values": v,
+        }
+
+    def held_on(self, run: Run) -> bool | None | str:
+        """The verdict on one replicate (``"error"`` where its numbers cannot be read there)."""
+        try:
+            return CRITERIA[self.criterion](self.values(run, self.t), self.t)
+        except (KeyError, TypeError, ValueError, ZeroDivisionError):
+            return "error"
+
+
+def judge_all(run: Run) -> list[dict]:
+    """Every claim of :data:`CLAIMS` whose metrics exist in ``run``."""
+    return [c.judge(run) for c in CLAIMS if c.requires is None or run.has(c.requires)]
+
+
+REPLICATES = 100
+"""Bootstrap redraws of the seeds behind every flip probability (a resolution of 1 %)."""
+UNDECIDED_ABOVE = 0.10
+"""A verdict or finding whose reading flips in more than this share of seed redraws is undecided."""
+
+
+def replicates(run: Run, n: int = REPLICATES, seed: int = 0) -> list[Run]:
+    """``n`` bootstrap replicates of ``run`` over its seeds (:func:`gptd3.evaluation.resample.resample_metrics`),
+    seeded so that the report renders the same every time."""
+    rng = np.random.default_rng(seed)
+    draw = {k: replicate_fn(getattr(run, k)) for k in STAGE_METRICS}
+    return [Run(**{k: draw[k](rng) for k in STAGE_METRICS}, cfg=run.cfg) for _ in range(n)]
+
+
+def flips(run: Run, reps: list[Run]) -> dict[str, float | None]:
+    """Claim id -> the share of seed redraws on which its verdict differs from the run's."""
+    judged = [c for c in CLAIMS if c.requires is None or run.has(c.requires)]
+    return {c.id: flip_probability(c.held_on, reps, c.held_on(run)) for c in judged}
+
+
+def _stability(row: dict, flip: float | None) -> dict:
+    row["flip_probability"] = flip
+    row["decided"] = flip is None or flip <= UNDECIDED_ABOVE
+    return row
+
+
+ALT_PLANT = "kinematic"
+"""The second true plant every claim is also judged on when the run's true plant is the physics."""
+
+
+def _swap(node: Any, backend: str) -> Any:
+    """A copy of a metrics tree where every mapping holding both ``plant`` and ``backend`` has the
+    ``backend`` entry as its ``plant``."""
+    if isinstance(node, dict):
+        out = {k: _swap(v, backend) for k, v in node.items()}
+        if "plant" in out and backend in out:
+            out["plant"] = out[backend]
+        return out
+    return [_swap(v, backend) for v in node] if isinstance(node, list) else node
+
+
+def on_plant(run: Run, backend: str = ALT_PLANT) -> Run:
+    """The same run read as if ``backend`` had been its true plant: every claim that reads a true-plant
+    metric then reads that backend's (the GP models, data and training are the same)."""
+    return Run(**{k: _swap(getattr(run, k), backend) for k in STAGE_METRICS}, cfg=run.cfg)
+
+
+def judge_both(run: Run, reps: list[Run] | None = None) -> list[dict]:
+    """:func:`judge_all` on the run's true plant, each row with a ``kinematic`` entry: the verdict and
+    reading on the kinematic plant and whether the claim reads any plant metric at all (``same``: it
+    does not). When the run's true plant is itself kinematic the entry is None."""
+    reps = replicates(run) if reps is None else reps
+    rows = judge_all(run)
+    flip = flips(run, reps)
+    has_alt = ALT_PLANT in run.stage1["td3_1"]["origin"]
+    alt = {c["id"]: c for c in judge_all(on_plant(run))} if has_alt else {}
+    alt_flip = flips(on_plant(run), replicates(on_plant(run))) if has_alt else {}
+    only = {c.id for c in CLAIMS if c.true_plant_only}
+    for r in rows:
+        _stability(r, flip[r["id"]])
+        a = alt.get(r["id"])
+        r[ALT_PLANT] = a and _stability(
+            {"held": a["held"], "ours": a["ours"], "same": a["values"] == r["values"]}, alt_flip.get(r["id"])
+        )
+        if a and r["id"] in only:
+            r[ALT_PLANT] = {"held": None, "ours": f"not evaluated on the {ALT_PLANT} plant", "same": False}
+    return rows
+
+
+def summary(claims: list[dict]) -> dict[str, int | float | None]:
+    """What the claims say in a few numbers, for the headline (:mod:`gptd3.report.headline`): how many are held,
+    not held (both decided), undecided (a judged verdict that flips in more than :data:`UNDECIDED_ABOVE` of
+    the seed redraws) and not judged, and the GP's worst MSE over the noise variance (any robot, v or omega)."""
+    judged = [c for c in claims if isinstance(c["held"], bool)]
+    gp = next((c["values"] for c in claims if c["id"] == "gp_mse"), None)
+    return {
+        "held": sum(c["held"] and c["decided"] for c in judged),
+        "not_held": sum(not c["held"] and c["decided"] for c in judged),
+        "undecided": sum(not c["decided"] for c in judged),
+        "not_judged": len(claims) - len(judged),
+        "gp_worst_mse_over_noise": max(gp["worst_ratio_v"], gp["worst_ratio_omega"]) if gp else None,
+    }
+
+
+CRITERIA: dict[str, Callable[[dict, dict], bool | None]] = {
+    "below the noise": lambda v, t: bool(
+        v["worst_ratio_v"] < t["max_ratio"] and v["worst_ratio_omega"] < t["max_ratio"]
+    ),
+    "settles within": lambda v, t: bool(
+        v["settled"] == 1 and v["median"] is not None and v["median"] <= t["max_steps"]
+    ),
+    "faster than PID": lambda v, t: bool(
+        v["pid"] is not None
+        and v["pid"] <= t["max_steps"]
+        and v["reduction_pct"] is not None
+        and v["reduction_pct"] >= t["min_reduction_pct"]
+    ),
+    "never settles": lambda v, t: v["pid"] is None,
+    "not judged": lambda v, t: None,
+    "CI above 0": lambda v, t: bool(v["ci95"][0] > 0),
+    "gain at least": lambda v, t: bool(v["k960_median"] >= t["min_gain_pct"] and v["k960_ci95"][0] > 0),
+    # DDPG and TD3 end outside the settling tolerance of their slots, GPTD3 inside, and with the most reward
+    "only GPTD3 converges": lambda v, t: bool(
+        v["ddpg_final_e_d"] > v["tol_m"]
+        and v["td3_final_e_d"] > v["tol_m"]
+        and v["gptd3_final_e_d"] <= v["tol_m"]
+        and v["gptd3_reward"] > max(v["ddpg_reward"], v["td3_reward"])
+    ),
+    "literal settles": lambda v, t: bool(v["literal_origin"] == 1 and v["literal_untrained"] == 1),
+    "settles often": lambda v, t: bool(v["origin"] >= t["min_fraction"] and v["untrained"] >= t["min_fraction"]),
+    "recovered": lambda v, t: bool(v["met"]),
+}
+"""The criteria by name: ``(values, t) -> verdict`` (None: nothing to judge)."""
+
+
+# --------------------------------------------------------------------------------------------------
+# The numbers behind each reading: (run, t) -> values
+# --------------------------------------------------------------------------------------------------
+
+
+def _paths(paths: dict[str, str]) -> Callable[[Run, dict], dict]:
+    """Values read from metric paths by name (formatted with the claim's ``t``)."""
+    return lambda run, t: {name: run.get(p.format(**t)) for name, p in paths.items()}
+
+
+def _gp_values(run: Run, t: dict) -> dict:
+    per = run.gp["per_robot"]
+    ratio = {o: {n: r[f"mse_{o}"] / r[f"noise_var_{o}"] for n, r in per.items()} for o in ("v", "omega")}
+    worst = {o: max(ratio[o], key=ratio[o].get) for o in ratio}
+    return {
+        "mse_v": run.gp["mse_v"],
+        "mse_omega": run.gp["mse_omega"],
+        "worst_ratio_v": ratio["v"][worst["v"]],
+        "worst_ratio_omega": ratio["omega"][worst["omega"]],
+        "worst_robot_v": worst["v"],
+        "worst_robot_omega": worst["omega"],
+        **{
+            f"{k}_ratio_{o}": run.gp[f"{k}_{o}"] / run.gp[f"noise_var_{o}"]
+            for k in ("mse_steady", "history_ms")
+            for o in ("v", "omega")
+            if f"{k}_{o}" in run.gp
+        },
+    }
+
+
+def _settling(run: Run, fam: str, start: str, backend: str = "gp") -> dict:
+    d = run.stage1[fam][start][backend]
+    return {
+        "median": d["settling_step_median"],
+        "settled": d["settled_fraction"],
+        "ci95": settling_ci(d["settling_steps"], run.cfg.scenario.episode_steps),
+        "n_runs": len(d["settling_steps"]),
+        "n_settled": sum(s is not None for s in d["settling_steps"]),
+        "final_error": d["final_error_median"],
+        "iae": d["iae_median"],
+    }
+
+
+def _td3_1_at(run: Run, t: dict) -> dict:
+    """The default TD3_1 from ``t["start"]``, with its physical bounds and the paper's configuration beside it."""
+    start, paper = t["start"], PAPER_CONFIGURATION in run.stage1["families"]
+    return {
+        **_settling(run, "td3_1", start),
+        "bound": run.stage1["bound_steps"][start],
+        "bound_action_range": run.stage1["bound_steps_action_range"][start],
+        "paper_configuration": _settling(run, PAPER_CONFIGURATION, start) if paper else None,
+    }
+
+
+def _pid_origin(run: Run, t: dict) -> dict:
+    pid, t = _settling(run, "pid", "origin"), _settling(run, "td3_1", "origin")
+    red = None if pid["median"] is None or t["median"] is None else 100 * (1 - t["median"] / pid["median"])
+    return {
+        "pid": pid["median"],
+        "td3_1": t["median"],
+        "reduction_pct": red,
+        "pid_final_error": pid["final_error"],
+        "pid_iae": pid["iae"],
+        "td3_1_iae": t["iae"],
+    }
+
+
+def _joint_values(run: Run, t: dict) -> dict:
+    g, dd, tt = (run.stage2[m]["gp"] for m in ("gptd3", "ddpg", "td3"))
+    return {
+        "ddpg_final_e_d": dd["final_e_d"],
+        "td3_final_e_d": tt["final_e_d"],
+        "gptd3_final_e_d": g["final_e_d"],
+        "ddpg_reward": dd["total_reward_median"],
+        "td3_reward": tt["total_reward_median"],
+        "gptd3_reward": g["total_reward_median"],
+        "tol_m": run.cfg.scenario.settle_tol_m,
+    }
+
+
+def _adapt_values(run: Run, t: dict) -> dict:
+    """TD3_1's recovery on the changed robot ``t["change"]`` (:func:`gptd3.evaluation.adapt.recovery`)."""
+    r = recovery(run.adapt, t["change"])
+    shown = r["first"] or r["best"]
+    return {
+        "met": r["first"] is not None,
+        "n": shown["n"],
+        "m": shown["m"],
+        "origin": shown["settled"]["origin"],
+        "untrained": shown["settled"]["untrained"],
+        "rel_origin": shown["median_over_unchanged"]["origin"],
+        "rel_untrained": shown["median_over_unchanged"]["untrained"],
+        "before_origin": r["unadapted"]["origin"],
+        "before_untrained": r["unadapted"]["untrained"],
+    }
+
+
+VALUES = {
+    "gp": _gp_values,
+    "td3_1": _td3_1_at,
+    "pid_origin": _pid_origin,
+    "joint": _joint_values,
+    "adapt": _adapt_values,
+}
+"""The functions the claims table names for the numbers behind a reading: ``(run, t) -> values``."""
+
+
+def _claim(row: dict) -> Claim:
+    """A row of ``claims.yaml`` as a :class:`Claim` (its paths formatted with its ``t``)."""
+    t, values, requires = row.get("t", {}), row["values"], row.get("requires")
+    return Claim(
+        **{
+            **row,
+            "t": t,
+            "shared": tuple(row.get("shared", ())),
+            "metric": row["metric"].format(**t),
+            "values": VALUES[values] if isinstance(values, str) else _paths(values),
+            "requires": requires and requires.format(**t),
+        }
+    )
+
+
+CLAIMS = [_claim(row) for row in yaml.safe_load((TEMPLATES / "claims.yaml").read_text())]
+"""Every claim of the paper we compare with, and ours, in report order (``reports/templates/claims.yaml``)."""
+
+PAPER_CLAIMS = (
+    "gp_mse",
+    "td3_1_origin",
+    "pid_origin",
+    "td3_1_untrained",
+    "pid_untrained",
+    "gptd3_reward",
+    "gptd3_k960",
+    "joint_training",
+    "reward_literal",
+)
+"""The ids of the paper's own claims (every committed run must report each)."""
