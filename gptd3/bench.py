@@ -31,10 +31,10 @@ from gptd3.envs.tracking import TrackingEnv  # noqa: E402
 from gptd3.evaluation import adapt  # noqa: E402
 from gptd3.evaluation import tracking_rollouts as tracking  # noqa: E402
 from gptd3.evaluation.generalisation import GRID_BLOCK, grid_starts  # noqa: E402
-from gptd3.models import gp
+from gptd3.models import gp  # noqa: E402
 from gptd3.rl.policies import DualPathTD3Policy  # noqa: E402
 from gptd3.rl.train import TrainJob, build_model  # noqa: E402
-from gptd3.robot import data, physics
+from gptd3.robot import data, physics  # noqa: E402
 from gptd3.robot.plant import TruePlant  # noqa: E402
 
 log = logging.getLogger(__name__)
@@ -245,8 +245,8 @@ def _controllers(cfg: Config, predictor: gp.FastGPPredictor, model) -> dict:
 def bench_evaluation(cfg: Config, predictor: gp.FastGPPredictor, model, quick: bool = False) -> dict[str, float]:
     """Evaluated episodes per second on the GP backend, one block of the generalisation grid (10 start
     poses around the figure-eight, every controller of :func:`_controllers`): one episode at a time
-    (:func:`~gptd3.evaluation.tracking_rollouts.rollout`) and batched (:func:`~gptd3.evaluation.tracking_rollouts.evaluate`,
-    one batch per controller)."""
+    (:func:`~gptd3.evaluation.tracking_rollouts.rollout`) and batched
+    (:func:`~gptd3.evaluation.tracking_rollouts.evaluate`, one batch per controller)."""
     ctrls = {name: {name: c} for name, c in _controllers(cfg, predictor, model).items()}
     starts = grid_starts(cfg)[: 2 if quick else GRID_BLOCK]
     robot, path = cfg.stage1.eval_robot, "figure_eight"

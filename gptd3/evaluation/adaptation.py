@@ -2,7 +2,8 @@
 of changes and budgets, and the recording of one adaptation.
 
 The grid itself (collect, refit, fine-tune) is run by :mod:`gptd3.stages.adapt`; the algorithm is in
-:mod:`gptd3.evaluation.adapt`. Files: :meth:`gptd3.core.paths.Paths.adapt_gp` and :meth:`~gptd3.core.paths.Paths.adapt_model`.
+:mod:`gptd3.evaluation.adapt`. Files: :meth:`gptd3.core.paths.Paths.adapt_gp` and
+:meth:`~gptd3.core.paths.Paths.adapt_model`.
 """
 
 from __future__ import annotations

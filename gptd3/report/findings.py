@@ -125,9 +125,10 @@ def dynamics_choices(s1: dict) -> list[dict]:
 
 
 def adapt_outcomes(a: dict) -> list[dict]:
-    """Per changed robot: Kanayama's settled fractions, TD3_1's recovery (:func:`gptd3.evaluation.adapt.recovery`), MPPI's
-    on the refitted GP (:func:`gptd3.evaluation.adapt.planner_recovery`, with its best where it never recovers), and
-    whether the planner recovers with no more data than TD3_1's best budget (the policy limits TD3_1)."""
+    """Per changed robot: Kanayama's settled fractions, TD3_1's recovery
+    (:func:`gptd3.evaluation.adapt.recovery`), MPPI's on the refitted GP
+    (:func:`gptd3.evaluation.adapt.planner_recovery`, with its best where it never recovers), and whether the
+    planner recovers with no more data than TD3_1's best budget (the policy limits TD3_1)."""
     out = []
     for label, per_f in a["controllers"].items():
         r, p = recovery(a, label), planner_recovery(a, label)

@@ -25,7 +25,8 @@ from gptd3.report.claims import ENVIRONMENT, STAGE_METRICS, TEMPLATES, Run, rend
 from gptd3.report.findings import SELECTED, findings, state_gp_finding
 
 __all__ = ["ENVIRONMENT", "TEMPLATES", "render"]
-"""The templates' environment and location (:mod:`gptd3.report.claims`), re-exported beside the documents they render."""
+"""The templates' environment and location (:mod:`gptd3.report.claims`), re-exported beside the documents they
+render."""
 
 BACKENDS = ("gp", "plant", "kinematic")
 """Backends of the tables, where present (``kinematic`` only beside the physics plant)."""
@@ -293,7 +294,8 @@ def previous_context(claims: list[dict], previous: list[dict]) -> dict:
 
 def stage_timings(run: Run) -> dict:
     """Wall time of each stage as recorded in its metrics file (the stage's work, without kernel start): the
-    stages of :data:`gptd3.core.paths.STAGES` before the report, each of which writes one of ``STAGE_METRICS``, in order."""
+    stages of :data:`gptd3.core.paths.STAGES` before the report, each of which writes one of ``STAGE_METRICS``,
+    in order."""
     t = {stage: float(getattr(run, name)["wall_seconds"]) for stage, name in zip(STAGES, STAGE_METRICS, strict=False)}
     t["total"] = round(sum(t.values()), 1)
     t["total_minutes"] = round(t["total"] / 60, 1)
