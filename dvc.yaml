@@ -10,18 +10,38 @@ stages:
     deps:
       - notebooks/01_synthesize_data.ipynb
       - gptd3/__init__.py
+      - gptd3/agents/__init__.py
+      - gptd3/agents/parts.py
+      - gptd3/control/__init__.py
+      - gptd3/control/laws.py
+      - gptd3/control/mppi.py
       - gptd3/core/__init__.py
+      - gptd3/core/codebase.py
       - gptd3/core/config.py
       - gptd3/core/io.py
       - gptd3/core/notebook.py
       - gptd3/core/numerics.py
       - gptd3/core/paths.py
       - gptd3/core/progress.py
+      - gptd3/envs/__init__.py
+      - gptd3/envs/batch.py
+      - gptd3/envs/dynamics.py
+      - gptd3/envs/formation.py
+      - gptd3/envs/rewards.py
+      - gptd3/envs/tracking.py
+      - gptd3/models/__init__.py
+      - gptd3/models/gp.py
+      - gptd3/rl/__init__.py
+      - gptd3/rl/adapters.py
+      - gptd3/rl/fused.py
+      - gptd3/rl/policies.py
+      - gptd3/rl/train.py
       - gptd3/robot/__init__.py
       - gptd3/robot/data.py
       - gptd3/robot/kinematics.py
       - gptd3/robot/physics.py
       - gptd3/robot/plant.py
+      - gptd3/robot/scenario.py
       - gptd3/run.py
       - gptd3/stages/__init__.py
       - gptd3/stages/common.py
@@ -97,6 +117,8 @@ stages:
       - models/gp
       - gptd3/__init__.py
       - gptd3/agents/__init__.py
+      - gptd3/agents/jobs.py
+      - gptd3/agents/parts.py
       - gptd3/agents/trackers.py
       - gptd3/control/__init__.py
       - gptd3/control/laws.py
@@ -127,7 +149,6 @@ stages:
       - gptd3/rl/__init__.py
       - gptd3/rl/adapters.py
       - gptd3/rl/fused.py
-      - gptd3/rl/jobs.py
       - gptd3/rl/policies.py
       - gptd3/rl/runner.py
       - gptd3/rl/train.py
@@ -180,8 +201,11 @@ stages:
       - gptd3/__init__.py
       - gptd3/agents/__init__.py
       - gptd3/agents/formations.py
+      - gptd3/agents/jobs.py
+      - gptd3/agents/parts.py
       - gptd3/control/__init__.py
       - gptd3/control/laws.py
+      - gptd3/control/mppi.py
       - gptd3/core/__init__.py
       - gptd3/core/codebase.py
       - gptd3/core/config.py
@@ -192,6 +216,7 @@ stages:
       - gptd3/core/progress.py
       - gptd3/core/registry.py
       - gptd3/envs/__init__.py
+      - gptd3/envs/batch.py
       - gptd3/envs/dynamics.py
       - gptd3/envs/formation.py
       - gptd3/envs/rewards.py
@@ -204,7 +229,6 @@ stages:
       - gptd3/rl/__init__.py
       - gptd3/rl/adapters.py
       - gptd3/rl/fused.py
-      - gptd3/rl/jobs.py
       - gptd3/rl/policies.py
       - gptd3/rl/runner.py
       - gptd3/rl/train.py
@@ -264,6 +288,8 @@ stages:
       - gptd3/__init__.py
       - gptd3/agents/__init__.py
       - gptd3/agents/formations.py
+      - gptd3/agents/jobs.py
+      - gptd3/agents/parts.py
       - gptd3/agents/trackers.py
       - gptd3/control/__init__.py
       - gptd3/control/laws.py
@@ -297,7 +323,6 @@ stages:
       - gptd3/rl/__init__.py
       - gptd3/rl/adapters.py
       - gptd3/rl/fused.py
-      - gptd3/rl/jobs.py
       - gptd3/rl/policies.py
       - gptd3/rl/train.py
       - gptd3/robot/__init__.py
@@ -349,6 +374,8 @@ stages:
       - reports/metrics/stage1.json
       - gptd3/__init__.py
       - gptd3/agents/__init__.py
+      - gptd3/agents/jobs.py
+      - gptd3/agents/parts.py
       - gptd3/agents/trackers.py
       - gptd3/control/__init__.py
       - gptd3/control/laws.py
@@ -379,7 +406,6 @@ stages:
       - gptd3/rl/__init__.py
       - gptd3/rl/adapters.py
       - gptd3/rl/fused.py
-      - gptd3/rl/jobs.py
       - gptd3/rl/policies.py
       - gptd3/rl/train.py
       - gptd3/robot/__init__.py
@@ -426,6 +452,8 @@ stages:
       - data/test.csv
       - gptd3/__init__.py
       - gptd3/agents/__init__.py
+      - gptd3/agents/jobs.py
+      - gptd3/agents/parts.py
       - gptd3/agents/trackers.py
       - gptd3/control/__init__.py
       - gptd3/control/laws.py
@@ -458,7 +486,6 @@ stages:
       - gptd3/rl/__init__.py
       - gptd3/rl/adapters.py
       - gptd3/rl/fused.py
-      - gptd3/rl/jobs.py
       - gptd3/rl/policies.py
       - gptd3/rl/runner.py
       - gptd3/rl/train.py
@@ -519,9 +546,13 @@ stages:
       - reports/metrics/state_gp.json
       - reports/previous/torque_limited/claims.json
       - gptd3/__init__.py
+      - gptd3/agents/__init__.py
+      - gptd3/agents/parts.py
       - gptd3/control/__init__.py
       - gptd3/control/laws.py
+      - gptd3/control/mppi.py
       - gptd3/core/__init__.py
+      - gptd3/core/codebase.py
       - gptd3/core/config.py
       - gptd3/core/io.py
       - gptd3/core/notebook.py
@@ -531,6 +562,7 @@ stages:
       - gptd3/envs/__init__.py
       - gptd3/envs/batch.py
       - gptd3/envs/dynamics.py
+      - gptd3/envs/formation.py
       - gptd3/envs/rewards.py
       - gptd3/envs/tracking.py
       - gptd3/evaluation/__init__.py
@@ -545,6 +577,11 @@ stages:
       - gptd3/report/findings.py
       - gptd3/report/headline.py
       - gptd3/report/render.py
+      - gptd3/rl/__init__.py
+      - gptd3/rl/adapters.py
+      - gptd3/rl/fused.py
+      - gptd3/rl/policies.py
+      - gptd3/rl/train.py
       - gptd3/robot/__init__.py
       - gptd3/robot/data.py
       - gptd3/robot/kinematics.py

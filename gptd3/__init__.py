@@ -18,8 +18,10 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("control",),  # PID, Kanayama, the residual composition, GP-MPPI
     ("envs",),  # the tracking and formation environments, their dynamics backends and rewards
     ("rl",),  # TD3 training: policies, learners, jobs with fingerprints, the job runner
-    ("agents",),  # the tables of controller families and formation methods (learned ones load policies)
-    ("evaluation",),  # rollouts, metrics, validation, robustness, adaptation
+    # The layers above read the whole configuration; those below take the sections they read.
+    ("agents", "evaluation"),  # the components built from the config (the data rig, plants, environments,
+    # the tables of controller families and formation methods, training jobs); rollouts, metrics, validation,
+    # robustness, adaptation
     ("report",),  # claims, findings, the rendered documents, the headline
     ("stages", "tools"),  # one module per pipeline stage; command-line tools over run roots
 )

@@ -20,13 +20,12 @@ pin()  # the pipeline's code paths and one thread each, before numpy and torch l
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
+from gptd3.agents import parts  # noqa: E402
+from gptd3.agents.parts import kinematic_plant, rig  # noqa: E402
 from gptd3.agents.trackers import PolicyController, ResidualController  # noqa: E402
-from gptd3.control.laws import PID, Kanayama  # noqa: E402
-from gptd3.control.mppi import GPMPPI  # noqa: E402
 from gptd3.core.config import Config, PlantChange, load_config  # noqa: E402
 from gptd3.core.io import write_json  # noqa: E402
 from gptd3.core.paths import Paths  # noqa: E402
-from gptd3.envs.dynamics import make_dynamics  # noqa: E402
 from gptd3.envs.tracking import TrackingEnv  # noqa: E402
 from gptd3.evaluation import adapt  # noqa: E402
 from gptd3.evaluation import tracking_rollouts as tracking  # noqa: E402
@@ -35,7 +34,6 @@ from gptd3.models import gp  # noqa: E402
 from gptd3.rl.policies import DualPathTD3Policy  # noqa: E402
 from gptd3.rl.train import TrainJob, build_model  # noqa: E402
 from gptd3.robot import data, physics  # noqa: E402
-from gptd3.robot.plant import TruePlant  # noqa: E402
 
 log = logging.getLogger(__name__)
 BENCHMARKS = (
@@ -80,7 +78,7 @@ def _gp_models(cfg: Config, paths: Paths) -> dict[str, gp.FittedGP]:
     if paths.gp_models.is_file():
         return gp.load_models(paths.gp_models)
     log.warning("%s missing: fitting GPs from freshly synthesised data for the benchmark", paths.gp_models)
-    models, _ = gp.fit_all(data.synthesize_samples(cfg), cfg.gp, cfg.stage1.train_robots)
+    models, _ = gp.fit_all(data.synthesize_samples(rig(cfg)), cfg.gp, cfg.stage1.train_robots)
     return models
 
 
@@ -90,7 +88,7 @@ def _state_aware_models(cfg: Config, paths: Paths) -> dict[str, gp.FittedGP]:
         return gp.load_models(saved)
     log.warning("%s missing: fitting state-aware GPs from freshly synthesised data for the benchmark", saved)
     gcfg = cfg.gp.model_copy(update={"inputs": "command_and_twist"})
-    models, _ = gp.fit_all(data.synthesize_samples(cfg), gcfg, cfg.stage1.train_robots)
+    models, _ = gp.fit_all(data.synthesize_samples(rig(cfg)), gcfg, cfg.stage1.train_robots)
     return models
 
 
@@ -139,7 +137,7 @@ def bench_foundation(cfg: Config, paths: Paths, quick: bool = False) -> dict[str
     out.update(bench_state_aware(cfg, paths, fast, u, idx, n, rep))
     # one control step (control_every physics steps) of the whole team, kinematic and physics plants
     team = cfg.robot_names
-    plant = TruePlant(cfg, team)
+    plant = kinematic_plant(cfg, team)
     pose = np.zeros((len(team), 3))
     u_team = rng.uniform(-lim, lim, (len(team), 2))
     ce, dt = cfg.scenario.control_every, cfg.scenario.dt_s
@@ -159,7 +157,7 @@ def bench_stage1(cfg: Config, paths: Paths, quick: bool = False) -> dict[str, fl
     action = np.array([0.4, 0.1], dtype=np.float32)
     for backend in ("gp", "mujoco", "kinematic"):
         names = robots[:1] if backend == "mujoco" else robots  # a physics scene drives all of its robots
-        env = TrackingEnv(cfg, make_dynamics(backend, cfg, names, predictor), names)
+        env = parts.tracking_env(cfg, parts.dynamics(backend, cfg, names, predictor), names)
         env.reset(seed=0)
 
         def step(env=env):
@@ -168,7 +166,7 @@ def bench_stage1(cfg: Config, paths: Paths, quick: bool = False) -> dict[str, fl
                 env.reset()
 
         out[f"env_step_us_{backend}"] = median_us(step, n, rep)
-    env = TrackingEnv(cfg, make_dynamics("gp", cfg, robots, predictor), robots)
+    env = parts.tracking_env(cfg, parts.dynamics("gp", cfg, robots, predictor), robots)
 
     hp = cfg.stage1.td3
     job = TrainJob(
@@ -187,7 +185,9 @@ def bench_stage1(cfg: Config, paths: Paths, quick: bool = False) -> dict[str, fl
     out.update(bench_decisions(cfg, env, predictor, model, quick))
     out.update(bench_evaluation(cfg, predictor, model, quick))
     out.update(
-        bench_learners(job, lambda: TrackingEnv(cfg, make_dynamics("gp", cfg, robots, predictor), robots), quick)
+        bench_learners(
+            job, lambda: parts.tracking_env(cfg, parts.dynamics("gp", cfg, robots, predictor), robots), quick
+        )
     )
     out["adapt_seconds_n100_m5000"] = bench_adaptation(cfg, paths, models, model, quick)
     return out
@@ -220,12 +220,12 @@ def bench_adaptation(cfg: Config, paths: Paths, models: dict, model, quick: bool
     n, m = (20, 200) if quick else (100, 5000)
     robot = cfg.stage1.eval_robot
     weak = PlantChange(motor_strength=(0.7, 1.0))
-    new = data.robot_samples(cfg, robot, np.random.default_rng(0), n, weak)
-    old = data.robot_samples(cfg, robot, np.random.default_rng(1), cfg.adapt.keep_old)
+    new = data.robot_samples(rig(cfg), robot, np.random.default_rng(0), n, weak)
+    old = data.robot_samples(rig(cfg), robot, np.random.default_rng(1), cfg.adapt.keep_old)
     t0 = time.perf_counter()
     refits = adapt.refit_candidates(cfg, models[robot], old, new)
     predictor = gp.FastGPPredictor({robot: refits["windowed"]})
-    env = TrackingEnv(cfg, make_dynamics("gp", cfg, [robot], predictor), [robot])
+    env = parts.tracking_env(cfg, parts.dynamics("gp", cfg, [robot], predictor), [robot])
     adapt.finetune(model, env, m, cfg, seed=0)
     return time.perf_counter() - t0
 
@@ -234,11 +234,11 @@ def _controllers(cfg: Config, predictor: gp.FastGPPredictor, model) -> dict:
     """PID, Kanayama, TD3_1 (the actor of ``model``, whose cost does not depend on its weights), the
     residual TD3_1 (the same actor on Kanayama) and GP-MPPI."""
     return {
-        "pid": PID.from_config(cfg),
-        "kanayama": Kanayama.from_config(cfg),
+        "pid": parts.pid(cfg),
+        "kanayama": parts.kanayama(cfg),
         "td3_1": PolicyController(model, "td3_1"),
         "td3_residual": ResidualController(model, "td3_residual", cfg),
-        "mppi": GPMPPI(cfg, predictor),
+        "mppi": parts.mppi(cfg, predictor),
     }
 
 
@@ -253,8 +253,8 @@ def bench_evaluation(cfg: Config, predictor: gp.FastGPPredictor, model, quick: b
     n = len(starts) * len(ctrls)
     t0 = time.perf_counter()
     for start in starts:
-        env = TrackingEnv(
-            cfg, make_dynamics("gp", cfg, [robot], predictor), [robot], path=path, start=start, record=True
+        env = parts.tracking_env(
+            cfg, parts.dynamics("gp", cfg, [robot], predictor), [robot], path=path, start=start, record=True
         )
         for runs in ctrls.values():
             for c in runs.values():

@@ -30,6 +30,7 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
+from gptd3.agents.jobs import selection_path, tracking_jobs
 from gptd3.agents.trackers import PolicyController, build_controllers
 from gptd3.control.laws import Controller
 from gptd3.core.config import Config, load_config, with_overrides
@@ -38,7 +39,6 @@ from gptd3.core.notebook import inline_figures, readable, resolve_params
 from gptd3.core.paths import Paths, find_repo, scratch_root
 from gptd3.evaluation import tracking_rollouts as tracking
 from gptd3.models import gp as gp_mod
-from gptd3.rl.jobs import selection_path, tracking_jobs
 from gptd3.rl.runner import run_jobs
 from gptd3.rl.train import load_model
 from gptd3.robot.scenario import stage1_target
@@ -176,7 +176,7 @@ def plot_episodes(episodes: list[dict], cfg: Config, title: str = "") -> Figure:
     and shades of it per run; the legend gives each run's settling step (with the dwell)."""
     fig = new_figure(figsize=(13, 5))
     ax_xy, ax_e = fig.subplots(1, 2)
-    leader = stage1_target(cfg, None)
+    leader = stage1_target(cfg.scenario, None)
     ax_xy.plot(leader.pos[:, 0], leader.pos[:, 1], color=palette.color_of("leader"), lw=2, label="leader / target")
     by_fam: dict[str, list[dict]] = {}
     for e in episodes:
@@ -218,9 +218,9 @@ def show_rerun(episodes: list[dict], cfg: Config, height: int = 560, workdir: st
 
     saved = work_root(workdir) / "explore.rrd"
     saved.parent.mkdir(parents=True, exist_ok=True)
-    record_tracking(episodes, cfg, saved, name="explore")
+    record_tracking(episodes, cfg.scenario, saved, name="explore")
     rec = Recording(None, "explore")
-    tracking_layout(rec, episodes, cfg)
+    tracking_layout(rec, episodes, cfg.scenario)
     display(Viewer(recording=rec.rec, width="auto", height=height))
     shown = saved.resolve()
     with contextlib.suppress(ValueError):

@@ -42,6 +42,7 @@ pin()  # the stage runner's numerical paths, before numpy and torch load (the tr
 import numpy as np  # noqa: E402
 import yaml  # noqa: E402
 
+from gptd3.agents.jobs import tracking_jobs  # noqa: E402
 from gptd3.agents.trackers import PolicyController, ResidualController  # noqa: E402
 from gptd3.core.config import Config, ConfigError, load_config, with_overrides  # noqa: E402
 from gptd3.core.io import atomic_path, write_json  # noqa: E402
@@ -52,7 +53,6 @@ from gptd3.evaluation.metrics import bootstrap_ci, median_or_none, settled_fract
 from gptd3.evaluation.parallel import one_thread, pmap  # noqa: E402
 from gptd3.evaluation.validation import ValidationSet  # noqa: E402
 from gptd3.models import gp  # noqa: E402
-from gptd3.rl.jobs import tracking_jobs  # noqa: E402
 from gptd3.rl.runner import resolve_runner, run_jobs  # noqa: E402
 from gptd3.rl.train import TrainJob, load_model  # noqa: E402
 from gptd3.robot.scenario import STARTS  # noqa: E402
@@ -61,7 +61,7 @@ STAGES = ("stage1",)
 """The stages a sweep can run (stage 1: TD3_1 in the GP virtual environment)."""
 
 FAMILIES = {"td3_1": "default", "td3_residual": "residual"}
-"""The learned stage-1 families a sweep can train, and their job variant (:data:`gptd3.rl.jobs.TRACKING_VARIANTS`):
+"""The learned stage-1 families a sweep can train, and their job variant (:data:`gptd3.agents.jobs.TRACKING_VARIANTS`):
 the default TD3_1 and the residual TD3_1 on Kanayama."""
 
 

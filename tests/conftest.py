@@ -18,6 +18,7 @@ from pathlib import Path  # noqa: E402
 
 import pytest  # noqa: E402
 
+from gptd3.agents import parts  # noqa: E402
 from gptd3.core.config import Config, load_config  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
@@ -44,7 +45,7 @@ def smoke_cfg() -> Config:
 def samples_and_test(cfg):
     from gptd3.robot import data
 
-    return data.synthesize_samples(cfg), data.synthesize_test_set(cfg)
+    return data.synthesize_samples(parts.rig(cfg)), data.synthesize_test_set(parts.rig(cfg))
 
 
 @pytest.fixture(scope="session")

@@ -7,9 +7,8 @@ import numpy as np
 import pytest
 from stable_baselines3 import TD3
 
+from gptd3.agents import parts
 from gptd3.core.config import PlantChange, with_overrides
-from gptd3.envs.dynamics import make_dynamics
-from gptd3.envs.tracking import TrackingEnv
 from gptd3.evaluation import adapt
 from gptd3.models.gp import FastGPPredictor
 from gptd3.rl.policies import DualPathTD3Policy, NumpyActor
@@ -71,7 +70,7 @@ def test_refit_needs_samples(acfg, all_gps):
 
 def test_finetune_starts_from_the_trained_policy(acfg, all_gps):
     robot = acfg.stage1.eval_robot
-    env = TrackingEnv(acfg, make_dynamics("gp", acfg, [robot], FastGPPredictor(all_gps)), [robot])
+    env = parts.tracking_env(acfg, parts.dynamics("gp", acfg, [robot], FastGPPredictor(all_gps)), [robot])
     model = TD3(DualPathTD3Policy, env, policy_kwargs={"net_arch": {"pi": [16, 16], "qf": [16, 16]}}, seed=0)
     obs = np.random.default_rng(0).uniform(-1, 1, (20, 6)).astype(np.float32)
     before = NumpyActor(model)(obs)

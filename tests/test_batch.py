@@ -12,14 +12,11 @@ import numpy as np
 import pytest
 from stable_baselines3 import TD3
 
+from gptd3.agents import parts
 from gptd3.agents.trackers import PolicyController, ResidualController
-from gptd3.control.laws import PID, Kanayama, stack_infos
-from gptd3.control.mppi import GPMPPI
+from gptd3.control.laws import stack_infos
 from gptd3.core.config import with_overrides
-from gptd3.envs.batch import BatchTrackingEnv
-from gptd3.envs.dynamics import make_dynamics
 from gptd3.envs.rewards import StepErrors, dual_layer_reward, dual_layer_reward_batch
-from gptd3.envs.tracking import TrackingEnv
 from gptd3.evaluation import tracking_rollouts as tracking
 from gptd3.models.gp import FastGPPredictor
 from gptd3.rl.policies import DualPathTD3Policy, NumpyActor
@@ -36,7 +33,7 @@ def predictor(all_gps):
 @pytest.fixture(scope="module")
 def policy(cfg, predictor):
     """A TD3_1 (dual-path actor) with a few updates: weights that are not at their initial values."""
-    env = TrackingEnv(cfg, make_dynamics("gp", cfg, [ROBOT], predictor), [ROBOT])
+    env = parts.tracking_env(cfg, parts.dynamics("gp", cfg, [ROBOT], predictor), [ROBOT])
     model = TD3(
         DualPathTD3Policy,
         env,
@@ -53,9 +50,9 @@ def policy(cfg, predictor):
 def controllers(cfg, predictor, policy):
     light = with_overrides(cfg, {"baselines.mppi.samples": 32, "baselines.mppi.horizon_steps": 4})
     return {
-        "pid": {"pid": PID.from_config(cfg)},
-        "kanayama": {"kanayama": Kanayama.from_config(cfg)},
-        "mppi": {"mppi": GPMPPI(light, predictor)},
+        "pid": {"pid": parts.pid(cfg)},
+        "kanayama": {"kanayama": parts.kanayama(cfg)},
+        "mppi": {"mppi": parts.mppi(light, predictor)},
         "td3_1": {"td3_1_s0": PolicyController(policy, "td3_1_s0")},
         "td3_residual": {"td3_residual_s0": ResidualController(policy, "td3_residual_s0", cfg)},
     }
@@ -69,8 +66,8 @@ def _alone(cfg, predictor, controllers, backend, path=None):
         for family, runs in controllers.items():
             for name, ctrl in runs.items():
                 for ep in range(n_eps):
-                    dyn = make_dynamics(backend, cfg, [ROBOT], predictor)
-                    env = TrackingEnv(cfg, dyn, [ROBOT], path=path, start=start, record=True)
+                    dyn = parts.dynamics(backend, cfg, [ROBOT], predictor)
+                    env = parts.tracking_env(cfg, dyn, [ROBOT], path=path, start=start, record=True)
                     episode = tracking.rollout(env, ctrl, seed=tracking.NOISE_SEED + ep)
                     m = tracking.episode_metrics(episode, cfg.scenario)
                     rows.append({"family": family, "controller": name, "start": start, "episode": ep, **m})
@@ -162,9 +159,9 @@ def test_batched_reward_equals_the_one_step_reward(cfg, variant):
 
 def test_mppi_plans_each_episode_as_alone(cfg, predictor):
     light = with_overrides(cfg, {"baselines.mppi.samples": 32, "baselines.mppi.horizon_steps": 4})
-    env = BatchTrackingEnv(cfg, make_dynamics("gp", cfg, [ROBOT], predictor), ROBOT, STARTS)
+    env = parts.batch_env(cfg, parts.dynamics("gp", cfg, [ROBOT], predictor), ROBOT, STARTS)
     obs, info = env.reset()
-    ctrl = GPMPPI(light, predictor)
+    ctrl = parts.mppi(light, predictor)
     ctrl.reset(len(STARTS))
     batch = ctrl.act_batch(obs, info)
     for i in range(len(STARTS)):

@@ -8,8 +8,8 @@ import pytest
 import yaml
 from pydantic import ValidationError
 
+from gptd3.agents import parts
 from gptd3.core.config import ConfigError, load_config, parse_config, resolve_profile, training_settings, with_overrides
-from gptd3.robot.plant import TruePlant
 
 
 @pytest.fixture()
@@ -143,7 +143,7 @@ def test_a_profile_drops_named_entries_with_null(tmp_path, repo, cfg):
 
 def test_unknown_robot_name(cfg):
     with pytest.raises(ConfigError, match=r"robot name: expected a robot listed under plant.robots .*follower_9"):
-        TruePlant(cfg, ["follower_9"])
+        parts.kinematic_plant(cfg, ["follower_9"])
 
 
 def test_profile_errors(tmp_path, repo):

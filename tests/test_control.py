@@ -5,12 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from gptd3.agents import parts
 from gptd3.agents.trackers import CONTROLLERS, ControllerFamily, build_controllers, families, register
 from gptd3.control.laws import PID, Kanayama
 from gptd3.core.config import KanayamaConfig, PIDConfig
 from gptd3.core.paths import Paths
-from gptd3.envs.dynamics import make_dynamics
-from gptd3.envs.tracking import TrackingEnv
 from gptd3.evaluation.metrics import settling_step
 from gptd3.evaluation.tracking_rollouts import rollout
 from gptd3.robot.kinematics import mix, wheels_to_twist
@@ -64,7 +63,7 @@ def test_pid_is_linear_odd_and_clipped():
 def test_pid_from_config_reads_its_gains_range_and_period(cfg):
     raw = _raw(0.1, 2.0, 0.01, -0.05, -1.0, 0.002)
     explicit = PID(cfg.baselines.pid, cfg.stage1.action_range, cfg.scenario.control_dt_s)
-    assert np.array_equal(PID.from_config(cfg).act(None, {"raw_obs": raw}), explicit.act(None, {"raw_obs": raw}))
+    assert np.array_equal(parts.pid(cfg).act(None, {"raw_obs": raw}), explicit.act(None, {"raw_obs": raw}))
 
 
 K_GAINS = KanayamaConfig(k_x=2.0, k_y=50.0, k_theta=10.0)
@@ -110,7 +109,7 @@ def test_kanayama_of_a_standing_reference_corrects_only_the_forward_error(cfg):
 
 
 def test_kanayama_saturates_and_reads_its_config(cfg):
-    k = Kanayama.from_config(cfg)
+    k = parts.kanayama(cfg)
     far = _info(e_x=100.0, e_y=100.0)
     assert k.act(None, far).tolist() == [1.0, 1.0]
     explicit = Kanayama(cfg.baselines.kanayama, cfg.robot, cfg.stage1.action_range)
@@ -119,8 +118,8 @@ def test_kanayama_saturates_and_reads_its_config(cfg):
 
 
 def test_kanayama_tracks_the_ideal_robot(cfg):
-    env = TrackingEnv(
-        cfg, make_dynamics("nominal", cfg, ["follower_1"]), ["follower_1"], start=(0.0, 0.0, 0.0), record=True
+    env = parts.tracking_env(
+        cfg, parts.dynamics("nominal", cfg, ["follower_1"]), ["follower_1"], start=(0.0, 0.0, 0.0), record=True
     )
     ep = rollout(env, Kanayama(cfg.baselines.kanayama, cfg.robot, 40.0), seed=0)
     k = settling_step(ep.arrays["e_d"], cfg.scenario.settle_tol_m)

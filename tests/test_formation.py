@@ -8,10 +8,9 @@ import torch
 from pettingzoo.test import parallel_api_test
 from stable_baselines3 import TD3
 
+from gptd3.agents import parts
 from gptd3.core.config import with_overrides
-from gptd3.envs.dynamics import make_dynamics
-from gptd3.envs.formation import FormationEnv, consensus_error
-from gptd3.envs.tracking import TrackingEnv
+from gptd3.envs.formation import consensus_error
 from gptd3.models.gp import FastGPPredictor
 from gptd3.rl.adapters import FollowerVecEnv
 
@@ -24,7 +23,7 @@ def predictor(all_gps):
 
 
 def _env(cfg, predictor, backend="gp", **kw):
-    return FormationEnv(cfg, make_dynamics(backend, cfg, FOLLOWERS, predictor, leader=True), **kw)
+    return parts.formation_env(cfg, parts.dynamics(backend, cfg, FOLLOWERS, predictor, leader=True), **kw)
 
 
 def test_parallel_api(cfg, predictor):
@@ -82,7 +81,7 @@ def test_errors_rewards_and_starts(cfg, predictor):
 
 def test_adapter_shares_one_buffer(cfg, predictor, all_gps):
     """All four followers' transitions land in the one replay buffer of one SB3 model."""
-    t1_env = TrackingEnv(cfg, make_dynamics("gp", cfg, ["follower_1"], predictor), ["follower_1"])
+    t1_env = parts.tracking_env(cfg, parts.dynamics("gp", cfg, ["follower_1"], predictor), ["follower_1"])
     td3_1 = TD3("MlpPolicy", t1_env, policy_kwargs={"net_arch": [16]}, seed=0, device="cpu")
     venv = FollowerVecEnv(_env(cfg, predictor), "compensation", td3_1)
     assert venv.num_envs == 4 and venv.observation_space.shape == (8,)
@@ -111,7 +110,7 @@ def test_adapter_shares_one_buffer(cfg, predictor, all_gps):
 
 def test_adapter_action_composition(cfg, predictor):
     cfg = with_overrides(cfg, {"stage1.action_range": 40.0, "stage2.action_range": 2.5})  # the paper's ranges
-    t1_env = TrackingEnv(cfg, make_dynamics("gp", cfg, ["follower_1"], predictor), ["follower_1"])
+    t1_env = parts.tracking_env(cfg, parts.dynamics("gp", cfg, ["follower_1"], predictor), ["follower_1"])
     td3_1 = TD3("MlpPolicy", t1_env, policy_kwargs={"net_arch": [16]}, seed=0, device="cpu")
     venv = FollowerVecEnv(_env(cfg, predictor), "compensation", td3_1)
     obs = venv.reset()

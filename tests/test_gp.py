@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 import torch
 
+from gptd3.agents import parts
 from gptd3.models import gp
 
 
@@ -37,7 +38,7 @@ def kinematic(cfg):
     from gptd3.robot import data
 
     kcfg = with_overrides(cfg, {"plant.backend": "kinematic"})
-    samples, test = data.synthesize_samples(kcfg), data.synthesize_test_set(kcfg)
+    samples, test = data.synthesize_samples(parts.rig(kcfg)), data.synthesize_test_set(parts.rig(kcfg))
     models, _ = gp.fit_all(samples, kcfg.gp, ["follower_1"])
     return models, test
 

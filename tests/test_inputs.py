@@ -17,6 +17,7 @@ import pytest
 import torch
 from stable_baselines3 import TD3
 
+from gptd3.agents import parts
 from gptd3.core.paths import InputError, Paths
 from gptd3.models import gp as gp_mod
 from gptd3.rl.train import load_model
@@ -32,14 +33,15 @@ def tiny_samples(smoke_cfg) -> pd.DataFrame:
     """A few stage-01 samples per robot, by the stage-01 protocol."""
     rng = np.random.default_rng(0)
     return pd.concat(
-        [data.robot_samples(smoke_cfg, name, rng, N_PER_ROBOT) for name in smoke_cfg.robot_names], ignore_index=True
+        [data.robot_samples(parts.rig(smoke_cfg), name, rng, N_PER_ROBOT) for name in smoke_cfg.robot_names],
+        ignore_index=True,
     )
 
 
 @pytest.fixture(scope="module")
 def tiny_test_set(smoke_cfg) -> pd.DataFrame:
     """A valid held-out table of the stage-01 columns on a 2 x 2 command grid (the values need not be true)."""
-    u = data.command_grid(smoke_cfg, 2)
+    u = data.command_grid(smoke_cfg.data, 2)
     cols = {c: np.linspace(0.1, 0.4, len(u)) for c in data.TEST_COLUMNS[3:]}
     return pd.concat(
         [pd.DataFrame({"robot": r, "u_l": u[:, 0], "u_r": u[:, 1], **cols}) for r in smoke_cfg.robot_names],

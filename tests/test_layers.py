@@ -1,10 +1,11 @@
 """The package's import structure: layers that import only below themselves, no import circle, and no import
 inside a function without a comment saying why.
 
-A job's training fingerprint hashes the source of the import closure of the modules it runs
+A job's training fingerprint hashes the code of the import closure of the modules it runs
 (:func:`gptd3.core.codebase.source_digest`, which follows imports at module level and inside functions alike),
-so an upward import, even one inside a function, puts a higher module's source into every lower
-module's closure: editing a planner or registering a baseline would then move every TD3 fingerprint.
+so an upward import, even one inside a function, puts a higher module's code into every lower
+module's closure: editing a planner or registering a baseline would then move every TD3 fingerprint
+(tests/test_fingerprints.py).
 The scan below reads the source with ``ast`` (it imports nothing) and counts every import statement,
 wherever it sits (inside functions and under ``TYPE_CHECKING`` too), as :mod:`gptd3.core.codebase` does.
 """
@@ -115,7 +116,7 @@ def find_cycle(graph: dict[str, dict[str, int]]) -> list[str] | None:
 
 def test_the_scan_sees_the_package():
     graph = import_graph()
-    assert {"gptd3.agents.trackers", "gptd3.control.laws", "gptd3.envs.tracking", "gptd3.rl.jobs"} <= set(graph)
+    assert {"gptd3.agents.trackers", "gptd3.control.laws", "gptd3.envs.tracking", "gptd3.agents.jobs"} <= set(graph)
     assert "gptd3.control.laws" in graph["gptd3.envs.tracking"]
     assert (
         "gptd3.models.gp" in graph["gptd3.agents.trackers"]
@@ -202,75 +203,3 @@ def test_imports_inside_functions_say_why(module):
         if not any(REASON.search(line) for line in around):
             bare.append(f"{f.relative_to(PACKAGE.parent)}:{node.lineno}: {lines[node.lineno - 1].strip()}")
     assert not bare, "imports inside functions without a comment saying why (lazy / optional):\n" + "\n".join(bare)
-
-
-# --------------------------------------------------------------------------------------------------
-# What the layers buy: the training fingerprints depend only on the code training runs
-# --------------------------------------------------------------------------------------------------
-
-
-def _td3_fingerprints(cfg, paths) -> dict[str, str]:
-    """Every TD3 job's fingerprint (each TD3_1 variant, TD3_2 and the other formation learners), from fresh
-    jobs (a job computes its fingerprint once)."""
-    from gptd3.rl.jobs import FORMATION_LEARNERS, TRACKING_VARIANTS, formation_jobs, tracking_jobs
-
-    jobs = [j for v in TRACKING_VARIANTS for j in tracking_jobs(cfg, paths, v)]
-    jobs += [j for m in FORMATION_LEARNERS for j in formation_jobs(cfg, paths, m)]
-    return {j.name: j.fingerprint for j in jobs}
-
-
-@pytest.fixture()
-def package_copy(tmp_path, monkeypatch):
-    """A copy of the package that :mod:`gptd3.core.codebase` reads the source from (edit it freely), and the
-    paths of a run whose model files exist (their contents do not enter the fingerprints here)."""
-    import shutil
-
-    from gptd3.core import codebase
-    from gptd3.core.io import write_json
-    from gptd3.core.paths import Paths
-    from gptd3.rl import jobs
-
-    copy = tmp_path / "src"
-    shutil.copytree(PACKAGE, copy / "gptd3", ignore=shutil.ignore_patterns("__pycache__"))
-    monkeypatch.setattr(codebase, "REPO", copy)
-    monkeypatch.setattr(jobs, "content_digest", lambda path: "digest")
-    paths = Paths(tmp_path / "run")
-    write_json(jobs.selection_path(paths), {"td3_1": {"chosen": "mean"}, "td3_residual": {"chosen": "mean"}})
-    return copy / "gptd3", paths
-
-
-def _append(f: Path, text: str) -> None:
-    f.write_text(f.read_text() + text)
-
-
-def test_editing_the_planner_leaves_the_td3_fingerprints(cfg, package_copy):
-    from gptd3.core.codebase import source_digest
-    from gptd3.rl.jobs import td3_1_path
-
-    src, paths = package_copy
-    for seed in cfg.stage2.seeds:  # TD3_2 builds on these (their contents are digested, patched here)
-        td3_1_path(paths, seed).parent.mkdir(parents=True, exist_ok=True)
-        td3_1_path(paths, seed).touch()
-    before = _td3_fingerprints(cfg, paths)
-    assert any(n.startswith("td3_1_") for n in before) and any(n.startswith("td3_2_") for n in before)
-    table = source_digest(["gptd3.agents.trackers"])
-    _append(src / "control" / "mppi.py", "# an edit of GP-MPPI\n")
-    assert source_digest(["gptd3.agents.trackers"]) != table  # the edit is seen (the table of families runs GP-MPPI)
-    assert _td3_fingerprints(cfg, paths) == before
-    _append(src / "agents" / "trackers.py", "# a new baseline registered\n")
-    assert _td3_fingerprints(cfg, paths) == before
-
-
-def test_editing_the_reward_moves_the_td3_1_fingerprints(cfg, package_copy):
-    from gptd3.rl.jobs import TRACKING_VARIANTS, tracking_jobs
-
-    src, paths = package_copy
-
-    def fingerprints() -> dict[str, str]:
-        return {j.name: j.fingerprint for v in TRACKING_VARIANTS for j in tracking_jobs(cfg, paths, v)}
-
-    before = fingerprints()
-    _append(src / "envs" / "rewards.py", "# an edit of the reward\n")
-    after = fingerprints()
-    assert after.keys() == before.keys()
-    assert all(after[n] != before[n] for n in before)

@@ -8,12 +8,10 @@ import numpy as np
 import pytest
 import torch
 
+from gptd3.agents import parts
 from gptd3.agents.trackers import build_controllers
-from gptd3.control.mppi import GPMPPI
 from gptd3.core.config import with_overrides
 from gptd3.core.paths import Paths
-from gptd3.envs.dynamics import make_dynamics
-from gptd3.envs.tracking import TrackingEnv
 from gptd3.evaluation.tracking_rollouts import episode_metrics, rollout
 from gptd3.models.gp import FastGPPredictor, save_models
 
@@ -24,13 +22,13 @@ def predictor(all_gps):
 
 
 def _env(cfg, predictor, start):
-    dyn = make_dynamics("gp", cfg, ["follower_1"], predictor)
-    return TrackingEnv(cfg, dyn, ["follower_1"], start=start, record=True)
+    dyn = parts.dynamics("gp", cfg, ["follower_1"], predictor)
+    return parts.tracking_env(cfg, dyn, ["follower_1"], start=start, record=True)
 
 
 def test_mppi_settles_on_the_model_it_plans_on(cfg, predictor):
     """From a training-distribution start 0.4 m off the path, it settles well inside the episode."""
-    ep = rollout(_env(cfg, predictor, (1.2, 0.0, 1.0)), GPMPPI(cfg, predictor), seed=0)
+    ep = rollout(_env(cfg, predictor, (1.2, 0.0, 1.0)), parts.mppi(cfg, predictor), seed=0)
     m = episode_metrics(ep, cfg.scenario)
     assert m["settling_step"] is not None and m["settling_step"] < 1500
     assert m["final_error"] < cfg.scenario.settle_tol_m
@@ -38,7 +36,7 @@ def test_mppi_settles_on_the_model_it_plans_on(cfg, predictor):
 
 def test_mppi_is_reproducible_and_keeps_the_global_generator(cfg, predictor):
     env = _env(cfg, predictor, (0.5, -0.3, 0.0))
-    ctrl = GPMPPI(cfg, predictor)
+    ctrl = parts.mppi(cfg, predictor)
     torch.manual_seed(123)
     before = torch.random.get_rng_state()
 
@@ -60,9 +58,9 @@ def test_mppi_is_reproducible_and_keeps_the_global_generator(cfg, predictor):
 def test_variance_penalty_changes_the_plan(cfg, predictor):
     env = _env(cfg, predictor, (0.5, -0.3, 0.0))
     obs, info = env.reset(seed=0)
-    plain = GPMPPI(cfg, predictor).act(obs, info)
+    plain = parts.mppi(cfg, predictor).act(obs, info)
     careful_cfg = with_overrides(cfg, {"baselines.mppi.variance_weight": 1e6})
-    careful = GPMPPI(careful_cfg, predictor).act(obs, info)
+    careful = parts.mppi(careful_cfg, predictor).act(obs, info)
     assert np.all(np.isfinite(careful)) and not np.allclose(plain, careful)
 
 
@@ -72,7 +70,7 @@ def test_mppi_is_evaluated_among_the_baselines_on_the_saved_gp_models(cfg, predi
     save_models(all_gps, Paths(tmp_path).gp_models)
     built = build_controllers(cfg, Paths(tmp_path), kinds=("baseline",))["mppi"]
     assert len(built) == 1  # one deterministic run
-    registered, direct = next(iter(built.values())), GPMPPI(cfg, predictor)
+    registered, direct = next(iter(built.values())), parts.mppi(cfg, predictor)
     env = _env(cfg, predictor, (0.5, -0.3, 0.0))
     for ctrl in (registered, direct):
         ctrl.reset()

@@ -9,10 +9,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from gptd3.agents import parts
 from gptd3.core.config import PlantChange, with_overrides
-from gptd3.envs.dynamics import evaluated_backends, make_dynamics
+from gptd3.envs.dynamics import evaluated_backends
 from gptd3.robot.kinematics import wheels_to_twist
-from gptd3.robot.plant import NO_CHANGE, PhysicsPlant, TruePlant, actuator_map
+from gptd3.robot.plant import NO_CHANGE, actuator_map
 
 
 def test_actuator_map_values():
@@ -25,7 +26,7 @@ def test_actuator_map_values():
 
 
 def test_robots_differ_and_twist(cfg):
-    plant = TruePlant(cfg, cfg.robot_names)
+    plant = parts.kinematic_plant(cfg, cfg.robot_names)
     u = np.tile([[30.0, 30.0]], (len(plant), 1))
     v, om = plant.twist(u)
     assert len(set(np.round(v, 9))) == len(plant)  # five different robots
@@ -39,8 +40,8 @@ def test_robots_differ_and_twist(cfg):
 def test_kinematic_plant_is_the_physics_steady_state(cfg, u):
     """Held long enough, the physics robot moves at the kinematic plant's twist (within 2 %)."""
     names = ["follower_2", "follower_4"]
-    kin = TruePlant(cfg, names)
-    phys = PhysicsPlant(cfg, names)
+    kin = parts.kinematic_plant(cfg, names)
+    phys = parts.physics_plant(cfg, names)
     phys.reset(np.array([[0.0, 0.0, 0.0], [0.0, 1.0, 0.0]]))
     cmd = np.tile(u, (2, 1))
     for _ in range(4):
@@ -53,7 +54,7 @@ def test_kinematic_plant_is_the_physics_steady_state(cfg, u):
 
 def test_speed_noise_is_the_configured_fraction_of_each_value(cfg):
     frac = 0.05
-    plant = TruePlant(with_overrides(cfg, {"plant.speed_noise_frac": frac}), ["follower_1"])
+    plant = parts.kinematic_plant(with_overrides(cfg, {"plant.speed_noise_frac": frac}), ["follower_1"])
     rng = np.random.default_rng(1)
     v = np.full(200_000, 0.2)
     om = np.full(200_000, -3.0)
@@ -65,23 +66,25 @@ def test_speed_noise_is_the_configured_fraction_of_each_value(cfg):
 
 
 def test_step_noise_and_changes(cfg):
-    plant = TruePlant(cfg, ["follower_1", "follower_2"])
+    plant = parts.kinematic_plant(cfg, ["follower_1", "follower_2"])
     pose = np.zeros((2, 3))
     u = np.array([[30.0, 35.0], [-20.0, 10.0]])
     clean = plant.step(pose, u, 20, 0.01, None)
     noisy = plant.step(pose, u, 20, 0.01, np.random.default_rng(0))
     assert clean.shape == (2, 20, 3)
     assert 0 < np.abs(noisy - clean).max() < 0.01
-    weak = TruePlant(cfg, ["follower_1", "follower_2"], PlantChange(motor_strength=(0.7, 0.7)))
+    weak = parts.kinematic_plant(cfg, ["follower_1", "follower_2"], PlantChange(motor_strength=(0.7, 0.7)))
     assert weak._gain == pytest.approx(0.7 * plant._gain)  # weaker, and a wider dead zone
     assert weak._dead_zone == pytest.approx(plant._dead_zone / 0.7)
-    worn = TruePlant(cfg, ["follower_1", "follower_2"], PlantChange(tyre_radius=(0.95, 0.95)))
+    worn = parts.kinematic_plant(cfg, ["follower_1", "follower_2"], PlantChange(tyre_radius=(0.95, 0.95)))
     assert worn.twist(u)[0] == pytest.approx(0.95 * plant.twist(u)[0])
     names = ["follower_2", "follower_3"]
-    swapped = TruePlant(cfg, names, PlantChange(mismatch=True))
+    swapped = parts.kinematic_plant(cfg, names, PlantChange(mismatch=True))
     partners = [cfg.evaluate.robustness.mismatch[n] for n in names]
-    assert swapped.twist(u)[0] == pytest.approx(TruePlant(cfg, partners).twist(u)[0])  # each drives as its partner
-    assert not np.allclose(swapped.twist(u)[0], TruePlant(cfg, names).twist(u)[0])  # and not as itself
+    assert swapped.twist(u)[0] == pytest.approx(
+        parts.kinematic_plant(cfg, partners).twist(u)[0]
+    )  # each drives as its partner
+    assert not np.allclose(swapped.twist(u)[0], parts.kinematic_plant(cfg, names).twist(u)[0])  # and not as itself
     obs = plant.observe(clean[:, -1], np.random.default_rng(0))
     assert 0 < np.abs(obs - clean[:, -1])[:, :2].max() < 0.02
 
@@ -91,7 +94,7 @@ def test_physical_changes_slow_the_physics_robot(cfg):
     with the weight), the torque-limited motors a lot; neither changes the steady speed."""
 
     def drive(change=NO_CHANGE):
-        p = PhysicsPlant(cfg, ["follower_1"], change)
+        p = parts.physics_plant(cfg, ["follower_1"], change)
         p.reset(np.zeros((1, 3)))
         xy = p.step(np.array([[40.0, 40.0]]), 100, 0.01)[0, :, :2]
         s = np.r_[0.0, np.cumsum(np.hypot(*np.diff(np.vstack([np.zeros(2), xy]), axis=0).T))]  # path length
@@ -108,7 +111,7 @@ def test_physical_changes_slow_the_physics_robot(cfg):
 
 def test_physics_backend_holds_state_and_resets(cfg):
     cfg = with_overrides(cfg, {"plant.backend": "mujoco"})
-    dyn = make_dynamics("plant", cfg, ["follower_1"])
+    dyn = parts.dynamics("plant", cfg, ["follower_1"])
     assert dyn.stateful
     idx = np.array([0])
     dyn.reset(np.zeros((1, 3)), idx)
@@ -120,10 +123,10 @@ def test_physics_backend_holds_state_and_resets(cfg):
     again = dyn.rollout(np.zeros((1, 3)), np.array([[40.0, 40.0]]), idx, 20, 0.01, None)
     assert np.array_equal(again, first)  # a reset starts at rest: the same trajectory
     with pytest.raises(ValueError, match="steps all of its robots"):
-        make_dynamics("mujoco", cfg, ["follower_1", "follower_2"]).reset(np.zeros((1, 3)), idx)
+        parts.dynamics("mujoco", cfg, ["follower_1", "follower_2"]).reset(np.zeros((1, 3)), idx)
     # on the physics plant its kinematic counterpart is evaluated too; on the kinematic plant only the plant
-    assert evaluated_backends(cfg) == ("gp", "plant", "kinematic")
-    assert evaluated_backends(with_overrides(cfg, {"plant.backend": "kinematic"})) == ("gp", "plant")
+    assert evaluated_backends(cfg.plant) == ("gp", "plant", "kinematic")
+    assert evaluated_backends(with_overrides(cfg, {"plant.backend": "kinematic"}).plant) == ("gp", "plant")
 
 
 HIDDEN = {

@@ -7,8 +7,7 @@ import pytest
 import torch
 from stable_baselines3 import TD3
 
-from gptd3.envs.dynamics import make_dynamics
-from gptd3.envs.tracking import TrackingEnv
+from gptd3.agents import parts
 from gptd3.rl.policies import DualPathActor, DualPathMLP, DualPathTD3Policy
 
 
@@ -35,7 +34,7 @@ def test_paths_are_independent():
 def test_sb3_policy_save_load(cfg, all_gps, tmp_path):
     from gptd3.models.gp import FastGPPredictor
 
-    env = TrackingEnv(cfg, make_dynamics("gp", cfg, ["follower_1"], FastGPPredictor(all_gps)), ["follower_1"])
+    env = parts.tracking_env(cfg, parts.dynamics("gp", cfg, ["follower_1"], FastGPPredictor(all_gps)), ["follower_1"])
     model = TD3(
         DualPathTD3Policy,
         env,

@@ -15,13 +15,13 @@ import pytest
 
 ray = pytest.importorskip("ray")
 
+from gptd3.agents.jobs import tracking_jobs  # noqa: E402
 from gptd3.agents.trackers import ResidualController  # noqa: E402
 from gptd3.core.config import with_overrides  # noqa: E402
 from gptd3.core.paths import Paths  # noqa: E402
 from gptd3.evaluation import tracking_rollouts as tracking  # noqa: E402
 from gptd3.evaluation.metrics import settled_fraction  # noqa: E402
 from gptd3.models.gp import FastGPPredictor, load_models, save_models  # noqa: E402
-from gptd3.rl.jobs import tracking_jobs  # noqa: E402
 from gptd3.rl.runner import resolve_runner, run_jobs  # noqa: E402
 from gptd3.rl.train import content_digest, load_model  # noqa: E402
 from gptd3.sweep import main as sweep_main  # noqa: E402

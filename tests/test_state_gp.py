@@ -7,11 +7,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from gptd3.control.mppi import GPMPPI
+from gptd3.agents import parts
 from gptd3.core.config import ConfigError, with_overrides
-from gptd3.envs.batch import BatchTrackingEnv
-from gptd3.envs.dynamics import GPDynamics, TrainingGPDynamics, hold_twist, make_dynamics
-from gptd3.envs.tracking import TrackingEnv
+from gptd3.envs.dynamics import GPDynamics, TrainingGPDynamics, hold_twist
 from gptd3.evaluation import adapt
 from gptd3.evaluation import state_gp as sg
 from gptd3.evaluation.reachability import held_twist
@@ -63,7 +61,7 @@ def lagged(cfg):
 
 
 def test_the_samples_carry_the_previous_measurement_in_driving_order(smoke_cfg):
-    s = data.robot_samples(smoke_cfg, "follower_1", np.random.default_rng(1), n=6)
+    s = data.robot_samples(parts.rig(smoke_cfg), "follower_1", np.random.default_rng(1), n=6)
     assert s["v_prev"].iloc[0] == 0.0 and s["omega_prev"].iloc[0] == 0.0  # from rest
     np.testing.assert_array_equal(s["v_prev"].to_numpy()[1:], s["v_meas"].to_numpy()[:-1])
     np.testing.assert_array_equal(s["omega_prev"].to_numpy()[1:], s["omega_meas"].to_numpy()[:-1])
@@ -148,10 +146,10 @@ def test_training_dynamics_of_a_state_aware_gp_carry_the_sample_s_twist(lagged):
 
 def test_the_measured_twist_draws_nothing_from_the_episode_s_generator(cfg, monkeypatch):
     def run(noise_free: bool):
-        dyn = make_dynamics("kinematic", cfg, [cfg.stage1.eval_robot])
+        dyn = parts.dynamics("kinematic", cfg, [cfg.stage1.eval_robot])
         if noise_free:
             monkeypatch.setattr(dyn, "measure_twist", lambda poses, dt, rng: hold_twist(poses, dt))
-        env = TrackingEnv(cfg, dyn, [cfg.stage1.eval_robot], start=(0.2, 0.1, 0.3))
+        env = parts.tracking_env(cfg, dyn, [cfg.stage1.eval_robot], start=(0.2, 0.1, 0.3))
         obs, info = env.reset(seed=7)
         out = [obs]
         for _ in range(5):
@@ -170,10 +168,10 @@ def test_mppi_on_a_state_aware_gp_plans_from_the_measured_twist(cfg, lagged):
     fast = gp_mod.FastGPPredictor(lagged[0]["command_and_twist"])
     robot = "follower_1"
     light = with_overrides(cfg, {"baselines.mppi.samples": 32, "baselines.mppi.horizon_steps": 4})
-    ctrl = GPMPPI(light, fast)
+    ctrl = parts.mppi(light, fast)
     assert ctrl.twist_state and ctrl.mppi.nx == 8
     starts = [(0.0, 0.0, 0.0), (0.5, -0.2, 1.0)]
-    env = BatchTrackingEnv(cfg, make_dynamics("gp", cfg, [robot], fast), robot, starts)
+    env = parts.batch_env(cfg, parts.dynamics("gp", cfg, [robot], fast), robot, starts)
     obs, info = env.reset()
     assert np.array_equal(info["v_meas"], np.zeros(2))
     ctrl.reset(2)

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
+from gptd3.agents import parts
 from gptd3.core.config import with_overrides
-from gptd3.envs.dynamics import make_dynamics
-from gptd3.envs.tracking import ErrorTracker, TrackingEnv, sample_start
+from gptd3.envs.tracking import ErrorTracker, sample_start
 from gptd3.models.gp import FastGPPredictor
 from gptd3.robot.kinematics import to_robot_frame
 
@@ -21,12 +21,12 @@ def predictor(all_gps):
 @pytest.fixture()
 def env(cfg, predictor):
     robots = list(cfg.stage1.train_robots)
-    return TrackingEnv(cfg, make_dynamics("gp", cfg, robots, predictor), robots, record=True)
+    return parts.tracking_env(cfg, parts.dynamics("gp", cfg, robots, predictor), robots, record=True)
 
 
 def test_check_env(cfg, predictor):
     for backend in ("gp", "mujoco", "kinematic", "nominal"):
-        e = TrackingEnv(cfg, make_dynamics(backend, cfg, ["follower_1"], predictor), ["follower_1"])
+        e = parts.tracking_env(cfg, parts.dynamics(backend, cfg, ["follower_1"], predictor), ["follower_1"])
         check_env(e, skip_render_check=True)
 
 
@@ -34,7 +34,7 @@ def test_action_scaling_and_mixing(cfg, predictor):
     cfg = with_overrides(
         cfg, {"stage1.action_range": 40.0, "robot.wheel_limit_rad_s": 50.0, "scenario.control_every": 20}
     )
-    env = TrackingEnv(cfg, make_dynamics("gp", cfg, ["follower_1"], predictor), ["follower_1"], record=True)
+    env = parts.tracking_env(cfg, parts.dynamics("gp", cfg, ["follower_1"], predictor), ["follower_1"], record=True)
     env.reset(seed=0)
     _, _, terminated, truncated, info = env.step(np.array([0.5, 0.25]))
     # (u_x, u_y) = 40 * a = (20, 10) -> u_l = 10, u_r = 30
@@ -48,7 +48,7 @@ def test_episode_is_truncated_not_terminated(cfg, predictor):
     """600 physics steps at one control step per 20 are 30 control steps, then the episode is truncated."""
     cfg = with_overrides(cfg, {"scenario.episode_steps": 600, "scenario.control_every": 20})
     robots = list(cfg.stage1.train_robots)
-    env = TrackingEnv(cfg, make_dynamics("gp", cfg, robots, predictor), robots, record=True)
+    env = parts.tracking_env(cfg, parts.dynamics("gp", cfg, robots, predictor), robots, record=True)
     env.reset(seed=1)
     n, done = 0, False
     while not done:
@@ -100,9 +100,9 @@ def test_training_starts_avoid_the_untrained_start(cfg):
 
 def test_gp_backend_is_deterministic_plant_is_noisy(cfg, predictor):
     def run(backend, seed):
-        e = TrackingEnv(
+        e = parts.tracking_env(
             cfg,
-            make_dynamics(backend, cfg, ["follower_1"], predictor),
+            parts.dynamics(backend, cfg, ["follower_1"], predictor),
             ["follower_1"],
             start=(0.0, 0.0, 0.0),
             record=True,
@@ -127,8 +127,8 @@ def test_gp_backend_is_deterministic_plant_is_noisy(cfg, predictor):
 
 def test_unknown_robot_or_backend(cfg, predictor):
     with pytest.raises(ValueError, match="not in the dynamics backend"):
-        TrackingEnv(cfg, make_dynamics("gp", cfg, ["follower_1"], predictor), ["follower_2"])
+        parts.tracking_env(cfg, parts.dynamics("gp", cfg, ["follower_1"], predictor), ["follower_2"])
     with pytest.raises(
         ValueError, match="backend: expected one of gp, gp_posterior, gp_randomised, plant, mujoco, kinematic, nominal"
     ):
-        make_dynamics("webots", cfg, ["follower_1"])
+        parts.dynamics("webots", cfg, ["follower_1"])

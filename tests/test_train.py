@@ -3,17 +3,16 @@
 from __future__ import annotations
 
 import dataclasses
-import functools
 import json
 
 import numpy as np
 import pytest
 import torch
 
+from gptd3.agents import parts
+from gptd3.agents.jobs import tracking_jobs
 from gptd3.core.config import with_overrides
 from gptd3.core.paths import Paths
-from gptd3.envs.tracking import make_tracking_env, validation_return
-from gptd3.rl.jobs import tracking_jobs
 from gptd3.rl.policies import DualPathTD3Policy
 from gptd3.rl.runner import run_jobs
 from gptd3.rl.train import TrainJob, load_model, train_job
@@ -24,9 +23,9 @@ def _job(cfg, tmp, gp_path, name="t", validate=False, backend="fused"):
         update=dict(learning_starts=150, batch_size=32, buffer_size=1000, actor_hidden=(8, 8), critic_hidden=(16, 16))
     )
     robots = ("follower_1", "follower_2")
-    factory = functools.partial(make_tracking_env, cfg, str(gp_path), "gp", robots)
     small = with_overrides(cfg, {"stage1.validation_episodes": 2})
-    val = functools.partial(validation_return, small, str(gp_path), "gp", robots, None) if validate else None
+    factory, val = parts.tracking_factories(small, str(gp_path), "gp", robots)
+    val = val if validate else None
     return TrainJob(
         name=name,
         algo="td3",
@@ -109,10 +108,14 @@ def test_stage1_fingerprints_cover_every_training_setting(cfg, all_gps, tmp_path
         ("stage1.validation_episodes", 2),
         ("stage1.reward.k_e", 3.0),
         ("scenario.paths.circle.radius_m", 0.7),
-        ("stage1.randomisation.wheel_gain", [0.7, 1.0]),
         ("rl.backend", "sb3"),
     ]:
         assert fp(with_overrides(cfg, {key: value})) != base, key
+    # the randomisation ranges decide what the randomised variant trains in, and nothing the GP-mean one reads
+    rz = with_overrides(cfg, {"stage1.randomisation.wheel_gain": [0.7, 1.0]})
+    assert fp(rz) == base
+    randomised = [j.fingerprint for j in tracking_jobs(cfg, paths, "randomised")]
+    assert [j.fingerprint for j in tracking_jobs(rz, paths, "randomised")] != randomised
     for key, value in [
         ("stage1.eval_plant_episodes", 1),
         ("stage1.workers", 1),

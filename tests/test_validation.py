@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from gptd3.control.laws import PID, Kanayama
+from gptd3.agents import parts
 from gptd3.core.config import ConfigError, with_overrides
 from gptd3.evaluation.metrics import settled_ci_two_way
 from gptd3.evaluation.reachability import feasibility
@@ -75,7 +75,7 @@ def test_a_sine_turns_both_ways_about_its_axis(cfg):
 
 def test_feasibility_names_what_makes_a_scenario_infeasible(cfg):
     sc = cfg.scenario
-    target = stage1_target(cfg)  # the test circle, 0.168 m/s
+    target = stage1_target(cfg.scenario)  # the test circle, 0.168 m/s
     ok = feasibility(sc, target, cfg.scenario.starts["origin"], 0.27)
     assert ok["feasible"] and ok["why"] == [] and ok["outrun_m"] <= 0
     slow = feasibility(sc, target, cfg.scenario.starts["origin"], 0.10)
@@ -112,8 +112,8 @@ def test_changing_the_test_scenarios_leaves_the_choice_unchanged(small_set_cfg, 
     def choice(c):
         candidates = {
             "mean": {"still": Still()},
-            "posterior": {"kanayama": Kanayama.from_config(c)},
-            "randomised": {"pid": PID.from_config(c)},
+            "posterior": {"kanayama": parts.kanayama(c)},
+            "randomised": {"pid": parts.pid(c)},
         }
         return select_dynamics(c, ValidationSet(c, predictor), candidates)
 

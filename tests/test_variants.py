@@ -6,16 +6,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from gptd3.control.laws import Kanayama, Residual
+from gptd3.agents import parts
+from gptd3.agents.jobs import selected_dynamics, selection_path
 from gptd3.core.config import ConfigError, parse_config, read_params, with_overrides
 from gptd3.core.io import write_json
 from gptd3.core.paths import Paths
-from gptd3.envs.dynamics import TrainingGPDynamics, make_dynamics
-from gptd3.envs.tracking import ResidualTrackingEnv, TrackingEnv
+from gptd3.envs.dynamics import TrainingGPDynamics
 from gptd3.evaluation.selection import ranking
 from gptd3.evaluation.tracking_rollouts import rollout
 from gptd3.models import gp
-from gptd3.rl.jobs import selected_dynamics, selection_path
 from gptd3.robot.kinematics import integrate_substeps
 from gptd3.robot.scenario import sample_path
 
@@ -50,7 +49,7 @@ def test_a_posterior_sample_is_one_function(predictor):
 
 
 def test_randomised_dynamics_scale_and_delay_the_commands(cfg, predictor):
-    dyn = make_dynamics("gp_randomised", cfg, ["follower_1"], predictor)
+    dyn = parts.dynamics("gp_randomised", cfg, ["follower_1"], predictor)
     assert isinstance(dyn, TrainingGPDynamics)
     rz = cfg.stage1.randomisation
     gains, delays = [], []
@@ -91,13 +90,13 @@ def test_training_paths_are_circles_and_lines_in_their_ranges(cfg):
 
 def test_the_randomised_env_draws_a_path_per_episode_and_the_mean_env_keeps_its_own(cfg, predictor):
     robots = ["follower_1"]
-    env = TrackingEnv(cfg, make_dynamics("gp_randomised", cfg, robots, predictor), robots,
+    env = parts.tracking_env(cfg, parts.dynamics("gp_randomised", cfg, robots, predictor), robots,
                       path_family=cfg.stage1.randomisation)  # fmt: skip
     env.reset(seed=1)
     first = env.target.pos.copy()
     env.reset(seed=2)
     assert not np.allclose(env.target.pos, first)
-    plain = TrackingEnv(cfg, make_dynamics("gp", cfg, robots, predictor), robots)
+    plain = parts.tracking_env(cfg, parts.dynamics("gp", cfg, robots, predictor), robots)
     plain.reset(seed=1)
     circle = plain.target.pos.copy()
     plain.reset(seed=2)
@@ -105,8 +104,8 @@ def test_the_randomised_env_draws_a_path_per_episode_and_the_mean_env_keeps_its_
 
 
 def test_residual_with_zero_correction_is_kanayama_and_stays_bounded(cfg, predictor):
-    res = Residual(cfg)
-    kan = Kanayama.from_config(cfg)
+    res = parts.residual(cfg)
+    kan = parts.kanayama(cfg)
     info = {"ref_e_x": 0.02, "ref_e_y": -0.01, "ref_e_theta": 0.1, "ref_v": 0.15, "ref_omega": 0.2}
     assert np.array_equal(res.compose(info, np.zeros(2)), kan.act(None, info))
     delta = res.compose(info, np.ones(2) * 5.0) - kan.act(None, info)  # an out-of-range action is clipped
@@ -121,9 +120,9 @@ def test_residual_with_zero_correction_is_kanayama_and_stays_bounded(cfg, predic
 
     robots = ["follower_1"]
     start = cfg.scenario.starts["untrained"]
-    residual_env = ResidualTrackingEnv(cfg, make_dynamics("gp", cfg, robots, predictor), robots,
-                                       residual=Residual(cfg), start=start, record=True)  # fmt: skip
-    plain_env = TrackingEnv(cfg, make_dynamics("gp", cfg, robots, predictor), robots, start=start, record=True)
+    residual_env = parts.residual_env(cfg, parts.dynamics("gp", cfg, robots, predictor), robots,
+                                       law=parts.residual(cfg), start=start, record=True)  # fmt: skip
+    plain_env = parts.tracking_env(cfg, parts.dynamics("gp", cfg, robots, predictor), robots, start=start, record=True)
     a = rollout(residual_env, Zero(), seed=0).arrays["pose"]
     b = rollout(plain_env, kan, seed=0).arrays["pose"]
     assert np.array_equal(a, b)

@@ -20,13 +20,13 @@ from typing import Literal, Protocol
 
 import numpy as np
 
-from gptd3.control.laws import Kanayama
+from gptd3.agents import parts
+from gptd3.agents.jobs import FORMATION_LEARNERS, formation_jobs, td3_1_path
 from gptd3.core.config import Config
 from gptd3.core.paths import Paths
 from gptd3.core.registry import Registry
 from gptd3.envs.formation import FormationEnv
 from gptd3.rl.adapters import FollowerView, FrozenActor
-from gptd3.rl.jobs import FORMATION_LEARNERS, formation_jobs, td3_1_path
 
 
 class FormationPolicy(Protocol):
@@ -67,7 +67,7 @@ class ClassicalFormationLaw:
     the consensus direction (where the other followers say this one should be)."""
 
     def __init__(self, cfg: Config, env: FormationEnv) -> None:
-        self.law = Kanayama.from_config(cfg)
+        self.law = parts.kanayama(cfg)
         self.consensus_gain = cfg.stage2.consensus_gain
         self.range_1, self.range = cfg.stage1.action_range, env.action_range
         self.agents = list(env.possible_agents)

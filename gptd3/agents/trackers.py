@@ -33,13 +33,13 @@ from typing import Literal
 
 import numpy as np
 
-from gptd3.control.laws import PID, Batched, Controller, Kanayama, Residual
-from gptd3.control.mppi import GPMPPI
+from gptd3.agents import parts
+from gptd3.agents.jobs import tracking_jobs
+from gptd3.control.laws import Batched, Controller
 from gptd3.core.config import Config
 from gptd3.core.paths import Paths
 from gptd3.core.registry import Registry
 from gptd3.models import gp
-from gptd3.rl.jobs import tracking_jobs
 from gptd3.rl.policies import NumpyActor
 from gptd3.rl.train import TrainJob, load_model
 
@@ -65,7 +65,7 @@ class ResidualController(PolicyController):
 
     def __init__(self, model, name: str, cfg: Config) -> None:
         super().__init__(model, name)
-        self.residual = Residual(cfg)
+        self.residual = parts.residual(cfg)
 
     def act_batch(self, obs: np.ndarray, info: dict) -> np.ndarray:
         return self.residual.compose_batch(info, super().act_batch(obs, info))
@@ -131,21 +131,21 @@ def _tracking_jobs(**variant) -> Callable[[Config, Paths], list[TrainJob]]:
 
 register(
     ControllerFamily(
-        "pid", "baseline", lambda cfg, paths: {"pid": PID.from_config(cfg)}, description="the paper's PID (paper gains)"
+        "pid", "baseline", lambda cfg, paths: {"pid": parts.pid(cfg)}, description="the paper's PID (paper gains)"
     )
 )
 register(
     ControllerFamily(
         "kanayama",
         "baseline",
-        lambda cfg, paths: {"kanayama": Kanayama.from_config(cfg)},
+        lambda cfg, paths: {"kanayama": parts.kanayama(cfg)},
         description="Kanayama tracking law (ours), same limits",
     )
 )
 
 
 def _mppi(cfg: Config, paths: Paths) -> dict[str, Controller]:
-    return {"mppi": GPMPPI(cfg, gp.FastGPPredictor(gp.load_models(paths.gp_models)))}
+    return {"mppi": parts.mppi(cfg, gp.FastGPPredictor(gp.load_models(paths.gp_models)))}
 
 
 register(ControllerFamily("mppi", "baseline", _mppi, description="GP-MPPI: sampling MPC on the fitted GP, same limits"))

@@ -20,7 +20,7 @@ from typing import Protocol
 
 import numpy as np
 
-from gptd3.core.config import Config, KanayamaConfig, PIDConfig, RobotConfig
+from gptd3.core.config import KanayamaConfig, PIDConfig, RobotConfig
 
 
 class Controller(Protocol):
@@ -121,10 +121,6 @@ class PID(Batched):
         )
         self.action_range = action_range
 
-    @classmethod
-    def from_config(cls, cfg: Config) -> PID:
-        return cls(cfg.baselines.pid, cfg.stage1.action_range, cfg.scenario.control_dt_s)
-
     def act_batch(self, obs: np.ndarray, info: dict) -> np.ndarray:
         t = self.k * info["raw_obs"]
         u = np.stack([t[:, 0] + t[:, 1] + t[:, 2], t[:, 3] + t[:, 4] + t[:, 5]], axis=-1)
@@ -154,10 +150,6 @@ class Kanayama(Batched):
         self.half_axle = robot.axle_length_m / 2.0
         self.action_range = action_range
 
-    @classmethod
-    def from_config(cls, cfg: Config) -> Kanayama:
-        return cls(cfg.baselines.kanayama, cfg.robot, cfg.stage1.action_range)
-
     def act_batch(self, obs: np.ndarray | None, info: dict) -> np.ndarray:
         ex, ey, eth = info["ref_e_x"], info["ref_e_y"], info["ref_e_theta"]
         vr, wr = info["ref_v"], info["ref_omega"]
@@ -172,9 +164,9 @@ class Residual:
     applied action is Kanayama's plus a learned correction of at most ``bound`` of the action range per
     channel, ``clip(a_K + bound * clip(a, -1, 1), -1, 1)``, so the limits are those of every controller."""
 
-    def __init__(self, cfg: Config) -> None:
-        self.base = Kanayama.from_config(cfg)
-        self.bound = cfg.stage1.residual_bound
+    def __init__(self, base: Kanayama, bound: float) -> None:
+        self.base = base
+        self.bound = bound
 
     def compose(self, info: dict, action: np.ndarray) -> np.ndarray:
         """One episode's applied action (the residual training environment)."""

@@ -28,7 +28,7 @@ import torch
 from pytorch_mppi.mppi import MPPI_Batched
 
 from gptd3.control.laws import Batched
-from gptd3.core.config import Config
+from gptd3.core.config import MPPIConfig, RobotConfig
 from gptd3.models.gp import FastGPPredictor
 from gptd3.robot.kinematics import integrate_arc, mix
 
@@ -42,19 +42,29 @@ class GPMPPI(Batched):
     the same actions alone as in any batch (tests/test_batch.py).
 
     Args:
-        cfg: The configuration (``baselines.mppi``, the robot, the action range and the control period).
+        params: ``baselines.mppi``.
+        robot: The robot geometry (wheel mixing and limit).
+        action_range: ``stage1.action_range``, the (u_x, u_y) range every controller shares (rad/s).
+        control_dt_s: The control period (s): ``scenario.dt_s * scenario.control_every``.
         predictor: The fitted GPs; the controller plans on the one of each episode's ``info["robot"]``.
     """
 
     name = "mppi"
 
-    def __init__(self, cfg: Config, predictor: FastGPPredictor) -> None:
-        self.p = cfg.baselines.mppi
+    def __init__(
+        self,
+        params: MPPIConfig,
+        robot: RobotConfig,
+        action_range: float,
+        control_dt_s: float,
+        predictor: FastGPPredictor,
+    ) -> None:
+        self.p = params
         self.predictor = predictor
-        self.robot = cfg.robot
-        self.limit = cfg.robot.wheel_limit_rad_s
-        self.action_range = cfg.stage1.action_range
-        self.dt = cfg.scenario.dt_s * cfg.scenario.control_every
+        self.robot = robot
+        self.limit = robot.wheel_limit_rad_s
+        self.action_range = action_range
+        self.dt = control_dt_s
         self.seed = self.p.seed
         self._var = None
         self.twist_state = predictor.n_inputs > 2

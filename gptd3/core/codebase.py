@@ -2,15 +2,18 @@
 code dependencies of every ``dvc.yaml`` stage.
 
 :func:`import_closure` follows ``gptd3`` imports (module level or inside functions) through the source,
-without importing anything. A training job's fingerprint hashes the closure of the modules it runs
-(:func:`source_digest`); ``make dvc-deps`` (``python -m gptd3.core.codebase``) rewrites the ``gptd3/...``
-entries of each stage's ``deps`` in ``dvc.yaml`` to the closure of what its notebook and the stage
-runner import, and a test fails when the committed file differs.
+without importing anything. A training job's fingerprint hashes the code of the closure of the modules it
+runs (:func:`source_digest`: syntax trees without docstrings and comments, blind to where a module sits);
+``make dvc-deps`` (``python -m gptd3.core.codebase``) rewrites the ``gptd3/...`` entries of each stage's
+``deps`` in ``dvc.yaml`` to the closure of what its notebook and the stage runner import, and a test fails
+when the committed file differs. DVC hashes those files' bytes, so a docstring edit still reruns a stage;
+its training jobs then find their finished checkpoints under unchanged fingerprints and are not retrained.
 """
 
 from __future__ import annotations
 
 import ast
+import functools
 import hashlib
 import json
 import sys
@@ -35,7 +38,8 @@ def module_file(module: str) -> Path | None:
     return None
 
 
-def _imported_modules(source: str) -> set[str]:
+@functools.lru_cache(maxsize=1024)
+def _imported_modules(source: str) -> frozenset[str]:
     mods: set[str] = set()
     for node in ast.walk(ast.parse(source)):
         if isinstance(node, ast.Import):
@@ -43,7 +47,7 @@ def _imported_modules(source: str) -> set[str]:
         elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
             mods.add(node.module)
             mods.update(f"{node.module}.{a.name}" for a in node.names)  # `from gptd3 import gp`
-    return {m for m in mods if m.split(".")[0] == "gptd3"}
+    return frozenset(m for m in mods if m.split(".")[0] == "gptd3")
 
 
 def _files_of(module: str) -> set[Path]:
@@ -73,12 +77,51 @@ def import_closure(modules: Iterable[str] = (), sources: Iterable[str] = ()) -> 
     return sorted(seen)
 
 
+def _is_text(node: ast.AST) -> bool:
+    return isinstance(node, ast.Expr) and isinstance(node.value, ast.Constant) and isinstance(node.value.value, str)
+
+
+class _Canonical(ast.NodeTransformer):
+    """The code without what does not change what it computes: docstrings and other bare strings (attribute
+    docs), and the package paths of ``gptd3`` imports (``from gptd3.robot import physics`` reads as
+    ``from gptd3 import physics``), so that moving a module to another folder changes no digest. Comments
+    are not in the tree at all."""
+
+    def generic_visit(self, node: ast.AST) -> ast.AST:
+        super().generic_visit(node)
+        for name in ("body", "orelse", "finalbody"):
+            body = getattr(node, name, None)
+            if isinstance(body, list) and body and all(isinstance(b, ast.stmt) for b in body):
+                kept = [b for b in body if not _is_text(b)]
+                setattr(node, name, kept or ([ast.Pass()] if name == "body" else []))
+        return node
+
+    def visit_ImportFrom(self, node: ast.ImportFrom) -> ast.AST:
+        if node.level == 0 and node.module and node.module.split(".")[0] == "gptd3":
+            node.module = "gptd3"
+        return node
+
+    def visit_Import(self, node: ast.Import) -> ast.AST:
+        for alias in node.names:
+            if alias.name.split(".")[0] == "gptd3":
+                alias.name = "gptd3." + alias.name.rpartition(".")[2]
+        return node
+
+
+@functools.lru_cache(maxsize=1024)
+def code_digest(source: str) -> str:
+    """sha256 of a module's code as it runs: its syntax tree without docstrings, comments, line numbers or
+    the folders of the package modules it imports (:class:`_Canonical`)."""
+    tree = _Canonical().visit(ast.parse(source))
+    return hashlib.sha256(ast.dump(tree, include_attributes=False).encode()).hexdigest()
+
+
 def source_digest(modules: Iterable[str]) -> str:
-    """sha256 over the source of the import closure of ``modules`` (paths and contents)."""
+    """sha256 over the code of the import closure of ``modules``: the sorted :func:`code_digest` of each
+    file, so that a docstring, a comment or a module's move changes nothing and an edit of the code does."""
     h = hashlib.sha256()
-    for f in import_closure(modules):
-        h.update(str(f.relative_to(REPO)).encode())
-        h.update(f.read_bytes())
+    for digest in sorted(code_digest(f.read_text()) for f in import_closure(modules)):
+        h.update(digest.encode())
     return h.hexdigest()
 
 

@@ -16,10 +16,9 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from gptd3.core.config import Config
 from gptd3.envs.dynamics import Dynamics
 from gptd3.envs.rewards import dual_layer_reward_batch
-from gptd3.envs.tracking import ErrorTracker, Trace, period
+from gptd3.envs.tracking import ErrorTracker, Trace, TrackingTask, period
 from gptd3.robot.kinematics import mix, to_robot_frame, wrap_angle
 from gptd3.robot.scenario import stage1_target
 
@@ -31,7 +30,7 @@ class BatchTrackingEnv:
     """B episodes of one robot tracking one path from B start poses.
 
     Args:
-        cfg: Configuration.
+        task: What a tracking environment reads of the configuration.
         dynamics: A stateless, noise-free backend holding ``robot``.
         robot: The robot of every episode.
         starts: ``(B, 3)`` start poses.
@@ -39,25 +38,30 @@ class BatchTrackingEnv:
     """
 
     def __init__(
-        self, cfg: Config, dynamics: Dynamics, robot: str, starts: Sequence[Sequence[float]], path: str | None = None
+        self,
+        task: TrackingTask,
+        dynamics: Dynamics,
+        robot: str,
+        starts: Sequence[Sequence[float]],
+        path: str | None = None,
     ) -> None:
         if dynamics.stateful:
             raise ValueError("BatchTrackingEnv: the backend must be stateless (run stateful plants per episode)")
-        self.cfg = cfg
+        self.task = task
         self.dyn = dynamics
         self.robot = robot
         self.starts = np.asarray(starts, dtype=float).reshape(-1, 3)
         self.n = len(self.starts)
         self.idx = np.full(self.n, dynamics.names.index(robot))
-        self.target = stage1_target(cfg, path)
+        self.target = stage1_target(task.scenario, path)
         seg = np.linalg.norm(np.diff(self.target.pos, axis=0), axis=1)
         self._target_arc = np.concatenate([[0.0], np.cumsum(seg)])
-        sc = cfg.scenario
+        sc = task.scenario
         self.n_sub, self.dt, self.max_k = sc.control_every, sc.dt_s, sc.episode_steps
-        self.action_range = cfg.stage1.action_range
-        self.limit = cfg.robot.wheel_limit_rad_s
-        self.reward_cfg = cfg.stage1.reward
-        self.tracker = ErrorTracker(cfg.stage1.observation, batch=self.n)
+        self.action_range = task.action_range
+        self.limit = task.wheel_limit_rad_s
+        self.reward_cfg = task.reward
+        self.tracker = ErrorTracker(task.observation, batch=self.n)
 
     def _at(self, k: int) -> np.ndarray:
         return np.broadcast_to(self.target.pos[k], (self.n, 2))

@@ -22,12 +22,12 @@ robots of the batch at rest, and every rollout continues that batch.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Protocol
 
 import numpy as np
 
-from gptd3.core.config import Config, PlantChange
+from gptd3.core.config import PlantChange, PlantConfig, RandomisationConfig, RobotConfig
 from gptd3.models.gp import FastGPPredictor, PosteriorSample
 from gptd3.robot.kinematics import integrate_substeps, wheels_to_twist
 from gptd3.robot.physics import hold_measurement
@@ -41,10 +41,10 @@ NOISY = ("plant", "mujoco", "kinematic")
 """Backends with noise: evaluated over several noise realisations."""
 
 
-def evaluated_backends(cfg: Config) -> tuple[str, ...]:
+def evaluated_backends(plant: PlantConfig) -> tuple[str, ...]:
     """The backends every controller is evaluated on: the GP models, the true plant and, when the true
     plant is the physics, also its kinematic counterpart (so the change of plant shows claim by claim)."""
-    return ("gp", "plant", "kinematic") if cfg.plant.backend == "mujoco" else ("gp", "plant")
+    return ("gp", "plant", "kinematic") if plant.backend == "mujoco" else ("gp", "plant")
 
 
 class Dynamics(Protocol):
@@ -267,8 +267,8 @@ class PhysicsDynamics(_SensedTwist):
 class NominalDynamics(Stateless):
     """Ideal differential drive: realised wheel speed = command, clipped to the wheel limit."""
 
-    def __init__(self, cfg: Config, names: Sequence[str]) -> None:
-        self.robot = cfg.robot
+    def __init__(self, robot: RobotConfig, names: Sequence[str]) -> None:
+        self.robot = robot
         self.names = tuple(names)
 
     def rollout(self, pose, u, idx, n_sub, dt, rng=None, leader_xy=None):
@@ -282,22 +282,29 @@ class NominalDynamics(Stateless):
 
 def make_dynamics(
     backend: str,
-    cfg: Config,
+    robot: RobotConfig,
+    plant: PlantConfig,
     names: Sequence[str],
     predictor: FastGPPredictor | None = None,
     change: PlantChange | None = None,
     leader: bool = False,
+    randomisation: RandomisationConfig | None = None,
+    mismatch: Mapping[str, str] | None = None,
 ) -> Dynamics:
     """Build a backend by name for robots ``names``.
 
     Args:
         backend: One of :data:`BACKENDS` (``plant`` = ``plant.backend``).
+        robot: The robot geometry (the nominal model and the plants).
+        plant: The plant section (the true plants).
         predictor: The fitted GPs (backend ``gp``).
         change: A change of the true plant (robustness; the plant backends only).
         leader: Put the leader's body in a physical scene (formations).
+        randomisation: ``stage1.randomisation``, the actuators drawn per episode (``gp_randomised`` only).
+        mismatch: Robot -> the robot whose build it really has, for a ``change`` with ``mismatch``.
     """
     if backend == "plant":
-        backend = cfg.plant.backend
+        backend = plant.backend
     change = change or NO_CHANGE
     if backend.startswith("gp"):
         if predictor is None:
@@ -305,13 +312,15 @@ def make_dynamics(
         if backend == "gp_posterior":
             return TrainingGPDynamics(predictor, names)
         if backend == "gp_randomised":
-            return TrainingGPDynamics(predictor, names, cfg.stage1.randomisation)
+            if randomisation is None:
+                raise ValueError("backend 'gp_randomised' needs stage1.randomisation")
+            return TrainingGPDynamics(predictor, names, randomisation)
         if backend == "gp":
             return GPDynamics(predictor, names)
     if backend == "mujoco":
-        return PhysicsDynamics(PhysicsPlant(cfg, names, change, leader=leader))
+        return PhysicsDynamics(PhysicsPlant(robot, plant, names, change, leader=leader, mismatch=mismatch))
     if backend == "kinematic":
-        return PlantDynamics(TruePlant(cfg, names, change))
+        return PlantDynamics(TruePlant(robot, plant, names, change, mismatch))
     if backend == "nominal":
-        return NominalDynamics(cfg, names)
+        return NominalDynamics(robot, names)
     raise ValueError(f"backend: expected one of {', '.join(BACKENDS)}, got {backend!r}")

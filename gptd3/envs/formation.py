@@ -26,10 +26,10 @@ import gymnasium as gym
 import numpy as np
 from pettingzoo import ParallelEnv
 
-from gptd3.core.config import Config
+from gptd3.core.config import FormationConfig, Stage2Config
 from gptd3.envs.dynamics import Dynamics
 from gptd3.envs.rewards import formation_reward
-from gptd3.envs.tracking import ErrorTracker
+from gptd3.envs.tracking import ControlTask, ErrorTracker
 from gptd3.robot.kinematics import mix, to_robot_frame, wrap_angle
 from gptd3.robot.scenario import leader_trajectory, slot_trajectory
 
@@ -73,7 +73,10 @@ class FormationEnv(ParallelEnv):
     """Leader-follower formation of ``formation.slots_m`` followers.
 
     Args:
-        cfg: Configuration.
+        task: What a follower's control loop reads of the configuration (the scenario, the tracking
+            observation, TD3_1's action range, the wheel limit).
+        formation: The ``formation`` section (slots, starts, the neighbour scale).
+        stage2: The ``stage2`` section (TD3_2's action range, the reward's k_d2 and k_c).
         dynamics: Backend holding every follower (names = the formation's followers, in order).
         path: Leader path name (default ``scenario.path``).
         starts: Start poses by follower (default ``formation.starts``).
@@ -86,7 +89,9 @@ class FormationEnv(ParallelEnv):
 
     def __init__(
         self,
-        cfg: Config,
+        task: ControlTask,
+        formation: FormationConfig,
+        stage2: Stage2Config,
         dynamics: Dynamics,
         *,
         path: str | None = None,
@@ -94,8 +99,8 @@ class FormationEnv(ParallelEnv):
         jitter: tuple[float, float] = (0.0, 0.0),
         record: bool = False,
     ) -> None:
-        fm = cfg.formation
-        self.cfg = cfg
+        fm = formation
+        self.task, self.formation, self.stage2 = task, formation, stage2
         self.possible_agents = list(fm.slots_m)
         self.agents: list[str] = []
         missing = [a for a in self.possible_agents if a not in dynamics.names]
@@ -104,7 +109,7 @@ class FormationEnv(ParallelEnv):
         self.dyn = dynamics
         self._idx = np.array([dynamics.names.index(a) for a in self.possible_agents])
         self.n = len(self.possible_agents)
-        sc = cfg.scenario
+        sc = task.scenario
         self.leader = leader_trajectory(sc, path)
         slots = [slot_trajectory(self.leader, fm.slots_m[a], sc.dt_s) for a in self.possible_agents]
         self.slot_traj = slots
@@ -116,12 +121,12 @@ class FormationEnv(ParallelEnv):
         self.n_sub = sc.control_every
         self.dt = sc.dt_s
         self.max_k = sc.episode_steps
-        self.action_range = cfg.stage1.action_range + cfg.stage2.action_range
-        self.limit = cfg.robot.wheel_limit_rad_s
-        self.k_d2, self.k_c = cfg.stage2.k_d2, cfg.stage2.k_c
-        self.tracker = ErrorTracker(cfg.stage1.observation, batch=self.n)
+        self.action_range = task.action_range + stage2.action_range
+        self.limit = task.wheel_limit_rad_s
+        self.k_d2, self.k_c = stage2.k_d2, stage2.k_c
+        self.tracker = ErrorTracker(task.observation, batch=self.n)
         self.nscale = fm.neighbour_scale_m
-        clip = cfg.stage1.observation.clip
+        clip = task.observation.clip
         self._obs_space = gym.spaces.Box(-clip, clip, shape=(6 + 2 * (self.n - 1),), dtype=np.float32)
         self._act_space = gym.spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
         self._others = np.array([[j for j in range(self.n) if j != i] for i in range(self.n)])
@@ -195,7 +200,7 @@ class FormationEnv(ParallelEnv):
         base = self.tracker.normalise(raw)
         neigh = to_robot_frame(measured, measured[self._others][..., :2])  # (N, N-1, 2)
         obs_arr = np.concatenate([base, (neigh.reshape(self.n, -1) / self.nscale).astype(np.float32)], axis=1)
-        obs_arr = np.clip(obs_arr, -self.cfg.stage1.observation.clip, self.cfg.stage1.observation.clip)
+        obs_arr = np.clip(obs_arr, -self.task.observation.clip, self.task.observation.clip)
         # consensus direction for the classical law: mean of where the others say i should be, minus p_i
         sw = self.slots_world[self.k]
         want = measured[self._others][..., :2] + (sw[:, None, :] - sw[self._others])  # (N, N-1, 2)

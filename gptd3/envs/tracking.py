@@ -26,13 +26,16 @@ from dataclasses import dataclass, field
 import gymnasium as gym
 import numpy as np
 
-from gptd3.control.laws import Residual
+from gptd3.control.laws import Kanayama, Residual
 from gptd3.core.config import (
-    Config,
+    KanayamaConfig,
     ObservationConfig,
     PathConfig,
+    PlantConfig,
     RandomisationConfig,
     RewardConfig,
+    RobotConfig,
+    ScenarioConfig,
     StartDistribution,
 )
 from gptd3.envs.dynamics import Dynamics, make_dynamics
@@ -121,17 +124,64 @@ class Trace:
         }
 
 
+@dataclass(frozen=True)
+class ControlTask:
+    """What every follower's control loop reads of the configuration, in stage 1 and in the formation
+    (:func:`gptd3.agents.parts.control_task` picks it out of a Config), so that an environment's signature
+    and a training job's fingerprint show what it depends on.
+
+    Attributes:
+        scenario: The ``scenario`` section: the leader's paths, the physics step, control period, episode length.
+        observation: ``stage1.observation``: the scales and clip of the six tracking inputs.
+        action_range: ``stage1.action_range``, TD3_1's (u_x, u_y) range (rad/s per channel).
+        wheel_limit_rad_s: ``robot.wheel_limit_rad_s``, where wheel commands are clipped.
+    """
+
+    scenario: ScenarioConfig
+    observation: ObservationConfig
+    action_range: float
+    wheel_limit_rad_s: float
+
+
+@dataclass(frozen=True)
+class TrackingTask(ControlTask):
+    """What a stage-1 tracking environment reads: the control task and what training draws episodes from
+    (:func:`gptd3.agents.parts.tracking_task`).
+
+    Attributes:
+        reward: ``stage1.reward`` (an environment may be given another).
+        train_starts: ``stage1.train_starts``, the start distribution of training episodes.
+        train_robots: ``stage1.train_robots``, the robots an episode draws from by default.
+    """
+
+    reward: RewardConfig | None = None
+    train_starts: StartDistribution | None = None
+    train_robots: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
+class ResidualLaw:
+    """The residual TD3_1's base law and bound: Kanayama's gains on the robot, ``stage1.residual_bound``."""
+
+    kanayama: KanayamaConfig
+    robot: RobotConfig
+    bound: float
+
+    def build(self, action_range: float) -> Residual:
+        return Residual(Kanayama(self.kanayama, self.robot, action_range), self.bound)
+
+
 class TrackingEnv(gym.Env):
     """One robot tracking a target trajectory.
 
     Args:
-        cfg: Configuration.
+        task: What the environment reads of the configuration.
         dynamics: Backend (:mod:`gptd3.envs.dynamics`) holding at least ``robots``.
         robots: Robots to sample one of per episode (names in ``dynamics.names``).
         path: Leader path name (default ``scenario.path``).
         start: Fixed start pose ``(x, y, theta)``; None = random from ``stage1.train_starts``.
         slot: Target offset in the leader frame (zero for stage 1).
-        reward: Reward settings (default ``stage1.reward``).
+        reward: Reward settings (default ``task.reward``).
         record: Keep a :class:`Trace` of the episode in ``self.trace``.
         path_family: Draw a new leader path per episode from these ranges (the ``randomised`` variant).
         leader_path: An explicit leader path instead of ``path`` (a validation scenario's).
@@ -141,7 +191,7 @@ class TrackingEnv(gym.Env):
 
     def __init__(
         self,
-        cfg: Config,
+        task: TrackingTask,
         dynamics: Dynamics,
         robots: Sequence[str] | None = None,
         *,
@@ -155,25 +205,25 @@ class TrackingEnv(gym.Env):
     ) -> None:
         super().__init__()
         self.path_family = path_family
-        self.cfg = cfg
+        self.task = task
         self.dyn = dynamics
-        self.robots = tuple(robots or cfg.stage1.train_robots)
+        self.robots = tuple(robots or task.train_robots)
         missing = [r for r in self.robots if r not in dynamics.names]
         if missing:
             raise ValueError(f"robots {missing} are not in the dynamics backend ({list(dynamics.names)})")
         self.fixed_start = None if start is None else np.asarray(start, dtype=float)
-        self.reward_cfg = reward or cfg.stage1.reward
+        self.reward_cfg = reward or task.reward
         self.record = record
-        sc = cfg.scenario
+        sc = task.scenario
         self.slot = slot
-        self._set_target(stage1_target(cfg, path) if leader_path is None else path_trajectory(sc, leader_path))
+        self._set_target(stage1_target(sc, path) if leader_path is None else path_trajectory(sc, leader_path))
         self.n_sub = sc.control_every
         self.dt = sc.dt_s
         self.max_k = sc.episode_steps
-        self.action_range = cfg.stage1.action_range
-        self.limit = cfg.robot.wheel_limit_rad_s
-        self.tracker = ErrorTracker(cfg.stage1.observation)
-        clip = cfg.stage1.observation.clip
+        self.action_range = task.action_range
+        self.limit = task.wheel_limit_rad_s
+        self.tracker = ErrorTracker(task.observation)
+        clip = task.observation.clip
         self.observation_space = gym.spaces.Box(-clip, clip, shape=(6,), dtype=np.float32)
         self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
         self.pose = np.zeros(3)
@@ -185,7 +235,7 @@ class TrackingEnv(gym.Env):
 
     # ------------------------------------------------------------------ helpers
     def _set_target(self, leader: Trajectory) -> None:
-        self.target: Trajectory = slot_trajectory(leader, self.slot, self.cfg.scenario.dt_s)
+        self.target: Trajectory = slot_trajectory(leader, self.slot, self.task.scenario.dt_s)
         # cumulative path length of the target, for the moved-distance reward term
         seg = np.linalg.norm(np.diff(self.target.pos, axis=0), axis=1)
         self._target_arc = np.concatenate([[0.0], np.cumsum(seg)])
@@ -236,12 +286,12 @@ class TrackingEnv(gym.Env):
         self.robot = options.get("robot") or self.robots[int(self.np_random.integers(len(self.robots)))]
         self._idx = np.array([self.dyn.names.index(self.robot)])
         if self.path_family is not None:  # the randomised variant: a new leader path per episode
-            self._set_target(path_trajectory(self.cfg.scenario, sample_path(self.path_family, self.np_random)))
+            self._set_target(path_trajectory(self.task.scenario, sample_path(self.path_family, self.np_random)))
         start = options.get("start", self.fixed_start)
         self.pose = (
             np.asarray(start, dtype=float).copy()
             if start is not None
-            else sample_start(self.cfg.stage1.train_starts, self.np_random)
+            else sample_start(self.task.train_starts, self.np_random)
         )
         self.k = 0
         self._twist = np.zeros(2)
@@ -298,9 +348,9 @@ class ResidualTrackingEnv(TrackingEnv):
     it, with the same observation, reward and limits."""
 
     def __init__(
-        self, cfg: Config, dynamics: Dynamics, robots: Sequence[str] | None = None, *, residual: Residual, **kw
+        self, task: TrackingTask, dynamics: Dynamics, robots: Sequence[str] | None = None, *, residual: Residual, **kw
     ) -> None:
-        super().__init__(cfg, dynamics, robots, **kw)
+        super().__init__(task, dynamics, robots, **kw)
         self.residual = residual
         self._last_info: dict = {}
 
@@ -320,43 +370,53 @@ class ResidualTrackingEnv(TrackingEnv):
 
 
 def make_tracking_env(
-    cfg: Config,
+    task: TrackingTask,
+    robot: RobotConfig,
+    plant: PlantConfig | None,
     gp_path: str | None,
     backend: str,
     robots: tuple[str, ...],
     reward: RewardConfig | None = None,
-    residual: bool = False,
+    residual: ResidualLaw | None = None,
+    randomisation: RandomisationConfig | None = None,
     **kw,
 ) -> TrackingEnv:
     """A tracking environment from picklable arguments (what a training job's ``functools.partial`` holds).
 
-    ``backend`` ``gp_randomised`` also draws a leader path per episode (``stage1.randomisation``);
-    ``residual`` makes the action a correction to Kanayama's (:class:`ResidualTrackingEnv`).
+    ``backend`` ``gp_randomised`` draws the actuators and a leader path per episode from ``randomisation``
+    (``stage1.randomisation``); ``residual`` makes the action a correction to its base law
+    (:class:`ResidualTrackingEnv`). ``robot`` and ``plant`` build the nominal or true-plant backends
+    (``plant`` may be None for the GP and nominal ones).
     """
     gp_backend = backend.startswith("gp")
     predictor = gp_mod.FastGPPredictor(gp_mod.load_models(gp_path), robots) if gp_backend else None
     if backend == "gp_randomised":
-        kw.setdefault("path_family", cfg.stage1.randomisation)
-    dynamics = make_dynamics(backend, cfg, robots, predictor)
-    if residual:
-        return ResidualTrackingEnv(cfg, dynamics, robots, residual=Residual(cfg), reward=reward, **kw)
-    return TrackingEnv(cfg, dynamics, robots, reward=reward, **kw)
+        kw.setdefault("path_family", randomisation)
+    dynamics = make_dynamics(backend, robot, plant, robots, predictor, randomisation=randomisation)
+    if residual is not None:
+        law = residual.build(task.action_range)
+        return ResidualTrackingEnv(task, dynamics, robots, residual=law, reward=reward, **kw)
+    return TrackingEnv(task, dynamics, robots, reward=reward, **kw)
 
 
 def validation_return(
-    cfg: Config,
+    task: TrackingTask,
+    robot: RobotConfig,
+    plant: PlantConfig | None,
     gp_path: str | None,
     backend: str,
     robots: tuple[str, ...],
     reward: RewardConfig | None,
+    episodes: int,
     model,
-    residual: bool = False,
+    residual: ResidualLaw | None = None,
+    randomisation: RandomisationConfig | None = None,
 ) -> float:
-    """Model selection score: mean return of ``stage1.validation_episodes`` fixed episodes from random
-    training-distribution starts (so never the untrained test start) on the training backend."""
-    env = make_tracking_env(cfg, gp_path, backend, robots, reward, residual)
+    """Model selection score: mean return of ``episodes`` (``stage1.validation_episodes``) fixed episodes from
+    random training-distribution starts (so never the untrained test start) on the training backend."""
+    env = make_tracking_env(task, robot, plant, gp_path, backend, robots, reward, residual, randomisation)
     total = 0.0
-    for i in range(cfg.stage1.validation_episodes):
+    for i in range(episodes):
         obs, _ = env.reset(seed=VALIDATION_SEED + i)
         done = False
         while not done:
@@ -364,4 +424,4 @@ def validation_return(
             obs, r, terminated, truncated, _ = env.step(action)
             total += float(r)
             done = terminated or truncated
-    return total / cfg.stage1.validation_episodes
+    return total / episodes

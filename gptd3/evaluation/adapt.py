@@ -25,6 +25,7 @@ import pandas as pd
 import torch
 from stable_baselines3.common.noise import NormalActionNoise
 
+from gptd3.agents.parts import rig
 from gptd3.core.config import Config, PlantChange
 from gptd3.models import gp as gp_mod
 from gptd3.robot import data
@@ -41,17 +42,17 @@ def collect(cfg: Config, label: str, change: PlantChange) -> pd.DataFrame:
     if label not in labels:
         raise KeyError(f"adapt.changes: no change named {label!r} (have {labels})")
     rng = np.random.default_rng([cfg.adapt.seed, labels.index(label)])
-    return data.robot_samples(cfg, cfg.stage1.eval_robot, rng, max(cfg.adapt.new_samples), change)
+    return data.robot_samples(rig(cfg), cfg.stage1.eval_robot, rng, max(cfg.adapt.new_samples), change)
 
 
 def heldout(cfg: Config, change: PlantChange) -> pd.DataFrame:
     """Noise-free truth of the changed robot on an ``adapt.test_grid_n`` command grid, driven one command
     after the other in a fixed random order as stage 01's test set (columns u_l, u_r, v_prev, omega_prev,
     v_true, omega_true; ``*_prev``: the truth of the command driven before)."""
-    u = data.command_grid(cfg, cfg.adapt.test_grid_n)
+    u = data.command_grid(cfg.data, cfg.adapt.test_grid_n)
     order = np.random.default_rng([cfg.data.seed, 1]).permutation(len(u))
     v, om, v_prev, om_prev = (np.empty(len(u)) for _ in range(4))
-    v[order], om[order], _ = data.drive(cfg, cfg.stage1.eval_robot, u[order], change)
+    v[order], om[order], _ = data.drive(rig(cfg), cfg.stage1.eval_robot, u[order], change)
     v_prev[order], om_prev[order] = data.previous(v[order]), data.previous(om[order])
     return pd.DataFrame(
         {"u_l": u[:, 0], "u_r": u[:, 1], "v_prev": v_prev, "omega_prev": om_prev, "v_true": v, "omega_true": om}

@@ -12,16 +12,15 @@ from pathlib import Path
 
 import numpy as np
 
+from gptd3.agents import parts
+from gptd3.agents.jobs import tracking_jobs
 from gptd3.agents.trackers import PolicyController
-from gptd3.control.laws import Kanayama
-from gptd3.control.mppi import GPMPPI
 from gptd3.core.config import Config, PlantChange
 from gptd3.core.paths import Paths
 from gptd3.evaluation import tracking_rollouts as tracking
 from gptd3.evaluation.metrics import bootstrap_ci, median_or_none, settled_fraction
 from gptd3.evaluation.parallel import one_thread
 from gptd3.models import gp as gp_mod
-from gptd3.rl.jobs import tracking_jobs
 from gptd3.rl.train import load_model
 from gptd3.robot.scenario import STARTS
 from gptd3.viz.recording import Recording, tracking_layout
@@ -52,10 +51,10 @@ def evaluate_task(cfg: Config, root: str, label: str, change: PlantChange, n: in
     paths = Paths(root)
     predictor = gp_mod.FastGPPredictor(gp_mod.load_models(paths.adapt_gp(label, n)))
     seeds = list(cfg.stage1.seeds)
-    ctrls: dict[str, dict] = {"mppi": {"mppi": GPMPPI(cfg, predictor)}}
+    ctrls: dict[str, dict] = {"mppi": {"mppi": parts.mppi(cfg, predictor)}}
     if n == 0:  # the controllers that do not change with N: once per change
         ctrls["td3_1"] = {j.name: PolicyController(load_model(j.model_path), j.name) for j in tracking_jobs(cfg, paths)}
-        ctrls["kanayama"] = {"kanayama": Kanayama.from_config(cfg)}
+        ctrls["kanayama"] = {"kanayama": parts.kanayama(cfg)}
     elif finetuned(cfg, label, n):
         for m in cfg.adapt.finetune_steps:
             if m:
@@ -101,7 +100,7 @@ def record_adaptation(cfg: Config, rows: list[dict], path: Path) -> None:
     for n in cfg.adapt.new_samples[1:]:
         shown += [{**r, "backend": f"n{n}"} for r in fixed]
     with Recording(path, "adapt") as rec:
-        tracking_layout(rec, shown, cfg, titles={f"n{n}": f"N = {n}" for n in cfg.adapt.new_samples})
+        tracking_layout(rec, shown, cfg.scenario, titles={f"n{n}": f"N = {n}" for n in cfg.adapt.new_samples})
 
 
 def summarise(cfg: Config, rows: list[dict]) -> dict:

@@ -11,6 +11,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from gptd3.agents import parts
 from gptd3.agents.formations import METHODS, FormationPolicy, FormationRun, make_policy
 from gptd3.core.config import Config, PlantChange
 from gptd3.core.paths import Paths
@@ -18,7 +19,6 @@ from gptd3.envs.dynamics import NOISY, evaluated_backends
 from gptd3.envs.formation import FormationEnv
 from gptd3.evaluation.metrics import bootstrap_ci
 from gptd3.models import gp as gp_mod
-from gptd3.rl.adapters import formation_dynamics, formation_env
 from gptd3.rl.train import load_model
 
 K_EARLY = 960  # the paper's "before k = 960"
@@ -109,12 +109,12 @@ def evaluate(
 
     names = list(cfg.formation.slots_m)
     rows = []
-    for backend in evaluated_backends(cfg) if backends is None else backends:
+    for backend in evaluated_backends(cfg.plant) if backends is None else backends:
         n_eps = cfg.stage2.eval_plant_episodes if backend in NOISY else 1
         predictor = gp_mod.FastGPPredictor(gp_mod.load_models(paths.gp_models), names) if backend == "gp" else None
-        dyn = formation_dynamics(cfg, backend, predictor, change)
+        dyn = parts.formation_dynamics(cfg, backend, predictor, change)
         for run in runs:
-            env = formation_env(cfg, dyn, train=False, record=True)
+            env = parts.formation_env(cfg, dyn, train=False, record=True)
             policy = make_policy(cfg, env, run, load)
             for ep in range(n_eps):
                 arr = rollout(env, policy, NOISE_SEED + ep)

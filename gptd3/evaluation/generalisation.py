@@ -99,7 +99,7 @@ def grid_feasibility(cfg: Config, predictor: gp_mod.FastGPPredictor, path: str, 
     model on ``gp``, the true robot's steady state on the plant): ``{start: feasibility}``."""
     robot = cfg.stage1.eval_robot
     v_max = gp_top_speed(cfg, predictor, robot) if backend == "gp" else true_top_speed(cfg, robot)
-    target = stage1_target(cfg, path)
+    target = stage1_target(cfg.scenario, path)
     b = outrun(target, v_max)["lag_bound_m"]
     return {tuple(s): feasibility(cfg.scenario, target, s, v_max, b) for s in grid_starts(cfg)}
 

@@ -25,10 +25,11 @@ from collections.abc import Callable
 
 import numpy as np
 
+from gptd3.agents.parts import kinematic_plant
 from gptd3.core.config import Config, ScenarioConfig
 from gptd3.models import gp as gp_mod
 from gptd3.robot.kinematics import mix
-from gptd3.robot.plant import NO_CHANGE, TruePlant
+from gptd3.robot.plant import NO_CHANGE
 from gptd3.robot.scenario import Trajectory, settling_bound_steps, stage1_target
 
 ACTION_GRID = 161
@@ -69,7 +70,7 @@ def reachability(cfg: Config, predictor: gp_mod.FastGPPredictor) -> dict:
     speeds = {"gp": gp_top_speed(cfg, predictor, robot), "true_steady_state": true_top_speed(cfg, robot)}
     per_path = {}
     for p in dict.fromkeys((cfg.scenario.path, *cfg.evaluate.paths)):
-        target = stage1_target(cfg, p)
+        target = stage1_target(cfg.scenario, p)
         per_path[p] = {"peak_speed_m_s": float(target.speed.max()), **{k: outrun(target, v) for k, v in speeds.items()}}
     return {
         "robot": robot,
@@ -135,5 +136,5 @@ def gp_top_speed(cfg: Config, predictor: gp_mod.FastGPPredictor, robot: str) -> 
 
 def true_top_speed(cfg: Config, robot: str, change=None) -> float:
     """``robot``'s top speed on the true plant (its steady state, optionally under a plant ``change``)."""
-    true = TruePlant(cfg, [robot], change or NO_CHANGE)
+    true = kinematic_plant(cfg, [robot], change or NO_CHANGE)
     return top_speed(cfg, lambda u: np.stack(true.twist(u, np.zeros(len(u), dtype=int)), -1))

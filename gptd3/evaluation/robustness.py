@@ -76,7 +76,7 @@ def feasibility_under_changes(cfg: Config) -> dict:
     """``{sweep: {label: {start: feasibility}}}``: whether the test path can be settled on from each test
     start by the true robot under each condition (its top speed in the changed steady state,
     :func:`~gptd3.evaluation.reachability.feasibility`)."""
-    robot, target = cfg.stage1.eval_robot, stage1_target(cfg)
+    robot, target = cfg.stage1.eval_robot, stage1_target(cfg.scenario)
     out: dict = {}
     for sweep, label, change in conditions(cfg):
         v_max = true_top_speed(cfg, robot, change)

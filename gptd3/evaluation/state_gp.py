@@ -29,8 +29,10 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+from gptd3.agents import parts
+from gptd3.agents.jobs import td3_1_jobs
+from gptd3.agents.parts import rig
 from gptd3.agents.trackers import PolicyController
-from gptd3.control.mppi import GPMPPI
 from gptd3.core.config import Config, with_overrides
 from gptd3.core.paths import Paths
 from gptd3.evaluation import tracking_rollouts as tracking
@@ -39,7 +41,6 @@ from gptd3.evaluation.metrics import median_or_none, settled_fraction
 from gptd3.evaluation.parallel import pmap, worker_cached
 from gptd3.evaluation.reachability import gp_top_speed, true_top_speed
 from gptd3.models import gp as gp_mod
-from gptd3.rl.jobs import td3_1_jobs
 from gptd3.rl.train import TrainJob, load_model
 from gptd3.robot import data
 from gptd3.robot.scenario import STARTS
@@ -64,7 +65,7 @@ def protocol_data(cfg: Config, motors: str, run: tuple[pd.DataFrame, pd.DataFram
     if motors == cfg.plant.motors:
         return run
     cm = motors_config(cfg, motors)
-    return data.synthesize_samples(cm), data.synthesize_test_set(cm)
+    return data.synthesize_samples(rig(cm)), data.synthesize_test_set(rig(cm))
 
 
 def one_step_error(models: dict[str, gp_mod.FittedGP], test: pd.DataFrame, n_boot: int, seed: int) -> dict:
@@ -101,7 +102,7 @@ def _controllers(cfg: Config, gp_path: str, family: str, models: tuple[str, ...]
     def build():
         predictor = gp_mod.FastGPPredictor(gp_mod.load_models(gp_path))
         if family == "mppi":
-            return predictor, {"mppi": GPMPPI(cfg, predictor)}
+            return predictor, {"mppi": parts.mppi(cfg, predictor)}
         names = [p.rsplit("/", 1)[-1][:-4] for p in models]
         return predictor, {n: PolicyController(load_model(p), n) for n, p in zip(names, models, strict=True)}
 

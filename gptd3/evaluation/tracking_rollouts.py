@@ -23,10 +23,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gptd3.agents import parts
 from gptd3.control.laws import Controller, batched, stack_infos
 from gptd3.core.config import Config, PlantChange, ScenarioConfig
 from gptd3.envs.batch import DETERMINISTIC, BatchTrackingEnv
-from gptd3.envs.dynamics import NOISY, evaluated_backends, make_dynamics
+from gptd3.envs.dynamics import NOISY, evaluated_backends
 from gptd3.envs.tracking import TrackingEnv
 from gptd3.evaluation.metrics import iae, median_or_none, rmse_after, settled_fraction, settling_step
 from gptd3.models.gp import FastGPPredictor
@@ -133,7 +134,7 @@ def evaluate(
         One row per episode: family, controller, start, backend, episode, metrics, trace.
     """
     rows = []
-    for backend in evaluated_backends(cfg) if backends is None else backends:
+    for backend in evaluated_backends(cfg.plant) if backends is None else backends:
         n_eps = (noise_runs or cfg.stage1.eval_plant_episodes) if backend in NOISY else 1
         episodes = _backend_episodes(cfg, controllers, predictor, backend, starts, n_eps, path, change)
         for si, start in enumerate(starts):
@@ -167,17 +168,17 @@ def _backend_episodes(
     """The episodes of every controller on one backend, ``{(family, run name): episodes}``, the episodes
     start by start with ``n_eps`` noise realisations each (see :func:`evaluate`)."""
     robot = cfg.stage1.eval_robot
-    shared = make_dynamics(backend, cfg, [robot], predictor, change)
+    shared = parts.dynamics(backend, cfg, [robot], predictor, change)
     poses = [cfg.scenario.starts[s] if isinstance(s, str) else s for s in starts]
     runs = [(f, n, c) for f, by_name in controllers.items() for n, c in by_name.items()]
     if backend in DETERMINISTIC:  # no noise, no state: one batched environment (they ignore ``change``)
-        env = BatchTrackingEnv(cfg, shared, robot, poses, path=path)
+        env = parts.batch_env(cfg, shared, robot, poses, path=path)
         return {(f, n): rollout_vectorised(env, c) for f, n, c in runs}
     envs = []  # one environment per (start, noise realisation), a stateful scene each
     for pose in poses:
         for _ in range(n_eps):
-            dyn = make_dynamics(backend, cfg, [robot], predictor, change) if shared.stateful and envs else shared
-            envs.append(TrackingEnv(cfg, dyn, [robot], path=path, start=pose, record=True))
+            dyn = parts.dynamics(backend, cfg, [robot], predictor, change) if shared.stateful and envs else shared
+            envs.append(parts.tracking_env(cfg, dyn, [robot], path=path, start=pose, record=True))
     seeds = [NOISE_SEED + ep for _ in starts for ep in range(n_eps)]
     return {(f, n): rollout_batch(envs, c, seeds) for f, n, c in runs}
 

@@ -22,6 +22,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from gptd3.agents import parts
 from gptd3.core.config import Config, PathConfig
 from gptd3.envs.dynamics import ScenarioGPDynamics
 from gptd3.envs.tracking import TrackingEnv
@@ -139,7 +140,7 @@ class ValidationSet:
     def envs(self) -> list[TrackingEnv]:
         """One recording environment per scenario (fresh, so a batch can run in lockstep)."""
         return [
-            TrackingEnv(self.cfg, dyn, [s.robot], leader_path=s.path, start=s.start, record=True)
+            parts.tracking_env(self.cfg, dyn, [s.robot], leader_path=s.path, start=s.start, record=True)
             for s, dyn in zip(self.scenarios, self.dynamics, strict=True)
         ]
 

@@ -16,7 +16,7 @@ TD3_1 is frozen: its actor runs under ``torch.no_grad`` with ``requires_grad`` o
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import gymnasium as gym
@@ -24,9 +24,10 @@ import numpy as np
 import torch
 from stable_baselines3.common.vec_env import VecEnv
 
-from gptd3.core.config import Config, PlantChange
+from gptd3.core.config import FormationConfig, PlantChange, PlantConfig, RobotConfig, Stage2Config
 from gptd3.envs.dynamics import Dynamics, make_dynamics
 from gptd3.envs.formation import FormationEnv
+from gptd3.envs.tracking import ControlTask
 from gptd3.models import gp as gp_mod
 from gptd3.rl.train import load_model
 
@@ -69,8 +70,8 @@ class FollowerView:
         self.env = env
         self.mode = mode
         self.td3_1 = td3_1 if td3_1 is None or isinstance(td3_1, FrozenActor) else FrozenActor(td3_1)
-        self.range_1 = env.cfg.stage1.action_range
-        self.range_2 = env.cfg.stage2.action_range
+        self.range_1 = env.task.action_range
+        self.range_2 = env.stage2.action_range
         n_neigh = 2 * (env.n - 1)
         self.obs_dim = {"compensation": n_neigh + 2, "compensation_no_action": n_neigh, "direct": 6 + n_neigh}[mode]
         self.agents = list(env.possible_agents)
@@ -111,7 +112,7 @@ class FollowerVecEnv(VecEnv):
         self.view = FollowerView(env, mode, td3_1)
         self.env = env
         self.mode = mode
-        clip = env.cfg.stage1.observation.clip
+        clip = env.task.observation.clip
         obs_space = gym.spaces.Box(-clip, clip, shape=(self.view.obs_dim,), dtype=np.float32)
         act_space = gym.spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
         self.render_mode = None
@@ -184,22 +185,39 @@ class FollowerVecEnv(VecEnv):
 
 
 def formation_dynamics(
-    cfg: Config, backend: str, predictor: gp_mod.FastGPPredictor | None = None, change: PlantChange | None = None
+    robot: RobotConfig,
+    plant: PlantConfig | None,
+    formation: FormationConfig,
+    backend: str,
+    predictor: gp_mod.FastGPPredictor | None = None,
+    change: PlantChange | None = None,
+    mismatch: Mapping[str, str] | None = None,
 ) -> Dynamics:
-    """The backend of every follower of the formation (``predictor`` is needed for ``gp``); a physical
-    scene also holds the leader's body, so followers can touch it."""
-    return make_dynamics(backend, cfg, list(cfg.formation.slots_m), predictor, change, leader=True)
+    """The backend of every follower of the formation (``predictor`` is needed for ``gp``, ``plant`` for the
+    true plants); a physical scene also holds the leader's body, so followers can touch it."""
+    names = list(formation.slots_m)
+    return make_dynamics(backend, robot, plant, names, predictor, change, leader=True, mismatch=mismatch)
 
 
-def formation_env(cfg: Config, dyn: Dynamics, train: bool = True, record: bool = False) -> FormationEnv:
+def formation_env(
+    task: ControlTask,
+    formation: FormationConfig,
+    stage2: Stage2Config,
+    dyn: Dynamics,
+    train: bool = True,
+    record: bool = False,
+) -> FormationEnv:
     """The formation on ``dyn``; training starts are jittered by ``stage2.train_start_jitter_*``."""
-    s2 = cfg.stage2
-    jitter = (s2.train_start_jitter_m, s2.train_start_jitter_rad) if train else (0.0, 0.0)
-    return FormationEnv(cfg, dyn, jitter=jitter, record=record)
+    jitter = (stage2.train_start_jitter_m, stage2.train_start_jitter_rad) if train else (0.0, 0.0)
+    return FormationEnv(task, formation, stage2, dyn, jitter=jitter, record=record)
 
 
 def make_formation_vec(
-    cfg: Config,
+    task: ControlTask,
+    formation: FormationConfig,
+    stage2: Stage2Config,
+    robot: RobotConfig,
+    plant: PlantConfig | None,
     gp_path: str | None,
     backend: str,
     mode: str,
@@ -207,10 +225,11 @@ def make_formation_vec(
     train: bool = True,
     record: bool = False,
     change: PlantChange | None = None,
+    mismatch: Mapping[str, str] | None = None,
 ) -> FollowerVecEnv:
     """The followers of a formation as an SB3 VecEnv, from picklable arguments (a training job's factory)."""
-    predictor = (
-        gp_mod.FastGPPredictor(gp_mod.load_models(gp_path), list(cfg.formation.slots_m)) if backend == "gp" else None
-    )
-    env = formation_env(cfg, formation_dynamics(cfg, backend, predictor, change), train, record)
+    names = list(formation.slots_m)
+    predictor = gp_mod.FastGPPredictor(gp_mod.load_models(gp_path), names) if backend == "gp" else None
+    dyn = formation_dynamics(robot, plant, formation, backend, predictor, change, mismatch)
+    env = formation_env(task, formation, stage2, dyn, train, record)
     return FollowerVecEnv(env, mode, FrozenActor(load_model(td3_1_path)) if td3_1_path else None)

@@ -8,9 +8,11 @@ Checkpoints. Every ``checkpoint_every`` learning steps (a multiple of the episod
 checkpoint falls on an episode boundary) a job saves, atomically, under ``checkpoints/<name>-<fp>/``:
 the SB3 model, its replay buffer, the random-number states (Python, NumPy, torch and the
 environment's) and the learning curve so far. ``<fp>`` is a fingerprint of everything that determines
-the result: the job's whole resolved settings (every config value its stage reads except the ones
-that only select or evaluate jobs, and the contents of the model files it builds on) and the source of
-every package module the training imports (:func:`gptd3.core.codebase.source_digest`). A
+the result: the config sections its environment factory and validation score are given (their
+training values: fields that only select or evaluate jobs are left out), its TD3 settings, budget and
+seed, the contents of the model files it builds on, and the code of every package module the training
+imports (:func:`gptd3.core.codebase.source_digest`: syntax trees, so docstrings, comments and moves
+change nothing). A
 rerun after an interruption resumes from the last checkpoint instead of starting over, and a job whose
 fingerprint already has a finished checkpoint is not trained again. Because the random states are
 restored at an episode boundary, a resumed run reproduces the uninterrupted one (a test checks this).
@@ -23,6 +25,7 @@ best model. The scores and the selected step are saved with the learning curve.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import hashlib
 import io
@@ -40,6 +43,7 @@ from typing import Any
 
 import numpy as np
 import torch
+from pydantic import BaseModel
 from stable_baselines3 import DDPG, TD3
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback
@@ -47,7 +51,7 @@ from stable_baselines3.common.noise import NormalActionNoise
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 
 from gptd3.core.codebase import source_digest
-from gptd3.core.config import Config, TD3Config
+from gptd3.core.config import TD3Config
 from gptd3.core.io import atomic_path, write_json
 from gptd3.core.paths import InputError, cause, rebuild_hint
 from gptd3.rl import policies  # noqa: F401  (saved TD3_1 models name DualPathTD3Policy: loading imports it)
@@ -78,9 +82,8 @@ class TrainJob:
         hp: Hyperparameters.
         out_dir: Where the final model and its learning curve go.
         ckpt_dir: Root of the checkpoints.
-        settings: The resolved settings the job was built from, as plain data: the config values its stage
-            reads (:func:`gptd3.core.config.training_settings`) and the content digests of the model files it
-            builds on. All of it enters the fingerprint.
+        settings: What else decides the result, as plain data: the content digests of the model files it
+            builds on, and labels of the variant. All of it enters the fingerprint.
         policy_kwargs: Extra SB3 policy keyword arguments (merged with the net sizes from ``hp``).
         validate: Optional model-selection score (see the module docstring).
         backend: ``rl.backend``: ``fused`` or ``sb3`` (:data:`LEARNERS`).
@@ -158,7 +161,9 @@ class TrainJob:
 
 
 def _qualname(obj: Any) -> str:
-    return f"{obj.__module__}.{obj.__qualname__}"
+    """The object's name within its module: a fingerprint names the code it runs, not the folder it sits in
+    (the code itself enters through :func:`~gptd3.core.codebase.source_digest`), so a move changes none."""
+    return obj.__qualname__
 
 
 def _module_of(factory: Callable) -> str:
@@ -166,16 +171,32 @@ def _module_of(factory: Callable) -> str:
 
 
 def _describe(factory: Callable) -> str:
-    """The factory's function and arguments; a Config argument is left out (the job's ``settings`` carry
-    the values it decides)."""
+    """The factory's function and its arguments as plain data: the configuration sections it is given (the
+    values it reads, :func:`_plain`), paths and names."""
     func = getattr(factory, "func", factory)
-    args = tuple("<Config>" if isinstance(a, Config) else _plain(a) for a in getattr(factory, "args", ()))
+    args = [_plain(a) for a in getattr(factory, "args", ())]
     kwargs = {k: _plain(v) for k, v in getattr(factory, "keywords", {}).items()}
-    return f"{_qualname(func)}{args!r}{sorted(kwargs.items())!r}"
+    return json.dumps([_qualname(func), args, kwargs], sort_keys=True, default=str)
 
 
 def _plain(value: Any) -> Any:
-    return value.model_dump(mode="json") if hasattr(value, "model_dump") else value
+    """A factory argument as plain data: a config section without its evaluation-only fields (those marked
+    ``training=False``, :func:`gptd3.core.config.EvalOnly`, decide nothing a job produces), a dataclass of
+    sections field by field with its class name, tuples and lists item by item."""
+    if isinstance(value, BaseModel):
+        out = {}
+        for name, info in type(value).model_fields.items():
+            if (info.json_schema_extra or {}).get("training") is not False:
+                out[name] = _plain(getattr(value, name))
+        return out
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        fields = {f.name: _plain(getattr(value, f.name)) for f in dataclasses.fields(value)}
+        return {"__class__": type(value).__qualname__, **fields}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if isinstance(value, dict):
+        return {str(k): _plain(v) for k, v in value.items()}
+    return value
 
 
 def content_digest(path: str | Path) -> str:

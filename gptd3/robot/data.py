@@ -18,12 +18,14 @@ error is the previous command's transient, which no map of the current command a
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import pandas as pd
 
-from gptd3.core.config import Config, PlantChange
+from gptd3.core.config import DataConfig, PlantChange, PlantConfig, RobotConfig
 from gptd3.robot import physics
-from gptd3.robot.plant import NO_CHANGE, PhysicsPlant, TruePlant, builds, sim_settings
+from gptd3.robot.plant import NO_CHANGE, PhysicsPlant, TruePlant, builds, robot_names, sim_settings
 
 SAMPLE_COLUMNS = (
     "robot",
@@ -56,6 +58,28 @@ STEADY_HOLDS = 2
 """The steady response of a command: measured on the last of this many holds of it, from rest."""
 
 
+@dataclass(frozen=True)
+class Rig:
+    """What the stage-01 protocol reads: the robot geometry, the plant, the protocol's own settings and the
+    physics step (the ``robot``, ``plant`` and ``data`` sections and ``scenario.dt_s``; the stages build it)."""
+
+    robot: RobotConfig
+    plant: PlantConfig
+    data: DataConfig
+    dt_s: float
+
+    @property
+    def robot_names(self) -> tuple[str, ...]:
+        """Every robot of the plant, in params.yaml order (leader first)."""
+        return robot_names(self.plant)
+
+    def physics(self, name: str, change: PlantChange = NO_CHANGE) -> PhysicsPlant:
+        return PhysicsPlant(self.robot, self.plant, [name], change)
+
+    def kinematic(self, name: str, change: PlantChange = NO_CHANGE) -> TruePlant:
+        return TruePlant(self.robot, self.plant, [name], change)
+
+
 def previous(x: np.ndarray) -> np.ndarray:
     """The value of the sample before each one, in the order they were driven: 0 before the first (every
     sequence starts at rest). A sample's ``v_prev``, ``omega_prev`` is the twist measured on the hold before
@@ -65,22 +89,22 @@ def previous(x: np.ndarray) -> np.ndarray:
 
 
 def drive(
-    cfg: Config, name: str, u: np.ndarray, change: PlantChange = NO_CHANGE
+    rig: Rig, name: str, u: np.ndarray, change: PlantChange = NO_CHANGE
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Drive robot ``name`` (as ``change`` leaves it) through commands ``u`` ``(n, 2)`` from rest at the
     origin, each held for ``data.hold_s``; returns the noise-free measured ``v``, ``omega`` ``(n,)`` and the
     pose ``(n, 3)`` at the end of each hold."""
-    dt = cfg.scenario.dt_s
-    n_sub = max(1, round(cfg.data.hold_s / dt))
+    dt = rig.dt_s
+    n_sub = max(1, round(rig.data.hold_s / dt))
     v, om, poses = np.empty(len(u)), np.empty(len(u)), np.empty((len(u), 3))
-    if cfg.plant.backend == "mujoco":
-        plant = PhysicsPlant(cfg, [name], change)
+    if rig.plant.backend == "mujoco":
+        plant = rig.physics(name, change)
         plant.reset(np.zeros((1, 3)))
         for k in range(len(u)):
             vk, omk, pk = plant.measure_hold(u[k : k + 1], n_sub, dt)
             v[k], om[k], poses[k] = vk[0], omk[0], pk[0]
         return v, om, poses
-    kin = TruePlant(cfg, [name], change)
+    kin = rig.kinematic(name, change)
     v, om = kin.twist(u)
     pose = np.zeros((1, 3))
     for k in range(len(u)):
@@ -89,13 +113,13 @@ def drive(
     return v, om, poses
 
 
-def _steady(cfg: Config, name: str, u: np.ndarray, change: PlantChange = NO_CHANGE) -> tuple[np.ndarray, np.ndarray]:
+def _steady(rig: Rig, name: str, u: np.ndarray, change: PlantChange = NO_CHANGE) -> tuple[np.ndarray, np.ndarray]:
     """Each command's steady response: held from rest for :data:`STEADY_HOLDS` holds, the last measured."""
-    if cfg.plant.backend != "mujoco":
-        return TruePlant(cfg, [name], change).twist(u)
-    dt = cfg.scenario.dt_s
-    n_sub = max(1, round(cfg.data.hold_s / dt))
-    plant = PhysicsPlant(cfg, [name], change)
+    if rig.plant.backend != "mujoco":
+        return rig.kinematic(name, change).twist(u)
+    dt = rig.dt_s
+    n_sub = max(1, round(rig.data.hold_s / dt))
+    plant = rig.physics(name, change)
     v, om = np.empty(len(u)), np.empty(len(u))
     for k in range(len(u)):
         plant.reset(np.zeros((1, 3)))
@@ -107,16 +131,16 @@ def _steady(cfg: Config, name: str, u: np.ndarray, change: PlantChange = NO_CHAN
 
 
 def robot_samples(
-    cfg: Config, name: str, rng: np.random.Generator, n: int | None = None, change: PlantChange = NO_CHANGE
+    rig: Rig, name: str, rng: np.random.Generator, n: int | None = None, change: PlantChange = NO_CHANGE
 ) -> pd.DataFrame:
     """``n`` (default ``data.n_samples``) noisy samples of robot ``name`` by the stage-01 protocol, on the
     robot as ``change`` leaves it (the adapt stage's new data); commands and sensor noise from ``rng``."""
-    d = cfg.data
+    d = rig.data
     n = d.n_samples if n is None else n
-    noise = TruePlant(cfg, [name])  # the sensor model (the same on both plants)
-    hold = max(1, round(d.hold_s / cfg.scenario.dt_s)) * cfg.scenario.dt_s
+    noise = rig.kinematic(name)  # the sensor model (the same on both plants)
+    hold = max(1, round(d.hold_s / rig.dt_s)) * rig.dt_s
     u = rng.uniform(-d.command_limit_rad_s, d.command_limit_rad_s, size=(n, 2))
-    v, om, poses = drive(cfg, name, u, change)
+    v, om, poses = drive(rig, name, u, change)
     v_meas, om_meas = noise.add_speed_noise(v, om, rng)
     return pd.DataFrame(
         {
@@ -136,23 +160,23 @@ def robot_samples(
     )
 
 
-def synthesize_samples(cfg: Config) -> pd.DataFrame:
+def synthesize_samples(rig: Rig) -> pd.DataFrame:
     """Noisy training samples for every robot (columns :data:`SAMPLE_COLUMNS`)."""
-    rng = np.random.default_rng(cfg.data.seed)
-    return pd.concat([robot_samples(cfg, name, rng) for name in cfg.robot_names], ignore_index=True)
+    rng = np.random.default_rng(rig.data.seed)
+    return pd.concat([robot_samples(rig, name, rng) for name in rig.robot_names], ignore_index=True)
 
 
-def command_grid(cfg: Config, n: int | None = None) -> np.ndarray:
+def command_grid(data: DataConfig, n: int | None = None) -> np.ndarray:
     """Centres of an ``n x n`` grid over the command square, shape ``(n*n, 2)``."""
-    n = n or cfg.data.test_grid_n
-    lim = cfg.data.command_limit_rad_s
+    n = n or data.test_grid_n
+    lim = data.command_limit_rad_s
     edges = np.linspace(-lim, lim, n + 1)
     c = (edges[:-1] + edges[1:]) / 2.0
     ul, ur = np.meshgrid(c, c, indexing="ij")
     return np.stack([ul.ravel(), ur.ravel()], axis=-1)
 
 
-def synthesize_test_set(cfg: Config) -> pd.DataFrame:
+def synthesize_test_set(rig: Rig) -> pd.DataFrame:
     """Noise-free held-out truth on the command grid (columns :data:`TEST_COLUMNS`).
 
     ``noise_var_*`` is the variance the sensor noise has at that input, (frac * value)^2, so that GP
@@ -162,15 +186,15 @@ def synthesize_test_set(cfg: Config) -> pd.DataFrame:
     ``*_prev`` is the truth of the command driven before it (0 before the first), so that a GP of the command
     and the previous twist is scored one step ahead on the same sequence.
     """
-    u = command_grid(cfg)
-    frac2 = cfg.plant.speed_noise_frac**2
-    order = np.random.default_rng([cfg.data.seed, 1]).permutation(len(u))
+    u = command_grid(rig.data)
+    frac2 = rig.plant.speed_noise_frac**2
+    order = np.random.default_rng([rig.data.seed, 1]).permutation(len(u))
     frames = []
-    for name in cfg.robot_names:
+    for name in rig.robot_names:
         v, om, v_prev, om_prev = (np.empty(len(u)) for _ in range(4))
-        v[order], om[order], _ = drive(cfg, name, u[order])
+        v[order], om[order], _ = drive(rig, name, u[order])
         v_prev[order], om_prev[order] = previous(v[order]), previous(om[order])
-        v_st, om_st = _steady(cfg, name, u)
+        v_st, om_st = _steady(rig, name, u)
         frames.append(
             pd.DataFrame(
                 {
@@ -198,7 +222,7 @@ STEP_COMMAND_RAD_S = 40.0
 
 
 def motor_response(
-    cfg: Config, name: str, change: PlantChange = NO_CHANGE, test: pd.DataFrame | None = None
+    rig: Rig, name: str, change: PlantChange = NO_CHANGE, test: pd.DataFrame | None = None
 ) -> dict[str, float]:
     """How robot ``name``'s motors serve the paper's data protocol, on the physics plant.
 
@@ -213,17 +237,18 @@ def motor_response(
     ``test``: this robot's rows of :func:`synthesize_test_set` when they were driven with ``change``, so that
     the grid is not driven twice.
     """
-    u = command_grid(cfg)
+    u = command_grid(rig.data)
     if test is None:
-        order = np.random.default_rng([cfg.data.seed, 1]).permutation(len(u))
+        order = np.random.default_rng([rig.data.seed, 1]).permutation(len(u))
         v, om = np.empty(len(u)), np.empty(len(u))
-        v[order], om[order], _ = drive(cfg, name, u[order], change)
-        v_st, om_st = _steady(cfg, name, u, change)
+        v[order], om[order], _ = drive(rig, name, u[order], change)
+        v_st, om_st = _steady(rig, name, u, change)
     else:
         v, om, v_st, om_st = (test[c].to_numpy() for c in ("v_true", "omega_true", "v_steady", "omega_steady"))
-    v_kin, om_kin = TruePlant(cfg, [name], change).twist(u)
-    frac2 = cfg.plant.speed_noise_frac**2
-    step = physics.step_response(builds(cfg, [name], change)[0], sim_settings(cfg, change), STEP_COMMAND_RAD_S)
+    v_kin, om_kin = rig.kinematic(name, change).twist(u)
+    frac2 = rig.plant.speed_noise_frac**2
+    sim = sim_settings(rig.robot, rig.plant, change)
+    step = physics.step_response(builds(rig.plant, [name], change)[0], sim, STEP_COMMAND_RAD_S)
     rms = lambda x: float(np.sqrt(np.mean(np.square(x))))  # noqa: E731
     return {
         "hold_bias_v": float(np.mean((v - v_st) ** 2) / np.mean(frac2 * v_st**2)),
@@ -238,16 +263,16 @@ def motor_response(
     }
 
 
-def motor_metrics(cfg: Config, test: pd.DataFrame) -> dict[str, dict[str, dict[str, float]]]:
+def motor_metrics(rig: Rig, test: pd.DataFrame) -> dict[str, dict[str, dict[str, float]]]:
     """:func:`motor_response` of every robot under each of :data:`MOTOR_CONDITIONS` (physics plant only;
     empty on the kinematic plant, whose robots have no motors to measure); ``test`` is the run's test set,
     driven on the run's own motors."""
-    if cfg.plant.backend != "mujoco":
+    if rig.plant.backend != "mujoco":
         return {}
     return {
         label: {
-            name: motor_response(cfg, name, change, test[test["robot"] == name] if label == cfg.plant.motors else None)
-            for name in cfg.robot_names
+            name: motor_response(rig, name, change, test[test["robot"] == name] if label == rig.plant.motors else None)
+            for name in rig.robot_names
         }
         for label, change in MOTOR_CONDITIONS.items()
     }

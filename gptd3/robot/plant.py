@@ -19,11 +19,12 @@ plants' methods, which return poses, velocities and noisy measurements, never th
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import json
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from gptd3.core.config import Config, PlantChange, check_robot_name
+from gptd3.core.config import ConfigError, PlantChange, PlantConfig, RobotConfig
 from gptd3.robot import physics
 from gptd3.robot.kinematics import integrate_substeps, wheels_to_twist
 
@@ -37,9 +38,23 @@ runs (kv 1e-4 N m s, limits 0.8-1.1e-3 N m), whose torque, not the tyres' grip, 
 dead zone friction / kv) is the same on both motors."""
 
 
-def motor_factors(cfg: Config, change: PlantChange = NO_CHANGE) -> dict[str, float]:
+def robot_names(plant: PlantConfig) -> tuple[str, ...]:
+    """Every robot of the plant, in params.yaml order (leader first): their names are public, their builds
+    are not."""
+    return tuple(plant.robots)
+
+
+def check_name(plant: PlantConfig, name: str, key: str = "robot name") -> str:
+    """``name`` if it is one of the plant's robots, else a ConfigError naming ``key`` and the choices."""
+    if name not in plant.robots:
+        choices = ", ".join(plant.robots)
+        raise ConfigError(f"{key}: expected a robot listed under plant.robots ({choices}), got {json.dumps(name)}")
+    return name
+
+
+def motor_factors(plant: PlantConfig, change: PlantChange = NO_CHANGE) -> dict[str, float]:
     """Factors on servo gain and damping, torque limits and friction for the run's motors with ``change``."""
-    slow = cfg.plant.motors == "torque_limited" or change.motors == "torque_limited"
+    slow = plant.motors == "torque_limited" or change.motors == "torque_limited"
     return TORQUE_LIMITED if slow else {"servo": 1.0, "torque_limit": 1.0, "friction": 1.0}
 
 
@@ -56,11 +71,11 @@ def actuator_map(u: np.ndarray, gain: np.ndarray, dead_zone: np.ndarray, limit: 
     return np.clip(w, -limit, limit)
 
 
-def sim_settings(cfg: Config, change: PlantChange = NO_CHANGE) -> physics.SimSettings:
+def sim_settings(robot: RobotConfig, plant: PlantConfig, change: PlantChange = NO_CHANGE) -> physics.SimSettings:
     """The simulator settings of ``plant.physics`` and the public geometry, with the floor and motors of
     ``change``."""
-    ph, rb = cfg.plant.physics, cfg.robot
-    servo = motor_factors(cfg, change)["servo"]
+    ph, rb = plant.physics, robot
+    servo = motor_factors(plant, change)["servo"]
     return physics.SimSettings(
         timestep_s=ph.timestep_s,
         wheel_radius_m=rb.wheel_radius_m,
@@ -79,16 +94,20 @@ def sim_settings(cfg: Config, change: PlantChange = NO_CHANGE) -> physics.SimSet
     )
 
 
-def builds(cfg: Config, names: Sequence[str], change: PlantChange = NO_CHANGE) -> list[physics.RobotBuild]:
-    """The physical build of each robot in ``names``, with ``change`` applied (mismatch: each robot really
-    has the build of its ``evaluate.robustness.mismatch`` partner)."""
-    sources = [cfg.evaluate.robustness.mismatch.get(n, n) if change.mismatch else n for n in names]
-    ph = cfg.plant.physics
+def builds(
+    plant: PlantConfig, names: Sequence[str], change: PlantChange = NO_CHANGE, mismatch: Mapping[str, str] | None = None
+) -> list[physics.RobotBuild]:
+    """The physical build of each robot in ``names``, with ``change`` applied (``change.mismatch``: each robot
+    really has the build of its partner in ``mismatch``, ``evaluate.robustness.mismatch``)."""
+    if change.mismatch and mismatch is None:
+        raise ValueError("a change with mismatch needs the mismatch pairs (evaluate.robustness.mismatch)")
+    sources = [mismatch.get(n, n) if change.mismatch else n for n in names]
+    ph = plant.physics
     nominal_mass = ph.body_mass_kg + 2 * ph.wheel_mass_kg + 2 * physics.CASTER_MASS_KG
-    motors = motor_factors(cfg, change)
+    motors = motor_factors(plant, change)
     out = []
     for src in sources:
-        b = cfg.plant.robots[check_robot_name(cfg, src, "robot name")]
+        b = plant.robots[check_name(plant, src)]
         out.append(
             physics.RobotBuild(
                 motor_strength=tuple(s * m for s, m in zip(b.motor_strength, change.motor_strength, strict=True)),
@@ -101,8 +120,8 @@ def builds(cfg: Config, names: Sequence[str], change: PlantChange = NO_CHANGE) -
     return out
 
 
-def _noise_frac(cfg: Config, change: PlantChange) -> float:
-    return cfg.plant.speed_noise_frac if change.speed_noise_frac is None else change.speed_noise_frac
+def _noise_frac(plant: PlantConfig, change: PlantChange) -> float:
+    return plant.speed_noise_frac if change.speed_noise_frac is None else change.speed_noise_frac
 
 
 class _Sensors:
@@ -111,9 +130,9 @@ class _Sensors:
     speed_noise_frac: float
     pose_noise: np.ndarray
 
-    def _init_sensors(self, cfg: Config, change: PlantChange) -> None:
-        self.speed_noise_frac = _noise_frac(cfg, change)
-        p = cfg.plant
+    def _init_sensors(self, plant: PlantConfig, change: PlantChange) -> None:
+        self.speed_noise_frac = _noise_frac(plant, change)
+        p = plant
         self.pose_noise = np.array([p.pose_noise_xy_m, p.pose_noise_xy_m, p.pose_noise_theta_rad], dtype=float)
 
     def add_speed_noise(self, v: np.ndarray, omega: np.ndarray, rng: np.random.Generator):
@@ -134,22 +153,31 @@ class TruePlant(_Sensors):
     """The kinematic backend: a batch of true robots' steady-state wheel maps, indexed like ``names``.
 
     Args:
-        cfg: The configuration (robot geometry and the plant section).
+        robot: The public robot geometry.
+        plant: The plant section (the hidden builds, motors and sensor noise).
         names: Which robots (keys of ``plant.robots``), in the batch order.
         change: A change of the robots (robustness); payload and floor friction have no steady-state effect.
+        mismatch: Robot -> the robot whose build it really has, for a ``change`` with ``mismatch``.
     """
 
-    def __init__(self, cfg: Config, names: Sequence[str], change: PlantChange = NO_CHANGE) -> None:
-        self.robot = cfg.robot
-        self.names = tuple(check_robot_name(cfg, n, "robot name") for n in names)
-        sim = sim_settings(cfg, change)
-        bs = builds(cfg, self.names, change)
+    def __init__(
+        self,
+        robot: RobotConfig,
+        plant: PlantConfig,
+        names: Sequence[str],
+        change: PlantChange = NO_CHANGE,
+        mismatch: Mapping[str, str] | None = None,
+    ) -> None:
+        self.robot = robot
+        self.names = tuple(check_name(plant, n) for n in names)
+        sim = sim_settings(robot, plant, change)
+        bs = builds(plant, self.names, change, mismatch)
         strength = np.array([b.motor_strength for b in bs], dtype=float)  # (R, 2)
         tyre = np.array([b.tyre_radius_scale for b in bs], dtype=float)
         friction = np.array([b.wheel_friction_nm for b in bs], dtype=float)
         self._gain = strength * tyre * sim.motor_kv_nm_s / (sim.motor_kv_nm_s + sim.back_emf_nm_s)
         self._dead_zone = friction / (sim.motor_kv_nm_s * strength)
-        self._init_sensors(cfg, change)
+        self._init_sensors(plant, change)
 
     def __len__(self) -> int:
         return len(self.names)
@@ -181,19 +209,30 @@ class PhysicsPlant(_Sensors):
     """The mujoco backend: robots ``names`` in one MuJoCo scene, stepped together; holds its state.
 
     Args:
-        cfg: The configuration.
+        robot: The public robot geometry.
+        plant: The plant section (the hidden builds, the simulator settings, motors and sensor noise).
         names: Which robots, in scene order.
         change: A change of the robots or the floor (robustness).
         leader: Add the leader as a kinematic body that :meth:`step` moves (formations: robots can touch it).
+        mismatch: Robot -> the robot whose build it really has, for a ``change`` with ``mismatch``.
 
     With an ``rng``, each wheel's set-point gets relative noise ``speed_noise_frac`` at every step of
     ``dt`` (actuator noise, the physical counterpart of the kinematic plant's slip noise).
     """
 
-    def __init__(self, cfg: Config, names: Sequence[str], change: PlantChange = NO_CHANGE, leader: bool = False):
-        self.names = tuple(check_robot_name(cfg, n, "robot name") for n in names)
-        self.team = physics.PhysicsTeam(builds(cfg, self.names, change), sim_settings(cfg, change), leader=leader)
-        self._init_sensors(cfg, change)
+    def __init__(
+        self,
+        robot: RobotConfig,
+        plant: PlantConfig,
+        names: Sequence[str],
+        change: PlantChange = NO_CHANGE,
+        leader: bool = False,
+        mismatch: Mapping[str, str] | None = None,
+    ):
+        self.names = tuple(check_name(plant, n) for n in names)
+        sims = sim_settings(robot, plant, change)
+        self.team = physics.PhysicsTeam(builds(plant, self.names, change, mismatch), sims, leader=leader)
+        self._init_sensors(plant, change)
 
     def __len__(self) -> int:
         return len(self.names)

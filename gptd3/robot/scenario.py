@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gptd3.core.config import Config, PathConfig, RandomisationConfig, ScenarioConfig
+from gptd3.core.config import PathConfig, RandomisationConfig, ScenarioConfig
 
 STARTS = ("origin", "untrained")
 """The paper's two stage-1 test starts: names of ``scenario.starts`` (the config requires both)."""
@@ -151,6 +151,6 @@ def settling_bound_steps(target: Trajectory, start: tuple[float, float, float] |
     return int(ok[0]) if len(ok) else target.steps + 1
 
 
-def stage1_target(cfg: Config, path_name: str | None = None) -> Trajectory:
+def stage1_target(scenario: ScenarioConfig, path_name: str | None = None) -> Trajectory:
     """Stage 1 tracks the leader itself (zero slot offset)."""
-    return leader_trajectory(cfg.scenario, path_name)
+    return leader_trajectory(scenario, path_name)

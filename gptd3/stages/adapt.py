@@ -21,13 +21,13 @@ from __future__ import annotations
 
 import time
 
+from gptd3.agents import parts
+from gptd3.agents.jobs import DYNAMICS_BACKENDS, selected_dynamics, tracking_jobs
 from gptd3.core.config import Config, PlantChange
 from gptd3.core.paths import Paths
-from gptd3.envs.tracking import make_tracking_env
 from gptd3.evaluation import adapt, adaptation
 from gptd3.evaluation.parallel import one_thread, pmap, shared_pools
 from gptd3.models import gp as gp_mod
-from gptd3.rl.jobs import DYNAMICS_BACKENDS, selected_dynamics, tracking_jobs
 from gptd3.rl.train import load_model
 from gptd3.robot.plant import NO_CHANGE
 from gptd3.robot.scenario import STARTS
@@ -64,7 +64,7 @@ def finetune_task(cfg: Config, root: str, label: str, n: int, seed: int) -> dict
     paths = Paths(root)
     robot = cfg.stage1.eval_robot
     backend = DYNAMICS_BACKENDS.get(selected_dynamics(cfg, paths), "gp")
-    env = make_tracking_env(cfg, str(paths.adapt_gp(label, n)), backend, (robot,))
+    env = parts.make_env(cfg, str(paths.adapt_gp(label, n)), backend, (robot,))
     job = next(j for j in tracking_jobs(cfg, paths) if j.seed == seed)
     model = load_model(job.model_path)
     done, seconds = 0, {}

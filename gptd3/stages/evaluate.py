@@ -104,7 +104,7 @@ def run(cfg: Config, paths: Paths) -> StageResult:
         "evaluate_gp_value": figs.plot_gp_value(stage1_ablations),
     }
     save_figures(figures, paths)
-    record_hardest(cfg, hardest1, hardest2, paths.recordings / "evaluate.rrd")
+    record_hardest(cfg.scenario, cfg.formation, hardest1, hardest2, paths.recordings / "evaluate.rrd")
     metrics["wall_seconds"] = round(time.perf_counter() - t0, 1)
     write_metrics(paths, "evaluate", metrics)
     return StageResult(metrics, {}, figures, metrics["wall_seconds"], episodes=hardest1 + hardest2)

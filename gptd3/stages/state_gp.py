@@ -110,7 +110,7 @@ def run(cfg: Config, paths: Paths) -> StageResult:
     figures = {"state_gp": plot_state_gp(metrics)}
     save_figures(figures, paths)
     tabs = {f"plant_{m}": f"true plant, {m} motors" for m in cfg.state_gp.motors}
-    record_tracking(shown, cfg, paths.recordings / "state_gp.rrd", name="state_gp", titles=tabs)
+    record_tracking(shown, cfg.scenario, paths.recordings / "state_gp.rrd", name="state_gp", titles=tabs)
     metrics["wall_seconds"] = round(time.perf_counter() - t0, 1)
     write_metrics(paths, "state_gp", metrics)
     table = pd.DataFrame(

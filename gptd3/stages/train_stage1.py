@@ -15,6 +15,7 @@ from __future__ import annotations
 import shutil
 import time
 
+from gptd3.agents.jobs import SELECTED, VARIANT_OF, selection_path, tracking_jobs
 from gptd3.agents.trackers import PolicyController, ResidualController, build_controllers, families
 from gptd3.core.config import TRAIN_DYNAMICS, Config, save_resolved
 from gptd3.core.io import atomic_path, read_json, write_json
@@ -26,7 +27,6 @@ from gptd3.evaluation.reachability import feasibility, gp_top_speed, outrun, tru
 from gptd3.evaluation.selection import select_dynamics, selection_table
 from gptd3.evaluation.validation import ValidationSet
 from gptd3.models import gp as gp_mod
-from gptd3.rl.jobs import SELECTED, VARIANT_OF, selection_path, tracking_jobs
 from gptd3.rl.runner import run_jobs
 from gptd3.rl.train import TrainJob, load_model
 from gptd3.robot.scenario import STARTS, settling_bound_steps, stage1_target
@@ -39,7 +39,7 @@ from gptd3.viz.recording import record_tracking
 
 def bounds(cfg: Config) -> dict[str, dict[str, int]]:
     """Physical lower bounds on settling from each test start: at the wheel limit and at TD3_1's range."""
-    target = stage1_target(cfg)
+    target = stage1_target(cfg.scenario)
     speeds = {
         "bound_steps": cfg.robot.v_max_m_s,
         "bound_steps_action_range": cfg.robot.wheel_radius_m * cfg.stage1.action_range,
@@ -54,12 +54,12 @@ def test_feasibility(cfg: Config, predictor) -> dict[str, dict[str, dict]]:
     top speed on each backend (its GP model on ``gp``, the true robot's steady state on the plants): the
     per-scenario bound the stage-1 tables divide the settling step by."""
     robot = cfg.stage1.eval_robot
-    target = stage1_target(cfg)
+    target = stage1_target(cfg.scenario)
     speeds = {"gp": gp_top_speed(cfg, predictor, robot), "true": true_top_speed(cfg, robot)}
     runs = {k: outrun(target, v)["lag_bound_m"] for k, v in speeds.items()}
     out: dict = {}
     for s in STARTS:
-        for b in evaluated_backends(cfg):
+        for b in evaluated_backends(cfg.plant):
             k = "gp" if b == "gp" else "true"
             out.setdefault(s, {})[b] = feasibility(cfg.scenario, target, cfg.scenario.starts[s], speeds[k], runs[k])
     return out
@@ -134,7 +134,7 @@ def run(cfg: Config, paths: Paths) -> StageResult:
     shown = [r for r in rows if r["family"] in compared]
     figures = _figures(cfg, paths, jobs, selection, shown, b)
     save_figures(figures, paths)
-    record_tracking(shown, cfg, paths.recordings / "stage1.rrd")
+    record_tracking(shown, cfg.scenario, paths.recordings / "stage1.rrd")
     metrics["wall_seconds"] = round(time.perf_counter() - t0, 1)
     write_metrics(paths, "stage1", metrics)
     tables = {"summary": summary_table(summary, metrics["families"]), "selection": selection_table(selection)}
@@ -183,8 +183,8 @@ def _figures(cfg: Config, paths: Paths, jobs: list[TrainJob], selection: dict, s
     curves = {j.name: curves[j.name] for j in tracking_jobs(cfg, paths)}
     label = f"TD3_1 ({selection['td3_1']['chosen']} GP dynamics, {len(curves)} seeds)"
     return {
-        "stage1_fig7": plot_fig7(shown, cfg, b["bound_steps"], backend="gp"),
-        "stage1_fig7_plant": plot_fig7(shown, cfg, b["bound_steps"], backend="plant"),
+        "stage1_fig7": plot_fig7(shown, cfg.scenario, b["bound_steps"], backend="gp"),
+        "stage1_fig7_plant": plot_fig7(shown, cfg.scenario, b["bound_steps"], backend="plant"),
         "stage1_learning_curves": plot_learning_curves(
             {label: curves},
             f"TD3_1 episode return over {len(curves)} seeds ({cfg.profile} profile)",

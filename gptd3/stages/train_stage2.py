@@ -48,7 +48,7 @@ def run(cfg: Config, paths: Paths) -> StageResult:
     )
     figures = _figures(cfg, paths, jobs_of, metrics, rows)
     save_figures(figures, paths)
-    record_formation(rows, cfg, paths.recordings / "stage2.rrd")
+    record_formation(rows, cfg.scenario, cfg.formation, paths.recordings / "stage2.rrd")
     metrics["wall_seconds"] = round(time.perf_counter() - t0, 1)
     write_metrics(paths, "stage2", metrics)
     tables = {"summary": _summary_table(metrics), "improvement": pd.DataFrame(metrics["improvement"]).T}
@@ -73,7 +73,7 @@ def _figures(cfg: Config, paths: Paths, jobs_of: dict, metrics: dict, rows: list
         ),
         "stage2_fig8": plot_fig8(metrics, backend="gp"),
         "stage2_fig8_plant": plot_fig8(metrics, backend="plant"),
-        "stage2_fig9": plot_fig9(rows, cfg, steps=(240, 960, 1920, 2600)),
+        "stage2_fig9": plot_fig9(rows, cfg.formation, steps=(240, 960, 1920, 2600)),
     }
     return figures
 

@@ -38,6 +38,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 from rerun.chunk import RrdReader
 
+from gptd3.core.config import FormationConfig, ScenarioConfig
 from gptd3.core.io import atomic_path
 from gptd3.viz import palette
 
@@ -305,8 +306,8 @@ def _start_label(start) -> str:
     return start if isinstance(start, str) else "start_" + "_".join(f"{v:g}" for v in start[:2])
 
 
-def _start_title(start, cfg) -> str:
-    pose = cfg.scenario.starts[start] if isinstance(start, str) else start
+def _start_title(start, scenario: ScenarioConfig) -> str:
+    pose = scenario.starts[start] if isinstance(start, str) else start
     return f"from ({pose[0]:g}, {pose[1]:g})"
 
 
@@ -322,11 +323,11 @@ def _scene(rec: Recording, leader_pos: np.ndarray, *poses: np.ndarray) -> tuple[
 
 
 def record_tracking(
-    rows: list[dict], cfg, path: Path, name: str = "stage1", titles: dict[str, str] | None = None
+    rows: list[dict], scenario: ScenarioConfig, path: Path, name: str = "stage1", titles: dict[str, str] | None = None
 ) -> None:
     """Stage-1 episodes into one ``.rrd`` (see :func:`tracking_layout`, which ``titles`` goes to)."""
     with Recording(path, name) as rec:
-        tracking_layout(rec, rows, cfg, titles)
+        tracking_layout(rec, rows, scenario, titles)
 
 
 def _shaded(rows: list[dict], key: str) -> dict[str, str]:
@@ -342,7 +343,9 @@ def _shaded(rows: list[dict], key: str) -> dict[str, str]:
     return out
 
 
-def tracking_layout(rec: Recording, rows: list[dict], cfg, titles: dict[str, str] | None = None) -> None:
+def tracking_layout(
+    rec: Recording, rows: list[dict], scenario: ScenarioConfig, titles: dict[str, str] | None = None
+) -> None:
     """Stage-1 episodes: one tab per backend, a top-down view and an error plot per start.
 
     ``rows``: episode rows of :func:`gptd3.evaluation.tracking_rollouts.evaluate` with traces; the first noise
@@ -360,10 +363,10 @@ def tracking_layout(rec: Recording, rows: list[dict], cfg, titles: dict[str, str
         rec.body(f"world/{run}/{r['controller']}", k, tr["pose"][k], c)
         rec.scalars(f"metrics/error/{run}/{r['controller']}", k, tr["e_d"][k], c, name=r["controller"])
         views = tabs.setdefault(titles.get(r["backend"], r["backend"]), [])
-        title = f"{_start_title(r['start'], cfg)} · {titles.get(r['backend'], r['backend'])}"
+        title = f"{_start_title(r['start'], scenario)} · {titles.get(r['backend'], r['backend'])}"
         if all(v.name != title for v in views):
             views.append(top_down(title, ["world/leader/**", f"world/{run}/**"], floor))
-            views.append(plot(f"position error (m) {title}", f"metrics/error/{run}", cfg.scenario.episode_steps))
+            views.append(plot(f"position error (m) {title}", f"metrics/error/{run}", scenario.episode_steps))
     rec.blueprint(list(tabs.items()))
 
 
@@ -389,13 +392,15 @@ def _formation_run(rec: Recording, run: str, method: str, tr: dict, names: list[
     )
 
 
-def record_formation(rows: list[dict], cfg, path: Path, name: str = "stage2") -> None:
+def record_formation(
+    rows: list[dict], scenario: ScenarioConfig, formation: FormationConfig, path: Path, name: str = "stage2"
+) -> None:
     """The first run of every method on each backend: one tab per backend (a view and a plot per method)."""
     shown: dict = {}
     for r in rows:
         if r["episode"] == 0:
             shown.setdefault((r["method"], r["backend"]), r)
-    names = list(cfg.formation.slots_m)
+    names = list(formation.slots_m)
     tabs: dict[str, list] = {}
     with Recording(path, name) as rec:
         k, floor = _scene(rec, rows[0]["trace"]["leader"], *(r["trace"]["pose"] for r in shown.values()))
@@ -407,12 +412,18 @@ def record_formation(rows: list[dict], cfg, path: Path, name: str = "stage2") ->
                 top_down(f"{method} ({r['run']}) · {b}", ["world/leader/**", f"world/{run}/**"], floor)
             )
             tabs.setdefault(f"{b} · errors", []).append(
-                plot(f"errors (m) {method} ({r['run']}) · {b}", f"metrics/formation/{run}", cfg.scenario.episode_steps)
+                plot(f"errors (m) {method} ({r['run']}) · {b}", f"metrics/formation/{run}", scenario.episode_steps)
             )
         rec.blueprint(list(tabs.items()))
 
 
-def record_hardest(cfg, tracking_rows: list[dict], formation_rows: list[dict], path: Path) -> None:
+def record_hardest(
+    scenario: ScenarioConfig,
+    formation: FormationConfig,
+    tracking_rows: list[dict],
+    formation_rows: list[dict],
+    path: Path,
+) -> None:
     """The hardest robustness case in one recording: a stage-1 tab (both starts) and a stage-2 tab (every
     method). ``tracking_rows`` / ``formation_rows``: the episodes (with traces) the sweeps ran for it."""
     t_rows = [r for r in tracking_rows if r["episode"] == 0]
@@ -421,7 +432,7 @@ def record_hardest(cfg, tracking_rows: list[dict], formation_rows: list[dict], p
         if r["episode"] == 0:
             first.setdefault(r["method"], r)
     f_rows = list(first.values())
-    names = list(cfg.formation.slots_m)
+    names = list(formation.slots_m)
     shade = _shaded(t_rows, "controller")
     s1_views, s2_views = [], []
     with Recording(path, "evaluate-hardest") as rec:
@@ -431,18 +442,16 @@ def record_hardest(cfg, tracking_rows: list[dict], formation_rows: list[dict], p
             c = _rgba(shade[r["controller"]])
             rec.body(f"world/{run}/{r['controller']}", k, r["trace"]["pose"][k], c)
             rec.scalars(f"metrics/stage1/{run}/{r['controller']}", k, r["trace"]["e_d"][k], c, name=r["controller"])
-            title = f"stage 1 {_start_title(r['start'], cfg)} · hardest plant"
+            title = f"stage 1 {_start_title(r['start'], scenario)} · hardest plant"
             if all(v.name != title for v in s1_views):
                 s1_views.append(top_down(title, ["world/leader/**", f"world/{run}/**"], floor))
-                s1_views.append(
-                    plot(f"position error (m) {title}", f"metrics/stage1/{run}", cfg.scenario.episode_steps)
-                )
+                s1_views.append(plot(f"position error (m) {title}", f"metrics/stage1/{run}", scenario.episode_steps))
         for r in f_rows:
             run = f"stage2/{r['method']}"
             _formation_run(rec, run, r["method"], r["trace"], names, k)
             title = f"stage 2 {r['method']} · hardest plant"
             s2_views.append(top_down(title, ["world/leader/**", f"world/{run}/**"], floor))
-            s2_views.append(plot(f"errors (m) {title}", f"metrics/formation/{run}", cfg.scenario.episode_steps))
+            s2_views.append(plot(f"errors (m) {title}", f"metrics/formation/{run}", scenario.episode_steps))
         rec.blueprint([("stage 1", s1_views), ("stage 2", s2_views)])
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 from matplotlib.figure import Figure
 
+from gptd3.core.config import FormationConfig
 from gptd3.viz import palette
 from gptd3.viz.figures.common import new_figure
 
@@ -47,7 +48,7 @@ def plot_fig8(metrics: dict, backend: str = "gp") -> Figure:
     return fig
 
 
-def plot_fig9(rows: list[dict], cfg, steps: tuple[int, ...] = (240, 960, 1920, 2600)) -> Figure:
+def plot_fig9(rows: list[dict], formation: FormationConfig, steps: tuple[int, ...] = (240, 960, 1920, 2600)) -> Figure:
     """Paper Fig. 9 analogue: the formation at a few steps, TD3_1 alone vs GPTD3 (first seed, GP backend)."""
     pick = {}
     for r in rows:
@@ -55,7 +56,7 @@ def plot_fig9(rows: list[dict], cfg, steps: tuple[int, ...] = (240, 960, 1920, 2
             pick.setdefault(r["method"], r)
     fig = new_figure(figsize=(3.6 * len(steps), 3.6 * len(pick)))
     axes = fig.subplots(len(pick), len(steps), squeeze=False)
-    names = list(cfg.formation.slots_m)
+    names = list(formation.slots_m)
     for i, (method, r) in enumerate(pick.items()):
         tr = r["trace"]
         for j, k in enumerate(steps):

@@ -5,20 +5,21 @@ from __future__ import annotations
 import numpy as np
 from matplotlib.figure import Figure
 
+from gptd3.core.config import ScenarioConfig
 from gptd3.robot.scenario import stage1_target
 from gptd3.viz import palette
 from gptd3.viz.figures.common import new_figure
 
 
-def plot_fig7(rows: list[dict], cfg, bounds: dict[str, int], backend: str = "gp") -> Figure:
+def plot_fig7(rows: list[dict], scenario: ScenarioConfig, bounds: dict[str, int], backend: str = "gp") -> Figure:
     """Paper Fig. 7 analogue: paths (top) and position error (bottom) from both test starts.
 
     Seeds of a learned family are drawn thin with their median error bold; baselines are one run each
     (the first noise realisation on the plant backend). Settling uses the dwell definition.
     """
     starts = list(dict.fromkeys(r["start"] for r in rows))
-    leader = stage1_target(cfg)
-    sc = cfg.scenario
+    leader = stage1_target(scenario)
+    sc = scenario
     fig = new_figure(figsize=(6.2 * len(starts), 10))
     axes = fig.subplots(2, len(starts), squeeze=False)
     for j, start in enumerate(starts):

@@ -1,8 +1,10 @@
 """The training jobs of the pipeline: TD3_1 variants (stage 1) and the formation learners (stage 2).
 
-Each job's ``settings`` are the whole of every config section its stage reads, less the fields that only
-select or evaluate jobs (:func:`gptd3.core.config.training_settings`), plus the content digests of the model
-files it builds on; with the training code's source they make the checkpoint fingerprint.
+A job's fingerprint (:attr:`gptd3.rl.train.TrainJob.fingerprint`) sees what the job reads: its
+environment factory and validation score are ``functools.partial`` of functions below this layer over
+exactly the config sections they read (:func:`gptd3.agents.parts.tracking_factories`,
+:func:`~gptd3.agents.parts.formation_sections`), its TD3 settings and budget, the content digests of the
+model files it builds on (its ``settings``), and the code it runs.
 """
 
 from __future__ import annotations
@@ -11,16 +13,13 @@ import functools
 from collections.abc import Sequence
 from pathlib import Path
 
-from gptd3.core.config import Config, training_settings
+from gptd3.agents.parts import formation_sections, tracking_factories
+from gptd3.core.config import Config
 from gptd3.core.io import read_json
 from gptd3.core.paths import Paths
-from gptd3.envs.tracking import make_tracking_env, validation_return
 from gptd3.rl.adapters import make_formation_vec
 from gptd3.rl.policies import DualPathTD3Policy
 from gptd3.rl.train import TrainJob, content_digest
-
-TRACKING_SECTIONS = ("robot", "scenario", "stage1", "rl")
-FORMATION_SECTIONS = ("robot", "scenario", "stage1", "formation", "stage2", "rl")
 
 DYNAMICS_BACKENDS = {"mean": "gp", "posterior": "gp_posterior", "randomised": "gp_randomised"}
 """The backend each training-dynamics variant (``stage1.train_dynamics``) trains in."""
@@ -117,9 +116,8 @@ def td3_1_jobs(
     backend = DYNAMICS_BACKENDS.get(dynamics, dynamics)
     gp_file = None if gp_path is None else str(gp_path)
     robots = tuple(s1.train_robots)
-    factory = functools.partial(make_tracking_env, cfg, gp_file, backend, robots, reward, residual)
-    val = functools.partial(validation_return, cfg, gp_file, backend, robots, reward, residual=residual)
-    settings = training_settings(cfg, TRACKING_SECTIONS) | {"train_dynamics": dynamics, "residual": residual}
+    factory, val = tracking_factories(cfg, gp_file, backend, robots, reward, residual)
+    settings = {"train_dynamics": dynamics, "residual": residual}
     if gp_path is not None:
         settings["gp_models"] = content_digest(gp_path)
     settings |= extra or {}
@@ -167,7 +165,7 @@ def formation_jobs(cfg: Config, paths: Paths, method: str, seeds: Sequence[int] 
             method, s2.baseline_seeds
         )
     n = len(cfg.formation.slots_m)  # SB3 counts transitions: every formation step gives one per follower
-    settings = training_settings(cfg, FORMATION_SECTIONS) | {"gp_models": content_digest(paths.gp_models)}
+    settings = {"gp_models": content_digest(paths.gp_models)}
     jobs = []
     for seed in seeds:
         t1 = td3_1_path(paths, seed) if on_td3_1 else None
@@ -181,7 +179,12 @@ def formation_jobs(cfg: Config, paths: Paths, method: str, seeds: Sequence[int] 
                 total_steps=s2.total_steps * n,
                 checkpoint_every=s2.checkpoint_every * n,
                 env_factory=functools.partial(
-                    make_formation_vec, cfg, str(paths.gp_models), "gp", mode, str(t1) if t1 else None
+                    make_formation_vec,
+                    *formation_sections(cfg),
+                    str(paths.gp_models),
+                    "gp",
+                    mode,
+                    str(t1) if t1 else None,
                 ),
                 policy="MlpPolicy",
                 hp=s2.td3,
