@@ -11,7 +11,18 @@ stages:
       - notebooks/01_synthesize_data.ipynb
       - gptd3/__init__.py
       - gptd3/core/__init__.py
-      - gptd3/core/config.py
+      - gptd3/core/config/__init__.py
+      - gptd3/core/config/base.py
+      - gptd3/core/config/baselines.py
+      - gptd3/core/config/config.py
+      - gptd3/core/config/episode.py
+      - gptd3/core/config/evaluation.py
+      - gptd3/core/config/identification.py
+      - gptd3/core/config/learner.py
+      - gptd3/core/config/loader.py
+      - gptd3/core/config/robots.py
+      - gptd3/core/config/stage1.py
+      - gptd3/core/config/stage2.py
       - gptd3/core/io.py
       - gptd3/core/notebook.py
       - gptd3/core/numerics.py
@@ -54,7 +65,18 @@ stages:
       - data/test.csv
       - gptd3/__init__.py
       - gptd3/core/__init__.py
-      - gptd3/core/config.py
+      - gptd3/core/config/__init__.py
+      - gptd3/core/config/base.py
+      - gptd3/core/config/baselines.py
+      - gptd3/core/config/config.py
+      - gptd3/core/config/episode.py
+      - gptd3/core/config/evaluation.py
+      - gptd3/core/config/identification.py
+      - gptd3/core/config/learner.py
+      - gptd3/core/config/loader.py
+      - gptd3/core/config/robots.py
+      - gptd3/core/config/stage1.py
+      - gptd3/core/config/stage2.py
       - gptd3/core/io.py
       - gptd3/core/notebook.py
       - gptd3/core/numerics.py
@@ -103,7 +125,18 @@ stages:
       - gptd3/control/mppi.py
       - gptd3/core/__init__.py
       - gptd3/core/codebase.py
-      - gptd3/core/config.py
+      - gptd3/core/config/__init__.py
+      - gptd3/core/config/base.py
+      - gptd3/core/config/baselines.py
+      - gptd3/core/config/config.py
+      - gptd3/core/config/episode.py
+      - gptd3/core/config/evaluation.py
+      - gptd3/core/config/identification.py
+      - gptd3/core/config/learner.py
+      - gptd3/core/config/loader.py
+      - gptd3/core/config/robots.py
+      - gptd3/core/config/stage1.py
+      - gptd3/core/config/stage2.py
       - gptd3/core/io.py
       - gptd3/core/notebook.py
       - gptd3/core/numerics.py
@@ -184,7 +217,18 @@ stages:
       - gptd3/control/laws.py
       - gptd3/core/__init__.py
       - gptd3/core/codebase.py
-      - gptd3/core/config.py
+      - gptd3/core/config/__init__.py
+      - gptd3/core/config/base.py
+      - gptd3/core/config/baselines.py
+      - gptd3/core/config/config.py
+      - gptd3/core/config/episode.py
+      - gptd3/core/config/evaluation.py
+      - gptd3/core/config/identification.py
+      - gptd3/core/config/learner.py
+      - gptd3/core/config/loader.py
+      - gptd3/core/config/robots.py
+      - gptd3/core/config/stage1.py
+      - gptd3/core/config/stage2.py
       - gptd3/core/io.py
       - gptd3/core/notebook.py
       - gptd3/core/numerics.py
@@ -270,7 +314,18 @@ stages:
       - gptd3/control/mppi.py
       - gptd3/core/__init__.py
       - gptd3/core/codebase.py
-      - gptd3/core/config.py
+      - gptd3/core/config/__init__.py
+      - gptd3/core/config/base.py
+      - gptd3/core/config/baselines.py
+      - gptd3/core/config/config.py
+      - gptd3/core/config/episode.py
+      - gptd3/core/config/evaluation.py
+      - gptd3/core/config/identification.py
+      - gptd3/core/config/learner.py
+      - gptd3/core/config/loader.py
+      - gptd3/core/config/robots.py
+      - gptd3/core/config/stage1.py
+      - gptd3/core/config/stage2.py
       - gptd3/core/io.py
       - gptd3/core/notebook.py
       - gptd3/core/numerics.py
@@ -355,7 +410,18 @@ stages:
       - gptd3/control/mppi.py
       - gptd3/core/__init__.py
       - gptd3/core/codebase.py
-      - gptd3/core/config.py
+      - gptd3/core/config/__init__.py
+      - gptd3/core/config/base.py
+      - gptd3/core/config/baselines.py
+      - gptd3/core/config/config.py
+      - gptd3/core/config/episode.py
+      - gptd3/core/config/evaluation.py
+      - gptd3/core/config/identification.py
+      - gptd3/core/config/learner.py
+      - gptd3/core/config/loader.py
+      - gptd3/core/config/robots.py
+      - gptd3/core/config/stage1.py
+      - gptd3/core/config/stage2.py
       - gptd3/core/io.py
       - gptd3/core/notebook.py
       - gptd3/core/numerics.py
@@ -432,7 +498,18 @@ stages:
       - gptd3/control/mppi.py
       - gptd3/core/__init__.py
       - gptd3/core/codebase.py
-      - gptd3/core/config.py
+      - gptd3/core/config/__init__.py
+      - gptd3/core/config/base.py
+      - gptd3/core/config/baselines.py
+      - gptd3/core/config/config.py
+      - gptd3/core/config/episode.py
+      - gptd3/core/config/evaluation.py
+      - gptd3/core/config/identification.py
+      - gptd3/core/config/learner.py
+      - gptd3/core/config/loader.py
+      - gptd3/core/config/robots.py
+      - gptd3/core/config/stage1.py
+      - gptd3/core/config/stage2.py
       - gptd3/core/io.py
       - gptd3/core/notebook.py
       - gptd3/core/numerics.py
@@ -522,7 +599,18 @@ stages:
       - gptd3/control/__init__.py
       - gptd3/control/laws.py
       - gptd3/core/__init__.py
-      - gptd3/core/config.py
+      - gptd3/core/config/__init__.py
+      - gptd3/core/config/base.py
+      - gptd3/core/config/baselines.py
+      - gptd3/core/config/config.py
+      - gptd3/core/config/episode.py
+      - gptd3/core/config/evaluation.py
+      - gptd3/core/config/identification.py
+      - gptd3/core/config/learner.py
+      - gptd3/core/config/loader.py
+      - gptd3/core/config/robots.py
+      - gptd3/core/config/stage1.py
+      - gptd3/core/config/stage2.py
       - gptd3/core/io.py
       - gptd3/core/notebook.py
       - gptd3/core/numerics.py
