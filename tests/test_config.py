@@ -3,12 +3,21 @@
 from __future__ import annotations
 
 import copy
+import typing
 
 import pytest
 import yaml
-from pydantic import ValidationError
+from pydantic import BaseModel, ValidationError
 
-from gptd3.core.config import ConfigError, load_config, parse_config, resolve_profile, training_settings, with_overrides
+from gptd3.core.config import (
+    Config,
+    ConfigError,
+    load_config,
+    parse_config,
+    resolve_profile,
+    training_settings,
+    with_overrides,
+)
 from gptd3.robot.plant import TruePlant
 
 
@@ -259,3 +268,29 @@ def test_workers_and_learner_are_checked(cfg):
                 with_overrides(cfg, {key: bad})
     with pytest.raises(ConfigError, match="rl.backend"):
         with_overrides(cfg, {"rl.backend": "jax"})
+
+
+def _models_in(annotation) -> list[type[BaseModel]]:
+    """The section models an annotation holds (directly, in a dict, tuple or union)."""
+    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
+        return [annotation]
+    return [m for arg in typing.get_args(annotation) for m in _models_in(arg)]
+
+
+def test_every_field_has_a_docstring():
+    """params.yaml's comments leave what a key means to the field docstrings, so every section and every
+    field has one (a top-level section's field is documented by its class)."""
+    todo, seen, missing = [Config], set(), []
+    while todo:
+        model = todo.pop()
+        if model in seen:
+            continue
+        seen.add(model)
+        if not model.__doc__ or model.__doc__ == BaseModel.__doc__:
+            missing.append(model.__name__)
+        for name, info in model.model_fields.items():
+            sections = _models_in(info.annotation)
+            if not info.description and not (model is Config and sections):
+                missing.append(f"{model.__name__}.{name}")
+            todo += sections
+    assert len(seen) >= 30 and missing == []
