@@ -17,7 +17,18 @@ stages:
       - gptd3/control/mppi.py
       - gptd3/core/__init__.py
       - gptd3/core/codebase.py
-      - gptd3/core/config.py
+      - gptd3/core/config/__init__.py
+      - gptd3/core/config/base.py
+      - gptd3/core/config/baselines.py
+      - gptd3/core/config/config.py
+      - gptd3/core/config/episode.py
+      - gptd3/core/config/evaluation.py
+      - gptd3/core/config/identification.py
+      - gptd3/core/config/learner.py
+      - gptd3/core/config/loader.py
+      - gptd3/core/config/robots.py
+      - gptd3/core/config/stage1.py
+      - gptd3/core/config/stage2.py
       - gptd3/core/io.py
       - gptd3/core/notebook.py
       - gptd3/core/numerics.py
@@ -74,7 +85,18 @@ stages:
       - data/test.csv
       - gptd3/__init__.py
       - gptd3/core/__init__.py
-      - gptd3/core/config.py
+      - gptd3/core/config/__init__.py
+      - gptd3/core/config/base.py
+      - gptd3/core/config/baselines.py
+      - gptd3/core/config/config.py
+      - gptd3/core/config/episode.py
+      - gptd3/core/config/evaluation.py
+      - gptd3/core/config/identification.py
+      - gptd3/core/config/learner.py
+      - gptd3/core/config/loader.py
+      - gptd3/core/config/robots.py
+      - gptd3/core/config/stage1.py
+      - gptd3/core/config/stage2.py
       - gptd3/core/io.py
       - gptd3/core/notebook.py
       - gptd3/core/numerics.py
@@ -125,7 +147,18 @@ stages:
       - gptd3/control/mppi.py
       - gptd3/core/__init__.py
       - gptd3/core/codebase.py
-      - gptd3/core/config.py
+      - gptd3/core/config/__init__.py
+      - gptd3/core/config/base.py
+      - gptd3/core/config/baselines.py
+      - gptd3/core/config/config.py
+      - gptd3/core/config/episode.py
+      - gptd3/core/config/evaluation.py
+      - gptd3/core/config/identification.py
+      - gptd3/core/config/learner.py
+      - gptd3/core/config/loader.py
+      - gptd3/core/config/robots.py
+      - gptd3/core/config/stage1.py
+      - gptd3/core/config/stage2.py
       - gptd3/core/io.py
       - gptd3/core/notebook.py
       - gptd3/core/numerics.py
@@ -208,7 +241,18 @@ stages:
       - gptd3/control/mppi.py
       - gptd3/core/__init__.py
       - gptd3/core/codebase.py
-      - gptd3/core/config.py
+      - gptd3/core/config/__init__.py
+      - gptd3/core/config/base.py
+      - gptd3/core/config/baselines.py
+      - gptd3/core/config/config.py
+      - gptd3/core/config/episode.py
+      - gptd3/core/config/evaluation.py
+      - gptd3/core/config/identification.py
+      - gptd3/core/config/learner.py
+      - gptd3/core/config/loader.py
+      - gptd3/core/config/robots.py
+      - gptd3/core/config/stage1.py
+      - gptd3/core/config/stage2.py
       - gptd3/core/io.py
       - gptd3/core/notebook.py
       - gptd3/core/numerics.py
@@ -296,7 +340,18 @@ stages:
       - gptd3/control/mppi.py
       - gptd3/core/__init__.py
       - gptd3/core/codebase.py
-      - gptd3/core/config.py
+      - gptd3/core/config/__init__.py
+      - gptd3/core/config/base.py
+      - gptd3/core/config/baselines.py
+      - gptd3/core/config/config.py
+      - gptd3/core/config/episode.py
+      - gptd3/core/config/evaluation.py
+      - gptd3/core/config/identification.py
+      - gptd3/core/config/learner.py
+      - gptd3/core/config/loader.py
+      - gptd3/core/config/robots.py
+      - gptd3/core/config/stage1.py
+      - gptd3/core/config/stage2.py
       - gptd3/core/io.py
       - gptd3/core/notebook.py
       - gptd3/core/numerics.py
@@ -382,7 +437,18 @@ stages:
       - gptd3/control/mppi.py
       - gptd3/core/__init__.py
       - gptd3/core/codebase.py
-      - gptd3/core/config.py
+      - gptd3/core/config/__init__.py
+      - gptd3/core/config/base.py
+      - gptd3/core/config/baselines.py
+      - gptd3/core/config/config.py
+      - gptd3/core/config/episode.py
+      - gptd3/core/config/evaluation.py
+      - gptd3/core/config/identification.py
+      - gptd3/core/config/learner.py
+      - gptd3/core/config/loader.py
+      - gptd3/core/config/robots.py
+      - gptd3/core/config/stage1.py
+      - gptd3/core/config/stage2.py
       - gptd3/core/io.py
       - gptd3/core/notebook.py
       - gptd3/core/numerics.py
@@ -460,7 +526,18 @@ stages:
       - gptd3/control/mppi.py
       - gptd3/core/__init__.py
       - gptd3/core/codebase.py
-      - gptd3/core/config.py
+      - gptd3/core/config/__init__.py
+      - gptd3/core/config/base.py
+      - gptd3/core/config/baselines.py
+      - gptd3/core/config/config.py
+      - gptd3/core/config/episode.py
+      - gptd3/core/config/evaluation.py
+      - gptd3/core/config/identification.py
+      - gptd3/core/config/learner.py
+      - gptd3/core/config/loader.py
+      - gptd3/core/config/robots.py
+      - gptd3/core/config/stage1.py
+      - gptd3/core/config/stage2.py
       - gptd3/core/io.py
       - gptd3/core/notebook.py
       - gptd3/core/numerics.py
@@ -553,7 +630,18 @@ stages:
       - gptd3/control/mppi.py
       - gptd3/core/__init__.py
       - gptd3/core/codebase.py
-      - gptd3/core/config.py
+      - gptd3/core/config/__init__.py
+      - gptd3/core/config/base.py
+      - gptd3/core/config/baselines.py
+      - gptd3/core/config/config.py
+      - gptd3/core/config/episode.py
+      - gptd3/core/config/evaluation.py
+      - gptd3/core/config/identification.py
+      - gptd3/core/config/learner.py
+      - gptd3/core/config/loader.py
+      - gptd3/core/config/robots.py
+      - gptd3/core/config/stage1.py
+      - gptd3/core/config/stage2.py
       - gptd3/core/io.py
       - gptd3/core/notebook.py
       - gptd3/core/numerics.py
