@@ -13,8 +13,9 @@ from jinja2 import meta, nodes
 
 from gptd3.core.config import load_config
 from gptd3.report import render as report
-from gptd3.report.claims import CLAIMS, PAPER_CLAIMS, STAGE_METRICS, Run, judge_all, judge_both, on_plant
+from gptd3.report.claims import CLAIMS, PAPER_CLAIMS, judge_all, judge_both
 from gptd3.report.findings import residual_finding
+from gptd3.report.runs import STAGE_METRICS, Run, on_plant
 from gptd3.stages.report import previous_claims
 
 

@@ -6,138 +6,32 @@ behind our reading (metric paths or a function of :data:`VALUES`), its criterion
 :data:`CRITERIA`) and ``t``, the paper's numbers and our thresholds. What the table says of it (the claim
 in words, our reading, the criterion, what the numbers show when it does not hold, the seeds) is written
 in ``reports/templates/claims.md.j2``, formatted from the metrics and the resolved configuration; nothing
-empirical is typed in. This module also holds the templates' environment and the number formats they share.
+empirical is typed in. The run it judges and its seed redraws are :mod:`gptd3.report.runs`; the templates'
+environment and number formats, :mod:`gptd3.report.environment`.
 """
 
 from __future__ import annotations
 
 import functools
-import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
-import jinja2
-import numpy as np
 import yaml
 
-from gptd3.core.config import Config
 from gptd3.evaluation.adapt import MAX_M, MAX_N, RATIO, SETTLED, recovery
 from gptd3.evaluation.metrics import settling_ci
-from gptd3.evaluation.resample import flip_probability, replicate_fn
-
-STAGE_METRICS = ("data", "gp", "stage1", "stage2", "evaluate", "adapt")
-"""The metrics files of the stages a :class:`Run` holds (``reports/metrics/<name>.json``)."""
-
-
-@dataclass(frozen=True)
-class Run:
-    """The metrics of one pipeline run and the configuration they were produced with."""
-
-    data: dict
-    gp: dict
-    stage1: dict
-    stage2: dict
-    evaluate: dict
-    adapt: dict
-    cfg: Config
-    state_gp: dict | None = None
-    """Stage 07's metrics (the state-aware GP), where the run has them; no claim reads them."""
-
-    def get(self, path: str) -> Any:
-        """A value by dotted path, e.g. ``stage1.td3_1.origin.gp.settling_step_median``. A key may hold dots
-        itself (``adapt.controllers.motor_one_0.7``): the shortest key that exists is taken at each level."""
-        first, *rest = path.split(".")
-        node: Any = getattr(self, first)
-        i = 0
-        while i < len(rest):
-            for j in range(i + 1, len(rest) + 1):
-                key = ".".join(rest[i:j])
-                if isinstance(node, dict) and key in node:
-                    node, i = node[key], j
-                    break
-            else:
-                raise KeyError(f"{path}: no key {rest[i]!r}")
-        return node
-
-    def has(self, path: str) -> bool:
-        try:
-            self.get(path)
-        except (KeyError, TypeError, AttributeError):
-            return False
-        return True
-
-
-# --------------------------------------------------------------------------------------------------
-# Number formats and the templates' environment
-# --------------------------------------------------------------------------------------------------
-
-
-def fmt(x: Any, nd: int = 0) -> str:
-    """A number as the report prints it (``never`` for a missing settling step)."""
-    if x is None:
-        return "never"
-    if isinstance(x, float) and math.isnan(x):
-        return "n/a"
-    return f"{x:.{nd}f}" if isinstance(x, (int, float)) else str(x)
-
-
-def steps(x: Any) -> str:
-    """A settling step with its unit, or ``never``."""
-    return "never" if x is None else f"{x:.0f} steps"
-
-
-def lower(pct: float) -> str:
-    """A reduction in percent as words: ``8.1 % lower`` or ``2.0 % higher``."""
-    return f"{abs(pct):.1f} % {'lower' if pct >= 0 else 'higher'}"
-
-
-def pct(x: float) -> str:
-    return f"{x:.0%}"
-
-
-def start_label(run: Run, start: str) -> str:
-    """A test start in words, from ``scenario.starts``: ``(0, 0)``, ``(2.2, 0.1)``."""
-    x, y = run.cfg.scenario.starts[start][:2]
-    return f"({x:g}, {y:g})"
-
-
-def path_speed(path: Any) -> float:
-    """A leader path's speed (m/s): a circle's circumference over its period, else its ``speed_m_s``."""
-    return 2 * math.pi * path.radius_m / path.period_s if path.kind == "circle" else path.speed_m_s
-
-
-TEMPLATES = Path(__file__).resolve().parents[2] / "reports" / "templates"
-"""The templates, beside what they render, in the checkout this module comes from (not the working directory's):
-``report.md.j2`` (REPORT.md) includes ``results.md.j2`` (the README's results); ``claims.md.j2`` words the claims.
-They are deps of the report stage in dvc.yaml (a test checks it)."""
+from gptd3.evaluation.resample import flip_probability
+from gptd3.report.environment import ENVIRONMENT, TEMPLATES
+from gptd3.report.runs import ALT_PLANT, Run, decided, on_plant, replicates
 
 PAPER_CONFIGURATION = "td3_1_mean"
 """The paper's literal TD3_1 (trained in the GP posterior means): its numbers are shown beside every
 claim judged on the default TD3_1, which the validation set chose."""
 
-ENVIRONMENT = jinja2.Environment(
-    loader=jinja2.FileSystemLoader(TEMPLATES),
-    undefined=jinja2.StrictUndefined,  # a name the context lacks raises, it does not print a blank
-    keep_trailing_newline=True,
-    trim_blocks=True,  # a block tag alone on its line leaves no line behind
-    lstrip_blocks=True,
-    autoescape=False,  # the output is Markdown
-)
-"""The templates' environment. ``x|num(spec)`` is ``f"{x:spec}"``; ``fmt``, ``steps``, ``lower``, ``pct``,
-``ratio`` and ``speed`` (:func:`path_speed`) format as the functions here; ``run|start_label(start)`` names a
-test start."""
-ENVIRONMENT.filters.update(num=format, fmt=fmt, steps=steps, lower=lower, pct=pct, speed=path_speed)
-ENVIRONMENT.filters.update(start_label=start_label, ratio=lambda x: "never" if x is None else f"{x:.2f}x")
 ENVIRONMENT.globals.update(
     PAPER_CONFIGURATION=PAPER_CONFIGURATION, MAX_N=MAX_N, MAX_M=MAX_M, SETTLED=SETTLED, RATIO=RATIO
 )
-
-
-def render(template: str, context: dict) -> str:
-    """``template`` (a file name in :data:`TEMPLATES`) rendered with ``context``."""
-    return ENVIRONMENT.get_template(template).render(context)
 
 
 @functools.cache
@@ -217,20 +111,6 @@ def judge_all(run: Run) -> list[dict]:
     return [c.judge(run) for c in CLAIMS if c.requires is None or run.has(c.requires)]
 
 
-REPLICATES = 100
-"""Bootstrap redraws of the seeds behind every flip probability (a resolution of 1 %)."""
-UNDECIDED_ABOVE = 0.10
-"""A verdict or finding whose reading flips in more than this share of seed redraws is undecided."""
-
-
-def replicates(run: Run, n: int = REPLICATES, seed: int = 0) -> list[Run]:
-    """``n`` bootstrap replicates of ``run`` over its seeds (:func:`gptd3.evaluation.resample.resample_metrics`),
-    seeded so that the report renders the same every time."""
-    rng = np.random.default_rng(seed)
-    draw = {k: replicate_fn(getattr(run, k)) for k in STAGE_METRICS}
-    return [Run(**{k: draw[k](rng) for k in STAGE_METRICS}, cfg=run.cfg) for _ in range(n)]
-
-
 def flips(run: Run, reps: list[Run]) -> dict[str, float | None]:
     """Claim id -> the share of seed redraws on which its verdict differs from the run's."""
     judged = [c for c in CLAIMS if c.requires is None or run.has(c.requires)]
@@ -239,29 +119,8 @@ def flips(run: Run, reps: list[Run]) -> dict[str, float | None]:
 
 def _stability(row: dict, flip: float | None) -> dict:
     row["flip_probability"] = flip
-    row["decided"] = flip is None or flip <= UNDECIDED_ABOVE
+    row["decided"] = decided(flip)
     return row
-
-
-ALT_PLANT = "kinematic"
-"""The second true plant every claim is also judged on when the run's true plant is the physics."""
-
-
-def _swap(node: Any, backend: str) -> Any:
-    """A copy of a metrics tree where every mapping holding both ``plant`` and ``backend`` has the
-    ``backend`` entry as its ``plant``."""
-    if isinstance(node, dict):
-        out = {k: _swap(v, backend) for k, v in node.items()}
-        if "plant" in out and backend in out:
-            out["plant"] = out[backend]
-        return out
-    return [_swap(v, backend) for v in node] if isinstance(node, list) else node
-
-
-def on_plant(run: Run, backend: str = ALT_PLANT) -> Run:
-    """The same run read as if ``backend`` had been its true plant: every claim that reads a true-plant
-    metric then reads that backend's (the GP models, data and training are the same)."""
-    return Run(**{k: _swap(getattr(run, k), backend) for k in STAGE_METRICS}, cfg=run.cfg)
 
 
 def judge_both(run: Run, reps: list[Run] | None = None) -> list[dict]:
@@ -288,8 +147,9 @@ def judge_both(run: Run, reps: list[Run] | None = None) -> list[dict]:
 
 def summary(claims: list[dict]) -> dict[str, int | float | None]:
     """What the claims say in a few numbers, for the headline (:mod:`gptd3.report.headline`): how many are held,
-    not held (both decided), undecided (a judged verdict that flips in more than :data:`UNDECIDED_ABOVE` of
-    the seed redraws) and not judged, and the GP's worst MSE over the noise variance (any robot, v or omega)."""
+    not held (both decided), undecided (a judged verdict that flips in more than
+    :data:`gptd3.report.runs.UNDECIDED_ABOVE` of the seed redraws) and not judged, and the GP's worst MSE over the
+    noise variance (any robot, v or omega)."""
     judged = [c for c in claims if isinstance(c["held"], bool)]
     gp = next((c["values"] for c in claims if c["id"] == "gp_mse"), None)
     return {

@@ -5,7 +5,7 @@ a few numbers and word them are macros of ``reports/templates/findings.md.j2`` (
 rank, pair or search are functions here, and the helpers both share are the templates' filters. Whatever a
 sentence concludes is chosen by the numbers: a comparison is worded by its sign, a conclusion appears only when
 the condition it states holds. :func:`findings` then redraws the seeds (bootstrap replicates of the run,
-:func:`gptd3.report.claims.replicates`) and reads each finding again on every replicate with its numbers blanked
+:func:`gptd3.report.runs.replicates`) and reads each finding again on every replicate with its numbers blanked
 (:func:`wording`): the share of redraws whose reading differs is the finding's flip probability, shown
 beside it, and a finding that flips in more than 10 % of redraws is worded as undecided.
 """
@@ -23,7 +23,8 @@ import numpy as np
 from gptd3.evaluation.adapt import planner_recovery, recovery
 from gptd3.evaluation.resample import flip_probability
 from gptd3.evaluation.tracking_rollouts import STARTS
-from gptd3.report.claims import ENVIRONMENT, UNDECIDED_ABOVE, Run, pct, replicates, start_label, steps
+from gptd3.report.environment import ENVIRONMENT, pct, start_label, steps
+from gptd3.report.runs import UNDECIDED_ABOVE, Run, replicates
 
 
 def starts_text(run: Run) -> str:
@@ -284,7 +285,7 @@ def _reading(finding, run: Run) -> str:
 
 def with_stability(text: str, flip: float, seeds: str) -> str:
     """A finding bullet with the share of seed redraws that change its reading; above
-    :data:`gptd3.report.claims.UNDECIDED_ABOVE` it is worded as undecided at ``seeds`` (what the finding rests on,
+    :data:`gptd3.report.runs.UNDECIDED_ABOVE` it is worded as undecided at ``seeds`` (what the finding rests on,
     e.g. "10 TD3_1 seeds"), not as a conclusion."""
     if flip <= UNDECIDED_ABOVE:
         return f"{text} *(Its reading holds in {1 - flip:.0%} of seed redraws.)*"
@@ -313,7 +314,7 @@ def seeds_of(finding, run: Run) -> str:
 
 def readings(run: Run, reps: list[Run] | None = None) -> dict[Callable[[Run], str], tuple[str, float | None]]:
     """Each finding the run has -> its bullet text and the share of seed redraws (``reps``: replicates of
-    ``run``, default :func:`gptd3.report.claims.replicates`) on which its reading (:func:`wording`) changes."""
+    ``run``, default :func:`gptd3.report.runs.replicates`) on which its reading (:func:`wording`) changes."""
     reps = replicates(run) if reps is None else reps
     out = {}
     for finding in FINDINGS:

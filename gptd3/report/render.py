@@ -21,12 +21,13 @@ from pathlib import Path
 
 from gptd3.core.paths import STAGES
 from gptd3.evaluation.tracking_rollouts import STARTS
-from gptd3.report.claims import ENVIRONMENT, STAGE_METRICS, TEMPLATES, Run, render
+from gptd3.report.environment import ENVIRONMENT, TEMPLATES, render
 from gptd3.report.findings import SELECTED, findings, state_gp_finding
+from gptd3.report.runs import STAGE_METRICS, Run
 
 __all__ = ["ENVIRONMENT", "TEMPLATES", "render"]
-"""The templates' environment and location (:mod:`gptd3.report.claims`), re-exported beside the documents they
-render."""
+"""The templates' environment and location (:mod:`gptd3.report.environment`), re-exported beside the documents
+they render."""
 
 BACKENDS = ("gp", "plant", "kinematic")
 """Backends of the tables, where present (``kinematic`` only beside the physics plant)."""

@@ -10,9 +10,10 @@ import pandas as pd
 from gptd3.core.config import Config
 from gptd3.core.io import atomic_path, write_json
 from gptd3.core.paths import Paths, find_repo
-from gptd3.report.claims import STAGE_METRICS, Run, judge_both, replicates, summary
+from gptd3.report.claims import judge_both, summary
 from gptd3.report.headline import headline
 from gptd3.report.render import render_report, render_results, stage_timings
+from gptd3.report.runs import STAGE_METRICS, Run, replicates
 from gptd3.stages.common import StageResult
 
 

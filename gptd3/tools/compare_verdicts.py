@@ -5,7 +5,7 @@ concludes moved: for a rerun on another machine, or on other seeds, against the 
 (``git archive HEAD reports | tar -x -C /tmp/committed`` gives the committed run a root of its own).
 
 * **Claims** (each root's ``reports/metrics/claims.json``): a claim whose verdict (held / not held) differs
-  while both runs call it decided (it flips on at most :data:`gptd3.report.claims.UNDECIDED_ABOVE` of the seed
+  while both runs call it decided (it flips on at most :data:`gptd3.report.runs.UNDECIDED_ABOVE` of the seed
   redraws) is *contradicted*; one decided in only one of the runs, or undecided in both with another
   lean, is listed as such.
 * **Findings** (recomputed from each root's metrics with ``--params``' default profile): a finding whose
@@ -25,8 +25,8 @@ from pathlib import Path
 
 from gptd3.core.config import load_config
 from gptd3.core.paths import Paths
-from gptd3.report.claims import UNDECIDED_ABOVE
 from gptd3.report.findings import readings, wording
+from gptd3.report.runs import UNDECIDED_ABOVE
 from gptd3.stages.report import load_run
 
 Reading = tuple[str, float | None]
