@@ -6,15 +6,18 @@ from __future__ import annotations
 import copy
 import json
 import re
+from pathlib import Path
 
 import jinja2
 import pytest
 from jinja2 import meta, nodes
 
 from gptd3.core.config import load_config
+from gptd3.report import environment
+from gptd3.report import findings as fd
 from gptd3.report import render as report
 from gptd3.report.claims import CLAIMS, PAPER_CLAIMS, judge_all, judge_both
-from gptd3.report.findings import residual_finding
+from gptd3.report.evaluation_findings import residual_finding
 from gptd3.report.runs import STAGE_METRICS, Run, on_plant
 from gptd3.stages.report import previous_claims
 
@@ -58,7 +61,8 @@ def _template_names(template: str) -> set[str]:
     """The context names ``template`` and the templates it includes read (not those it sets itself)."""
     env = report.ENVIRONMENT
     tree = env.parse(env.loader.get_source(env, template)[0])
-    assigned = {a.target.name for a in tree.find_all(nodes.Assign)}  # `{% set name = ... %}`
+    targets = [a.target for a in tree.find_all(nodes.Assign)]  # `{% set name = ... %}`, `{% set a, b = ... %}`
+    assigned = {n.name for t in targets for n in ([t] if isinstance(t, nodes.Name) else t.find_all(nodes.Name))}
     names = meta.find_undeclared_variables(tree) - assigned
     for included in meta.find_referenced_templates(tree):
         names |= _template_names(included)
@@ -182,40 +186,50 @@ def test_kinematic_column_reads_the_kinematic_metrics(committed):
     assert "Verdicts that differ between the plants" in text and rows["td3_1_plant"]["claim"] in text
 
 
+def _text(finding, run: Run) -> str:
+    """The bullet of ``finding`` on ``run``, without its stability."""
+    return fd.bullet(finding, finding(run))
+
+
 def test_residual_finding_pairs_seeds_and_only_concludes_on_agreement():
     with_action = {"seeds": [0, 1, 2, 3], "e_c_reduction_pct": [13.0, 21.0, 1.5, 99.0]}
     mixed = {"seeds": [0, 1, 2], "e_c_reduction_pct": [10.0, 17.0, 2.5]}
-    text = residual_finding(with_action, mixed)
+    f = residual_finding(with_action, mixed)
+    text = fd.bullet(fd.residual, f)
     # seed 3 has no counterpart, so it must not enter the median (13.0, not 17.0)
     assert "median 13.0 % with" in text and "10.0 % without" in text
     assert "+3.0, +4.0, -1.0 percentage points" in text
-    assert "3 seeds do not settle the question" in text
+    assert "3 seeds do not settle the question" in text and f.conclusion == {"better_on_every_seed": None}
     worse = {"seeds": [0, 1, 2], "e_c_reduction_pct": [10.0, 17.0, 0.5]}
-    assert "with the action input TD3_2 does better on every seed" in residual_finding(with_action, worse)
+    f = residual_finding(with_action, worse)
+    assert f.conclusion == {"better_on_every_seed": "with"}
+    assert "with the action input TD3_2 does better on every seed" in fd.bullet(fd.residual, f)
     better = {"seeds": [0, 1], "e_c_reduction_pct": [14.0, 22.0]}
-    assert "without the action input TD3_2 does better on every seed" in residual_finding(with_action, better)
+    f = residual_finding(with_action, better)
+    assert "without the action input TD3_2 does better on every seed" in fd.bullet(fd.residual, f)
+    # a redraw that keeps no seed both variants ran concludes nothing, not "better on every seed"
+    none = {"seeds": [5], "e_c_reduction_pct": [1.0]}
+    assert residual_finding(with_action, none).conclusion == {"better_on_every_seed": None}
 
 
 def test_validation_finding_is_worded_by_the_numbers(committed):
-    from gptd3.report import findings
-
     run = copy.deepcopy(committed["run"])
     fams = run.evaluate["validation"]["families"]
-    assert findings.validation(run).count("%") == len(fams)
+    assert _text(fd.validation, run).count("%") == len(fams)
     fams["kanayama"]["settled_fraction"], fams["td3_residual"]["settled_fraction"] = 0.25, 0.75
-    text = findings.validation(run)
+    text = _text(fd.validation, run)
     assert "settles 50 points more often than Kanayama alone" in text
     fams["td3_residual"]["settled_fraction"] = 0.0
-    assert "settles 25 points less often than Kanayama alone" in findings.validation(run)
+    assert "settles 25 points less often than Kanayama alone" in _text(fd.validation, run)
+    assert fd.validation(run).conclusion["correction"] == "less"
     fams["mppi"]["settled_fraction"] = 1.0
-    assert "Most often settled: mppi." in findings.validation(run)
+    assert "Most often settled: mppi." in _text(fd.validation, run)
+    assert fd.validation(run).conclusion["most_settled"] == "mppi"
 
 
 def test_reachability_finding_is_worded_by_the_numbers(committed):
     """The keeping-up finding names a path only when its outrun bound exceeds the tolerance, says whether
     the true robot keeps up, and words the Kanayama / MPPI comparison on the plant by its sign."""
-    from gptd3.report import findings
-
     run = copy.deepcopy(committed["run"])
     reach, plant = run.evaluate["reachability"], run.evaluate["generalisation"]["plant"]["paths"]
     tol = reach["settle_tol_m"]
@@ -223,25 +237,85 @@ def test_reachability_finding_is_worded_by_the_numbers(committed):
     f8["gp"]["lag_bound_m"], f8["true_steady_state"]["lag_bound_m"] = 2 * tol, 0.0
     plant["figure_eight"]["kanayama"]["settled_fraction"] = 1.0
     plant["figure_eight"]["mppi"]["settled_fraction"] = 0.25
-    text = findings.reachability(run)
+    text = _text(fd.reachability, run)
     assert f"opens a gap of {200 * tol:.1f} cm" in text and "the true robot keeps up with it." in text
     assert "kanayama settles more often than mppi (100% against 25%)" in text
     plant["figure_eight"]["mppi"]["settled_fraction"] = 1.0
-    assert "settles more often than" not in findings.reachability(run)
+    assert "settles more often than" not in _text(fd.reachability, run)
     f8["true_steady_state"]["lag_bound_m"] = 3 * tol
-    assert f"even the true robot falls {300 * tol:.1f} cm behind" in findings.reachability(run)
+    assert f"even the true robot falls {300 * tol:.1f} cm behind" in _text(fd.reachability, run)
     for d in reach["paths"].values():
         d["gp"]["lag_bound_m"] = tol  # at the tolerance: no path is named
-    assert "target reaches" not in findings.reachability(run)
+    assert "target reaches" not in _text(fd.reachability, run)
 
 
 def test_undecided_findings_name_the_seeds_they_rest_on(committed):
     """ "Undecided at N seeds" counts the seeds the finding compares, not always the default TD3_1's."""
-    from gptd3.report import findings as fd
-
     run = committed["run"]
     ab = run.cfg.evaluate.ablations
-    assert fd.seeds_of(fd._residual, run) == f"{len(ab.no_action_seeds)} paired TD3_2 seeds"
+    assert fd.seeds_of(fd.residual, run) == f"{len(ab.no_action_seeds)} paired TD3_2 seeds"
     assert fd.seeds_of(fd.value_of_gp, run).endswith(f"and {len(ab.nominal_seeds)} nominal-model TD3_1 seeds")
     assert fd.seeds_of(fd.kanayama_vs_td3_1, run) == f"{len(run.stage1['seeds'])} TD3_1 seeds"
     assert all(re.match(r"\d+ ", fd.seeds_of(f, run)) for f in fd.FINDINGS)
+
+
+def test_an_unstable_finding_is_worded_as_undecided(committed):
+    """Above the threshold a finding's bullet says it is undecided at the seeds it rests on, not a conclusion."""
+    run = committed["run"]
+    f = fd.value_of_gp(run)
+    plain = fd.bullet(fd.value_of_gp, f)
+    stable = fd.bullet(fd.value_of_gp, f, fd.stability(0.05, "6 TD3_1 seeds"))
+    assert stable.startswith(plain) and stable.endswith("*(Its reading holds in 95% of seed redraws.)*")
+    shaky = fd.bullet(fd.value_of_gp, f, fd.stability(0.35, "6 TD3_1 seeds"))
+    assert shaky.startswith("* **The value of the GP model: undecided at 6 TD3_1 seeds.** Its reading changes in 35%")
+    assert "not a conclusion: On the true plant" in shaky
+
+
+ARITHMETIC = (nodes.Add, nodes.Sub, nodes.Mul, nodes.Div, nodes.FloorDiv, nodes.Mod, nodes.Pow, nodes.Neg)
+"""What a template must not compute: every number it shows comes computed in its context."""
+ORDERING = {"lt", "gt", "lteq", "gteq"}
+"""Comparisons of numbers that decide a wording: computed in Python (a flag or a label), not in a template."""
+JINJA_FORMATS = {"join", "map", "list", "length", "first", "last", "replace", "upper", "lower", "trim", "format"}
+"""Jinja's own filters a template may use: joining, listing, counting and formatting words (``lower`` is the
+report's reduction wording, :func:`gptd3.report.environment.lower`); no ``sum``, ``min``, ``max``, ``sort``,
+``unique``, ``select`` or ``round``."""
+
+
+def test_templates_compute_nothing():
+    """Every template parses into lookups, loops, conditions and formats only: no arithmetic, no ordering
+    comparison, no filter outside the formats (``map`` only of an attribute or a format)."""
+    env = report.ENVIRONMENT
+    formats = set(environment.FILTERS) | JINJA_FORMATS
+    for path in sorted(report.TEMPLATES.glob("*.j2")):
+        tree = env.parse(path.read_text())
+        where = f"{path.name}, line"
+        for node in tree.find_all(ARITHMETIC):
+            pytest.fail(f"{where} {node.lineno}: arithmetic ({type(node).__name__})")
+        for node in tree.find_all(nodes.Compare):
+            bad = [op.op for op in node.ops if op.op in ORDERING]
+            assert not bad, f"{where} {node.lineno}: an ordering comparison ({bad})"
+        for node in tree.find_all(nodes.Filter):
+            assert node.name in formats, f"{where} {node.lineno}: filter {node.name!r} computes"
+            if node.name == "map" and node.args:
+                name = node.args[0]
+                assert isinstance(name, nodes.Const) and name.value in formats, f"{where} {node.lineno}: map computes"
+
+
+def test_one_environment_built_in_one_place():
+    """The templates' environment has exactly the formats :func:`gptd3.report.environment.build_environment`
+    gives it, whatever report modules were imported, and no module of the report adds to it."""
+    import gptd3.report.tables  # noqa: F401  (every report module is imported)
+
+    fresh = environment.build_environment()
+    assert report.ENVIRONMENT is environment.ENVIRONMENT
+    assert report.ENVIRONMENT.filters == fresh.filters and report.ENVIRONMENT.globals == fresh.globals
+    assert set(fresh.filters) == set(jinja2.Environment().filters) | set(environment.FILTERS)
+    for path in sorted((Path(environment.__file__).parent).glob("*.py")):
+        text = path.read_text()
+        assert ".filters" not in text.replace("env.filters.update(FILTERS)", ""), path.name
+        assert ".globals" not in text, path.name
+
+
+def test_report_modules_stay_short():
+    for path in sorted((Path(environment.__file__).parent).glob("*.py")):
+        assert len(path.read_text().splitlines()) <= 450, f"{path.name}: split it"

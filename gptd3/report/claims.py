@@ -5,14 +5,14 @@ the paper's value, the metric it is compared with (a dotted path into the run's 
 behind our reading (metric paths or a function of :data:`VALUES`), its criterion (a name in
 :data:`CRITERIA`) and ``t``, the paper's numbers and our thresholds. What the table says of it (the claim
 in words, our reading, the criterion, what the numbers show when it does not hold, the seeds) is written
-in ``reports/templates/claims.md.j2``, formatted from the metrics and the resolved configuration; nothing
-empirical is typed in. The run it judges and its seed redraws are :mod:`gptd3.report.runs`; the templates'
-environment and number formats, :mod:`gptd3.report.environment`.
+in ``reports/templates/claims.md.j2``, from those values and what :data:`SHOWN` computes beside them (the
+templates do no arithmetic); nothing empirical is typed in. How firmly the run supports each verdict is the
+share of seed redraws that flip it (:func:`flips`, over the replicates of :mod:`gptd3.report.runs`).
 """
 
 from __future__ import annotations
 
-import functools
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -22,22 +22,17 @@ import yaml
 from gptd3.evaluation.adapt import MAX_M, MAX_N, RATIO, SETTLED, recovery
 from gptd3.evaluation.metrics import settling_ci
 from gptd3.evaluation.resample import flip_probability
-from gptd3.report.environment import ENVIRONMENT, TEMPLATES
+from gptd3.report.environment import TEMPLATES, macros
 from gptd3.report.runs import ALT_PLANT, Run, decided, on_plant, replicates
 
 PAPER_CONFIGURATION = "td3_1_mean"
 """The paper's literal TD3_1 (trained in the GP posterior means): its numbers are shown beside every
 claim judged on the default TD3_1, which the validation set chose."""
 
-ENVIRONMENT.globals.update(
-    PAPER_CONFIGURATION=PAPER_CONFIGURATION, MAX_N=MAX_N, MAX_M=MAX_M, SETTLED=SETTLED, RATIO=RATIO
-)
 
-
-@functools.cache
-def _text() -> Any:
-    """The macros of ``claims.md.j2``."""
-    return ENVIRONMENT.get_template("claims.md.j2").module
+def path_speed(path: Any) -> float:
+    """A leader path's speed (m/s): a circle's circumference over its period, else its ``speed_m_s``."""
+    return 2 * math.pi * path.radius_m / path.period_s if path.kind == "circle" else path.speed_m_s
 
 
 # --------------------------------------------------------------------------------------------------
@@ -73,27 +68,37 @@ class Claim:
     requires: str | None = None
     true_plant_only: bool = False
 
+    def shown(self, run: Run, v: dict) -> dict:
+        """``v`` with what its sentences show beyond it (:data:`SHOWN` of its id and shared prefixes)."""
+        out = dict(v)
+        for name in (self.id, *self.shared):
+            if name in SHOWN:
+                out.update(SHOWN[name](run, v, self.t))
+        return out
+
     def say(self, part: str, v: dict, run: Run) -> str:
-        """One sentence of this claim's row (``part``: claim, ours, criterion, why_not or seeds)."""
+        """One sentence of this claim's row (``part``: claim, ours, criterion, why_not or seeds), ``v`` its
+        values with what :meth:`shown` adds."""
         for name in (f"{p}_{part}" for p in (self.id, *self.shared)):
-            if hasattr(_text(), name):
-                return getattr(_text(), name)(v, run, self.t)
+            if hasattr(macros("claims.md.j2"), name):
+                return getattr(macros("claims.md.j2"), name)(v, run, self.t)
         raise KeyError(f"claims.md.j2 has no {part} for {self.id}")
 
     def judge(self, run: Run) -> dict:
         """This claim's row of the claims table."""
         v = self.values(run, self.t)
         held = CRITERIA[self.criterion](v, self.t)
+        w = self.shown(run, v)
         return {
             "id": self.id,
-            "claim": self.say("claim", v, run),
+            "claim": self.say("claim", w, run),
             "paper": self.paper.format(**self.t),
             "metric": self.metric,
-            "ours": self.say("ours", v, run),
-            "criterion": self.say("criterion", v, run),
+            "ours": self.say("ours", w, run),
+            "criterion": self.say("criterion", w, run),
             "held": held,
-            "why_not": self.say("why_not", v, run) if held is False else "",
-            "seeds": self.say("seeds", v, run),
+            "why_not": self.say("why_not", w, run) if held is False else "",
+            "seeds": self.say("seeds", w, run),
             "profile": run.stage1["profile"],
             "values": v,
         }
@@ -141,7 +146,7 @@ def judge_both(run: Run, reps: list[Run] | None = None) -> list[dict]:
             {"held": a["held"], "ours": a["ours"], "same": a["values"] == r["values"]}, alt_flip.get(r["id"])
         )
         if a and r["id"] in only:
-            r[ALT_PLANT] = {"held": None, "ours": f"not evaluated on the {ALT_PLANT} plant", "same": False}
+            r[ALT_PLANT] = {"held": None, "ours": macros("claims.md.j2").not_evaluated(ALT_PLANT), "same": False}
     return rows
 
 
@@ -202,9 +207,19 @@ def _paths(paths: dict[str, str]) -> Callable[[Run, dict], dict]:
     return lambda run, t: {name: run.get(p.format(**t)) for name, p in paths.items()}
 
 
+def noise_ratios(gp: dict, key: str = "mse") -> dict[str, dict[str, float]]:
+    """Per robot of ``gp.json``'s ``per_robot`` and output (``v``, ``omega``): its ``<key>_<output>`` over the
+    sensor-noise variance (``mse``: the GP's one-step error; ``history_ms``: what the command before explains),
+    for the outputs that have one."""
+    return {
+        n: {o: r[f"{key}_{o}"] / r[f"noise_var_{o}"] for o in ("v", "omega") if f"{key}_{o}" in r}
+        for n, r in gp["per_robot"].items()
+    }
+
+
 def _gp_values(run: Run, t: dict) -> dict:
-    per = run.gp["per_robot"]
-    ratio = {o: {n: r[f"mse_{o}"] / r[f"noise_var_{o}"] for n, r in per.items()} for o in ("v", "omega")}
+    per = noise_ratios(run.gp)
+    ratio = {o: {n: r[o] for n, r in per.items()} for o in ("v", "omega")}
     worst = {o: max(ratio[o], key=ratio[o].get) for o in ratio}
     return {
         "mse_v": run.gp["mse_v"],
@@ -297,6 +312,67 @@ VALUES = {
     "adapt": _adapt_values,
 }
 """The functions the claims table names for the numbers behind a reading: ``(run, t) -> values``."""
+
+
+# --------------------------------------------------------------------------------------------------
+# What the sentences show beyond the values: (run, values, t) -> more numbers and comparisons
+# --------------------------------------------------------------------------------------------------
+
+
+def _settling_shown(run: Run, v: dict, t: dict) -> dict:
+    """The default TD3_1 against the paper's steps: seeds that never settle, the bound, the threshold."""
+    return {
+        "n_unsettled": v["n_runs"] - v["n_settled"],
+        "below_bound": t["paper_steps"] < v["bound_action_range"],
+        "top_speed": run.cfg.robot.wheel_radius_m * run.cfg.stage1.action_range,
+        "over_threshold": v["median"] is not None and v["median"] > t["max_steps"],
+        "paper_family": PAPER_CONFIGURATION,
+    }
+
+
+def _pid_origin_shown(run: Run, v: dict, t: dict) -> dict:
+    """How much faster TD3_1 is at least where PID never settles, and the wheel speed the path alone takes."""
+    sc, horizon = run.cfg.scenario, run.cfg.scenario.episode_steps
+    return {
+        "horizon": horizon,
+        "reduction_above": None if v["td3_1"] is None else 100 * (1 - v["td3_1"] / horizon),
+        "path_wheel_speed": path_speed(sc.paths[sc.path]) / run.cfg.robot.wheel_radius_m,
+    }
+
+
+def _joint_shown(run: Run, v: dict, t: dict) -> dict:
+    """Which baselines end within the tolerance of their slots, and which method earns the most reward."""
+    rewards = {m: v[f"{m}_reward"] for m in ("ddpg", "td3", "gptd3")}
+    best = max(rewards, key=rewards.get)
+    return {
+        "within": [m for m in ("ddpg", "td3") if v[f"{m}_final_e_d"] <= v["tol_m"]],
+        "most_reward": best,
+        "most_reward_value": rewards[best],
+    }
+
+
+def _adapt_shown(run: Run, v: dict, t: dict) -> dict:
+    """The changed motor's strength and the recovery criterion (:mod:`gptd3.evaluation.adapt`), in percent."""
+    return {
+        "strength_pct": 100 * min(run.adapt["changes"][t["change"]]["motor_strength"]),
+        "settled_pct": 100 * SETTLED,
+        "max_n": MAX_N,
+        "max_m": MAX_M,
+        "ratio_limit": RATIO,
+    }
+
+
+SHOWN: dict[str, Callable[[Run, dict, dict], dict]] = {
+    "settling": _settling_shown,
+    "pid_origin": _pid_origin_shown,
+    "gptd3_reward": lambda run, v, t: {"n_followers": len(run.cfg.robot_names) - 1},
+    "joint_training": _joint_shown,
+    "reward_literal": lambda run, v, t: {"outside": v["literal_final_error"] > run.cfg.stage1.reward.p_threshold_m},
+    "td3_1_plant": lambda run, v, t: {"noise_pct": 100 * run.cfg.plant.speed_noise_frac},
+    "adapt_motor": _adapt_shown,
+}
+"""By claim id or shared macro prefix: ``(run, values, t) -> dict``, what its sentences show beyond its values
+(a difference, a unit, a comparison); they are not stored in the claims table, whose values stay the verdict's."""
 
 
 def _claim(row: dict) -> Claim:

@@ -1,18 +1,28 @@
-"""The templates' environment and the number formats they share.
+"""The templates' one Jinja environment and the number formats they share.
 
-The documents are Jinja2 templates in :data:`TEMPLATES`; :mod:`gptd3.report.claims` words the claims with
-them, :mod:`gptd3.report.findings` the findings and :mod:`gptd3.report.render` the documents.
+The documents are Jinja2 templates in :data:`TEMPLATES`; every sentence and table is written there, and every
+number, ratio and comparison they show is computed in Python into their context (a test parses the templates
+and finds no arithmetic and no filter that computes). What the templates may do with a value is format it:
+the filters here, and Jinja's own for joining and listing. The environment is built once, by
+:func:`build_environment`, with every filter it has; no module adds to it afterwards, so what a template can
+call is read in one place.
 """
 
 from __future__ import annotations
 
+import functools
 import math
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import jinja2
 
-from gptd3.report.runs import Run
+TEMPLATES = Path(__file__).resolve().parents[2] / "reports" / "templates"
+"""The templates, beside what they render, in the checkout this module comes from (not the working directory's):
+``report.md.j2`` (REPORT.md) includes ``results.md.j2`` (the README's results) and ``state_gp.md.j2``;
+``claims.md.j2`` words the claims and holds the macros the documents share, ``findings.md.j2`` the findings.
+They are deps of the report stage in dvc.yaml (a test checks it)."""
 
 
 def fmt(x: Any, nd: int = 0) -> str:
@@ -35,40 +45,50 @@ def lower(pct: float) -> str:
 
 
 def pct(x: float) -> str:
+    """A fraction as a whole percentage: ``0.57`` -> ``57%``."""
     return f"{x:.0%}"
 
 
-def start_label(run: Run, start: str) -> str:
-    """A test start in words, from ``scenario.starts``: ``(0, 0)``, ``(2.2, 0.1)``."""
-    x, y = run.cfg.scenario.starts[start][:2]
-    return f"({x:g}, {y:g})"
+def ratio(x: float | None) -> str:
+    """A ratio to a reference, ``1.24x`` (``never`` where there is none)."""
+    return "never" if x is None else f"{x:.2f}x"
 
 
-def path_speed(path: Any) -> float:
-    """A leader path's speed (m/s): a circle's circumference over its period, else its ``speed_m_s``."""
-    return 2 * math.pi * path.radius_m / path.period_s if path.kind == "circle" else path.speed_m_s
+def point(xy: Sequence[float]) -> str:
+    """A start's position (its first two coordinates) as the report names it: ``(0, 0)``, ``(2.2, 0.1)``."""
+    return f"({xy[0]:g}, {xy[1]:g})"
 
 
-TEMPLATES = Path(__file__).resolve().parents[2] / "reports" / "templates"
-"""The templates, beside what they render, in the checkout this module comes from (not the working directory's):
-``report.md.j2`` (REPORT.md) includes ``results.md.j2`` (the README's results); ``claims.md.j2`` words the claims.
-They are deps of the report stage in dvc.yaml (a test checks it)."""
+FILTERS = {"num": format, "fmt": fmt, "steps": steps, "lower": lower, "pct": pct, "ratio": ratio, "point": point}
+"""The templates' own filters, all of them formats: ``x|num(spec)`` is ``f"{x:spec}"``, the others the functions
+above (``cfg.scenario.starts.origin|point`` names a test start)."""
 
-ENVIRONMENT = jinja2.Environment(
-    loader=jinja2.FileSystemLoader(TEMPLATES),
-    undefined=jinja2.StrictUndefined,  # a name the context lacks raises, it does not print a blank
-    keep_trailing_newline=True,
-    trim_blocks=True,  # a block tag alone on its line leaves no line behind
-    lstrip_blocks=True,
-    autoescape=False,  # the output is Markdown
-)
-"""The templates' environment. ``x|num(spec)`` is ``f"{x:spec}"``; ``fmt``, ``steps``, ``lower``, ``pct``,
-``ratio`` and ``speed`` (:func:`path_speed`) format as the functions here; ``run|start_label(start)`` names a
-test start."""
-ENVIRONMENT.filters.update(num=format, fmt=fmt, steps=steps, lower=lower, pct=pct, speed=path_speed)
-ENVIRONMENT.filters.update(start_label=start_label, ratio=lambda x: "never" if x is None else f"{x:.2f}x")
+
+def build_environment() -> jinja2.Environment:
+    """The templates' environment with every filter they use (:data:`FILTERS`, beside Jinja's own). A name the
+    context lacks raises rather than printing a blank, and a block tag alone on its line leaves no line behind."""
+    env = jinja2.Environment(
+        loader=jinja2.FileSystemLoader(TEMPLATES),
+        undefined=jinja2.StrictUndefined,
+        keep_trailing_newline=True,
+        trim_blocks=True,
+        lstrip_blocks=True,
+        autoescape=False,  # the output is Markdown
+    )
+    env.filters.update(FILTERS)
+    return env
+
+
+ENVIRONMENT = build_environment()
+"""The one environment every document and macro is rendered in."""
 
 
 def render(template: str, context: dict) -> str:
     """``template`` (a file name in :data:`TEMPLATES`) rendered with ``context``."""
     return ENVIRONMENT.get_template(template).render(context)
+
+
+@functools.cache
+def macros(template: str) -> Any:
+    """The macros of ``template`` (``claims.md.j2``, ``findings.md.j2``), to call from Python by name."""
+    return ENVIRONMENT.get_template(template).module
