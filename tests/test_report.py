@@ -271,6 +271,35 @@ def test_an_unstable_finding_is_worded_as_undecided(committed):
     assert "not a conclusion: On the true plant" in shaky
 
 
+def test_a_findings_stability_compares_conclusions_not_text(committed):
+    """A redraw that changes which change hurts TD3_1 most, or the list of metrics where TD3_1 beats Kanayama,
+    changes those findings' text but not what they conclude, so it does not flip them; a redraw on which TD3_1
+    beats Kanayama nowhere does."""
+    run = committed["run"]
+    changes = run.evaluate["robustness"]["stage1"]["change"]
+    assert fd.robustness(run).facts["rows"][3]["worst_change"] == "motor_both_0.7"
+    moved = copy.deepcopy(run)
+    for label, d in moved.evaluate["robustness"]["stage1"]["change"].items():
+        d["kanayama"]["origin"]["settled_fraction"] = d["kanayama"]["untrained"]["settled_fraction"] = 0.0
+        if label == "motor_one_0.7":
+            d["td3_1"]["origin"]["settled_fraction"] = d["td3_1"]["untrained"]["settled_fraction"] = 0.0
+    assert fd.robustness(moved).facts["rows"][3]["worst_change"] == "motor_one_0.7"
+    assert fd.robustness(moved).conclusion == fd.robustness(run).conclusion
+    was, now = (fd.learned_vs_kanayama(r).facts["rows"][0]["better"]["conditions"] for r in (run, moved))
+    assert [w["label"] for w in was] != [w["label"] for w in now] and was and now
+    for finding in (fd.robustness, fd.learned_vs_kanayama):
+        assert fd.bullet(finding, finding(run)) != fd.bullet(finding, finding(moved))
+        assert fd.readings(run, [moved])[finding].flip == 0.0
+    beaten = copy.deepcopy(run)
+    for d in beaten.evaluate["robustness"]["stage1"]["change"].values():
+        d["td3_1"]["origin"]["settled_fraction"] = d["td3_1"]["untrained"]["settled_fraction"] = 0.0
+    assert fd.learned_vs_kanayama(beaten).conclusion["better_somewhere"]["td3_1"] is False
+    assert "td3_1: median settling" in fd.bullet(fd.learned_vs_kanayama, fd.learned_vs_kanayama(beaten))
+    assert fd.readings(run, [beaten])[fd.learned_vs_kanayama].flip == 1.0
+    assert set(changes) == set(beaten.evaluate["robustness"]["stage1"]["change"])
+    assert not hasattr(fd, "wording")  # no reading of a finding is taken from its text
+
+
 ARITHMETIC = (nodes.Add, nodes.Sub, nodes.Mul, nodes.Div, nodes.FloorDiv, nodes.Mod, nodes.Pow, nodes.Neg)
 """What a template must not compute: every number it shows comes computed in its context."""
 ORDERING = {"lt", "gt", "lteq", "gteq"}

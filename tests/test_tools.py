@@ -71,9 +71,22 @@ def test_compare_verdicts_tells_a_contradiction_from_an_undecided_lean():
     assert contradicted == 1 and len(lines) == 2
     assert lines[0].startswith("claim flip: CONTRADICTED")
     assert lines[1].startswith("claim lean: decided in one run only")
-    fa = {"x": ("A beats B by 3 %.", 0.0), "y": ("A beats B by 3 %.", 0.3), "z": ("A beats B.", 0.0)}
-    fb = {"x": ("B beats A by 4 %.", 0.05), "y": ("B beats A by 1 %.", 0.0), "z": ("A beats B.", 0.2)}
+    from gptd3.report.findings import Reading
+
+    fa = {
+        "x": Reading("A beats B by 3 %.", {"best": "A"}, 0.0),
+        "y": Reading("A beats B by 3 %.", {"best": "A"}, 0.3),
+        "z": Reading("A beats B.", {"best": "A"}, 0.0),
+    }
+    fb = {
+        "x": Reading("B beats A by 4 %.", {"best": "B"}, 0.05),
+        "y": Reading("B beats A by 1 %.", {"best": "B"}, 0.0),
+        "z": Reading("A beats B.", {"best": "A"}, 0.2),
+    }
     lines, reversed_ = finding_changes(fa, fb)
     assert reversed_ == 1
     assert [ln.split(":")[0] for ln in lines if ln.startswith("finding")] == ["finding x", "finding y"]
-    assert finding_changes({"x": ("A by 3 %.", 0.0)}, {"x": ("A by 7 %.", 0.0)}) == ([], 0)  # numbers only
+    assert lines[1] == '  first:  {"best": "A"}: A beats B by 3 %.'
+    # other numbers, or another wording or list of conditions, with the same conclusion read the same
+    same = Reading("A, ahead on x and y, by 3 %.", {"best": "A"}, 0.0)
+    assert finding_changes({"x": same}, {"x": Reading("A leads on z by 7 %.", {"best": "A"}, 0.0)}) == ([], 0)

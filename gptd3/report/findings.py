@@ -3,18 +3,18 @@
 A finding (:mod:`gptd3.report.tracking_findings`, :mod:`gptd3.report.evaluation_findings`) is
 ``(run) -> Finding``: the numbers its sentence shows and what it concludes, as short labels; its bullet is the
 macro of its name in ``reports/templates/findings.md.j2``. :func:`readings` redraws the seeds (bootstrap
-replicates of the run, :func:`gptd3.report.runs.replicates`) and reads each finding again on every replicate
-with its numbers blanked (:func:`wording`): the share of redraws whose reading differs is the finding's flip
-probability, shown beside it, and a finding that flips in more than 10 % of redraws is worded as undecided at
-the seeds it rests on.
+replicates of the run, :func:`gptd3.report.runs.replicates`) and computes each finding's conclusion again on
+every replicate: the share of redraws whose conclusion differs is the finding's flip probability, shown beside
+it, and a finding that flips in more than 10 % of redraws is worded as undecided at the seeds it rests on. The
+numbers a finding shows move with every redraw, and so may which entries it lists; only what it concludes
+counts, so rewording a finding leaves its stability alone. A finding that only states numbers concludes nothing
+(``{}``), and no redraw changes it.
 """
 
 from __future__ import annotations
 
-import re
 from collections.abc import Callable
-
-import jinja2
+from typing import NamedTuple
 
 from gptd3.evaluation.resample import flip_probability
 from gptd3.report.environment import macros
@@ -28,7 +28,7 @@ from gptd3.report.evaluation_findings import (
     robustness,
     validation,
 )
-from gptd3.report.runs import UNDECIDED_ABOVE, Run, decided, replicates
+from gptd3.report.runs import Run, decided, replicates
 from gptd3.report.tracking_findings import (
     Finding,
     best_learned,
@@ -84,6 +84,25 @@ def seeds_of(finding: Callable[[Run], Finding | None], run: Run) -> str:
     return macros("findings.md.j2").seeds(SEEDS.get(finding, "td3_1"), n)
 
 
+class Reading(NamedTuple):
+    """One finding of a run as the report states it: its bullet, its conclusion and the share of seed redraws on
+    which the conclusion differs (None: nothing was redrawn)."""
+
+    text: str
+    conclusion: dict
+    flip: float | None
+
+
+def conclusion_of(finding: Callable[[Run], Finding | None], run: Run) -> dict | str | None:
+    """What ``finding`` concludes on ``run`` (None where it does not apply, ``"error"`` where its numbers cannot
+    be read there, as on a replicate that lost a seed a comparison needs)."""
+    try:
+        f = finding(run)
+    except (KeyError, TypeError, ValueError, ZeroDivisionError, IndexError):
+        return "error"
+    return f and f.conclusion
+
+
 def bullet(finding: Callable[[Run], Finding | None], f: Finding, stability: dict | None = None) -> str:
     """The Markdown bullet of ``f``, a result of ``finding``: its macro in ``findings.md.j2`` with the stability
     (:func:`stability`; None: the bullet alone)."""
@@ -99,58 +118,21 @@ def stability(flip: float | None, seeds: str) -> dict | None:
     return {"flip": flip, "holds": 1 - flip, "decided": decided(flip), "seeds": seeds}
 
 
-_NUMBER = re.compile(r"[-+−]?\d[\d,.]*(?:\s*%)?")
-_TITLE = re.compile(r"^\* \*\*(.+?)\*\*\s*")
-
-
-def wording(text: str) -> str:
-    """A finding with its numbers blanked: what it concludes (which is larger, which one, whether)."""
-    return _NUMBER.sub("#", text)
-
-
-def _reading(finding: Callable[[Run], Finding | None], run: Run) -> str:
-    try:
-        f = finding(run)
-        return wording(bullet(finding, f)) if f else ""
-    except (KeyError, TypeError, ValueError, ZeroDivisionError, IndexError, jinja2.UndefinedError):
-        return "error"
-
-
-def with_stability(text: str, flip: float, seeds: str) -> str:
-    """A finding bullet with the share of seed redraws that change its reading; above
-    :data:`gptd3.report.runs.UNDECIDED_ABOVE` it is worded as undecided at ``seeds`` (what the finding rests on,
-    e.g. "10 TD3_1 seeds"), not as a conclusion. The report words this in ``findings.md.j2``'s ``bullet``; kept
-    for tests/test_resample.py until the next change reads a finding's conclusion instead of its text."""
-    if flip <= UNDECIDED_ABOVE:
-        return f"{text} *(Its reading holds in {1 - flip:.0%} of seed redraws.)*"
-    m = _TITLE.match(text)
-    title, rest = (m.group(1), text[m.end() :]) if m else ("This finding", text.removeprefix("* "))
-    return (
-        f"* **{title.rstrip('.')}: undecided at {seeds}.** Its reading changes in {flip:.0%} of seed "
-        f"redraws, so what this run shows is not a conclusion: {rest}"
-    )
-
-
-def readings(
-    run: Run, reps: list[Run] | None = None
-) -> dict[Callable[[Run], Finding | None], tuple[str, float | None]]:
-    """Each finding the run has -> its bullet (without its stability) and the share of seed redraws (``reps``:
-    replicates of ``run``, default :func:`gptd3.report.runs.replicates`) on which its reading (:func:`wording`)
-    changes."""
+def readings(run: Run, reps: list[Run] | None = None) -> dict[Callable[[Run], Finding | None], Reading]:
+    """Each finding the run has -> its bullet, its conclusion and the share of seed redraws (``reps``: replicates
+    of ``run``, default :func:`gptd3.report.runs.replicates`) on which that conclusion differs."""
     reps = replicates(run) if reps is None else reps
     out = {}
     for finding in FINDINGS:
         f = finding(run)
         if f:
-            text = bullet(finding, f)
-            out[finding] = (text, flip_probability(lambda r, fn=finding: _reading(fn, r), reps, wording(text)))
+            flip = flip_probability(lambda r, fn=finding: conclusion_of(fn, r), reps, f.conclusion)
+            text = bullet(finding, f, stability(flip, seeds_of(finding, run)))
+            out[finding] = Reading(text, f.conclusion, flip)
     return out
 
 
 def findings(run: Run, reps: list[Run] | None = None) -> list[str]:
     """Every finding bullet of the report, in order, each with its stability under a redraw of the seeds
     (:func:`readings`)."""
-    return [
-        bullet(finding, finding(run), stability(flip, seeds_of(finding, run)))
-        for finding, (_, flip) in readings(run, reps).items()
-    ]
+    return [r.text for r in readings(run, reps).values()]

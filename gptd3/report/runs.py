@@ -1,7 +1,7 @@
 """One pipeline run as the report reads it: its metrics and configuration, redrawn over its seeds, and read on
 another true plant.
 
-A claim's verdict and a finding's reading are computed from a :class:`Run`; how firmly the run
+A claim's verdict and a finding's conclusion are values computed from a :class:`Run`; how firmly the run
 supports them is the share of bootstrap redraws of its seeds (:func:`replicates`) on which they come out
 otherwise, and whether they depend on the physics is what they are on the same run read as if the kinematic
 plant had been its true plant (:func:`on_plant`).

@@ -9,10 +9,12 @@ concludes moved: for a rerun on another machine, or on other seeds, against the 
   redraws) is *contradicted*; one decided in only one of the runs, or undecided in both with another
   lean, is listed as such.
 * **Findings** (recomputed from each root's metrics with ``--params``' default profile): a finding whose
-  reading, its text with the numbers blanked (:func:`gptd3.report.findings.wording`), differs while both runs
-  call it decided is *reversed*; otherwise a different reading is listed as undecided in one run.
+  conclusion (the labels :mod:`gptd3.report.findings` computes, not its text: other numbers, or another list of
+  the conditions it names, leave it alone) differs while both runs call it decided is *reversed*; otherwise a
+  different conclusion is listed as undecided in one run.
 
-Prints one line per claim and finding that differs, with both texts of a finding that reads differently;
+Prints one line per claim and finding that differs, with both conclusions and texts of a finding that reads
+otherwise;
 exits 0 when nothing is contradicted or reversed, 1 when something is, 2 when a root lacks metrics.
 """
 
@@ -25,12 +27,9 @@ from pathlib import Path
 
 from gptd3.core.config import load_config
 from gptd3.core.paths import Paths
-from gptd3.report.findings import readings, wording
+from gptd3.report.findings import Reading, readings
 from gptd3.report.runs import UNDECIDED_ABOVE
 from gptd3.stages.report import load_run
-
-Reading = tuple[str, float | None]
-"""A finding's text and its flip probability under a seed redraw."""
 
 
 def _decided(flip: float | None) -> bool:
@@ -65,17 +64,22 @@ def claim_changes(a: list[dict], b: list[dict]) -> tuple[list[str], int]:
 
 
 def finding_changes(a: dict[str, Reading], b: dict[str, Reading]) -> tuple[list[str], int]:
-    """Lines for the findings that read differently in two runs (name -> text and flip probability), and
-    how many of them are reversed (decided in both)."""
+    """Lines for the findings that conclude otherwise in two runs (name -> :class:`gptd3.report.findings.Reading`),
+    and how many of them are reversed (decided in both). A finding only one run has concludes nothing in the
+    other."""
     lines, reversed_ = [], 0
-    for name, (text, flip) in a.items():
-        other, other_flip = b.get(name, ("", None))
-        if wording(text) == wording(other):
+    for name, r in a.items():
+        other = b.get(name, Reading("", None, None))
+        if r.conclusion == other.conclusion:
             continue
-        both = _decided(flip) and _decided(other_flip)
+        both = _decided(r.flip) and _decided(other.flip)
         reversed_ += both
-        kind = "REVERSED" if both else "reads differently, undecided in one run at least"
-        lines += [f"finding {name}: {kind} (flip {flip} / {other_flip})", f"  first:  {text}", f"  second: {other}"]
+        kind = "REVERSED" if both else "reads otherwise, undecided in one run at least"
+        lines += [
+            f"finding {name}: {kind} (flip {r.flip} / {other.flip})",
+            f"  first:  {json.dumps(r.conclusion, sort_keys=True)}: {r.text}",
+            f"  second: {json.dumps(other.conclusion, sort_keys=True)}: {other.text}",
+        ]
     return lines, reversed_
 
 
