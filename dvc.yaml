@@ -662,9 +662,14 @@ stages:
       - gptd3/models/gp.py
       - gptd3/report/__init__.py
       - gptd3/report/claims.py
+      - gptd3/report/environment.py
+      - gptd3/report/evaluation_findings.py
       - gptd3/report/findings.py
       - gptd3/report/headline.py
       - gptd3/report/render.py
+      - gptd3/report/runs.py
+      - gptd3/report/tables.py
+      - gptd3/report/tracking_findings.py
       - gptd3/rl/__init__.py
       - gptd3/rl/adapters.py
       - gptd3/rl/fused.py

@@ -5,7 +5,6 @@ from __future__ import annotations
 import numpy as np
 
 from gptd3.evaluation.resample import flip_probability, replicate_fn, resample_metrics
-from gptd3.report.findings import with_stability, wording
 
 
 def _summary(steps_by_seed: dict[str, list]) -> dict:
@@ -60,19 +59,3 @@ def test_per_seed_lists_are_redrawn_together_with_their_medians_and_intervals():
 def test_flip_probability_counts_the_replicates_that_read_differently():
     assert flip_probability(lambda r: r > 0, [1, 2, -1, 3], True) == 0.25
     assert flip_probability(lambda r: r > 0, [1, 2], None) is None
-
-
-def test_a_finding_is_read_without_its_numbers():
-    a = "* **X.** td3_1 settles in 44% of runs, more often than kanayama (12 steps, -0.5 m)."
-    b = "* **X.** td3_1 settles in 61% of runs, more often than kanayama (790 steps, +1.5 m)."
-    c = "* **X.** td3_1 settles in 61% of runs, less often than kanayama (790 steps, +1.5 m)."
-    assert wording(a) == wording(b) != wording(c)
-
-
-def test_an_unstable_finding_is_worded_as_undecided():
-    text = "* **The value of the GP model.** TD3_1 trained in the GP settles more often."
-    stable = with_stability(text, 0.05, "6 TD3_1 seeds")
-    assert stable.startswith(text) and "95%" in stable and "undecided" not in stable
-    shaky = with_stability(text, 0.35, "6 TD3_1 seeds")
-    assert shaky.startswith("* **The value of the GP model: undecided at 6 TD3_1 seeds.**")
-    assert "35%" in shaky and "not a conclusion" in shaky
