@@ -16,7 +16,6 @@ stages:
       - gptd3/control/laws.py
       - gptd3/control/mppi.py
       - gptd3/core/__init__.py
-      - gptd3/core/codebase.py
       - gptd3/core/config/__init__.py
       - gptd3/core/config/base.py
       - gptd3/core/config/baselines.py
@@ -42,14 +41,16 @@ stages:
       - gptd3/envs/tracking.py
       - gptd3/models/__init__.py
       - gptd3/models/gp.py
+      - gptd3/models/predictor.py
       - gptd3/rl/__init__.py
       - gptd3/rl/adapters.py
       - gptd3/rl/fused.py
       - gptd3/rl/policies.py
-      - gptd3/rl/train.py
+      - gptd3/rl/saved.py
       - gptd3/robot/__init__.py
       - gptd3/robot/data.py
       - gptd3/robot/kinematics.py
+      - gptd3/robot/mjcf.py
       - gptd3/robot/physics.py
       - gptd3/robot/plant.py
       - gptd3/robot/scenario.py
@@ -107,6 +108,7 @@ stages:
       - gptd3/robot/__init__.py
       - gptd3/robot/data.py
       - gptd3/robot/kinematics.py
+      - gptd3/robot/mjcf.py
       - gptd3/robot/physics.py
       - gptd3/robot/plant.py
       - gptd3/run.py
@@ -179,15 +181,18 @@ stages:
       - gptd3/evaluation/validation.py
       - gptd3/models/__init__.py
       - gptd3/models/gp.py
+      - gptd3/models/predictor.py
       - gptd3/rl/__init__.py
       - gptd3/rl/adapters.py
       - gptd3/rl/fused.py
       - gptd3/rl/policies.py
       - gptd3/rl/runner.py
+      - gptd3/rl/saved.py
       - gptd3/rl/train.py
       - gptd3/robot/__init__.py
       - gptd3/robot/data.py
       - gptd3/robot/kinematics.py
+      - gptd3/robot/mjcf.py
       - gptd3/robot/physics.py
       - gptd3/robot/plant.py
       - gptd3/robot/scenario.py
@@ -199,6 +204,7 @@ stages:
       - gptd3/viz/figures/__init__.py
       - gptd3/viz/figures/common.py
       - gptd3/viz/figures/tracking.py
+      - gptd3/viz/layouts.py
       - gptd3/viz/palette.py
       - gptd3/viz/recording.py
     params:
@@ -270,15 +276,18 @@ stages:
       - gptd3/evaluation/metrics.py
       - gptd3/models/__init__.py
       - gptd3/models/gp.py
+      - gptd3/models/predictor.py
       - gptd3/rl/__init__.py
       - gptd3/rl/adapters.py
       - gptd3/rl/fused.py
       - gptd3/rl/policies.py
       - gptd3/rl/runner.py
+      - gptd3/rl/saved.py
       - gptd3/rl/train.py
       - gptd3/robot/__init__.py
       - gptd3/robot/data.py
       - gptd3/robot/kinematics.py
+      - gptd3/robot/mjcf.py
       - gptd3/robot/physics.py
       - gptd3/robot/plant.py
       - gptd3/robot/scenario.py
@@ -290,6 +299,7 @@ stages:
       - gptd3/viz/figures/__init__.py
       - gptd3/viz/figures/common.py
       - gptd3/viz/figures/formation.py
+      - gptd3/viz/layouts.py
       - gptd3/viz/palette.py
       - gptd3/viz/recording.py
     params:
@@ -375,14 +385,17 @@ stages:
       - gptd3/evaluation/validation.py
       - gptd3/models/__init__.py
       - gptd3/models/gp.py
+      - gptd3/models/predictor.py
       - gptd3/rl/__init__.py
       - gptd3/rl/adapters.py
       - gptd3/rl/fused.py
       - gptd3/rl/policies.py
+      - gptd3/rl/saved.py
       - gptd3/rl/train.py
       - gptd3/robot/__init__.py
       - gptd3/robot/data.py
       - gptd3/robot/kinematics.py
+      - gptd3/robot/mjcf.py
       - gptd3/robot/physics.py
       - gptd3/robot/plant.py
       - gptd3/robot/scenario.py
@@ -394,6 +407,7 @@ stages:
       - gptd3/viz/figures/__init__.py
       - gptd3/viz/figures/common.py
       - gptd3/viz/figures/evaluation.py
+      - gptd3/viz/layouts.py
       - gptd3/viz/palette.py
       - gptd3/viz/recording.py
     params:
@@ -469,14 +483,17 @@ stages:
       - gptd3/evaluation/tracking_rollouts.py
       - gptd3/models/__init__.py
       - gptd3/models/gp.py
+      - gptd3/models/predictor.py
       - gptd3/rl/__init__.py
       - gptd3/rl/adapters.py
       - gptd3/rl/fused.py
       - gptd3/rl/policies.py
+      - gptd3/rl/saved.py
       - gptd3/rl/train.py
       - gptd3/robot/__init__.py
       - gptd3/robot/data.py
       - gptd3/robot/kinematics.py
+      - gptd3/robot/mjcf.py
       - gptd3/robot/physics.py
       - gptd3/robot/plant.py
       - gptd3/robot/scenario.py
@@ -488,6 +505,7 @@ stages:
       - gptd3/viz/figures/__init__.py
       - gptd3/viz/figures/adapt.py
       - gptd3/viz/figures/common.py
+      - gptd3/viz/layouts.py
       - gptd3/viz/palette.py
       - gptd3/viz/recording.py
     params:
@@ -560,15 +578,18 @@ stages:
       - gptd3/evaluation/validation.py
       - gptd3/models/__init__.py
       - gptd3/models/gp.py
+      - gptd3/models/predictor.py
       - gptd3/rl/__init__.py
       - gptd3/rl/adapters.py
       - gptd3/rl/fused.py
       - gptd3/rl/policies.py
       - gptd3/rl/runner.py
+      - gptd3/rl/saved.py
       - gptd3/rl/train.py
       - gptd3/robot/__init__.py
       - gptd3/robot/data.py
       - gptd3/robot/kinematics.py
+      - gptd3/robot/mjcf.py
       - gptd3/robot/physics.py
       - gptd3/robot/plant.py
       - gptd3/robot/scenario.py
@@ -580,6 +601,7 @@ stages:
       - gptd3/viz/figures/__init__.py
       - gptd3/viz/figures/common.py
       - gptd3/viz/figures/state_gp.py
+      - gptd3/viz/layouts.py
       - gptd3/viz/palette.py
       - gptd3/viz/recording.py
     params:
@@ -629,7 +651,6 @@ stages:
       - gptd3/control/laws.py
       - gptd3/control/mppi.py
       - gptd3/core/__init__.py
-      - gptd3/core/codebase.py
       - gptd3/core/config/__init__.py
       - gptd3/core/config/base.py
       - gptd3/core/config/baselines.py
@@ -660,6 +681,7 @@ stages:
       - gptd3/evaluation/tracking_rollouts.py
       - gptd3/models/__init__.py
       - gptd3/models/gp.py
+      - gptd3/models/predictor.py
       - gptd3/report/__init__.py
       - gptd3/report/claims.py
       - gptd3/report/environment.py
@@ -674,10 +696,11 @@ stages:
       - gptd3/rl/adapters.py
       - gptd3/rl/fused.py
       - gptd3/rl/policies.py
-      - gptd3/rl/train.py
+      - gptd3/rl/saved.py
       - gptd3/robot/__init__.py
       - gptd3/robot/data.py
       - gptd3/robot/kinematics.py
+      - gptd3/robot/mjcf.py
       - gptd3/robot/physics.py
       - gptd3/robot/plant.py
       - gptd3/robot/scenario.py

@@ -31,6 +31,7 @@ from gptd3.evaluation import adapt  # noqa: E402
 from gptd3.evaluation import tracking_rollouts as tracking  # noqa: E402
 from gptd3.evaluation.generalisation import GRID_BLOCK, grid_starts  # noqa: E402
 from gptd3.models import gp  # noqa: E402
+from gptd3.models.predictor import FastGPPredictor  # noqa: E402
 from gptd3.rl.policies import DualPathTD3Policy  # noqa: E402
 from gptd3.rl.train import TrainJob, build_model  # noqa: E402
 from gptd3.robot import data, physics  # noqa: E402
@@ -92,11 +93,11 @@ def _state_aware_models(cfg: Config, paths: Paths) -> dict[str, gp.FittedGP]:
     return models
 
 
-def bench_state_aware(cfg: Config, paths: Paths, fast: gp.FastGPPredictor, u, idx, n: int, rep: int) -> dict:
+def bench_state_aware(cfg: Config, paths: Paths, fast: FastGPPredictor, u, idx, n: int, rep: int) -> dict:
     """The state-aware GP's fast predictor (stage 07's GPs of the run's motors) on the same queries as the
     paper's, with a previous twist beside each command; and one MPPI horizon step of each (one robot's
-    ``baselines.mppi.samples`` queries through :meth:`~gptd3.models.gp.FastGPPredictor.planning_mean`)."""
-    aware = gp.FastGPPredictor(_state_aware_models(cfg, paths), fast.names)
+    ``baselines.mppi.samples`` queries through :meth:`~gptd3.models.FastGPPredictor.planning_mean`)."""
+    aware = FastGPPredictor(_state_aware_models(cfg, paths), fast.names)
     rng = np.random.default_rng(1)
     twist = np.c_[rng.uniform(-0.25, 0.25, len(u)), rng.uniform(-8.0, 8.0, len(u))]
     q = np.c_[u, twist]
@@ -118,7 +119,7 @@ def bench_foundation(cfg: Config, paths: Paths, quick: bool = False) -> dict[str
     n, rep = (50, 5) if quick else (500, 30)
     robots = tuple(cfg.stage1.train_robots)
     models = _gp_models(cfg, paths)
-    fast = gp.FastGPPredictor(models, robots)
+    fast = FastGPPredictor(models, robots)
     idx = fast.index(robots)
     rng = np.random.default_rng(0)
     lim = cfg.data.command_limit_rad_s
@@ -152,7 +153,7 @@ def bench_stage1(cfg: Config, paths: Paths, quick: bool = False) -> dict[str, fl
     n, rep = (30, 3) if quick else (300, 20)
     models = _gp_models(cfg, paths)
     robots = list(cfg.stage1.train_robots)
-    predictor = gp.FastGPPredictor(models, robots)
+    predictor = FastGPPredictor(models, robots)
     out = {}
     action = np.array([0.4, 0.1], dtype=np.float32)
     for backend in ("gp", "mujoco", "kinematic"):
@@ -224,13 +225,13 @@ def bench_adaptation(cfg: Config, paths: Paths, models: dict, model, quick: bool
     old = data.robot_samples(rig(cfg), robot, np.random.default_rng(1), cfg.adapt.keep_old)
     t0 = time.perf_counter()
     refits = adapt.refit_candidates(cfg, models[robot], old, new)
-    predictor = gp.FastGPPredictor({robot: refits["windowed"]})
+    predictor = FastGPPredictor({robot: refits["windowed"]})
     env = parts.tracking_env(cfg, parts.dynamics("gp", cfg, [robot], predictor), [robot])
     adapt.finetune(model, env, m, cfg, seed=0)
     return time.perf_counter() - t0
 
 
-def _controllers(cfg: Config, predictor: gp.FastGPPredictor, model) -> dict:
+def _controllers(cfg: Config, predictor: FastGPPredictor, model) -> dict:
     """PID, Kanayama, TD3_1 (the actor of ``model``, whose cost does not depend on its weights), the
     residual TD3_1 (the same actor on Kanayama) and GP-MPPI."""
     return {
@@ -242,7 +243,7 @@ def _controllers(cfg: Config, predictor: gp.FastGPPredictor, model) -> dict:
     }
 
 
-def bench_evaluation(cfg: Config, predictor: gp.FastGPPredictor, model, quick: bool = False) -> dict[str, float]:
+def bench_evaluation(cfg: Config, predictor: FastGPPredictor, model, quick: bool = False) -> dict[str, float]:
     """Evaluated episodes per second on the GP backend, one block of the generalisation grid (10 start
     poses around the figure-eight, every controller of :func:`_controllers`): one episode at a time
     (:func:`~gptd3.evaluation.tracking_rollouts.rollout`) and batched
@@ -266,7 +267,7 @@ def bench_evaluation(cfg: Config, predictor: gp.FastGPPredictor, model, quick: b
     return {"eval_episodes_per_s_alone": alone, "eval_episodes_per_s_batched": batched}
 
 
-def bench_decisions(cfg: Config, env, predictor: gp.FastGPPredictor, model, quick: bool = False) -> dict[str, float]:
+def bench_decisions(cfg: Config, env, predictor: FastGPPredictor, model, quick: bool = False) -> dict[str, float]:
     """One control decision of each stage-1 controller (:func:`_controllers`) on observations along a
     GP-model episode."""
     ctrls = _controllers(cfg, predictor, model)

@@ -39,12 +39,14 @@ from gptd3.core.notebook import inline_figures, readable, resolve_params
 from gptd3.core.paths import Paths, find_repo, scratch_root
 from gptd3.evaluation import tracking_rollouts as tracking
 from gptd3.models import gp as gp_mod
+from gptd3.models.predictor import FastGPPredictor
 from gptd3.rl.runner import run_jobs
-from gptd3.rl.train import load_model
+from gptd3.rl.saved import load_model
 from gptd3.robot.scenario import stage1_target
 from gptd3.viz import palette
 from gptd3.viz.figures.common import new_figure
-from gptd3.viz.recording import Recording, record_tracking, tracking_layout
+from gptd3.viz.layouts import record_tracking, tracking_layout
+from gptd3.viz.recording import Recording
 
 # serve the viewer from the installed rerun-notebook (same pinned version, works offline) unless told otherwise
 os.environ.setdefault("RERUN_NOTEBOOK_ASSET", "serve-local")
@@ -89,7 +91,7 @@ class Lab:
     cfg: Config
     params_path: Path
     paths: Paths
-    predictor: gp_mod.FastGPPredictor
+    predictor: FastGPPredictor
     controllers: dict[str, dict[str, Controller]]
 
     @classmethod
@@ -100,7 +102,7 @@ class Lab:
         profile = paths.read_metric("stage1")["profile"]
         params = resolve_params(params_path)
         cfg = load_config(params, profile)
-        predictor = gp_mod.FastGPPredictor(gp_mod.load_models(paths.gp_models))
+        predictor = FastGPPredictor(gp_mod.load_models(paths.gp_models))
         return cls(cfg, params, paths, predictor, build_controllers(cfg, paths))
 
     @property

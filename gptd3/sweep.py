@@ -39,23 +39,17 @@ from gptd3.core.numerics import pin
 
 pin()  # the stage runner's numerical paths, before numpy and torch load (the training workers inherit them)
 
-import numpy as np  # noqa: E402
 import yaml  # noqa: E402
 
 from gptd3.agents.jobs import tracking_jobs  # noqa: E402
-from gptd3.agents.trackers import PolicyController, ResidualController  # noqa: E402
 from gptd3.core.config import Config, ConfigError, load_config, with_overrides  # noqa: E402
 from gptd3.core.io import atomic_path, write_json  # noqa: E402
 from gptd3.core.paths import Paths, find_repo  # noqa: E402
-from gptd3.evaluation import tracking_rollouts as tracking  # noqa: E402
-from gptd3.evaluation.generalisation import grid_starts  # noqa: E402
-from gptd3.evaluation.metrics import bootstrap_ci, median_or_none, settled_fraction, settling_ci  # noqa: E402
-from gptd3.evaluation.parallel import one_thread, pmap  # noqa: E402
-from gptd3.evaluation.validation import ValidationSet  # noqa: E402
+from gptd3.evaluation.sweeps import Setting, add_plant_scores, evaluate_setting  # noqa: E402
 from gptd3.models import gp  # noqa: E402
+from gptd3.models.predictor import FastGPPredictor  # noqa: E402
 from gptd3.rl.runner import resolve_runner, run_jobs  # noqa: E402
-from gptd3.rl.train import TrainJob, load_model  # noqa: E402
-from gptd3.robot.scenario import STARTS  # noqa: E402
+from gptd3.rl.train import TrainJob  # noqa: E402
 
 STAGES = ("stage1",)
 """The stages a sweep can run (stage 1: TD3_1 in the GP virtual environment)."""
@@ -67,15 +61,6 @@ the default TD3_1 and the residual TD3_1 on Kanayama."""
 
 class SweepError(ValueError):
     """A one-line error in the sweep's arguments (which argument, what was expected)."""
-
-
-@dataclasses.dataclass(frozen=True)
-class Setting:
-    """One point of the sweep: its overrides, a short label for file and job names, the resulting config."""
-
-    label: str
-    overrides: dict[str, Any]
-    cfg: Config
 
 
 # --------------------------------------------------------------------------------------------------
@@ -191,128 +176,6 @@ def stage1_jobs(
         )
         for job in built
     ]
-
-
-def validation_config(setting: Setting, base: Config) -> Config:
-    """The config a setting's policies are validated under: the setting's, with the randomisation of the
-    profile (``base``), so that every setting of a sweep meets the same validation scenarios, those stage 03
-    selects on, even when the sweep changes the training randomisation."""
-    s1 = setting.cfg.stage1.model_copy(
-        update={"randomisation": base.stage1.randomisation, "validation": base.stage1.validation}
-    )
-    return setting.cfg.model_copy(update={"stage1": s1})
-
-
-def evaluate_setting(
-    setting: Setting, jobs: Sequence[TrainJob], predictor, family: str = "td3_1", base: Config | None = None
-) -> dict:
-    """Each seed's policy from both test starts on the GP backend and on the validation scenarios (the
-    training distribution stage 03 selects on: :func:`validation_config` of ``base``, default the setting's
-    own config); per-seed metrics and medians with bootstrap 95 % intervals over seeds."""
-    policies = {j.name: _controller(setting.cfg, family, j.model_path, j.name) for j in jobs}
-    val_cfg = setting.cfg if base is None else validation_config(setting, base)
-    vset = ValidationSet(val_cfg, predictor)
-    rows = tracking.evaluate(setting.cfg, {family: policies}, predictor, backends=("gp",), keep_traces=False)
-    by = {(r["controller"], r["start"]): r for r in rows}
-    per_seed = []
-    for j in jobs:
-        entry: dict[str, Any] = {"seed": j.seed, "job": j.name}
-        for start in STARTS:
-            r = by[(j.name, start)]
-            step = None if r["settling_step"] is None else int(r["settling_step"])
-            entry[start] = {"settling_step": step, "settled": step is not None, "iae": float(r["iae"])}
-        val_steps = {j.name: vset.settling_steps(policies[j.name])}
-        entry["validation_settled_fraction"] = vset.score(val_steps)["settled_fraction"]
-        per_seed.append(entry)
-    starts = {}
-    horizon = setting.cfg.scenario.episode_steps
-    for start in STARTS:
-        steps = [e[start]["settling_step"] for e in per_seed]
-        iaes = [e[start]["iae"] for e in per_seed]
-        starts[start] = {
-            "settling_step_median": median_or_none(steps),
-            "settling_step_ci95": settling_ci(steps, horizon),
-            "settled_fraction": settled_fraction(steps),
-            "iae_median": float(median_or_none(iaes)),
-            "iae_ci95": bootstrap_ci(iaes),
-        }
-    fractions = [e["validation_settled_fraction"] for e in per_seed]
-    return {
-        "label": setting.label,
-        "overrides": setting.overrides,
-        "seeds": [j.seed for j in jobs],
-        "per_seed": per_seed,
-        "starts": starts,
-        "validation": {
-            "episodes": val_cfg.stage1.validation.scenarios,
-            "feasible": len(vset.feasible),
-            "settled_fraction_mean": float(sum(fractions) / len(fractions)),
-            "settled_fraction_ci95": bootstrap_ci(fractions, stat=np.mean),
-        },
-    }
-
-
-def _controller(cfg: Config, family: str, model_path: Path, name: str):
-    if family == "td3_residual":
-        return ResidualController(load_model(model_path), name, cfg)
-    return PolicyController(load_model(model_path), name)
-
-
-def plant_conditions(cfg: Config) -> list[str]:
-    """The true-plant conditions :func:`plant_scores` reports, in order: both test starts, the start grid
-    of each ``evaluate.grid.plant_paths`` path, each change of ``evaluate.robustness.changes``."""
-    return [*STARTS, *(f"{p} grid" for p in cfg.evaluate.grid.plant_paths), *cfg.evaluate.robustness.changes]
-
-
-def plant_scores(cfg: Config, gp_path: str, family: str, model_path: str, name: str) -> dict[str, float]:
-    """One policy's settled fraction on the true plant under every condition of :func:`plant_conditions`:
-    each test start (``stage1.eval_plant_episodes`` noise runs), the evaluation's start grid of each
-    ``evaluate.grid.plant_paths`` path (``evaluate.grid.plant_noise_runs`` each) and each robustness change
-    (both starts). These are the evaluate stage's test conditions: reported, never used to choose."""
-    one_thread()
-    predictor = gp.FastGPPredictor(gp.load_models(gp_path))
-    ctrl = {family: {name: _controller(cfg, family, Path(model_path), name)}}
-
-    def frac(rows: list[dict]) -> float:
-        return settled_fraction([r["settling_step"] for r in rows])
-
-    rows = tracking.evaluate(cfg, ctrl, predictor, backends=("plant",), keep_traces=False)
-    out = {s: frac([r for r in rows if r["start"] == s]) for s in STARTS}
-    g = cfg.evaluate.grid
-    for p in g.plant_paths:
-        rows = tracking.evaluate(
-            cfg, ctrl, predictor, grid_starts(cfg), ("plant",), p, keep_traces=False, noise_runs=g.plant_noise_runs
-        )
-        out[f"{p} grid"] = frac(rows)
-    for label, change in cfg.evaluate.robustness.changes.items():
-        out[label] = frac(
-            tracking.evaluate(cfg, ctrl, predictor, backends=("plant",), change=change, keep_traces=False)
-        )
-    return out
-
-
-def add_plant_scores(
-    settings: Sequence[Setting],
-    jobs: dict[str, list[TrainJob]],
-    evaluated: list[dict],
-    paths: Paths,
-    family: str,
-    workers: int,
-) -> None:
-    """Score every trained policy with :func:`plant_scores` (in parallel over policies) and add, per setting,
-    ``plant: {condition: {settled_fraction_mean, settled_fraction_ci95, per_seed}}``."""
-    tasks = [(s.cfg, str(paths.gp_models), family, str(j.model_path), j.name) for s in settings for j in jobs[s.label]]
-    scores = iter(pmap(plant_scores, tasks, workers, desc="true plant"))
-    for s, entry in zip(settings, evaluated, strict=True):
-        per_seed = [next(scores) for _ in jobs[s.label]]
-        entry["plant"] = {
-            c: {
-                "settled_fraction_mean": float(np.mean([p[c] for p in per_seed])),
-                "settled_fraction_ci95": bootstrap_ci([p[c] for p in per_seed], stat=np.mean),
-                "per_seed": [p[c] for p in per_seed],
-            }
-            for c in plant_conditions(s.cfg)
-        }
 
 
 def track_with_dvc(paths: Paths, folder: Path) -> Path:
@@ -444,7 +307,7 @@ def run_sweep(
         all_jobs, workers or cfg.stage1.workers, desc=f"sweep {name}", runner=runner, configured=cfg.runner
     )
     t_train = time.perf_counter() - t0
-    predictor = gp.FastGPPredictor(gp.load_models(paths.gp_models))
+    predictor = FastGPPredictor(gp.load_models(paths.gp_models))
     evaluated = [evaluate_setting(s, jobs[s.label], predictor, family, base=cfg) for s in settings]
     if plant:
         add_plant_scores(settings, jobs, evaluated, paths, family, workers or cfg.evaluate.workers)

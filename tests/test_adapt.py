@@ -10,7 +10,7 @@ from stable_baselines3 import TD3
 from gptd3.agents import parts
 from gptd3.core.config import PlantChange, with_overrides
 from gptd3.evaluation import adapt
-from gptd3.models.gp import FastGPPredictor
+from gptd3.models.predictor import FastGPPredictor
 from gptd3.rl.policies import DualPathTD3Policy, NumpyActor
 
 

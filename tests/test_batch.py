@@ -18,7 +18,7 @@ from gptd3.control.laws import stack_infos
 from gptd3.core.config import with_overrides
 from gptd3.envs.rewards import StepErrors, dual_layer_reward, dual_layer_reward_batch
 from gptd3.evaluation import tracking_rollouts as tracking
-from gptd3.models.gp import FastGPPredictor
+from gptd3.models.predictor import FastGPPredictor
 from gptd3.rl.policies import DualPathTD3Policy, NumpyActor
 
 ROBOT = "follower_1"

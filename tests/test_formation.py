@@ -11,7 +11,7 @@ from stable_baselines3 import TD3
 from gptd3.agents import parts
 from gptd3.core.config import with_overrides
 from gptd3.envs.formation import consensus_error
-from gptd3.models.gp import FastGPPredictor
+from gptd3.models.predictor import FastGPPredictor
 from gptd3.rl.adapters import FollowerVecEnv
 
 FOLLOWERS = ["follower_1", "follower_2", "follower_3", "follower_4"]

@@ -14,7 +14,7 @@ from stable_baselines3 import TD3
 from gptd3.core.numerics import resolve_workers, usable_cores
 from gptd3.rl.fused import FusedDDPG, FusedDualPathTD3Policy, FusedTD3, FusedTD3Policy, StackedCritic, _AdamStep, _Net
 from gptd3.rl.policies import DualPathMLP
-from gptd3.rl.train import load_model, saved_backend
+from gptd3.rl.saved import load_model, saved_backend
 
 
 class SixInputs(gym.Env):

@@ -8,10 +8,11 @@ import torch
 
 from gptd3.agents import parts
 from gptd3.models import gp
+from gptd3.models.predictor import FastGPPredictor
 
 
 def test_fast_predictor_matches_gpytorch(fitted_gps):
-    fast = gp.FastGPPredictor(fitted_gps)
+    fast = FastGPPredictor(fitted_gps)
     rng = np.random.default_rng(3)
     u = rng.uniform(-55, 55, size=(len(fast), 64, 2))  # includes a little extrapolation
     idx = np.arange(len(fast))
@@ -90,4 +91,4 @@ def test_save_load_round_trip(fitted_gps, tmp_path):
 
 def test_predictor_unknown_robot(fitted_gps):
     with pytest.raises(KeyError, match="no GP for robot"):
-        gp.FastGPPredictor(fitted_gps).index(["leader"])
+        FastGPPredictor(fitted_gps).index(["leader"])

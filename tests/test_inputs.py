@@ -20,7 +20,7 @@ from stable_baselines3 import TD3
 from gptd3.agents import parts
 from gptd3.core.paths import InputError, Paths
 from gptd3.models import gp as gp_mod
-from gptd3.rl.train import load_model
+from gptd3.rl.saved import load_model
 from gptd3.robot import data
 from gptd3.stages import adapt as adapt_stage
 from gptd3.stages import common, fit_gp, train_stage1

@@ -203,3 +203,26 @@ def test_imports_inside_functions_say_why(module):
         if not any(REASON.search(line) for line in around):
             bare.append(f"{f.relative_to(PACKAGE.parent)}:{node.lineno}: {lines[node.lineno - 1].strip()}")
     assert not bare, "imports inside functions without a comment saying why (lazy / optional):\n" + "\n".join(bare)
+
+
+ASSEMBLY = LAYER_OF["agents"]
+"""The layer that builds components from the whole configuration (gptd3/agents/parts.py); below it a
+component takes the sections it reads."""
+
+
+def test_below_the_assembly_layer_no_function_takes_the_whole_config():
+    """A function below gptd3.agents / gptd3.evaluation takes config sections, never the whole ``Config``
+    (a parameter annotated ``Config`` or named ``cfg``), so that what it depends on is in its signature and a
+    fingerprint can see it. The config package itself, which defines ``Config``, is exempt."""
+    offenders = []
+    for m, f in MODULES.items():
+        if layer(m) >= ASSEMBLY or m.startswith("gptd3.core.config"):
+            continue
+        for node in ast.walk(ast.parse(f.read_text())):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                a = node.args
+                for arg in [*a.posonlyargs, *a.args, *a.kwonlyargs]:
+                    ann = ast.unparse(arg.annotation) if arg.annotation is not None else ""
+                    if arg.arg == "cfg" or ann.split("|")[0].strip() in ("Config", "config.Config"):
+                        offenders.append(f"{f.relative_to(PACKAGE.parent)}:{node.lineno} {node.name}({arg.arg})")
+    assert offenders == [], offenders

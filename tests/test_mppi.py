@@ -13,7 +13,8 @@ from gptd3.agents.trackers import build_controllers
 from gptd3.core.config import with_overrides
 from gptd3.core.paths import Paths
 from gptd3.evaluation.tracking_rollouts import episode_metrics, rollout
-from gptd3.models.gp import FastGPPredictor, save_models
+from gptd3.models.gp import save_models
+from gptd3.models.predictor import FastGPPredictor
 
 
 @pytest.fixture(scope="module")

@@ -106,3 +106,22 @@ def test_after_a_failure_nothing_new_starts_and_its_code_is_returned():
 def test_a_need_outside_the_pipeline_is_an_error():
     with pytest.raises(ValueError, match="x"):
         run_stages({"a": set(), "x": {"missing"}}, Recorder())
+
+
+def test_the_worker_cache_builds_anew_for_another_config_or_a_changed_file(cfg, tmp_path):
+    """A notebook kernel (one worker) that evaluates two configs, or a model retrained between two calls,
+    gets what it asked for, not what the first call built."""
+    import os
+
+    from gptd3.core.config import with_overrides
+    from gptd3.evaluation.parallel import built_from, worker_cached
+
+    model = tmp_path / "m.zip"
+    model.write_bytes(b"a")
+    first = worker_cached(("t", built_from(cfg, model)), object)
+    assert worker_cached(("t", built_from(cfg, model)), object) is first
+    other = with_overrides(cfg, {"baselines.kanayama.k_x": 3.0})
+    assert worker_cached(("t", built_from(other, model)), object) is not first
+    model.write_bytes(b"bb")  # retrained: another size (and modification time)
+    os.utime(model, ns=(1, 1))
+    assert worker_cached(("t", built_from(cfg, model)), object) is not first

@@ -8,15 +8,8 @@ import numpy as np
 import pytest
 
 from gptd3.robot import physics
-from gptd3.robot.physics import (
-    PhysicsTeam,
-    RobotBuild,
-    SimSettings,
-    default_settings,
-    hold_measurement,
-    nominal_robot,
-    step_response,
-)
+from gptd3.robot.mjcf import RobotBuild, SimSettings, default_settings, nominal_robot
+from gptd3.robot.physics import PhysicsTeam, hold_measurement, step_response
 
 SIM = default_settings()
 NOM = nominal_robot()

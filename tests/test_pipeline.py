@@ -107,7 +107,8 @@ def test_stage03_outputs(smoke_run, smoke_cfg):
 
 
 def test_stage03_recording_reads_back(smoke_run, smoke_cfg):
-    from gptd3.viz.recording import RECORD_STRIDE_DEFAULT, read_back
+    from gptd3.viz.readback import read_back
+    from gptd3.viz.recording import RECORD_STRIDE_DEFAULT
 
     rows = read_back(smoke_run / "reports" / "recordings" / "stage1.rrd")
     n = smoke_cfg.scenario.episode_steps // RECORD_STRIDE_DEFAULT + 1
@@ -123,7 +124,8 @@ def test_stage03_recording_reads_back(smoke_run, smoke_cfg):
 def test_recordings_are_sound(smoke_run, name):
     """No entity logged twice, every robot has a body, every saved view shows something, at most six world
     views per tab, and robots are drawn at the Khepera's size."""
-    from gptd3.viz.recording import BODY_RADIUS_M, check_recording, inspect_recording
+    from gptd3.viz.readback import check_recording, inspect_recording
+    from gptd3.viz.recording import BODY_RADIUS_M
 
     path = smoke_run / "reports" / "recordings" / f"{name}.rrd"
     assert check_recording(path) == []
@@ -145,7 +147,7 @@ def test_a_recording_with_a_duplicate_is_flagged(tmp_path):
     import rerun as rr
     import rerun.blueprint as rrb
 
-    from gptd3.viz.recording import check_recording
+    from gptd3.viz.readback import check_recording
 
     path = tmp_path / "bad.rrd"
     rec = rr.RecordingStream("gptd3-test", send_properties=False)
@@ -185,7 +187,7 @@ def test_stage04_outputs(smoke_run, smoke_cfg):
         expect = [g["total_reward"][g["seeds"].index(s)] - t["total_reward"][t["seeds"].index(s)] for s in imp["seeds"]]
         assert imp["total_reward_delta"] == pytest.approx(expect, rel=1e-12)
         assert imp["e_c_reduction_pct_ci95"] == bootstrap_ci(imp["e_c_reduction_pct"])
-    from gptd3.viz.recording import read_back
+    from gptd3.viz.readback import read_back
 
     rows = read_back(smoke_run / "reports" / "recordings" / "stage2.rrd")
     assert "/world/gp/gptd3/follower_1" in rows and "/world/plant/classical/links" in rows
@@ -382,7 +384,8 @@ def test_a_failing_stage_ends_in_one_line_naming_the_fix(tmp_path, repo):
 
 def test_gp_predictor_matches_the_saved_models(smoke_run):
     """The fast closed-form predictor the environments use equals GPyTorch's posterior on saved models."""
-    from gptd3.models.gp import FastGPPredictor, load_models
+    from gptd3.models.gp import load_models
+    from gptd3.models.predictor import FastGPPredictor
 
     models = load_models(smoke_run / "models" / "gp" / "gp_models.pt")
     fast = FastGPPredictor(models)

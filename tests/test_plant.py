@@ -138,11 +138,12 @@ HIDDEN = {
     "_gain",
     "_dead_zone",
 }
-ALLOWED = {"plant.py", "physics.py", "config.py"}
+ALLOWED = {"plant.py", "physics.py", "mjcf.py", "config.py"}
 
 
 def test_hidden_parameters_stay_in_the_plant(repo):
-    """Only gptd3/robot/plant.py and its physics core (and the config that defines them) read the robot builds."""
+    """Only gptd3/robot/plant.py and its physics core (physics.py, mjcf.py; and the config that defines them) read
+    the robot builds."""
     offenders = []
     for path in sorted((repo / "gptd3").rglob("*.py")):
         if path.name in ALLOWED:

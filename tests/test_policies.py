@@ -32,7 +32,7 @@ def test_paths_are_independent():
 
 
 def test_sb3_policy_save_load(cfg, all_gps, tmp_path):
-    from gptd3.models.gp import FastGPPredictor
+    from gptd3.models.predictor import FastGPPredictor
 
     env = parts.tracking_env(cfg, parts.dynamics("gp", cfg, ["follower_1"], FastGPPredictor(all_gps)), ["follower_1"])
     model = TD3(

@@ -21,11 +21,13 @@ from gptd3.core.config import with_overrides  # noqa: E402
 from gptd3.core.paths import Paths  # noqa: E402
 from gptd3.evaluation import tracking_rollouts as tracking  # noqa: E402
 from gptd3.evaluation.metrics import settled_fraction  # noqa: E402
-from gptd3.models.gp import FastGPPredictor, load_models, save_models  # noqa: E402
+from gptd3.evaluation.sweeps import plant_conditions  # noqa: E402
+from gptd3.models.gp import load_models, save_models  # noqa: E402
+from gptd3.models.predictor import FastGPPredictor  # noqa: E402
 from gptd3.rl.runner import resolve_runner, run_jobs  # noqa: E402
-from gptd3.rl.train import content_digest, load_model  # noqa: E402
+from gptd3.rl.saved import content_digest, load_model  # noqa: E402
 from gptd3.sweep import main as sweep_main  # noqa: E402
-from gptd3.sweep import make_settings, parse_set, plant_conditions, stage1_jobs  # noqa: E402
+from gptd3.sweep import make_settings, parse_set, stage1_jobs  # noqa: E402
 
 # Ray workers cannot import this test module: ship its functions (the killing validator) by value.
 ray.cloudpickle.register_pickle_by_value(sys.modules[__name__])
@@ -128,8 +130,8 @@ def test_parse_set():
 def test_every_setting_is_validated_on_the_profiles_scenarios(smoke_cfg):
     """A sweep over the training randomisation (or the validation set itself) still validates every setting
     on the profile's validation set (the one stage 03 chooses on); every other key follows the setting."""
+    from gptd3.evaluation.sweeps import validation_config
     from gptd3.evaluation.validation import draw_scenarios
-    from gptd3.sweep import validation_config
 
     axes = [
         ("stage1.randomisation.clockwise_fraction", [0.0, 1.0]),

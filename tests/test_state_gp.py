@@ -14,6 +14,7 @@ from gptd3.evaluation import adapt
 from gptd3.evaluation import state_gp as sg
 from gptd3.evaluation.reachability import held_twist
 from gptd3.models import gp as gp_mod
+from gptd3.models.predictor import FastGPPredictor
 from gptd3.robot import data
 
 LAG = 0.6
@@ -79,7 +80,7 @@ def test_the_state_aware_gp_predicts_a_lag_the_static_one_cannot(lagged):
 
 def test_fast_predictor_of_four_inputs_matches_gpytorch(lagged):
     fg = lagged[0]["command_and_twist"]["follower_1"]
-    fast = gp_mod.FastGPPredictor({"follower_1": fg})
+    fast = FastGPPredictor({"follower_1": fg})
     assert fast.inputs == "command_and_twist" and fast.n_inputs == 4
     rng = np.random.default_rng(5)
     q = np.c_[rng.uniform(-40, 40, (400, 2)), rng.uniform(-0.3, 0.3, 400), rng.uniform(-10, 10, 400)]
@@ -102,8 +103,8 @@ def test_a_saved_state_aware_gp_loads_with_its_inputs(lagged, tmp_path):
 
 def test_the_held_command_converges_to_the_lag_s_steady_state(lagged):
     models = lagged[0]
-    fast = gp_mod.FastGPPredictor(models["command_and_twist"])
-    static = gp_mod.FastGPPredictor(models["command"])
+    fast = FastGPPredictor(models["command_and_twist"])
+    static = FastGPPredictor(models["command"])
     u = np.array([[20.0, 20.0], [10.0, -10.0], [30.0, 5.0]])
     mean = lambda q: fast.mean(q, np.zeros(len(q), dtype=int))  # noqa: E731
     steady = held_twist(mean, u, twist_input=True)
@@ -117,7 +118,7 @@ def test_the_held_command_converges_to_the_lag_s_steady_state(lagged):
 
 
 def test_the_gp_backend_carries_the_twist_from_period_to_period(lagged):
-    fast = gp_mod.FastGPPredictor(lagged[0]["command_and_twist"])
+    fast = FastGPPredictor(lagged[0]["command_and_twist"])
     dyn = GPDynamics(fast, ["follower_1"])
     u = np.array([[30.0, 30.0]])
     with pytest.raises(RuntimeError, match="reset"):
@@ -135,7 +136,7 @@ def test_the_gp_backend_carries_the_twist_from_period_to_period(lagged):
 
 
 def test_training_dynamics_of_a_state_aware_gp_carry_the_sample_s_twist(lagged):
-    fast = gp_mod.FastGPPredictor(lagged[0]["command_and_twist"])
+    fast = FastGPPredictor(lagged[0]["command_and_twist"])
     dyn = TrainingGPDynamics(fast, ["follower_1"])
     dyn.resample(np.random.default_rng(0))
     dyn.reset(np.zeros((1, 3)), np.array([0]))
@@ -165,7 +166,7 @@ def test_the_measured_twist_draws_nothing_from_the_episode_s_generator(cfg, monk
 
 
 def test_mppi_on_a_state_aware_gp_plans_from_the_measured_twist(cfg, lagged):
-    fast = gp_mod.FastGPPredictor(lagged[0]["command_and_twist"])
+    fast = FastGPPredictor(lagged[0]["command_and_twist"])
     robot = "follower_1"
     light = with_overrides(cfg, {"baselines.mppi.samples": 32, "baselines.mppi.horizon_steps": 4})
     ctrl = parts.mppi(light, fast)

@@ -9,7 +9,7 @@ from gymnasium.utils.env_checker import check_env
 from gptd3.agents import parts
 from gptd3.core.config import with_overrides
 from gptd3.envs.tracking import ErrorTracker, sample_start
-from gptd3.models.gp import FastGPPredictor
+from gptd3.models.predictor import FastGPPredictor
 from gptd3.robot.kinematics import to_robot_frame
 
 

@@ -15,7 +15,8 @@ from gptd3.core.config import with_overrides
 from gptd3.core.paths import Paths
 from gptd3.rl.policies import DualPathTD3Policy
 from gptd3.rl.runner import run_jobs
-from gptd3.rl.train import TrainJob, load_model, train_job
+from gptd3.rl.saved import load_model
+from gptd3.rl.train import TrainJob, train_job
 
 
 def _job(cfg, tmp, gp_path, name="t", validate=False, backend="fused"):

@@ -12,7 +12,7 @@ from gptd3.evaluation.metrics import settled_ci_two_way
 from gptd3.evaluation.reachability import feasibility
 from gptd3.evaluation.selection import select_dynamics
 from gptd3.evaluation.validation import KINDS, START_KINDS, ValidationSet, draw_scenarios
-from gptd3.models import gp
+from gptd3.models.predictor import FastGPPredictor
 from gptd3.robot.scenario import path_positions, path_trajectory, stage1_target
 
 TEST_SCENARIOS_MOVED = {
@@ -107,7 +107,7 @@ def small_set_cfg(cfg):
 
 
 def test_changing_the_test_scenarios_leaves_the_choice_unchanged(small_set_cfg, all_gps):
-    predictor = gp.FastGPPredictor(all_gps)
+    predictor = FastGPPredictor(all_gps)
 
     def choice(c):
         candidates = {

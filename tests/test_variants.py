@@ -14,7 +14,7 @@ from gptd3.core.paths import Paths
 from gptd3.envs.dynamics import TrainingGPDynamics
 from gptd3.evaluation.selection import ranking
 from gptd3.evaluation.tracking_rollouts import rollout
-from gptd3.models import gp
+from gptd3.models.predictor import FastGPPredictor, PosteriorSample
 from gptd3.robot.kinematics import integrate_substeps
 from gptd3.robot.scenario import sample_path
 
@@ -23,13 +23,13 @@ U = np.array([[[10.0, 10.0], [-30.0, 20.0], [50.0, 50.0], [0.0, 0.0], [45.0, -45
 
 @pytest.fixture(scope="module")
 def predictor(fitted_gps):
-    return gp.FastGPPredictor(fitted_gps)
+    return FastGPPredictor(fitted_gps)
 
 
 def test_posterior_samples_have_the_posterior_mean_and_spread(predictor):
     idx = np.array([0])
     mu, var = predictor.mean_var(U, idx)
-    draws = np.array([gp.PosteriorSample(predictor, np.random.default_rng(i)).mean(U, idx) for i in range(300)])
+    draws = np.array([PosteriorSample(predictor, np.random.default_rng(i)).mean(U, idx) for i in range(300)])
     sd = np.sqrt(var)
     # 300 draws: the sample mean is within 4 standard errors, the sample spread within 20 %
     assert np.all(np.abs(draws.mean(0) - mu) < 4 * sd / np.sqrt(300))
@@ -37,14 +37,14 @@ def test_posterior_samples_have_the_posterior_mean_and_spread(predictor):
 
 
 def test_a_posterior_sample_is_one_function(predictor):
-    s = gp.PosteriorSample(predictor, np.random.default_rng(3))
+    s = PosteriorSample(predictor, np.random.default_rng(3))
     idx = np.array([0, 1])
     u = np.array([[12.0, -7.0], [30.0, 31.0]])
     once, again = s.mean(u, idx), s.mean(u, idx)
     batched = s.mean(np.repeat(u[:, None], 3, axis=1), idx)
     assert np.array_equal(once, again)
     assert np.allclose(batched, once[:, None], atol=1e-12)
-    other = gp.PosteriorSample(predictor, np.random.default_rng(4)).mean(u, idx)
+    other = PosteriorSample(predictor, np.random.default_rng(4)).mean(u, idx)
     assert not np.allclose(other, once)
 
 

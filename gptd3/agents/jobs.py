@@ -19,7 +19,8 @@ from gptd3.core.io import read_json
 from gptd3.core.paths import Paths
 from gptd3.rl.adapters import make_formation_vec
 from gptd3.rl.policies import DualPathTD3Policy
-from gptd3.rl.train import TrainJob, content_digest
+from gptd3.rl.saved import content_digest
+from gptd3.rl.train import TrainJob
 
 DYNAMICS_BACKENDS = {"mean": "gp", "posterior": "gp_posterior", "randomised": "gp_randomised"}
 """The backend each training-dynamics variant (``stage1.train_dynamics``) trains in."""

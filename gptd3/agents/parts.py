@@ -27,7 +27,7 @@ from gptd3.envs.tracking import (
     make_tracking_env,
     validation_return,
 )
-from gptd3.models.gp import FastGPPredictor
+from gptd3.models.predictor import FastGPPredictor
 from gptd3.rl import adapters
 from gptd3.robot.data import Rig
 from gptd3.robot.plant import NO_CHANGE, PhysicsPlant, TruePlant

@@ -40,8 +40,10 @@ from gptd3.core.config import Config
 from gptd3.core.paths import Paths
 from gptd3.core.registry import Registry
 from gptd3.models import gp
+from gptd3.models.predictor import FastGPPredictor
 from gptd3.rl.policies import NumpyActor
-from gptd3.rl.train import TrainJob, load_model
+from gptd3.rl.saved import load_model
+from gptd3.rl.train import TrainJob
 
 
 class PolicyController(Batched):
@@ -145,7 +147,7 @@ register(
 
 
 def _mppi(cfg: Config, paths: Paths) -> dict[str, Controller]:
-    return {"mppi": parts.mppi(cfg, gp.FastGPPredictor(gp.load_models(paths.gp_models)))}
+    return {"mppi": parts.mppi(cfg, FastGPPredictor(gp.load_models(paths.gp_models)))}
 
 
 register(ControllerFamily("mppi", "baseline", _mppi, description="GP-MPPI: sampling MPC on the fitted GP, same limits"))

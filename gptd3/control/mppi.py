@@ -29,7 +29,7 @@ from pytorch_mppi.mppi import MPPI_Batched
 
 from gptd3.control.laws import Batched
 from gptd3.core.config import MPPIConfig, RobotConfig
-from gptd3.models.gp import FastGPPredictor
+from gptd3.models.predictor import FastGPPredictor
 from gptd3.robot.kinematics import integrate_arc, mix
 
 

@@ -28,7 +28,7 @@ from typing import Protocol
 import numpy as np
 
 from gptd3.core.config import PlantChange, PlantConfig, RandomisationConfig, RobotConfig
-from gptd3.models.gp import FastGPPredictor, PosteriorSample
+from gptd3.models.predictor import FastGPPredictor, PosteriorSample
 from gptd3.robot.kinematics import integrate_substeps, wheels_to_twist
 from gptd3.robot.physics import hold_measurement
 from gptd3.robot.plant import NO_CHANGE, PhysicsPlant, TruePlant
@@ -156,7 +156,7 @@ class TrainingGPDynamics(GPDynamics):
     """The GP models as the ``posterior`` and ``randomised`` TD3_1 variants train in.
 
     At every :meth:`resample` (the environment calls it when an episode begins) it draws one function
-    from each robot's GP posterior (:class:`~gptd3.models.gp.PosteriorSample`) and, with ``randomisation``, a
+    from each robot's GP posterior (:class:`~gptd3.models.PosteriorSample`) and, with ``randomisation``, a
     gain per wheel and a command delay: the commands reach the GP multiplied by the gains, and for the
     first ``delay`` physics steps of a control period the previous command's twist stays on. A state-aware
     GP's previous twist is the sampled function's own (the gains act on the command alone).

@@ -41,6 +41,7 @@ from gptd3.core.config import (
 from gptd3.envs.dynamics import Dynamics, make_dynamics
 from gptd3.envs.rewards import StepErrors, dual_layer_reward
 from gptd3.models import gp as gp_mod
+from gptd3.models.predictor import FastGPPredictor
 from gptd3.robot.kinematics import mix, to_robot_frame, wrap_angle
 from gptd3.robot.scenario import Trajectory, path_trajectory, sample_path, slot_trajectory, stage1_target
 
@@ -389,7 +390,7 @@ def make_tracking_env(
     (``plant`` may be None for the GP and nominal ones).
     """
     gp_backend = backend.startswith("gp")
-    predictor = gp_mod.FastGPPredictor(gp_mod.load_models(gp_path), robots) if gp_backend else None
+    predictor = FastGPPredictor(gp_mod.load_models(gp_path), robots) if gp_backend else None
     if backend == "gp_randomised":
         kw.setdefault("path_family", randomisation)
     dynamics = make_dynamics(backend, robot, plant, robots, predictor, randomisation=randomisation)

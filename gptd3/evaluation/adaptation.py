@@ -21,9 +21,11 @@ from gptd3.evaluation import tracking_rollouts as tracking
 from gptd3.evaluation.metrics import bootstrap_ci, median_or_none, settled_fraction
 from gptd3.evaluation.parallel import one_thread
 from gptd3.models import gp as gp_mod
-from gptd3.rl.train import load_model
+from gptd3.models.predictor import FastGPPredictor
+from gptd3.rl.saved import load_model
 from gptd3.robot.scenario import STARTS
-from gptd3.viz.recording import Recording, tracking_layout
+from gptd3.viz.layouts import tracking_layout
+from gptd3.viz.recording import Recording
 
 
 def finetuned(cfg: Config, label: str, n: int) -> bool:
@@ -49,7 +51,7 @@ def evaluate_task(cfg: Config, root: str, label: str, change: PlantChange, n: in
     the recorded change from the origin keep their traces."""
     one_thread()
     paths = Paths(root)
-    predictor = gp_mod.FastGPPredictor(gp_mod.load_models(paths.adapt_gp(label, n)))
+    predictor = FastGPPredictor(gp_mod.load_models(paths.adapt_gp(label, n)))
     seeds = list(cfg.stage1.seeds)
     ctrls: dict[str, dict] = {"mppi": {"mppi": parts.mppi(cfg, predictor)}}
     if n == 0:  # the controllers that do not change with N: once per change

@@ -19,7 +19,8 @@ from gptd3.envs.dynamics import NOISY, evaluated_backends
 from gptd3.envs.formation import FormationEnv
 from gptd3.evaluation.metrics import bootstrap_ci
 from gptd3.models import gp as gp_mod
-from gptd3.rl.train import load_model
+from gptd3.models.predictor import FastGPPredictor
+from gptd3.rl.saved import load_model
 
 K_EARLY = 960  # the paper's "before k = 960"
 NOISE_SEED = 2000
@@ -111,7 +112,7 @@ def evaluate(
     rows = []
     for backend in evaluated_backends(cfg.plant) if backends is None else backends:
         n_eps = cfg.stage2.eval_plant_episodes if backend in NOISY else 1
-        predictor = gp_mod.FastGPPredictor(gp_mod.load_models(paths.gp_models), names) if backend == "gp" else None
+        predictor = FastGPPredictor(gp_mod.load_models(paths.gp_models), names) if backend == "gp" else None
         dyn = parts.formation_dynamics(cfg, backend, predictor, change)
         for run in runs:
             env = parts.formation_env(cfg, dyn, train=False, record=True)

@@ -13,10 +13,11 @@ from gptd3.core.config import Config
 from gptd3.core.paths import Paths
 from gptd3.evaluation import tracking_rollouts as tracking
 from gptd3.evaluation.metrics import median_or_none, settled_fraction
-from gptd3.evaluation.parallel import pmap, worker_cached
+from gptd3.evaluation.parallel import built_from, pmap, worker_cached
 from gptd3.evaluation.reachability import feasibility, gp_top_speed, outrun, true_top_speed
 from gptd3.evaluation.validation import ValidationSet
 from gptd3.models import gp as gp_mod
+from gptd3.models.predictor import FastGPPredictor
 from gptd3.robot.scenario import stage1_target
 
 
@@ -28,15 +29,17 @@ def grid_starts(cfg: Config) -> list[tuple[float, float, float]]:
     return [(float(x), float(y), float(h)) for y in ys for x in xs for h in g.headings_rad]
 
 
-def compared(cfg: Config, root: str) -> tuple[gp_mod.FastGPPredictor, dict]:
+def compared(cfg: Config, root: str) -> tuple[FastGPPredictor, dict]:
     """The GP predictor and the compared controllers (baselines and learned families), once per process."""
 
     def build():
         paths = Paths(root)
-        predictor = gp_mod.FastGPPredictor(gp_mod.load_models(paths.gp_models))
+        predictor = FastGPPredictor(gp_mod.load_models(paths.gp_models))
         return predictor, build_controllers(cfg, paths)
 
-    return worker_cached(("compared", root), build)
+    paths = Paths(root)
+    files = [paths.gp_models, *sorted(paths.stage1_dir.glob("**/*.zip"))]
+    return worker_cached(("compared", root, built_from(cfg, *files)), build)
 
 
 GRID_BLOCK = 10
@@ -94,7 +97,7 @@ def grid_summary(cfg: Config, rows: list[dict], feasible: dict[tuple, bool]) -> 
     return out
 
 
-def grid_feasibility(cfg: Config, predictor: gp_mod.FastGPPredictor, path: str, backend: str) -> dict:
+def grid_feasibility(cfg: Config, predictor: FastGPPredictor, path: str, backend: str) -> dict:
     """Every grid start's feasibility on ``path`` for the evaluated robot's top speed on ``backend`` (its GP
     model on ``gp``, the true robot's steady state on the plant): ``{start: feasibility}``."""
     robot = cfg.stage1.eval_robot
@@ -129,7 +132,7 @@ def generalisation(cfg: Config, paths: Paths) -> dict:
         "headings_rad": list(g.headings_rad),
         "n_starts": len(starts),
     }
-    predictor = gp_mod.FastGPPredictor(gp_mod.load_models(paths.gp_models))
+    predictor = FastGPPredictor(gp_mod.load_models(paths.gp_models))
 
     infeasible: dict = {"gp": {}, "plant": {}}
 
@@ -151,7 +154,8 @@ def generalisation(cfg: Config, paths: Paths) -> dict:
 
 def _validation_set(cfg: Config, root: str) -> ValidationSet:
     predictor, _ = compared(cfg, root)
-    return worker_cached(("validation", root), lambda: ValidationSet(cfg, predictor))
+    key = ("validation", root, built_from(cfg, Paths(root).gp_models))
+    return worker_cached(key, lambda: ValidationSet(cfg, predictor))
 
 
 def _validation_task(cfg: Config, root: str, family: str, name: str) -> list[int | None]:

@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import hashlib
 import multiprocessing as mp
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from contextlib import contextmanager
+from pathlib import Path
 
 import torch
+from pydantic import BaseModel
 
 from gptd3.core.numerics import resolve_workers
 from gptd3.core.progress import Progress
@@ -70,6 +73,20 @@ def _map(pool: ProcessPoolExecutor, fn: Callable, tasks: Sequence[tuple], worker
 
 
 _CACHE: dict = {}
+"""Built objects of this process by :func:`built_from` key (a worker's, or a notebook kernel's with one worker)."""
+
+
+def built_from(cfg: BaseModel, *files: str | Path) -> tuple:
+    """A cache key for what an object is built from: the config's content (a digest of all its values) and
+    each file's path, size and modification time (or None while it is missing), so that another config, or a
+    retrained model, builds anew in the same process."""
+    digest = hashlib.sha256(cfg.model_dump_json().encode()).hexdigest()
+    stamps = []
+    for f in files:
+        p = Path(f)
+        st = p.stat() if p.exists() else None
+        stamps.append((str(p), None if st is None else (st.st_size, st.st_mtime_ns)))
+    return digest, tuple(stamps)
 
 
 def one_thread() -> None:
@@ -79,7 +96,7 @@ def one_thread() -> None:
 
 def worker_cached(key, build: Callable[[], object]):
     """``build()`` once per worker process and key (e.g. the GP predictor and the loaded controllers that
-    every task of a sweep shares)."""
+    every task of a sweep shares). The key must say everything the object is built from (:func:`built_from`)."""
     if key not in _CACHE:
         one_thread()
         _CACHE[key] = build()

@@ -27,7 +27,7 @@ import numpy as np
 
 from gptd3.agents.parts import kinematic_plant
 from gptd3.core.config import Config, ScenarioConfig
-from gptd3.models import gp as gp_mod
+from gptd3.models.predictor import FastGPPredictor
 from gptd3.robot.kinematics import mix
 from gptd3.robot.plant import NO_CHANGE
 from gptd3.robot.scenario import Trajectory, settling_bound_steps, stage1_target
@@ -61,7 +61,7 @@ def outrun(target: Trajectory, v_max: float) -> dict[str, float]:
     return {"lag_bound_m": best, "outrun_s": float(np.sum(target.speed > v_max) * dt)}
 
 
-def reachability(cfg: Config, predictor: gp_mod.FastGPPredictor) -> dict:
+def reachability(cfg: Config, predictor: FastGPPredictor) -> dict:
     """``evaluate.json``'s ``reachability`` section for ``stage1.eval_robot``: its top speed on its GP model
     (the GP backend) and in the true robot's steady state (the kinematic map of the plant's robots, which the
     physics reaches when a command is held), and per evaluated path the peak target speed and, for each of
@@ -127,7 +127,7 @@ def held_twist(mean: Callable[[np.ndarray], np.ndarray], u: np.ndarray, twist_in
     return vw
 
 
-def gp_top_speed(cfg: Config, predictor: gp_mod.FastGPPredictor, robot: str) -> float:
+def gp_top_speed(cfg: Config, predictor: FastGPPredictor, robot: str) -> float:
     """``robot``'s top speed on its GP model (posterior mean, a command held) within the action range."""
     idx = predictor.index([robot])
     twist_input = predictor.n_inputs > 2

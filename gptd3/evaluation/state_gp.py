@@ -38,10 +38,12 @@ from gptd3.core.paths import Paths
 from gptd3.evaluation import tracking_rollouts as tracking
 from gptd3.evaluation.generalisation import PLANT_BLOCK, grid_feasibility, grid_starts, grid_summary
 from gptd3.evaluation.metrics import median_or_none, settled_fraction
-from gptd3.evaluation.parallel import pmap, worker_cached
+from gptd3.evaluation.parallel import built_from, pmap, worker_cached
 from gptd3.evaluation.reachability import gp_top_speed, true_top_speed
 from gptd3.models import gp as gp_mod
-from gptd3.rl.train import TrainJob, load_model
+from gptd3.models.predictor import FastGPPredictor
+from gptd3.rl.saved import load_model
+from gptd3.rl.train import TrainJob
 from gptd3.robot import data
 from gptd3.robot.scenario import STARTS
 
@@ -100,13 +102,13 @@ def _controllers(cfg: Config, gp_path: str, family: str, models: tuple[str, ...]
     """The predictor of ``gp_path`` and ``{run name: controller}`` of ``family`` (once per worker)."""
 
     def build():
-        predictor = gp_mod.FastGPPredictor(gp_mod.load_models(gp_path))
+        predictor = FastGPPredictor(gp_mod.load_models(gp_path))
         if family == "mppi":
             return predictor, {"mppi": parts.mppi(cfg, predictor)}
         names = [p.rsplit("/", 1)[-1][:-4] for p in models]
         return predictor, {n: PolicyController(load_model(p), n) for n, p in zip(names, models, strict=True)}
 
-    return worker_cached(("state_gp", gp_path, family, models), build)
+    return worker_cached(("state_gp", family, built_from(cfg, gp_path, *models)), build)
 
 
 def _task(cfg: Config, gp_path: str, family: str, models: tuple[str, ...], starts: list, path: str | None, runs: int):
@@ -140,7 +142,7 @@ def evaluation_tasks(cfg: Config, cm: Config, gp_path: str, family: str, models:
     return tasks
 
 
-def summarise(cfg: Config, cm: Config, predictor: gp_mod.FastGPPredictor, rows: list[dict]) -> dict:
+def summarise(cfg: Config, cm: Config, predictor: FastGPPredictor, rows: list[dict]) -> dict:
     """Settled fraction and median settling of one (motors, inputs, family): per test start, and per grid
     path over its feasible starts (the true robot's top speed on those motors)."""
     out: dict = {"starts": {}, "grid": {}}
@@ -193,7 +195,7 @@ def td3_jobs(cfg: Config, paths: Paths, motors: str, inputs: str) -> list[TrainJ
     )
 
 
-def speeds(cm: Config, predictor: gp_mod.FastGPPredictor) -> dict[str, float]:
+def speeds(cm: Config, predictor: FastGPPredictor) -> dict[str, float]:
     """The evaluated robot's top speed on ``predictor`` (a command held) and on the true robot of ``cm``."""
     robot = cm.stage1.eval_robot
     gp_v, true_v = gp_top_speed(cm, predictor, robot), true_top_speed(cm, robot)

@@ -30,7 +30,7 @@ from gptd3.envs.batch import DETERMINISTIC, BatchTrackingEnv
 from gptd3.envs.dynamics import NOISY, evaluated_backends
 from gptd3.envs.tracking import TrackingEnv
 from gptd3.evaluation.metrics import iae, median_or_none, rmse_after, settled_fraction, settling_step
-from gptd3.models.gp import FastGPPredictor
+from gptd3.models.predictor import FastGPPredictor
 from gptd3.robot.scenario import STARTS
 
 NOISE_SEED = 1000

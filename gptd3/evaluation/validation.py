@@ -29,7 +29,7 @@ from gptd3.envs.tracking import TrackingEnv
 from gptd3.evaluation.metrics import median_or_none, settled_ci_two_way, settling_step
 from gptd3.evaluation.reachability import feasibility, held_twist, top_speed
 from gptd3.evaluation.tracking_rollouts import rollout_batch
-from gptd3.models import gp as gp_mod
+from gptd3.models.predictor import FastGPPredictor, PosteriorSample
 from gptd3.robot.scenario import path_positions, path_trajectory, random_circle, random_line
 
 KINDS = ("circle_left", "circle_right", "line", "sine")
@@ -107,7 +107,7 @@ def draw_scenarios(cfg: Config) -> list[ValidationScenario]:
     return out
 
 
-def scenario_twist(sample: gp_mod.PosteriorSample, idx: np.ndarray, gain: np.ndarray, u: np.ndarray) -> np.ndarray:
+def scenario_twist(sample: PosteriorSample, idx: np.ndarray, gain: np.ndarray, u: np.ndarray) -> np.ndarray:
     """The twist a scenario's GP function gives commands ``u`` ``(N, 2)`` held (the gains act on the command;
     a state-aware GP's held fixed point, :func:`~gptd3.evaluation.reachability.held_twist`)."""
     twist_input = sample.predictor.n_inputs > 2
@@ -122,12 +122,12 @@ class ValidationSet:
         predictor: The fitted GPs (every training robot).
     """
 
-    def __init__(self, cfg: Config, predictor: gp_mod.FastGPPredictor) -> None:
+    def __init__(self, cfg: Config, predictor: FastGPPredictor) -> None:
         self.cfg = cfg
         self.scenarios = draw_scenarios(cfg)
         self.dynamics, self.feasibility = [], []
         for s in self.scenarios:
-            sample = gp_mod.PosteriorSample(predictor, np.random.default_rng(s.sample_seed))
+            sample = PosteriorSample(predictor, np.random.default_rng(s.sample_seed))
             dyn = ScenarioGPDynamics(predictor, [s.robot], sample, [s.wheel_gain], s.delay_steps)
             idx = predictor.index([s.robot])
             gain = np.asarray(s.wheel_gain)

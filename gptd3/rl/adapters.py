@@ -29,7 +29,8 @@ from gptd3.envs.dynamics import Dynamics, make_dynamics
 from gptd3.envs.formation import FormationEnv
 from gptd3.envs.tracking import ControlTask
 from gptd3.models import gp as gp_mod
-from gptd3.rl.train import load_model
+from gptd3.models.predictor import FastGPPredictor
+from gptd3.rl.saved import load_model
 
 MODES = ("compensation", "compensation_no_action", "direct")
 
@@ -189,7 +190,7 @@ def formation_dynamics(
     plant: PlantConfig | None,
     formation: FormationConfig,
     backend: str,
-    predictor: gp_mod.FastGPPredictor | None = None,
+    predictor: FastGPPredictor | None = None,
     change: PlantChange | None = None,
     mismatch: Mapping[str, str] | None = None,
 ) -> Dynamics:
@@ -229,7 +230,7 @@ def make_formation_vec(
 ) -> FollowerVecEnv:
     """The followers of a formation as an SB3 VecEnv, from picklable arguments (a training job's factory)."""
     names = list(formation.slots_m)
-    predictor = gp_mod.FastGPPredictor(gp_mod.load_models(gp_path), names) if backend == "gp" else None
+    predictor = FastGPPredictor(gp_mod.load_models(gp_path), names) if backend == "gp" else None
     dyn = formation_dynamics(robot, plant, formation, backend, predictor, change, mismatch)
     env = formation_env(task, formation, stage2, dyn, train, record)
     return FollowerVecEnv(env, mode, FrozenActor(load_model(td3_1_path)) if td3_1_path else None)

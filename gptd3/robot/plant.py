@@ -25,7 +25,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 
 from gptd3.core.config import ConfigError, PlantChange, PlantConfig, RobotConfig
-from gptd3.robot import physics
+from gptd3.robot import mjcf, physics
 from gptd3.robot.kinematics import integrate_substeps, wheels_to_twist
 
 NO_CHANGE = PlantChange()
@@ -71,12 +71,12 @@ def actuator_map(u: np.ndarray, gain: np.ndarray, dead_zone: np.ndarray, limit: 
     return np.clip(w, -limit, limit)
 
 
-def sim_settings(robot: RobotConfig, plant: PlantConfig, change: PlantChange = NO_CHANGE) -> physics.SimSettings:
+def sim_settings(robot: RobotConfig, plant: PlantConfig, change: PlantChange = NO_CHANGE) -> mjcf.SimSettings:
     """The simulator settings of ``plant.physics`` and the public geometry, with the floor and motors of
     ``change``."""
     ph, rb = plant.physics, robot
     servo = motor_factors(plant, change)["servo"]
-    return physics.SimSettings(
+    return mjcf.SimSettings(
         timestep_s=ph.timestep_s,
         wheel_radius_m=rb.wheel_radius_m,
         axle_length_m=rb.axle_length_m,
@@ -96,20 +96,20 @@ def sim_settings(robot: RobotConfig, plant: PlantConfig, change: PlantChange = N
 
 def builds(
     plant: PlantConfig, names: Sequence[str], change: PlantChange = NO_CHANGE, mismatch: Mapping[str, str] | None = None
-) -> list[physics.RobotBuild]:
+) -> list[mjcf.RobotBuild]:
     """The physical build of each robot in ``names``, with ``change`` applied (``change.mismatch``: each robot
     really has the build of its partner in ``mismatch``, ``evaluate.robustness.mismatch``)."""
     if change.mismatch and mismatch is None:
         raise ValueError("a change with mismatch needs the mismatch pairs (evaluate.robustness.mismatch)")
     sources = [mismatch.get(n, n) if change.mismatch else n for n in names]
     ph = plant.physics
-    nominal_mass = ph.body_mass_kg + 2 * ph.wheel_mass_kg + 2 * physics.CASTER_MASS_KG
+    nominal_mass = ph.body_mass_kg + 2 * ph.wheel_mass_kg + 2 * mjcf.CASTER_MASS_KG
     motors = motor_factors(plant, change)
     out = []
     for src in sources:
         b = plant.robots[check_name(plant, src)]
         out.append(
-            physics.RobotBuild(
+            mjcf.RobotBuild(
                 motor_strength=tuple(s * m for s, m in zip(b.motor_strength, change.motor_strength, strict=True)),
                 torque_limit_nm=tuple(t * motors["torque_limit"] for t in b.torque_limit_nm),
                 wheel_friction_nm=tuple(f * motors["friction"] for f in b.wheel_friction_nm),

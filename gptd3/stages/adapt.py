@@ -28,7 +28,7 @@ from gptd3.core.paths import Paths
 from gptd3.evaluation import adapt, adaptation
 from gptd3.evaluation.parallel import one_thread, pmap, shared_pools
 from gptd3.models import gp as gp_mod
-from gptd3.rl.train import load_model
+from gptd3.rl.saved import load_model
 from gptd3.robot.plant import NO_CHANGE
 from gptd3.robot.scenario import STARTS
 from gptd3.stages.common import StageResult, read_samples, save_figures, write_metrics

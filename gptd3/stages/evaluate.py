@@ -33,16 +33,17 @@ from gptd3.evaluation.parallel import shared_pools
 from gptd3.evaluation.reachability import reachability
 from gptd3.evaluation.robustness import feasibility_under_changes, formation_robustness, tracking_robustness
 from gptd3.models import gp as gp_mod
+from gptd3.models.predictor import FastGPPredictor
 from gptd3.robot.scenario import STARTS, leader_trajectory
 from gptd3.stages.common import StageResult, save_figures, write_metrics
 from gptd3.viz.figures import evaluation as figs
-from gptd3.viz.recording import record_hardest
+from gptd3.viz.layouts import record_hardest
 
 
 def ablations(cfg: Config, paths: Paths, stage1: dict, stage2: dict) -> tuple[dict, dict]:
     """Evaluate the ablations: ``stage1_ablations`` and ``residual``."""
     abl_fams = families("ablation")
-    predictor = gp_mod.FastGPPredictor(gp_mod.load_models(paths.gp_models, cfg.robot_names))
+    predictor = FastGPPredictor(gp_mod.load_models(paths.gp_models, cfg.robot_names))
     rows = tracking.evaluate(cfg, {f.name: f.build(cfg, paths) for f in abl_fams}, predictor, keep_traces=False)
     stage1_ablations = {"td3_1": {s: stage1["td3_1"][s] for s in STARTS}, **tracking.summarise(rows)}
     residual = {"with_action": stage2["improvement"]}
@@ -64,7 +65,7 @@ def run(cfg: Config, paths: Paths) -> StageResult:
     stage1_ablations, residual = ablations(cfg, paths, stage1, stage2)
     gen = generalisation(cfg, paths)
     val = validation(cfg, paths)
-    reach = reachability(cfg, gp_mod.FastGPPredictor(gp_mod.load_models(paths.gp_models)))
+    reach = reachability(cfg, FastGPPredictor(gp_mod.load_models(paths.gp_models)))
     rob1, hardest1 = tracking_robustness(cfg, paths)
     rob_runs = [r for r in method_runs(cfg, paths) if METHODS[r.method].robustness]
     rob2, hardest2 = formation_robustness(cfg, paths, rob_runs)

@@ -22,10 +22,11 @@ from gptd3.core.progress import Progress
 from gptd3.evaluation import state_gp as sg
 from gptd3.evaluation.parallel import shared_pools
 from gptd3.models import gp as gp_mod
+from gptd3.models.predictor import FastGPPredictor
 from gptd3.rl.runner import run_jobs
 from gptd3.stages.common import StageResult, read_samples, read_test_set, save_figures, write_metrics
 from gptd3.viz.figures.state_gp import plot_state_gp
-from gptd3.viz.recording import record_tracking
+from gptd3.viz.layouts import record_tracking
 
 
 def fit(cfg: Config, paths: Paths, run: tuple) -> dict:
@@ -42,7 +43,7 @@ def fit(cfg: Config, paths: Paths, run: tuple) -> dict:
                 gp_mod.save_models(models, paths.state_gp_models(motors, inputs))
                 out[motors][inputs] = {
                     "one_step": sg.one_step_error(models, test, cfg.state_gp.bootstrap, cfg.gp.seed),
-                    "top_speed_m_s": sg.speeds(cm, gp_mod.FastGPPredictor(models)),
+                    "top_speed_m_s": sg.speeds(cm, FastGPPredictor(models)),
                     "fit_seconds": round(time.perf_counter() - t0, 2),
                 }
                 bar.update(1)
@@ -85,7 +86,7 @@ def run(cfg: Config, paths: Paths) -> StageResult:
     control: dict = {}
     shown = []
     for c, rs in zip(conds, rows, strict=True):
-        predictor = gp_mod.FastGPPredictor(gp_mod.load_models(c["gp_path"]))
+        predictor = FastGPPredictor(gp_mod.load_models(c["gp_path"]))
         summary = sg.summarise(cfg, c["cm"], predictor, rs)
         control.setdefault(c["motors"], {}).setdefault(c["inputs"], {})[c["family"]] = summary
         for r in rs:

@@ -27,14 +27,16 @@ from gptd3.evaluation.reachability import feasibility, gp_top_speed, outrun, tru
 from gptd3.evaluation.selection import select_dynamics, selection_table
 from gptd3.evaluation.validation import ValidationSet
 from gptd3.models import gp as gp_mod
+from gptd3.models.predictor import FastGPPredictor
 from gptd3.rl.runner import run_jobs
-from gptd3.rl.train import TrainJob, load_model
+from gptd3.rl.saved import load_model
+from gptd3.rl.train import TrainJob
 from gptd3.robot.scenario import STARTS, settling_bound_steps, stage1_target
 from gptd3.stages.common import StageResult, save_figures, summary_table, write_curves_csv, write_metrics
 from gptd3.viz.figures.common import plot_learning_curves
 from gptd3.viz.figures.tracking import plot_fig7
+from gptd3.viz.layouts import record_tracking
 from gptd3.viz.palette import color_of
-from gptd3.viz.recording import record_tracking
 
 
 def bounds(cfg: Config) -> dict[str, dict[str, int]]:
@@ -119,7 +121,7 @@ def run(cfg: Config, paths: Paths) -> StageResult:
     """Train every learned family (resuming from checkpoints), evaluate all controllers, write the outputs."""
     t0 = time.perf_counter()
     paths.require(paths.gp_models, "fit_gp", "GP models")
-    predictor = gp_mod.FastGPPredictor(gp_mod.load_models(paths.gp_models, cfg.robot_names))
+    predictor = FastGPPredictor(gp_mod.load_models(paths.gp_models, cfg.robot_names))
     vset = ValidationSet(cfg, predictor)
     selection, train_summary, jobs = train_all(cfg, paths, vset)
     t_train = time.perf_counter() - t0
@@ -147,7 +149,7 @@ def _metrics(
     summary: dict,
     selection: dict,
     vset: ValidationSet,
-    predictor: gp_mod.FastGPPredictor,
+    predictor: FastGPPredictor,
     train_summary: list[dict],
     t_train: float,
 ) -> dict:

@@ -19,7 +19,7 @@ from gptd3.rl.runner import run_jobs
 from gptd3.stages.common import StageResult, save_figures, write_curves_csv, write_metrics
 from gptd3.viz.figures.common import plot_learning_curves
 from gptd3.viz.figures.formation import plot_fig8, plot_fig9
-from gptd3.viz.recording import record_formation
+from gptd3.viz.layouts import record_formation
 
 
 def run(cfg: Config, paths: Paths) -> StageResult:
