@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import pytest
 import yaml
@@ -62,3 +63,20 @@ def test_dvc_plots_draw_every_seed_of_the_default_profile(repo):
         *(f"ddpg_s{s}" for s in s2.baseline_seeds),
         *(f"td3_s{s}" for s in s2.baseline_seeds),
     ]
+
+
+def test_dvc_metrics_show_fits_a_terminal(repo):
+    """`dvc metrics show` prints one row for the headline file, no line over 160 characters."""
+    import os
+    import shutil
+    import subprocess
+    import sys
+
+    beside = Path(sys.executable).parent / "dvc"  # the environment's own DVC
+    dvc = str(beside) if beside.is_file() else shutil.which("dvc")
+    env = {**os.environ, "DVC_NO_ANALYTICS": "1", "COLUMNS": "400"}
+    out = subprocess.run([dvc, "metrics", "show"], cwd=repo, env=env, capture_output=True, text=True, check=True)
+    lines = [ln for ln in out.stdout.splitlines() if ln.strip()]
+    print(out.stdout, file=sys.stderr)
+    assert len(lines) == 2 and lines[1].startswith("reports/metrics/headline.json")
+    assert max(map(len, lines)) <= 160
