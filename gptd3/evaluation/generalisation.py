@@ -32,12 +32,12 @@ def grid_starts(cfg: Config) -> list[tuple[float, float, float]]:
 def compared(cfg: Config, root: str) -> tuple[FastGPPredictor, dict]:
     """The GP predictor and the compared controllers (baselines and learned families), once per process."""
 
+    paths = Paths(root)
+
     def build():
-        paths = Paths(root)
         predictor = FastGPPredictor(gp_mod.load_models(paths.gp_models))
         return predictor, build_controllers(cfg, paths)
 
-    paths = Paths(root)
     files = [paths.gp_models, *sorted(paths.stage1_dir.glob("**/*.zip"))]
     return worker_cached(("compared", root, built_from(cfg, *files)), build)
 

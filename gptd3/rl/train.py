@@ -41,14 +41,13 @@ from typing import Any
 
 import numpy as np
 import torch
-from pydantic import BaseModel
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.noise import NormalActionNoise
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 
 from gptd3.core.codebase import source_digest
-from gptd3.core.config import TD3Config
+from gptd3.core.config import TD3Config, training_values
 from gptd3.core.io import atomic_path, write_json
 from gptd3.rl import policies  # noqa: F401  (saved TD3_1 models name DualPathTD3Policy: loading imports it)
 from gptd3.rl.fused import FUSED_POLICIES
@@ -172,23 +171,13 @@ def _describe(factory: Callable) -> str:
 
 
 def _plain(value: Any) -> Any:
-    """A factory argument as plain data: a config section without its evaluation-only fields (those marked
-    ``training=False``, :func:`gptd3.core.config.EvalOnly`, decide nothing a job produces), a dataclass of
-    sections field by field with its class name, tuples and lists item by item."""
-    if isinstance(value, BaseModel):
-        out = {}
-        for name, info in type(value).model_fields.items():
-            if (info.json_schema_extra or {}).get("training") is not False:
-                out[name] = _plain(getattr(value, name))
-        return out
+    """A factory argument as plain data: a dataclass of sections (a task) field by field with its class
+    name, anything else as :func:`gptd3.core.config.training_values` gives it (a section without its
+    evaluation-only fields, which decide nothing a job produces)."""
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
         fields = {f.name: _plain(getattr(value, f.name)) for f in dataclasses.fields(value)}
         return {"__class__": type(value).__qualname__, **fields}
-    if isinstance(value, (list, tuple)):
-        return [_plain(v) for v in value]
-    if isinstance(value, dict):
-        return {str(k): _plain(v) for k, v in value.items()}
-    return value
+    return training_values(value)
 
 
 # --------------------------------------------------------------------------------------------------

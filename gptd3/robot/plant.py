@@ -24,7 +24,7 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from gptd3.core.config import ConfigError, PlantChange, PlantConfig, RobotConfig
+from gptd3.core.config import ROBOT_NAMES_HINT, ConfigError, PlantChange, PlantConfig, RobotConfig
 from gptd3.robot import mjcf, physics
 from gptd3.robot.kinematics import integrate_substeps, wheels_to_twist
 
@@ -48,7 +48,7 @@ def check_name(plant: PlantConfig, name: str, key: str = "robot name") -> str:
     """``name`` if it is one of the plant's robots, else a ConfigError naming ``key`` and the choices."""
     if name not in plant.robots:
         choices = ", ".join(plant.robots)
-        raise ConfigError(f"{key}: expected a robot listed under plant.robots ({choices}), got {json.dumps(name)}")
+        raise ConfigError(f"{key}: expected {ROBOT_NAMES_HINT} ({choices}), got {json.dumps(name)}")
     return name
 
 

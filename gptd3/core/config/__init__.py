@@ -56,7 +56,7 @@ from gptd3.core.config.base import (
     Workers,
 )
 from gptd3.core.config.baselines import BaselinesConfig, KanayamaConfig, MPPIConfig, PIDConfig
-from gptd3.core.config.config import ROBOT_NAMES_HINT, SECTIONS, Config, check_robot_name
+from gptd3.core.config.config import ROBOT_NAMES_HINT, SECTIONS, Config
 from gptd3.core.config.episode import PathConfig, ScenarioConfig
 from gptd3.core.config.evaluation import (
     AblationConfig,
@@ -79,6 +79,7 @@ from gptd3.core.config.loader import (
     resolve_profile,
     save_resolved,
     training_settings,
+    training_values,
     with_overrides,
 )
 from gptd3.core.config.robots import PhysicsConfig, PlantConfig, RobotBuildConfig, RobotConfig
@@ -142,7 +143,6 @@ __all__ = [
     "TD3Config",
     "ValidationConfig",
     "Workers",
-    "check_robot_name",
     "load_config",
     "main",
     "parse_config",
@@ -151,5 +151,6 @@ __all__ = [
     "resolve_profile",
     "save_resolved",
     "training_settings",
+    "training_values",
     "with_overrides",
 ]

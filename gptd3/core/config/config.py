@@ -7,12 +7,11 @@ The checks across sections that read the robots' hidden builds (``Config._physic
 
 from __future__ import annotations
 
-import json
 from typing import Any, Literal
 
 from pydantic import Field, model_validator
 
-from gptd3.core.config.base import ConfigError, Section, _cross, _keyed
+from gptd3.core.config.base import Section, _cross, _keyed
 from gptd3.core.config.baselines import BaselinesConfig
 from gptd3.core.config.episode import ScenarioConfig
 from gptd3.core.config.evaluation import AdaptConfig, EvaluateConfig, StateGPConfig
@@ -137,12 +136,3 @@ class Config(Section):
 
 SECTIONS: tuple[str, ...] = tuple(n for n in Config.model_fields if n not in ("profile", "source"))
 """Top-level sections of params.yaml, in order."""
-
-
-def check_robot_name(cfg: Config, name: str, key: str) -> str:
-    """Raise a ConfigError unless ``name`` is one of the plant's robots."""
-    if name not in cfg.plant.robots:
-        raise ConfigError(
-            f"{cfg.source}: {key}: expected {ROBOT_NAMES_HINT} ({', '.join(cfg.robot_names)}), got {json.dumps(name)}"
-        )
-    return name

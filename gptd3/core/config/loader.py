@@ -5,7 +5,6 @@ with one-line errors, overrides, the settings in a training job's fingerprint, a
 from __future__ import annotations
 
 import copy
-import json
 import os
 import sys
 from pathlib import Path
@@ -107,24 +106,26 @@ def with_overrides(cfg: Config, overrides: dict[str, Any]) -> Config:
 
 
 def training_settings(cfg: Config, sections: tuple[str, ...]) -> dict[str, Any]:
-    """The values of ``sections`` that decide what a training job produces: everything but the
-    :func:`EvalOnly` fields, as plain data (part of the job's checkpoint fingerprint)."""
-    return {name: _strip_eval_only(getattr(cfg, name)) for name in sections}
+    """The values of ``sections`` that decide what a training job produces (:func:`training_values`)."""
+    return {name: training_values(getattr(cfg, name)) for name in sections}
 
 
-def _strip_eval_only(model: BaseModel) -> dict[str, Any]:
-    out = {}
-    for name, info in type(model).model_fields.items():
-        if (info.json_schema_extra or {}).get("training") is False:
-            continue
-        value = getattr(model, name)
-        if isinstance(value, BaseModel):
-            out[name] = _strip_eval_only(value)
-        elif isinstance(value, dict):
-            out[name] = {k: _strip_eval_only(v) if isinstance(v, BaseModel) else v for k, v in value.items()}
-        else:
-            out[name] = value
-    return json.loads(json.dumps(out))
+def training_values(value: Any) -> Any:
+    """A config value as plain data without its :func:`EvalOnly` fields (they only select or evaluate jobs,
+    so they stay out of a job's fingerprint): a section field by field, lists, tuples and mappings item by
+    item."""
+    if isinstance(value, BaseModel):
+        fields = type(value).model_fields.items()
+        return {
+            n: training_values(getattr(value, n))
+            for n, f in fields
+            if (f.json_schema_extra or {}).get("training") is not False
+        }
+    if isinstance(value, (list, tuple)):
+        return [training_values(v) for v in value]
+    if isinstance(value, dict):
+        return {str(k): training_values(v) for k, v in value.items()}
+    return value
 
 
 def save_resolved(cfg: Config, path: str | os.PathLike) -> None:
