@@ -214,7 +214,8 @@ state_gp:
   bootstrap: 2000
 
 rl:
-  backend: fused
+  backend: batched           # a recipe's seeds train in lockstep, their networks stacked (gptd3/rl/batched.py)
+  batch_seeds: 10
 
 runner: local
 

@@ -19,7 +19,7 @@ from gptd3.rl.saved import load_model
 from gptd3.rl.train import TrainJob, train_job
 
 
-def _job(cfg, tmp, gp_path, name="t", validate=False, backend="fused"):
+def _job(cfg, tmp, gp_path, name="t", validate=False, backend="batched"):
     hp = cfg.stage1.td3.model_copy(
         update=dict(learning_starts=150, batch_size=32, buffer_size=1000, actor_hidden=(8, 8), critic_hidden=(16, 16))
     )
@@ -50,7 +50,7 @@ def _weights(path):
 
 @pytest.mark.parametrize(
     ("backend", "validate"),
-    [("fused", False), ("fused", True), ("sb3", False)],
+    [("batched", False), ("batched", True), ("sb3", False)],
     ids=["last-model", "best-model", "sb3"],
 )
 def test_resume_reproduces_uninterrupted_run(cfg, all_gps, tmp_path, backend, validate):
@@ -62,7 +62,7 @@ def test_resume_reproduces_uninterrupted_run(cfg, all_gps, tmp_path, backend, va
     a = _job(cfg, tmp_path / "a", gp_path, validate=validate, backend=backend)
     summary = train_job(a)
     assert summary["resumed_from"] == 0 and a.model_path.is_file()
-    assert type(load_model(a.model_path)).__name__ == {"fused": "FusedTD3", "sb3": "TD3"}[backend]
+    assert type(load_model(a.model_path)).__name__ == "TD3"  # either learner saves a stable-baselines3 TD3
 
     b = _job(cfg, tmp_path / "b", gp_path, validate=validate, backend=backend)
     part = train_job(b, stop_after=300)  # "interrupted" after the first checkpoint
@@ -147,7 +147,8 @@ def test_fingerprint_covers_the_code_training_imports(cfg, tmp_path):
 
 
 def test_parallel_jobs_do_not_depend_on_the_workers(cfg, all_gps, tmp_path):
-    """The same jobs on 1 worker and on 2 (and on "auto") give the same models, bit for bit."""
+    """The same jobs on 1 worker and on 2 (and on "auto") give the same models, bit for bit: with the batched
+    learner one worker trains both seeds in one batch and two train one seed each."""
     from gptd3.models.gp import save_models
 
     gp_path = tmp_path / "gp.pt"

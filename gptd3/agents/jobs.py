@@ -137,6 +137,7 @@ def td3_1_jobs(
             settings=settings,
             validate=val if s1.validation_episodes > 0 else None,
             backend=cfg.rl.backend,
+            batch_seeds=cfg.rl.batch_seeds,
         )
         for seed in seeds
     ]
@@ -193,6 +194,7 @@ def formation_jobs(cfg: Config, paths: Paths, method: str, seeds: Sequence[int] 
                 ckpt_dir=paths.checkpoints,
                 settings=settings | ({"td3_1": content_digest(t1)} if t1 else {}),
                 backend=cfg.rl.backend,
+                batch_seeds=cfg.rl.batch_seeds,
             )
         )
     return jobs

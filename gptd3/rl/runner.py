@@ -30,6 +30,7 @@ from pathlib import Path
 from gptd3.core.io import atomic_path
 from gptd3.core.numerics import resolve_workers
 from gptd3.core.progress import Progress
+from gptd3.rl.batched import batches, train_batch
 from gptd3.rl.train import TrainJob, train_job
 
 RUNNERS = ("local", "ray")
@@ -88,27 +89,43 @@ def run_jobs(
 # --------------------------------------------------------------------------------------------------
 
 
+def units(jobs: Sequence[TrainJob], workers: int) -> list[list[TrainJob]]:
+    """What one worker trains at a time: a seed batch of the batched learner's jobs (:func:`gptd3.rl.batched.batches`,
+    at most ``rl.batch_seeds`` seeds of one recipe), one job of SB3's."""
+    batched = [j for j in jobs if j.backend == "batched"]
+    out = batches(batched, min(j.batch_seeds for j in batched), workers) if batched else []
+    return out + [[j] for j in jobs if j.backend != "batched"]
+
+
+def train_unit(unit: list[TrainJob], progress=None) -> list[dict]:
+    """Train one :func:`units` entry; its jobs' summaries."""
+    return train_batch(unit, progress) if unit[0].backend == "batched" else [train_job(unit[0], progress)]
+
+
 def _run_local(jobs: Sequence[TrainJob], workers: int, bar: Progress) -> list[dict]:
+    todo = units(jobs, workers)
+    summaries: dict[str, dict] = {}
     if workers == 1:
-        out = []
-        for j in jobs:
-            out.append(train_job(j, _LocalQueue(bar)))
-            bar.note(f"{len(out)}/{len(jobs)} jobs done")
-        return out
+        for u in todo:
+            summaries.update((s["name"], s) for s in train_unit(u, _LocalQueue(bar)))
+            bar.note(f"{len(summaries)}/{len(jobs)} jobs done")
+        return [summaries[j.name] for j in jobs]
     ctx = mp.get_context("spawn")
     with ctx.Manager() as manager:
         q = manager.Queue()
         with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-            futures = [pool.submit(train_job, j, q) for j in jobs]
+            futures = {pool.submit(train_unit, u, q): u for u in todo}
             done = 0
             while done < len(futures):
                 _drain(q, bar, timeout=1.0)
-                now = sum(f.done() for f in futures)
+                now = sum(len(u) for f, u in futures.items() if f.done())
                 if now != done:
                     done = now
                     bar.note(f"{done}/{len(jobs)} jobs done")
             _drain(q, bar, timeout=0.0)
-            return [f.result() for f in futures]
+            for f in futures:
+                summaries.update((s["name"], s) for s in f.result())
+            return [summaries[j.name] for j in jobs]
 
 
 class _LocalQueue:
@@ -148,7 +165,7 @@ def _run_ray(jobs: Sequence[TrainJob], workers: int, bar: Progress) -> list[dict
         # The tasks put (job name, steps) increments into this queue (an actor); the driver polls it.
         progress = Queue(actor_options={"num_cpus": 0})
         task = ray.remote(num_cpus=1, max_retries=MAX_RETRIES)(_train_on_worker)
-        pending = {task.remote(job, progress, os.getcwd()): job for job in jobs}
+        pending = {task.remote(unit, progress, os.getcwd()): unit for unit in units(jobs, workers)}
         counter = _StepCounter(jobs, bar)
         summaries: dict[str, dict] = {}
         errors: list[BaseException] = []
@@ -156,15 +173,16 @@ def _run_ray(jobs: Sequence[TrainJob], workers: int, bar: Progress) -> list[dict
             ready, _ = ray.wait(list(pending), num_returns=len(pending), timeout=1.0)
             counter.drain(progress)
             for ref in ready:
-                job = pending.pop(ref)
+                unit = pending.pop(ref)
                 try:
-                    summary, files = ray.get(ref)
+                    results = ray.get(ref)
                 except Exception as exc:  # the others go on; raised below, as the local runner does
                     errors.append(exc)
                     continue
-                _write_outputs(job, files)
-                summaries[job.name] = summary
-                bar.note(f"{len(summaries) + len(errors)}/{len(jobs)} jobs done")
+                for job, (summary, files) in zip(unit, results, strict=True):
+                    _write_outputs(job, files)
+                    summaries[job.name] = summary
+                bar.note(f"{len(summaries)}/{len(jobs)} jobs done")
         counter.drain(progress)
         if errors:
             raise errors[0]
@@ -193,9 +211,9 @@ def _connect_ray(workers: int) -> bool:
     return True
 
 
-def _train_on_worker(job: TrainJob, progress, cwd: str) -> tuple[dict, dict[str, bytes]]:
-    """The Ray task: train ``job`` exporting into a temporary folder; return its summary and the exported
-    files (``<name>.zip`` and ``<name>.curve.json``) as ``{file name: bytes}``.
+def _train_on_worker(unit: list[TrainJob], progress, cwd: str) -> list[tuple[dict, dict[str, bytes]]]:
+    """The Ray task: train one :func:`units` entry exporting into a temporary folder; return each job's summary
+    and exported files (``<name>.zip`` and ``<name>.curve.json``) as ``{file name: bytes}``.
 
     Runs in the driver's working directory ``cwd`` where the node has it (a checkout every node mounts at
     the same path), so the jobs' relative paths (the GP models, ``job.ckpt_dir``) mean what they mean to
@@ -203,10 +221,13 @@ def _train_on_worker(job: TrainJob, progress, cwd: str) -> tuple[dict, dict[str,
     """
     if os.path.isdir(cwd):
         os.chdir(cwd)
-    with tempfile.TemporaryDirectory(prefix=f"gptd3-{job.name}-") as tmp:
-        summary = train_job(_exporting_to(job, Path(tmp)), progress)
-        files = {p.name: p.read_bytes() for p in sorted(Path(tmp).iterdir()) if p.is_file()}
-    return summary, files
+    with tempfile.TemporaryDirectory(prefix=f"gptd3-{unit[0].name}-") as tmp:
+        summaries = train_unit([_exporting_to(j, Path(tmp)) for j in unit], progress)
+        out = []
+        for job, summary in zip(unit, summaries, strict=True):
+            mine = (job.model_path.name, job.curve_path.name)
+            out.append((summary, {n: (Path(tmp) / n).read_bytes() for n in mine if (Path(tmp) / n).is_file()}))
+    return out
 
 
 def _exporting_to(job: TrainJob, out_dir: Path) -> TrainJob:

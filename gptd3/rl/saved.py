@@ -20,13 +20,14 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 
 from gptd3.core.paths import InputError, cause, rebuild_hint
 from gptd3.rl import policies  # noqa: F401  (saved TD3_1 models name DualPathTD3Policy: loading imports it)
-from gptd3.rl.fused import FusedDDPG, FusedTD3
 
 LEARNERS: dict[str, dict[str, type[BaseAlgorithm]]] = {
-    "fused": {"td3": FusedTD3, "ddpg": FusedDDPG},
+    "batched": {"td3": TD3, "ddpg": DDPG},
     "sb3": {"td3": TD3, "ddpg": DDPG},
 }
-"""The algorithm class of each ``rl.backend`` and algorithm (see :mod:`gptd3.rl.fused`)."""
+"""The stable-baselines3 class of each ``rl.backend`` and algorithm: SB3's own learns with it (``sb3``); the
+seed-batched learner (:mod:`gptd3.rl.batched`) trains its own stacked networks and saves each seed as a model
+of this class, so a model of either backend loads, evaluates and fine-tunes alike."""
 
 
 def content_digest(path: str | Path) -> str:
@@ -72,21 +73,11 @@ def load_model(path: str | Path, algo: str = "td3") -> BaseAlgorithm:
     if fault:
         raise InputError(f"{path}: {fault} ({rebuild_hint(path)})")
     try:
-        return LEARNERS[saved_backend(path)][algo].load(path, device="cpu")
+        return LEARNERS["sb3"][algo].load(path, device="cpu")
     except Exception as exc:  # an archive of the right shape whose contents SB3 cannot rebuild
         raise InputError(
             f"{path}: not a {algo.upper()} model that loads ({cause(exc)}) ({rebuild_hint(path)})"
         ) from None
-
-
-def saved_backend(path: str | Path) -> str:
-    """The ``rl.backend`` that trained a model zip: ``fused`` if its policy is one of the fused learner's
-    (SB3 stores the policy class's module beside its pickle), else ``sb3``. Either loads for inference
-    with either class; this picks the one that goes on training it as it was trained (adapt's fine-tuning)."""
-    with zipfile.ZipFile(path) as archive:
-        policy = json.loads(archive.read("data")).get("policy_class", {})
-    module = policy.get("__module__", "") if isinstance(policy, dict) else ""
-    return "fused" if module == FusedTD3.__module__ else "sb3"
 
 
 def model_zip_fault(path: Path) -> str:

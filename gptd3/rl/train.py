@@ -50,12 +50,9 @@ from gptd3.core.codebase import source_digest
 from gptd3.core.config import TD3Config, training_values
 from gptd3.core.io import atomic_path, write_json
 from gptd3.rl import policies  # noqa: F401  (saved TD3_1 models name DualPathTD3Policy: loading imports it)
-from gptd3.rl.fused import FUSED_POLICIES
 from gptd3.rl.saved import LEARNERS
 
 log = logging.getLogger(__name__)
-OPTIMIZER_KWARGS = {"fused": {"fused": True}, "sb3": {"foreach": True}}
-"""Adam's implementation per backend: the fused learner steps torch's fused Adam kernel directly."""
 
 
 @dataclass(frozen=True)
@@ -77,7 +74,9 @@ class TrainJob:
             builds on, and labels of the variant. All of it enters the fingerprint.
         policy_kwargs: Extra SB3 policy keyword arguments (merged with the net sizes from ``hp``).
         validate: Optional model-selection score (see the module docstring).
-        backend: ``rl.backend``: ``fused`` or ``sb3`` (:data:`LEARNERS`).
+        backend: ``rl.backend``: ``batched`` (:mod:`gptd3.rl.batched`) or ``sb3`` (:data:`LEARNERS`).
+        batch_seeds: ``rl.batch_seeds``, the most seeds the batched learner trains in one process. Not part
+            of the fingerprint: a seed's result does not depend on its batch.
     """
 
     name: str
@@ -93,7 +92,8 @@ class TrainJob:
     settings: dict = field(default_factory=dict)
     policy_kwargs: dict = field(default_factory=dict)
     validate: Callable[[BaseAlgorithm], float] | None = None
-    backend: str = "fused"
+    backend: str = "batched"
+    batch_seeds: int = 10
 
     @functools.cached_property
     def fingerprint(self) -> str:
@@ -103,6 +103,12 @@ class TrainJob:
         cannot move its checkpoints.
         """
         h = hashlib.sha256()
+        h.update(self.description().encode())
+        h.update(source_digest(self.code_modules).encode())
+        return h.hexdigest()[:12]
+
+    def description(self) -> str:
+        """The job's recipe as JSON (what :attr:`fingerprint` hashes beside the code)."""
         desc = {
             "name": self.name,
             "algo": self.algo,
@@ -117,14 +123,14 @@ class TrainJob:
             "validate": _describe(self.validate) if self.validate is not None else None,
             "settings": self.settings,
         }
-        h.update(json.dumps(desc, sort_keys=True, default=str).encode())
-        h.update(source_digest(self.code_modules).encode())
-        return h.hexdigest()[:12]
+        return json.dumps(desc, sort_keys=True, default=str)
 
     @property
     def code_modules(self) -> list[str]:
         """The package modules whose code decides what this job produces (their imports follow)."""
         mods = {__name__, _module_of(self.env_factory)}
+        if self.backend == "batched":
+            mods.add("gptd3.rl.batched")
         if not isinstance(self.policy, str):
             mods.add(self.policy.__module__)
         if self.validate is not None:
@@ -321,7 +327,7 @@ def build_model(job: TrainJob, venv: VecEnv) -> BaseAlgorithm:
         action_noise=NormalActionNoise(np.zeros(n_act), hp.action_noise_std * np.ones(n_act)),
         policy_kwargs={
             "net_arch": {"pi": list(hp.actor_hidden), "qf": list(hp.critic_hidden)},
-            "optimizer_kwargs": OPTIMIZER_KWARGS[job.backend],
+            "optimizer_kwargs": {"foreach": True},
             **job.policy_kwargs,
         },
         seed=job.seed,
@@ -332,8 +338,7 @@ def build_model(job: TrainJob, venv: VecEnv) -> BaseAlgorithm:
         kwargs.update(
             policy_delay=hp.policy_delay, target_policy_noise=hp.target_noise, target_noise_clip=hp.target_noise_clip
         )
-    policy = FUSED_POLICIES.get(job.policy, job.policy) if job.backend == "fused" else job.policy
-    return job.learner(policy, venv, **kwargs)
+    return job.learner(job.policy, venv, **kwargs)
 
 
 def train_job(job: TrainJob, progress: Any = None, stop_after: int | None = None) -> dict:
@@ -344,6 +349,10 @@ def train_job(job: TrainJob, progress: Any = None, stop_after: int | None = None
         progress: Optional queue receiving ``(name, steps)`` increments.
         stop_after: Stop (as if interrupted) once this many steps are done; for tests of resuming.
     """
+    if job.backend == "batched":  # a batch of one seed
+        from gptd3.rl.batched import train_batch  # lazy: it builds on this module
+
+        return train_batch([job], progress, stop_after)[0]
     torch.set_num_threads(1)
     t0 = time.perf_counter()
     state = _load_state(job)

@@ -53,6 +53,10 @@ class TD3Config(Section):
 class RLConfig(Section):
     """The implementation of TD3 and DDPG that trains every learned controller (stages 03, 04 and adapt)."""
 
-    backend: Literal["fused", "sb3"]
-    """``fused``: stable-baselines3's algorithm with a fused update (:mod:`gptd3.rl.fused`; ``make bench``
-    measures its speed against SB3's); ``sb3``: stable-baselines3's own classes. Models of both load alike."""
+    backend: Literal["batched", "sb3"]
+    """``batched``: the seed-batched learner (:mod:`gptd3.rl.batched`: a recipe's seeds train in lockstep in
+    one process, their networks stacked; ``make bench`` measures its speed against SB3's); ``sb3``:
+    stable-baselines3's own classes, one process per seed. Models of both are SB3 zips and load alike."""
+    batch_seeds: Int(gt=0)
+    """The most seeds of one recipe the batched learner trains in one process (a recipe's seeds are split into
+    fewer batches than this allows only to keep every worker busy). A seed's result does not depend on it."""

@@ -1,0 +1,427 @@
+"""The seed-batched learner (``rl.backend: batched``): S independent TD3 (or DDPG) learners in lockstep.
+
+A TD3 update on 64 x 64 networks and batches of 128 is about 17 MFLOP, and a single learner spends most
+of its time on the fixed cost of each torch call, not on arithmetic. :func:`train_batch` trains the jobs
+of one recipe that differ only in their seed together: every network of every seed is one stack of
+weights (:mod:`gptd3.rl.stacked`), so one batched product per layer serves all seeds, and one Adam step
+(torch's public ``Adam(fused=True)``) updates all of them.
+
+Each seed keeps everything of its own: its environment, networks, target networks, Adam moments (Adam is
+element-wise), replay buffer, exploration noise, episodes and random stream. Only the computation is
+shared. The algorithm is stable-baselines3's ``TD3.learn`` with ``train_freq = 1`` and ``gradient_steps = 1``:
+uniform random actions before ``learning_starts``, then the actor plus clipped Gaussian noise; after each
+step past ``learning_starts`` one update (clipped target-policy noise, the minimum of the target critics,
+the critics' summed mean squared errors, a delayed actor update on the first critic, Polyak averaging of
+both targets); time-outs are not terminal. DDPG is TD3 with one critic, no delay and no target noise,
+as SB3 defines it.
+
+Random streams. SB3 draws its buffer indices and noise from NumPy's and torch's global states, which
+seeds in one process cannot share; here each seed draws them from its own ``numpy.random.Generator``
+(seeded with the seed), so a seed's run is another, equally valid draw than SB3's (their equivalence over
+seeds is measured in ``reports/sweeps/learner``). The networks start from the weights SB3 initialises for
+the seed, and every seed is saved as an SB3 model zip that ``TD3.load`` reads.
+
+Independent of its batch: a seed's model is the same whether it trains alone or with others (a test
+trains seeds alone, in pairs and all together and compares every weight). Checkpoints hold the whole
+batch (weights, Adam moments, replay buffers, random states, curves, selection) at an episode boundary;
+a resumed run reproduces the uninterrupted one. A finished seed leaves the final checkpoint of its own
+job (:attr:`gptd3.rl.train.TrainJob.checkpoint_path`), so a rerun reuses it in any batch.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import logging
+import pickle
+import time
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+import torch
+
+from gptd3.core.io import atomic_path, write_json
+from gptd3.rl.stacked import Stack, backward, forward
+from gptd3.rl.train import (
+    TrainJob,
+    _as_vec,
+    _env_rng_states,
+    _export,
+    _load_state,
+    _reuse_finished,
+    _set_env_rng_states,
+    build_model,
+    validate,
+)
+
+log = logging.getLogger(__name__)
+REPORT_EVERY = 500
+"""Learning steps between a seed's progress reports."""
+ACT_ROWS = 16
+"""Rows each observation is repeated to when the actor chooses exploration actions (see ``SeedBatch._actions``)."""
+STACKS = ("actor", "actor_t", "critic", "critic_t")
+
+
+def batch_key(job: TrainJob) -> str:
+    """What jobs must share to train in one batch: everything of the recipe but the name and the seed."""
+    desc = json.loads(job.description())
+    for k in ("name", "seed"):
+        desc.pop(k)
+    return json.dumps(desc, sort_keys=True)
+
+
+def batches(jobs: Sequence[TrainJob], max_seeds: int, workers: int) -> list[list[TrainJob]]:
+    """The jobs grouped into batches of one recipe, in job order.
+
+    A recipe's seeds are split into the fewest batches of at most ``max_seeds`` (``rl.batch_seeds``), and
+    split further while there are fewer batches than ``workers`` and a batch holds more than one seed, so
+    that every core has work; the sizes within a recipe differ by at most one.
+    """
+    groups: dict[str, list[TrainJob]] = {}
+    for j in jobs:
+        groups.setdefault(batch_key(j), []).append(j)
+    counts = {k: -(-len(g) // max_seeds) for k, g in groups.items()}
+    while sum(counts.values()) < workers:
+        k = max(groups, key=lambda key: len(groups[key]) / counts[key])
+        if len(groups[k]) <= counts[k]:
+            break
+        counts[k] += 1
+    out = []
+    for k, g in groups.items():
+        n = counts[k]
+        size, extra = divmod(len(g), n)
+        start = 0
+        for i in range(n):
+            stop = start + size + (i < extra)
+            out.append(g[start:stop])
+            start = stop
+    return out
+
+
+class _Buffers:
+    """Every seed's replay buffer, stacked: ``(S, size, n_envs, ...)`` float32 arrays, filled in lockstep."""
+
+    def __init__(self, S: int, size: int, n_envs: int, obs_dim: int, act_dim: int) -> None:
+        self.size, self.n_envs, self.pos, self.full = size, n_envs, 0, False
+        self.obs = np.zeros((S, size, n_envs, obs_dim), np.float32)
+        self.next_obs = np.zeros_like(self.obs)
+        self.actions = np.zeros((S, size, n_envs, act_dim), np.float32)
+        self.rewards = np.zeros((S, size, n_envs), np.float32)
+        self.not_done = np.zeros((S, size, n_envs), np.float32)  # 1 - done * (1 - time-out)
+
+    def add(self, obs, next_obs, actions, rewards, not_done) -> None:
+        p = self.pos
+        self.obs[:, p], self.next_obs[:, p], self.actions[:, p] = obs, next_obs, actions
+        self.rewards[:, p], self.not_done[:, p] = rewards, not_done
+        self.pos = (p + 1) % self.size
+        self.full = self.full or self.pos == 0
+
+    def sample(self, rngs: Sequence[np.random.Generator], batch: int) -> tuple[torch.Tensor, ...]:
+        """``(S, batch, ...)`` tensors of each seed's uniform draw (rows, then sub-environments) from its buffer."""
+        upper = self.size if self.full else self.pos
+        idx = np.stack([np.stack([r.integers(0, upper, batch), r.integers(0, self.n_envs, batch)]) for r in rngs])
+        S = len(rngs)
+        flat = ((np.arange(S)[:, None] * self.size + idx[:, 0]) * self.n_envs + idx[:, 1]).ravel()
+        return tuple(
+            torch.from_numpy(np.take(a.reshape(S * self.size * self.n_envs, -1), flat, axis=0).reshape(S, batch, -1))
+            for a in (self.obs, self.actions, self.next_obs, self.rewards, self.not_done)
+        )
+
+
+class SeedBatch:
+    """S seeds of one recipe in lockstep (module docstring). ``jobs`` differ only in name and seed."""
+
+    def __init__(self, jobs: Sequence[TrainJob]) -> None:
+        keys = {batch_key(j) for j in jobs}
+        if len(keys) != 1:
+            raise ValueError(f"a seed batch needs jobs of one recipe, got {[j.name for j in jobs]}")
+        hp = jobs[0].hp
+        if hp.train_freq != 1 or hp.gradient_steps != 1:
+            raise ValueError(
+                f"rl.backend batched: td3.train_freq and td3.gradient_steps must be 1, got {hp.train_freq} and "
+                f"{hp.gradient_steps} (set rl.backend: sb3 for other schedules)"
+            )
+        self.jobs = list(jobs)
+        self.S = len(jobs)
+        self.venvs = [_as_vec(j.env_factory()) for j in jobs]
+        # SB3's own model of each seed: its initial weights, and the model it is validated and saved as
+        self.models = [
+            build_model(dataclasses.replace(j, backend="sb3"), v) for j, v in zip(jobs, self.venvs, strict=True)
+        ]
+        m = self.models[0]
+        self.n_envs = self.venvs[0].num_envs
+        self.space = m.action_space
+        self.low = self.space.low.astype(np.float32)
+        self.high = self.space.high.astype(np.float32)
+        self.hp = hp
+        self.gamma, self.tau, self.batch_size = m.gamma, m.tau, m.batch_size
+        self.learning_starts = m.learning_starts
+        self.policy_delay = m.policy_delay
+        self.target_noise, self.target_clip = m.target_policy_noise, m.target_noise_clip
+        pol = [mm.policy for mm in self.models]
+        self.actor = Stack([p.actor.mu for p in pol])
+        self.actor_t = Stack([p.actor_target.mu for p in pol])
+        self.critic = Stack([p.critic for p in pol])
+        self.critic_t = Stack([p.critic_target for p in pol])
+        self.opt_actor = torch.optim.Adam([self.actor.flat], lr=hp.learning_rate, fused=True)
+        self.opt_critic = torch.optim.Adam([self.critic.flat], lr=hp.learning_rate, fused=True)
+        obs_dim = self.venvs[0].observation_space.shape[0]
+        self.buf = _Buffers(self.S, hp.buffer_size, self.n_envs, obs_dim, self.low.shape[0])
+        self.rngs = [np.random.default_rng([j.seed, 3]) for j in jobs]
+        self.num_timesteps = 0
+        self.n_updates = 0
+        self.curves: list[list] = [[] for _ in jobs]
+        self.selections: list[dict] = [{} for _ in jobs]
+        self._returns = np.zeros(self.S)
+        self.last_obs: np.ndarray | None = None
+
+    # ------------------------------------------------------------------ acting
+    def _start(self, seeded: bool) -> None:
+        for j, v in zip(self.jobs, self.venvs, strict=True):
+            if seeded:
+                v.seed(j.seed)
+            else:  # building the SB3 model queued the seed for the next reset; a resumed run restored the states
+                v._reset_seeds()
+        self.last_obs = np.stack([v.reset() for v in self.venvs]).astype(np.float32)
+
+    @torch.no_grad()
+    def _actions(self) -> np.ndarray:
+        """``(S, n_envs, act)`` scaled actions in [-1, 1]: uniform during the warm-up, then the actor plus noise."""
+        shape = (self.n_envs, self.low.shape[0])
+        if self.num_timesteps < self.learning_starts:
+            return np.stack([r.uniform(-1.0, 1.0, shape) for r in self.rngs]).astype(np.float32)
+        a = self.actor
+        # each observation repeated to ACT_ROWS rows: every tensor of the pass is then a whole number of vectors
+        # long, and no element goes through a kernel's scalar tail (whose tanh differs from the vector one's)
+        obs = torch.from_numpy(np.repeat(self.last_obs, ACT_ROWS, axis=1))
+        scaled = a.outputs(forward(a.layers(), a.inputs(obs), a.tanh))[:, ::ACT_ROWS].numpy()
+        noise = np.stack([r.normal(0.0, self.hp.action_noise_std, shape) for r in self.rngs])
+        return np.clip(scaled + noise, -1.0, 1.0).astype(np.float32)
+
+    def step(self) -> np.ndarray:
+        """One environment step of every seed; returns which seeds ended an episode on every sub-environment."""
+        scaled = self._actions()
+        env_act = self.low + np.float32(0.5) * (scaled + np.float32(1.0)) * (self.high - self.low)
+        new_obs, rewards, not_done, ended = [], [], [], []
+        for s, v in enumerate(self.venvs):
+            obs, rew, dones, infos = v.step(env_act[s])
+            nxt = np.array(obs, dtype=np.float32, copy=True)
+            timeout = np.zeros(self.n_envs, np.float32)
+            for i, d in enumerate(dones):
+                if d:
+                    nxt[i] = infos[i]["terminal_observation"]
+                    timeout[i] = float(infos[i].get("TimeLimit.truncated", False))
+            new_obs.append((obs, nxt))
+            rewards.append(rew)
+            not_done.append(1.0 - dones.astype(np.float32) * (1.0 - timeout))
+            ended.append(bool(np.all(dones)))
+        self.num_timesteps += self.n_envs
+        next_obs = np.stack([n for _, n in new_obs])
+        rew = np.stack(rewards).astype(np.float32)
+        self.buf.add(self.last_obs, next_obs, scaled, rew, np.stack(not_done))
+        self.last_obs = np.stack([o for o, _ in new_obs]).astype(np.float32)
+        self._returns += rew.sum(axis=1)
+        ended = np.array(ended)
+        for s in np.flatnonzero(ended):
+            self.curves[s].append([int(self.num_timesteps), float(self._returns[s])])
+            self._returns[s] = 0.0
+        return ended
+
+    # ------------------------------------------------------------------ learning
+    @torch.no_grad()
+    def update(self) -> None:
+        """One TD3 update of every seed (module docstring)."""
+        self.n_updates += 1
+        B = self.batch_size
+        obs, act, next_obs, rew, not_done = self.buf.sample(self.rngs, B)
+        at, ct, c = self.actor_t, self.critic_t, self.critic
+        next_act = at.outputs(forward(at.layers(), at.inputs(next_obs), at.tanh))
+        if self.target_clip > 0:
+            shape = (B, act.shape[-1])
+            noise = np.stack([r.normal(0.0, self.target_noise, shape) for r in self.rngs]).astype(np.float32)
+            next_act = next_act + torch.from_numpy(noise).clamp_(-self.target_clip, self.target_clip)
+        next_q = ct.outputs(forward(ct.layers(), ct.inputs(torch.cat([next_obs, next_act.clamp(-1, 1)], 2)), False))
+        target = rew + not_done * self.gamma * next_q.amin(1)  # (S, B, 1)
+        kept: list = []
+        q = forward(c.layers(), c.inputs(torch.cat([obs, act], 2)), False, keep=kept)
+        diff = c.outputs(q) - target.unsqueeze(1)
+        grads: list = []
+        backward(c.layers(), kept, q, c.output_grad(diff.mul_(2.0 / B)), False, grads)
+        c.set_grads(grads)
+        self.opt_critic.step()
+        c.changed()
+        if self.n_updates % self.policy_delay == 0:
+            a = self.actor
+            kept_a: list = []
+            y = forward(a.layers(), a.inputs(obs), a.tanh, keep=kept_a)
+            first = c.layers(first=True)
+            kept_q: list = []
+            q1 = forward(first, torch.cat([obs, a.outputs(y)], 2), False, keep=kept_q)
+            gx = backward(first, kept_q, q1, torch.full_like(q1, -1.0 / B), False, None, inputs=True)
+            grads = []
+            backward(a.layers(), kept_a, y, a.output_grad(gx[..., obs.shape[-1] :]), a.tanh, grads)
+            a.set_grads(grads)
+            self.opt_actor.step()
+            a.changed()
+            for target, source in ((ct, c), (at, a)):
+                target.flat.detach().mul_(1 - self.tau).add_(source.flat.detach(), alpha=self.tau)
+                target.changed()
+
+    # ------------------------------------------------------------------ models, checkpoints
+    def model(self, s: int, moments: bool = False):
+        """Seed ``s``'s SB3 model with the batch's current weights (and with ``moments`` its Adam state)."""
+        m = self.models[s]
+        p = m.policy
+        ma = self.opt_actor.state.get(self.actor.flat) if moments else None
+        mc = self.opt_critic.state.get(self.critic.flat) if moments else None
+        self.actor.store(s, p.actor.mu, ma, p.actor.optimizer)
+        self.critic.store(s, p.critic, mc, p.critic.optimizer)
+        self.actor_t.store(s, p.actor_target.mu)
+        self.critic_t.store(s, p.critic_target)
+        m.num_timesteps = self.num_timesteps
+        m._n_updates = self.n_updates
+        return m
+
+    def state(self) -> dict:
+        stacks = {k: getattr(self, k).flat.detach().clone() for k in STACKS}
+        return {
+            "stacks": stacks,
+            "opt_actor": self.opt_actor.state_dict(),
+            "opt_critic": self.opt_critic.state_dict(),
+            "buffer": self.buf.__dict__,
+            "rngs": [r.bit_generator.state for r in self.rngs],
+            "env_rngs": [_env_rng_states(v) for v in self.venvs],
+            "returns": self._returns.copy(),
+            "num_timesteps": self.num_timesteps,
+            "n_updates": self.n_updates,
+            "curves": self.curves,
+            "selections": self.selections,
+        }
+
+    def restore(self, st: dict) -> None:
+        with torch.no_grad():
+            for k, flat in st["stacks"].items():
+                getattr(self, k).flat.copy_(flat)
+                getattr(self, k).changed()
+        self.opt_actor.load_state_dict(st["opt_actor"])
+        self.opt_critic.load_state_dict(st["opt_critic"])
+        self.buf.__dict__.update(st["buffer"])
+        for r, s in zip(self.rngs, st["rngs"], strict=True):
+            r.bit_generator.state = s
+        for v, s in zip(self.venvs, st["env_rngs"], strict=True):
+            _set_env_rng_states(v, s)
+        self._returns = st["returns"]
+        self.num_timesteps, self.n_updates = st["num_timesteps"], st["n_updates"]
+        self.curves, self.selections = st["curves"], st["selections"]
+
+
+def batch_dir(jobs: Sequence[TrainJob]):
+    """The checkpoint folder of a batch: named after its members' fingerprints."""
+    h = hashlib.sha256(" ".join(j.fingerprint for j in jobs).encode()).hexdigest()[:12]
+    return jobs[0].ckpt_dir / f"batch-{jobs[0].name}-{len(jobs)}-{h}"
+
+
+def _save(batch: SeedBatch, jobs: Sequence[TrainJob]) -> None:
+    d = batch_dir(jobs)
+    d.mkdir(parents=True, exist_ok=True)
+    with atomic_path(d / "batch.pkl") as tmp:
+        tmp.write_bytes(pickle.dumps(batch.state(), protocol=pickle.HIGHEST_PROTOCOL))
+    write_json(d / "state.json", {"num_timesteps": batch.num_timesteps})  # last: the checkpoint is whole
+
+
+def train_batch(jobs: Sequence[TrainJob], progress: Any = None, stop_after: int | None = None) -> list[dict]:
+    """Train (or resume, or reuse) jobs of one recipe as one seed batch; their summaries in job order.
+
+    A job whose final checkpoint exists is reused as :func:`gptd3.rl.train.train_job` reuses it; the others
+    train together. ``stop_after`` stops (as if interrupted) once that many steps are done (tests).
+    """
+    torch.set_num_threads(1)
+    t0 = time.perf_counter()
+    summaries: dict[str, dict] = {}
+    todo = []
+    for j in jobs:
+        st = _load_state(j)
+        if st and st.get("final"):
+            summaries[j.name] = _reuse_finished(j, st, progress)
+        else:
+            todo.append(j)
+    if todo:
+        for s in _train(todo, progress, stop_after, t0):
+            summaries[s["name"]] = s
+    return [summaries[j.name] for j in jobs]
+
+
+def _train(jobs: list[TrainJob], progress: Any, stop_after: int | None, t0: float) -> list[dict]:
+    batch = SeedBatch(jobs)
+    total = jobs[0].total_steps
+    every = jobs[0].checkpoint_every
+    d = batch_dir(jobs)
+    resumed_from = 0
+    if (d / "state.json").is_file():
+        batch.restore(pickle.loads((d / "batch.pkl").read_bytes()))
+        resumed_from = batch.num_timesteps
+        log.info("%s: resuming %d seeds from step %d", jobs[0].name, len(jobs), resumed_from)
+        batch._start(seeded=False)
+    else:
+        batch._start(seeded=True)
+    _report(progress, jobs, resumed_from)
+    reported = resumed_from
+    target = total if stop_after is None else min(total, stop_after)
+    while batch.num_timesteps < target:
+        ended = batch.step()
+        if batch.num_timesteps > batch.learning_starts:
+            batch.update()
+        n = batch.num_timesteps
+        if n - reported >= REPORT_EVERY:
+            _report(progress, jobs, n - reported)
+            reported = n
+        if ended.all() and n % every == 0 and 0 < n < target:  # at target, the lines below validate and save
+            _validate_all(batch)
+            _save(batch, jobs)
+    _report(progress, jobs, batch.num_timesteps - reported)
+    if batch.num_timesteps < total:
+        if batch.num_timesteps % every == 0:
+            _validate_all(batch)
+        _save(batch, jobs)
+        return [{"name": j.name, "interrupted_at": int(batch.num_timesteps)} for j in jobs]
+    _validate_all(batch)
+    wall = time.perf_counter() - t0
+    out = []
+    for s, j in enumerate(jobs):
+        _finish(j, batch.model(s, moments=True), batch.curves[s], batch.selections[s])
+        out.append(
+            {
+                "name": j.name,
+                "seed": j.seed,
+                "resumed_from": int(resumed_from),
+                "reused": False,
+                "batch": len(jobs),
+                "wall_seconds": round(wall, 2),
+                "steps_per_s": round((total - resumed_from) * len(jobs) / wall, 1) if wall > 0 else None,
+            }
+        )
+    return out
+
+
+def _validate_all(batch: SeedBatch) -> None:
+    for s, j in enumerate(batch.jobs):
+        validate(j, batch.model(s), batch.selections[s])
+
+
+def _finish(job: TrainJob, model, curve: list, selection: dict) -> None:
+    """Seed ``job``'s final checkpoint (the model and, last, the state file that marks it final) and exports."""
+    d = job.checkpoint_path
+    d.mkdir(parents=True, exist_ok=True)
+    with atomic_path(d / "model.zip") as tmp:
+        model.save(tmp)
+    state = {"num_timesteps": int(model.num_timesteps), "final": True, "curve": curve, "selection": selection}
+    write_json(d / "state.json", state)
+    _export(job, curve, selection)
+
+
+def _report(progress: Any, jobs: Sequence[TrainJob], steps: int) -> None:
+    if progress is not None and steps > 0:
+        for j in jobs:
+            progress.put((j.name, steps))
