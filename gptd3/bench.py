@@ -32,11 +32,14 @@ from gptd3.evaluation import tracking_rollouts as tracking  # noqa: E402
 from gptd3.evaluation.generalisation import GRID_BLOCK, grid_starts  # noqa: E402
 from gptd3.models import gp  # noqa: E402
 from gptd3.models.predictor import FastGPPredictor  # noqa: E402
+from gptd3.rl.batched import SeedBatch  # noqa: E402
 from gptd3.rl.policies import DualPathTD3Policy  # noqa: E402
 from gptd3.rl.train import TrainJob, build_model  # noqa: E402
 from gptd3.robot import data, physics  # noqa: E402
 
 log = logging.getLogger(__name__)
+BATCH_SIZES = (1, 10, 20)
+"""Seeds per batch at which ``make bench`` times the batched learner."""
 BENCHMARKS = (
     "gp_predict_us_fast",
     "gp_predict_us_gpytorch",
@@ -48,9 +51,10 @@ BENCHMARKS = (
     "env_step_us_gp",
     "env_step_us_mujoco",
     "env_step_us_kinematic",
-    "train_steps_per_s_fused",
     "train_steps_per_s_sb3",
-    "train_speedup_fused_over_sb3",
+    *(f"train_{m}_batched_S{S}{x}" for S in BATCH_SIZES for m, x in (("steps_per_s", ""), ("speedup", "_over_sb3"))),
+    *(f"train_gflops_batched_S{S}" for S in BATCH_SIZES),
+    "core_peak_gflops_fp32",
     "decision_us_pid",
     "decision_us_kanayama",
     "decision_us_td3_1",
@@ -195,23 +199,79 @@ def bench_stage1(cfg: Config, paths: Paths, quick: bool = False) -> dict[str, fl
 
 
 def bench_learners(job: TrainJob, make_env: Callable[[], TrackingEnv], quick: bool = False) -> dict[str, float]:
-    """Learning steps per second of the TD3_1 job on each ``rl.backend`` (:mod:`gptd3.rl.fused` and SB3's
-    own TD3), in the same run: rounds of the two alternate, each past the random-action warm-up so that
-    every step trains, and each learner's number is its median round; the ratio is of the medians."""
-    steps, rounds = (100, 1) if quick else (1000, 3)
-    models = {}
-    for backend in ("fused", "sb3"):
-        model = build_model(dataclasses.replace(job, backend=backend), make_env())
-        model.learn(job.hp.learning_starts + 200)
-        models[backend] = model
-    rates: dict[str, list[float]] = {b: [] for b in models}
+    """Learning steps per second of the TD3_1 job on SB3's TD3 and on the batched learner at S = 1, 10 and 20
+    seeds (summed over the seeds), in the same run, and the arithmetic rate of the batched updates.
+
+    Rounds of the learners alternate, each past the random-action warm-up so that every step trains; each
+    number is its learner's median round and the ratios are of the medians. The GFLOP/s count the
+    floating-point operations of the TD3 updates alone (:func:`td3_update_flops`) over the whole step's time,
+    against :func:`peak_gflops`.
+    """
+    steps, rounds = (60, 1) if quick else (600, 3)
+    sizes = BATCH_SIZES
+    job = dataclasses.replace(job, env_factory=make_env)
+    sb3 = build_model(dataclasses.replace(job, backend="sb3"), make_env())
+    sb3.learn(job.hp.learning_starts + 200)
+    learners: dict[str, SeedBatch] = {}
+    for S in sizes:
+        b = SeedBatch([dataclasses.replace(job, name=f"bench_s{s}", seed=s) for s in range(S)])
+        b._start(seeded=True)
+        for _ in range(job.hp.learning_starts + 200):
+            b.step()
+            if b.num_timesteps > b.learning_starts:
+                b.update()
+        learners[f"S{S}"] = b
+    rates: dict[str, list[float]] = {"sb3": [], **{k: [] for k in learners}}
     for _ in range(rounds):
-        for backend, model in models.items():
+        t0 = time.perf_counter()
+        sb3.learn(steps, reset_num_timesteps=False)
+        rates["sb3"].append(steps / (time.perf_counter() - t0))
+        for k, b in learners.items():
             t0 = time.perf_counter()
-            model.learn(steps, reset_num_timesteps=False)
-            rates[backend].append(steps / (time.perf_counter() - t0))
-    fused, sb3 = (float(np.median(rates[b])) for b in ("fused", "sb3"))
-    return {"train_steps_per_s_fused": fused, "train_steps_per_s_sb3": sb3, "train_speedup_fused_over_sb3": fused / sb3}
+            for _ in range(steps):
+                b.step()
+                b.update()
+            rates[k].append(steps * b.S / (time.perf_counter() - t0))
+    med = {k: float(np.median(v)) for k, v in rates.items()}
+    flops = td3_update_flops(next(iter(learners.values())))
+    out = {"train_steps_per_s_sb3": med["sb3"]}
+    for k in learners:
+        out[f"train_steps_per_s_batched_{k}"] = med[k]
+        out[f"train_speedup_batched_{k}_over_sb3"] = med[k] / med["sb3"]
+        out[f"train_gflops_batched_{k}"] = med[k] * flops / 1e9
+    out["core_peak_gflops_fp32"] = peak_gflops()
+    return out
+
+
+def td3_update_flops(batch: SeedBatch) -> float:
+    """Floating-point operations of one seed's TD3 update (multiply-adds count two; element-wise work is left
+    out): the target actor and critics forward, the critics forward and backward (weights and inputs), and on
+    every ``policy_delay``-th update the actor forward and backward through the first critic."""
+
+    def mlp(stack, rows: int, per_path: bool = False) -> float:
+        macs = 0
+        for layer in range(stack.n_layers):
+            _, shape = stack.slots[layer, "w"]
+            p, fan_in, fan_out = shape
+            macs += (1 if per_path else p) * fan_in * fan_out
+        return 2.0 * rows * macs
+
+    B = batch.batch_size
+    target = mlp(batch.actor_t, B) + mlp(batch.critic_t, B)
+    critic = 3 * mlp(batch.critic, B)  # forward, weight and input gradients
+    actor = 3 * mlp(batch.actor, B) + 2 * mlp(batch.critic, B, per_path=True)
+    return target + critic + actor / batch.policy_delay
+
+
+def peak_gflops() -> float:
+    """One core's fp32 peak, estimated: its clock (``cpu MHz`` in ``/proc/cpuinfo``, the current one) times
+    32 operations per cycle (two 8-float FMA units, as on AVX2 cores since Haswell and Zen 2). NaN where
+    ``/proc/cpuinfo`` gives no clock."""
+    try:
+        mhz = [float(line.split(":")[1]) for line in open("/proc/cpuinfo") if line.startswith("cpu MHz")]
+    except OSError:
+        mhz = []
+    return max(mhz) * 32 / 1000 if mhz else float("nan")
 
 
 def bench_adaptation(cfg: Config, paths: Paths, models: dict, model, quick: bool = False) -> float:
@@ -303,6 +363,7 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
     for k, v in results.items():
         unit = "episodes/s" if k.startswith("eval_episodes_per_s") else ("steps/s" if "_per_s" in k else "us")
         unit = "s" if "_seconds_" in k else ("x" if "_speedup_" in k else unit)
+        unit = "GFLOP/s" if "gflops" in k else unit
         print(f"{k:<{width}}  {v:>12.1f} {unit}")
     payload = dict(results)
     payload["machine"] = {
