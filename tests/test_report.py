@@ -4,6 +4,7 @@ records, not by hand."""
 from __future__ import annotations
 
 import copy
+import dataclasses
 import json
 import re
 from pathlib import Path
@@ -18,7 +19,8 @@ from gptd3.report import findings as fd
 from gptd3.report import render as report
 from gptd3.report.claims import CLAIMS, PAPER_CLAIMS, judge_all, judge_both
 from gptd3.report.evaluation_findings import residual_finding
-from gptd3.report.runs import STAGE_METRICS, Run, on_plant
+from gptd3.report.replication import replication
+from gptd3.report.runs import STAGE_METRICS, Run, on_plant, seed_sets, set_seeds
 from gptd3.stages.report import previous_claims
 
 
@@ -348,3 +350,34 @@ def test_one_environment_built_in_one_place():
 def test_report_modules_stay_short():
     for path in sorted((Path(environment.__file__).parent).glob("*.py")):
         assert len(path.read_text().splitlines()) <= 450, f"{path.name}: split it"
+
+
+def test_a_claim_whose_seed_sets_disagree_says_no(committed):
+    """The column "same verdict on each seed set" reads each set's verdict: set B with a GP worse than its noise
+    flips the GP claim there, and only there; the seed sets then contradict a decided verdict the bootstrap did
+    not expect to move, so the report trusts the seed sets."""
+    run = committed["run"]
+    worse = {**run.gp, "per_robot": {n: {**r, "mse_v": 10 * r["noise_var_v"]} for n, r in run.gp["per_robot"].items()}}
+    sets = {"A": run, "B": dataclasses.replace(run, gp=worse)}
+    rows = judge_both(run, [], sets)
+    gp = next(r for r in rows if r["id"] == "gp_mse")
+    assert gp["seed_sets"] == {"A": True, "B": False} and gp["same_on_sets"] is False
+    assert all(r["same_on_sets"] is not False for r in rows if r["id"] != "gp_mse")
+    table = report.claims_markdown(rows)
+    assert "| same verdict on each seed set |" in table
+    assert "| no (held on A, **not held** on B) |" in next(line for line in table.splitlines() if gp["claim"] in line)
+    rep = replication(rows, {}, run)
+    assert rep["contradicted"] == [gp["claim"]] and rep["expected"] == 0 and rep["trust"] == "seed sets"
+    text = environment.macros("claims.md.j2").replication(rep)
+    assert "set B contradicts set A on 1 (" in text and "trust the seed sets" in text
+
+
+def test_the_seed_sets_split_each_familys_seeds_in_halves(committed):
+    run = committed["run"]
+    sets = seed_sets(run)
+    seeds = run.stage1["seeds"]
+    half = len(seeds) // 2
+    for w, names in (("A", seeds[:half]), ("B", seeds[half:])):
+        runs = sets[w].stage1["td3_1"]["origin"]["gp"]["runs"]
+        assert runs == [f"td3_1_s{s}" for s in names]
+    assert set_seeds([0, 1]) == {"A": [0], "B": [1]} and set_seeds(list(range(20)))["B"] == list(range(10, 20))

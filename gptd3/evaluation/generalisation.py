@@ -11,6 +11,7 @@ import numpy as np
 from gptd3.agents.trackers import build_controllers
 from gptd3.core.config import Config
 from gptd3.core.paths import Paths
+from gptd3.evaluation import scores
 from gptd3.evaluation import tracking_rollouts as tracking
 from gptd3.evaluation.metrics import median_or_none, settled_fraction
 from gptd3.evaluation.parallel import built_from, pmap, worker_cached
@@ -179,3 +180,27 @@ def validation(cfg: Config, paths: Paths) -> dict:
     return {
         fam: vset.score({n: steps for (f, n), steps in zip(runs, results, strict=True) if f == fam}) for fam in ctrls
     }
+
+
+BASELINES = ("kanayama", "mppi")
+"""The classical controllers every learned family's probability of improvement is taken over."""
+
+
+def improvements(families: dict[str, dict]) -> dict[str, dict[str, dict[str, float]]]:
+    """``{learned family: {baseline: {"settled", "speed"}}}``: rliable's probability that the family's runs score
+    higher than the baseline's on a validation scenario (:func:`gptd3.evaluation.scores.probability_of_improvement`,
+    on both scores), for the families of ``families`` (``evaluate.json``'s ``validation.families``) that are not
+    classical (:data:`BASELINES` and PID)."""
+    base = {
+        b: scores.tables(list(families[b]["steps"].values()), families[b]["bounds"]) for b in BASELINES if b in families
+    }
+    out = {}
+    for fam, d in families.items():
+        if fam in (*BASELINES, "pid"):
+            continue
+        mine = scores.tables(list(d["steps"].values()), d["bounds"])
+        out[fam] = {
+            b: {k: scores.probability_of_improvement(mine[k], t[k]) for k in ("settled", "speed")}
+            for b, t in base.items()
+        }
+    return out

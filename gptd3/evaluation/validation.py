@@ -12,7 +12,9 @@ choice (tests/test_validation.py).
 
 Each scenario carries its feasibility (:func:`~gptd3.evaluation.reachability.feasibility`, for the
 robot's top speed in that scenario's GP function and wheel gains); a score is the settled share over the
-feasible scenarios, with a bootstrap 95 % interval that redraws both the trained seeds and the scenarios.
+feasible scenarios, with a bootstrap 95 % interval that redraws both the trained seeds and the scenarios, and
+beside it the speed score's IQM over scenarios x runs with rliable's stratified interval
+(:mod:`gptd3.evaluation.scores`).
 """
 
 from __future__ import annotations
@@ -26,7 +28,8 @@ from gptd3.agents import parts
 from gptd3.core.config import Config, PathConfig
 from gptd3.envs.dynamics import ScenarioGPDynamics
 from gptd3.envs.tracking import TrackingEnv
-from gptd3.evaluation.metrics import median_or_none, settled_ci_two_way, settling_step
+from gptd3.evaluation import scores
+from gptd3.evaluation.metrics import settled_ci_two_way, settling_step
 from gptd3.evaluation.reachability import feasibility, held_twist, top_speed
 from gptd3.evaluation.tracking_rollouts import rollout_batch
 from gptd3.models.predictor import FastGPPredictor, PosteriorSample
@@ -164,25 +167,22 @@ class ValidationSet:
         """The score of a family or variant from its runs' settling steps on every scenario.
 
         Returns:
-            ``{settled_fraction, ci95, settling_step_median, settling_step_median_unsettled_as_never,
-            n_runs, n_feasible, per_run: {run: settled share}, per_kind: {kind: settled share}}``, all over
-            the feasible scenarios; ``ci95`` redraws runs and scenarios (:func:`settled_ci_two_way`).
+            :func:`gptd3.evaluation.scores.summarise` of its runs on the feasible scenarios, with ``ci95`` (the
+            settled share's, redrawing runs and scenarios: :func:`settled_ci_two_way`), ``speed_iqm_ci95``
+            (rliable's stratified bootstrap: :func:`gptd3.evaluation.scores.iqm_ci`) and ``per_kind: {kind:
+            settled share}``.
         """
-        never = self.cfg.scenario.episode_steps + 1
         feas = self.feasible
-        table = np.array([[steps[i] is not None for i in feas] for steps in per_run.values()], dtype=float)
-        steps = [run[i] for run in per_run.values() for i in feas]
+        bounds = [self.feasibility[i]["reach_bound_steps"] for i in feas]
+        steps = {n: [run[i] for i in feas] for n, run in per_run.items()}
+        out = scores.summarise(steps, bounds, self.cfg.scenario.episode_steps)
+        table = scores.tables(list(steps.values()), bounds)
         kinds = {k: [j for j, i in enumerate(feas) if self.scenarios[i].kind == k] for k in KINDS}
         v = self.cfg.stage1.validation
+        empty = [float("nan"), float("nan")]
         return {
-            "settled_fraction": float(table.mean()) if table.size else float("nan"),
-            "ci95": settled_ci_two_way(table, v.bootstrap, seed=v.seed),
-            "settling_step_median": median_or_none(steps),
-            "settling_step_median_unsettled_as_never": float(np.median([never if s is None else s for s in steps]))
-            if steps
-            else float("nan"),
-            "n_runs": len(per_run),
-            "n_feasible": len(feas),
-            "per_run": {n: float(np.mean([run[i] is not None for i in feas])) for n, run in per_run.items()},
-            "per_kind": {k: float(table[:, cols].mean()) for k, cols in kinds.items() if cols},
+            **out,
+            "ci95": settled_ci_two_way(table["settled"], v.bootstrap, seed=v.seed),
+            "speed_iqm_ci95": scores.iqm_ci(table["speed"], seed=v.seed) if table["speed"].size else empty,
+            "per_kind": {k: float(table["settled"][:, cols].mean()) for k, cols in kinds.items() if cols},
         }

@@ -7,7 +7,8 @@ behind our reading (metric paths or a function of :data:`VALUES`), its criterion
 in words, our reading, the criterion, what the numbers show when it does not hold, the seeds) is written
 in ``reports/templates/claims.md.j2``, from those values and what :data:`SHOWN` computes beside them (the
 templates do no arithmetic); nothing empirical is typed in. How firmly the run supports each verdict is the
-share of seed redraws that flip it (:func:`flips`, over the replicates of :mod:`gptd3.report.runs`).
+share of seed redraws that flip it (:func:`flips`, over the replicates of :mod:`gptd3.report.runs`), and
+whether it replicates is its verdict on each of the run's two seed sets (:func:`judge_both`).
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from gptd3.evaluation.adapt import MAX_M, MAX_N, RATIO, SETTLED, recovery
 from gptd3.evaluation.metrics import settling_ci
 from gptd3.evaluation.resample import flip_probability
 from gptd3.report.environment import TEMPLATES, macros
-from gptd3.report.runs import ALT_PLANT, Run, decided, on_plant, replicates
+from gptd3.report.runs import ALT_PLANT, Run, decided, on_plant, replicates, seed_sets
 
 PAPER_CONFIGURATION = "td3_1_mean"
 """The paper's literal TD3_1 (trained in the GP posterior means): its numbers are shown beside every
@@ -128,13 +129,26 @@ def _stability(row: dict, flip: float | None) -> dict:
     return row
 
 
-def judge_both(run: Run, reps: list[Run] | None = None) -> list[dict]:
+def same_verdict(verdicts: dict[str, bool | None | str]) -> bool | None:
+    """Whether a claim has the same verdict on each seed set (None: it judges nothing)."""
+    vs = list(verdicts.values())
+    return None if all(v is None for v in vs) else all(v == vs[0] for v in vs)
+
+
+def judge_both(run: Run, reps: list[Run] | None = None, sets: dict[str, Run] | None = None) -> list[dict]:
     """:func:`judge_all` on the run's true plant, each row with a ``kinematic`` entry: the verdict and
     reading on the kinematic plant and whether the claim reads any plant metric at all (``same``: it
-    does not). When the run's true plant is itself kinematic the entry is None."""
+    does not). When the run's true plant is itself kinematic the entry is None. Each row also has its
+    verdict on each seed set (``seed_sets``: :func:`gptd3.report.runs.seed_sets`) and ``same_on_sets``
+    (:func:`same_verdict`)."""
     reps = replicates(run) if reps is None else reps
+    sets = seed_sets(run) if sets is None else sets
     rows = judge_all(run)
     flip = flips(run, reps)
+    by_id = {c.id: c for c in CLAIMS}
+    for r in rows:
+        r["seed_sets"] = {w: by_id[r["id"]].held_on(s) for w, s in sets.items()}
+        r["same_on_sets"] = same_verdict(r["seed_sets"]) if r["held"] is not None else None
     has_alt = ALT_PLANT in run.stage1["td3_1"]["origin"]
     alt = {c["id"]: c for c in judge_all(on_plant(run))} if has_alt else {}
     alt_flip = flips(on_plant(run), replicates(on_plant(run))) if has_alt else {}

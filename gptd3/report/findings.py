@@ -28,7 +28,7 @@ from gptd3.report.evaluation_findings import (
     robustness,
     validation,
 )
-from gptd3.report.runs import Run, decided, replicates
+from gptd3.report.runs import Run, decided, replicates, seed_sets
 from gptd3.report.tracking_findings import (
     Finding,
     best_learned,
@@ -91,6 +91,9 @@ class Reading(NamedTuple):
     text: str
     conclusion: dict
     flip: float | None
+    sets: dict | None = None
+    """Its conclusion on each seed set (:func:`gptd3.report.runs.seed_sets`; ``"error"`` where a set lacks its
+    numbers)."""
 
 
 def conclusion_of(finding: Callable[[Run], Finding | None], run: Run) -> dict | str | None:
@@ -118,21 +121,25 @@ def stability(flip: float | None, seeds: str) -> dict | None:
     return {"flip": flip, "holds": 1 - flip, "decided": decided(flip), "seeds": seeds}
 
 
-def readings(run: Run, reps: list[Run] | None = None) -> dict[Callable[[Run], Finding | None], Reading]:
-    """Each finding the run has -> its bullet, its conclusion and the share of seed redraws (``reps``: replicates
-    of ``run``, default :func:`gptd3.report.runs.replicates`) on which that conclusion differs."""
+def readings(
+    run: Run, reps: list[Run] | None = None, sets: dict[str, Run] | None = None
+) -> dict[Callable[[Run], Finding | None], Reading]:
+    """Each finding the run has -> its bullet, its conclusion, the share of seed redraws (``reps``: replicates
+    of ``run``, default :func:`gptd3.report.runs.replicates`) on which that conclusion differs, and its
+    conclusion on each seed set (``sets``, default :func:`gptd3.report.runs.seed_sets`)."""
     reps = replicates(run) if reps is None else reps
+    sets = seed_sets(run) if sets is None else sets
     out = {}
     for finding in FINDINGS:
         f = finding(run)
         if f:
             flip = flip_probability(lambda r, fn=finding: conclusion_of(fn, r), reps, f.conclusion)
             text = bullet(finding, f, stability(flip, seeds_of(finding, run)))
-            out[finding] = Reading(text, f.conclusion, flip)
+            out[finding] = Reading(text, f.conclusion, flip, {w: conclusion_of(finding, s) for w, s in sets.items()})
     return out
 
 
-def findings(run: Run, reps: list[Run] | None = None) -> list[str]:
+def findings(run: Run, reps: list[Run] | None = None, sets: dict[str, Run] | None = None) -> list[str]:
     """Every finding bullet of the report, in order, each with its stability under a redraw of the seeds
     (:func:`readings`)."""
-    return [r.text for r in readings(run, reps).values()]
+    return [r.text for r in readings(run, reps, sets).values()]

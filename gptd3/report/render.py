@@ -23,8 +23,9 @@ from gptd3.evaluation.tracking_rollouts import STARTS
 from gptd3.report import tables
 from gptd3.report.environment import ENVIRONMENT, TEMPLATES, macros, render
 from gptd3.report.evaluation_findings import state_gp_finding
-from gptd3.report.findings import bullet, findings
-from gptd3.report.runs import ALT_PLANT, STAGE_METRICS, Run
+from gptd3.report.findings import bullet, readings
+from gptd3.report.replication import replication
+from gptd3.report.runs import ALT_PLANT, STAGE_METRICS, Run, replicates, seed_sets
 
 __all__ = ["ENVIRONMENT", "TEMPLATES", "render"]
 """The templates' environment and location (:mod:`gptd3.report.environment`), re-exported beside the documents
@@ -95,11 +96,18 @@ def render_results(run: Run, claims: list[dict], timings: dict) -> str:
 
 
 def report_context(
-    run: Run, claims: list[dict], timings: dict, previous: list[dict] | None = None, reps: list[Run] | None = None
+    run: Run,
+    claims: list[dict],
+    timings: dict,
+    previous: list[dict] | None = None,
+    reps: list[Run] | None = None,
+    sets: dict[str, Run] | None = None,
 ) -> dict:
     """What ``report.md.j2`` shows: the results section's context, the rows of the run's tables and the numbers of
-    its sentences (:mod:`gptd3.report.tables`; None for a section the run has no metrics for) and the findings."""
+    its sentences (:mod:`gptd3.report.tables`; None for a section the run has no metrics for), the findings and
+    what the seed sets show beside the bootstrap (:func:`gptd3.report.replication.replication`)."""
     s1 = run.stage1
+    read = readings(run, replicates(run) if reps is None else reps, seed_sets(run) if sets is None else sets)
     gen = run.evaluate["generalisation"]
     sg = state_gp_finding(run)
     return {
@@ -122,16 +130,22 @@ def report_context(
         "setting": tables.setting(run.cfg),
         "state_gp": tables.state_gp(run),
         "state_gp_finding": bullet(state_gp_finding, sg) if sg else "",
-        "findings": findings(run, reps),
+        "findings": [r.text for r in read.values()],
+        "replication": replication(claims, read, run),
         "not_held": [c for c in claims if c["held"] is False],
     }
 
 
 def render_report(
-    run: Run, claims: list[dict], timings: dict, previous: list[dict] | None = None, reps: list[Run] | None = None
+    run: Run,
+    claims: list[dict],
+    timings: dict,
+    previous: list[dict] | None = None,
+    reps: list[Run] | None = None,
+    sets: dict[str, Run] | None = None,
 ) -> str:
     """``reports/REPORT.md``."""
-    return render("report.md.j2", report_context(run, claims, timings, previous, reps))
+    return render("report.md.j2", report_context(run, claims, timings, previous, reps, sets))
 
 
 PREVIOUS = "previous run on the torque-limited plant"

@@ -3,7 +3,7 @@ another true plant.
 
 A claim's verdict and a finding's conclusion are values computed from a :class:`Run`; how firmly the run
 supports them is the share of bootstrap redraws of its seeds (:func:`replicates`) on which they come out
-otherwise, and whether they depend on the physics is what they are on the same run read as if the kinematic
+otherwise, whether they replicate is what they are on each of its two seed sets (:func:`seed_sets`), and whether they depend on the physics is what they are on the same run read as if the kinematic
 plant had been its true plant (:func:`on_plant`).
 """
 
@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from gptd3.core.config import Config
-from gptd3.evaluation.resample import replicate_fn
+from gptd3.evaluation.resample import SEED_SETS, replicate_fn, seed_set
 
 STAGE_METRICS = ("data", "gp", "stage1", "stage2", "evaluate", "adapt")
 """The metrics files of the stages a :class:`Run` holds (``reports/metrics/<name>.json``)."""
@@ -71,6 +71,19 @@ def replicates(run: Run, n: int = REPLICATES, seed: int = 0) -> list[Run]:
     rng = np.random.default_rng(seed)
     draw = {k: replicate_fn(getattr(run, k)) for k in STAGE_METRICS}
     return [Run(**{k: draw[k](rng) for k in STAGE_METRICS}, cfg=run.cfg) for _ in range(n)]
+
+
+def seed_sets(run: Run) -> dict[str, Run]:
+    """The run read on each of its two seed sets (:func:`gptd3.evaluation.resample.seed_set`): ``{"A": the first
+    half of each family's seeds, "B": the second half}``, every summary recomputed from that half's runs."""
+    draw = {k: replicate_fn(getattr(run, k)) for k in STAGE_METRICS}
+    return {w: Run(**{k: draw[k](seed_set(w)) for k in STAGE_METRICS}, cfg=run.cfg) for w in SEED_SETS}
+
+
+def set_seeds(seeds: list) -> dict[str, list]:
+    """A family's seed list split as :func:`seed_sets` splits it: ``{"A": first half, "B": the rest}``."""
+    half = len(seeds) // 2
+    return {"A": list(seeds[:half]), "B": list(seeds[half:])} if len(seeds) > 1 else {"A": seeds, "B": seeds}
 
 
 def decided(flip: float | None) -> bool:

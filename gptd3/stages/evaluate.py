@@ -28,7 +28,7 @@ from gptd3.core.config import Config
 from gptd3.core.paths import Paths
 from gptd3.evaluation import formation_rollouts as feval
 from gptd3.evaluation import tracking_rollouts as tracking
-from gptd3.evaluation.generalisation import generalisation, validation
+from gptd3.evaluation.generalisation import generalisation, improvements, validation
 from gptd3.evaluation.parallel import shared_pools
 from gptd3.evaluation.reachability import reachability
 from gptd3.evaluation.robustness import feasibility_under_changes, formation_robustness, tracking_robustness
@@ -83,7 +83,7 @@ def run(cfg: Config, paths: Paths) -> StageResult:
         "residual": residual,
         "generalisation": gen,
         "reachability": reach,
-        "validation": {"episodes": cfg.stage1.validation.scenarios, "families": val},
+        "validation": {"episodes": cfg.stage1.validation.scenarios, "families": val, "improvement": improvements(val)},
         "robustness": {
             "stage1": rob1,
             "stage2": rob2,

@@ -13,7 +13,7 @@ from gptd3.core.paths import Paths, find_repo
 from gptd3.report.claims import judge_both, summary
 from gptd3.report.headline import headline
 from gptd3.report.render import render_report, render_results, stage_timings
-from gptd3.report.runs import STAGE_METRICS, Run, replicates
+from gptd3.report.runs import STAGE_METRICS, Run, replicates, seed_sets
 from gptd3.stages.common import StageResult
 
 
@@ -39,14 +39,15 @@ def run(cfg: Config, paths: Paths) -> StageResult:
     results.md."""
     r = load_run(cfg, paths)
     reps = replicates(r)  # one set of seed redraws for the claims and the findings
-    claims = judge_both(r, reps)
+    sets = seed_sets(r)  # the two seed sets every claim and finding is also judged on
+    claims = judge_both(r, reps, sets)
     timings = stage_timings(r)
     verdicts = {"profile": cfg.profile, "claims": claims, "summary": summary(claims)}
     write_json(paths.metric("claims"), verdicts)
     write_json(paths.headline, headline({**{n: getattr(r, n) for n in STAGE_METRICS}, "claims": verdicts}))
     write_json(paths.metric("timings"), timings)
     for target, text in (
-        (paths.reports / "REPORT.md", render_report(r, claims, timings, previous_claims(), reps)),
+        (paths.reports / "REPORT.md", render_report(r, claims, timings, previous_claims(), reps, sets)),
         (paths.reports / "results.md", render_results(r, claims, timings)),
     ):
         with atomic_path(target) as tmp:
