@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import numpy as np
-
 import pytest
 
 from gptd3.evaluation.resample import flip_probability, replicate_fn, resample_metrics, seed_set

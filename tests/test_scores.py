@@ -31,12 +31,12 @@ def test_iqm_and_improvement_match_the_hand_computed_values():
 def test_the_interval_is_seeded_and_leaves_numpys_generator_alone():
     rng = np.random.default_rng(0)
     table = rng.uniform(size=(5, 12))
-    np.random.seed(123)
-    before = np.random.get_state()[1].copy()
+    np.random.seed(123)  # noqa: NPY002 (rliable draws from the legacy global generator)
+    before = np.random.get_state()[1].copy()  # noqa: NPY002
     lo, hi = scores.iqm_ci(table, seed=3, reps=300)
     assert [lo, hi] == scores.iqm_ci(table, seed=3, reps=300)
     assert lo < scores.iqm(table) < hi
-    assert (np.random.get_state()[1] == before).all()
+    assert (np.random.get_state()[1] == before).all()  # noqa: NPY002
     assert scores.iqm_ci(np.ones((3, 4)), reps=50) == [1.0, 1.0]
 
 

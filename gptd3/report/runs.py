@@ -3,8 +3,9 @@ another true plant.
 
 A claim's verdict and a finding's conclusion are values computed from a :class:`Run`; how firmly the run
 supports them is the share of bootstrap redraws of its seeds (:func:`replicates`) on which they come out
-otherwise, whether they replicate is what they are on each of its two seed sets (:func:`seed_sets`), and whether they depend on the physics is what they are on the same run read as if the kinematic
-plant had been its true plant (:func:`on_plant`).
+otherwise; whether they replicate is what they are on each of its two seed sets (:func:`seed_sets`); and
+whether they depend on the physics is what they are on the same run read as if the kinematic plant had been its
+true plant (:func:`on_plant`).
 """
 
 from __future__ import annotations
