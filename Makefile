@@ -7,10 +7,11 @@ export DVC_NO_ANALYTICS := 1
 
 .PHONY: setup test lint reproduce check-repro sweep bench lab scratch lab-reset dvc-deps lock readme review-shots
 
-$(STAMP): environment/requirements.txt environment/constraints.txt pyproject.toml
+$(STAMP): environment/requirements.txt environment/requirements-nodeps.txt environment/constraints.txt pyproject.toml
 	test -x $(PY) || python3 -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -r environment/requirements.txt -c environment/constraints.txt
+	$(PY) -m pip install --quiet --no-deps -r environment/requirements-nodeps.txt
 	$(PY) -m pip install --quiet --no-deps --no-build-isolation -e .
 	touch $@
 
