@@ -209,9 +209,10 @@ def test_residual_finding_pairs_seeds_and_only_concludes_on_agreement():
     better = {"seeds": [0, 1], "e_c_reduction_pct": [14.0, 22.0]}
     f = residual_finding(with_action, better)
     assert "without the action input TD3_2 does better on every seed" in fd.bullet(fd.residual, f)
-    # a redraw that keeps no seed both variants ran concludes nothing, not "better on every seed"
+    # a redraw (or a seed set) that keeps no seed both variants ran cannot be read, not "better on every seed"
     none = {"seeds": [5], "e_c_reduction_pct": [1.0]}
-    assert residual_finding(with_action, none).conclusion == {"better_on_every_seed": None}
+    with pytest.raises(ValueError, match="residual: no seed trained both"):
+        residual_finding(with_action, none)
 
 
 def test_validation_finding_is_worded_by_the_numbers(committed):

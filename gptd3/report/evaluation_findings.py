@@ -187,10 +187,12 @@ def residual_finding(w: dict, wo: dict) -> Finding:
     """TD3_2 with vs without the TD3_1 action in its input, paired on the seeds both were trained with: which
     does better on every seed, or neither."""
     common = [s for s in wo["seeds"] if s in w["seeds"]]
+    if not common:  # a redraw or a seed set may keep no seed both ran: nothing to pair, so it cannot be read
+        raise ValueError("residual: no seed trained both with and without the TD3_1 action")
     w_c = [w["e_c_reduction_pct"][w["seeds"].index(s)] for s in common]
     wo_c = [wo["e_c_reduction_pct"][wo["seeds"].index(s)] for s in common]
     diffs = [a - b for a, b in zip(w_c, wo_c, strict=True)]
-    better = None  # the sign changes between seeds, or no seed is paired (a redraw may keep none both ran)
+    better = None  # the sign changes between seeds
     if diffs and all(d > 0 for d in diffs):
         better = "with"
     elif diffs and all(d < 0 for d in diffs):
