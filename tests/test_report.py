@@ -382,3 +382,16 @@ def test_the_seed_sets_split_each_familys_seeds_in_halves(committed):
         runs = sets[w].stage1["td3_1"]["origin"]["gp"]["runs"]
         assert runs == [f"td3_1_s{s}" for s in names]
     assert set_seeds([0, 1]) == {"A": [0], "B": [1]} and set_seeds(list(range(20)))["B"] == list(range(10, 20))
+
+
+def test_the_validation_finding_states_rliables_scores_where_the_run_has_them(committed):
+    run = copy.deepcopy(committed["run"])
+    assert "Speed score" not in _text(fd.validation, run)  # a run from before the speed score
+    fams = run.evaluate["validation"]["families"]
+    for i, d in enumerate(fams.values()):
+        d["speed_iqm"], d["speed_iqm_ci95"] = 0.1 * i, [0.1 * i - 0.05, 0.1 * i + 0.05]
+    run.evaluate["validation"]["improvement"] = {"td3_1": {"kanayama": {"speed": 0.25}, "mppi": {"speed": 0.8}}}
+    f = fd.validation(run)
+    assert f.conclusion["fastest"] == list(fams)[-1]
+    text = _text(fd.validation, run)
+    assert f"highest: {list(fams)[-1]}" in text and "td3_1 over Kanayama 25%, td3_1 over GP-MPPI 80%" in text

@@ -59,3 +59,24 @@ def test_the_stratified_interval_does_not_see_a_seed_that_fails_everywhere():
     lo, hi = scores.mean_ci(seeds_differ, reps=500)
     lo2, hi2 = settled_ci_two_way(seeds_differ, 2000)
     assert hi - lo < 0.3 < hi2 - lo2
+
+
+def test_each_learned_family_is_compared_with_kanayama_and_gp_mppi():
+    from gptd3.evaluation.generalisation import improvements
+    from gptd3.evaluation.scores import summarise
+
+    bounds = [100, 100]
+    families = {
+        "pid": summarise({"pid": [None, None]}, bounds, 3000),
+        "kanayama": summarise({"kanayama": [200, None]}, bounds, 3000),  # speed 0.5, 0
+        "mppi": summarise({"mppi": [100, 100]}, bounds, 3000),  # speed 1, 1
+        "td3_1": summarise({"td3_1_s0": [100, 400], "td3_1_s1": [None, 200]}, bounds, 3000),  # 1, .25 / 0, .5
+    }
+    out = improvements(families)
+    assert set(out) == {"td3_1"} and set(out["td3_1"]) == {"kanayama", "mppi"}
+    # speed over Kanayama: scenario 0 (1 > .5, 0 < .5) 1/2; scenario 1 (.25 > 0, .5 > 0) 1; mean 3/4
+    assert out["td3_1"]["kanayama"]["speed"] == pytest.approx(0.75)
+    # speed over GP-MPPI: no run beats 1 anywhere, one ties at scenario 0 (a half of a half): 1/8
+    assert out["td3_1"]["mppi"]["speed"] == pytest.approx(0.125)
+    # settled over Kanayama: scenario 0 (1 = 1, 0 < 1) 1/4; scenario 1 (both settle, Kanayama not) 1; mean 5/8
+    assert out["td3_1"]["kanayama"]["settled"] == pytest.approx(0.625)

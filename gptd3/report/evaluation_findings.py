@@ -95,7 +95,19 @@ def validation(run: Run) -> Finding | None:
         "points": points,
     }
     most = max(fams, key=lambda f: fams[f]["settled_fraction"])
-    return Finding(facts, {"most_settled": most, "correction": correction})
+    conclusion = {"most_settled": most, "correction": correction}
+    speed = {f: {"iqm": d["speed_iqm"], "ci95": d["speed_iqm_ci95"]} for f, d in fams.items() if "speed_iqm" in d}
+    facts["speed"] = speed or None
+    facts["improvement"] = [
+        (f, BASELINE_NAMES[b], p["speed"]) for f, by in val.get("improvement", {}).items() for b, p in by.items()
+    ]
+    if speed:
+        conclusion["fastest"] = max(speed, key=lambda f: speed[f]["iqm"])
+    return Finding(facts, conclusion)
+
+
+BASELINE_NAMES = {"kanayama": "Kanayama", "mppi": "GP-MPPI"}
+"""How the validation finding names the baselines of the probability of improvement."""
 
 
 def robustness(run: Run) -> Finding:
