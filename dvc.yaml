@@ -176,6 +176,7 @@ stages:
       - gptd3/evaluation/__init__.py
       - gptd3/evaluation/metrics.py
       - gptd3/evaluation/reachability.py
+      - gptd3/evaluation/scores.py
       - gptd3/evaluation/selection.py
       - gptd3/evaluation/tracking_rollouts.py
       - gptd3/evaluation/validation.py
@@ -381,6 +382,7 @@ stages:
       - gptd3/evaluation/parallel.py
       - gptd3/evaluation/reachability.py
       - gptd3/evaluation/robustness.py
+      - gptd3/evaluation/scores.py
       - gptd3/evaluation/tracking_rollouts.py
       - gptd3/evaluation/validation.py
       - gptd3/models/__init__.py
@@ -573,6 +575,7 @@ stages:
       - gptd3/evaluation/metrics.py
       - gptd3/evaluation/parallel.py
       - gptd3/evaluation/reachability.py
+      - gptd3/evaluation/scores.py
       - gptd3/evaluation/state_gp.py
       - gptd3/evaluation/tracking_rollouts.py
       - gptd3/evaluation/validation.py
@@ -678,6 +681,7 @@ stages:
       - gptd3/evaluation/adapt.py
       - gptd3/evaluation/metrics.py
       - gptd3/evaluation/resample.py
+      - gptd3/evaluation/scores.py
       - gptd3/evaluation/tracking_rollouts.py
       - gptd3/models/__init__.py
       - gptd3/models/gp.py
@@ -689,6 +693,7 @@ stages:
       - gptd3/report/findings.py
       - gptd3/report/headline.py
       - gptd3/report/render.py
+      - gptd3/report/replication.py
       - gptd3/report/runs.py
       - gptd3/report/tables.py
       - gptd3/report/tracking_findings.py
