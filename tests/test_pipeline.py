@@ -250,6 +250,12 @@ def test_stage05_and_report_outputs(smoke_run, smoke_cfg):
         sel = _metrics(smoke_run, "stage1")[key]
         for run, score in sel["variants"][sel["chosen"]]["per_run"].items():
             assert val[fam]["per_run"][run.replace(f"_{sel['chosen']}", "")] == score
+    # rliable's scores beside the settled share, and each learned family against both classical baselines
+    for d in val.values():
+        lo, hi = d["speed_iqm_ci95"]
+        assert 0 <= lo <= d["speed_iqm"] <= hi <= 1 and len(d["steps"]) == d["n_runs"]
+    imp = ev["validation"]["improvement"]
+    assert list(imp) == ["td3_1", "td3_residual"] and all(set(b) == {"kanayama", "mppi"} for b in imp.values())
     rob = ev["robustness"]["stage1"]
     assert set(rob) == {"noise", "change", "hardest"}
     assert set(rob["change"]) == set(smoke_cfg.evaluate.robustness.changes)
@@ -260,11 +266,15 @@ def test_stage05_and_report_outputs(smoke_run, smoke_cfg):
     assert {c["id"] for c in claims if c["kinematic"]["same"]} >= {"gp_mse", "td3_1_origin"}
     assert not any(c["kinematic"]["same"] for c in claims if c["id"] in ("td3_1_plant", "mppi_plant"))
     assert all(c["why_not"] for c in claims if c["held"] is False)  # every failed claim says what the numbers show
+    # every claim judged on each seed set (one seed each at the smoke profile's two)
+    assert all(set(c["seed_sets"]) == {"A", "B"} for c in claims)
+    assert all(c["same_on_sets"] is None for c in claims if c["held"] is None)
     t = _metrics(smoke_run, "timings")
     assert set(t) >= {"synthesize", "fit_gp", "train_stage1", "train_stage2", "evaluate", "total"}
     report = (smoke_run / "reports" / "REPORT.md").read_text()
     assert "GP fit MSE (Table 3)" in report and "figures/stage1_fig7.png" in report
     assert "## The settling definition" in report
+    assert "| same verdict on each seed set |" in report and "also judged on two seed sets" in report
     assert "### What TD3_1 trains in: the training-dynamics ablation" in report
     assert "### The training distribution: the validation scenarios" in report
     assert "### Can the robot keep up with the path?" in report
