@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from gptd3.evaluation.metrics import bootstrap_ci
 from gptd3.evaluation.resample import flip_probability, replicate_fn, resample_metrics, seed_set
 from gptd3.evaluation.scores import summarise
 
@@ -77,13 +78,14 @@ def test_the_seed_sets_are_the_first_and_second_half_of_each_familys_seeds():
 
 def test_a_seed_set_recomputes_every_summary_from_its_half():
     settling = _summary({"td3_1_s0": [100, None], "td3_1_s1": [300, 310], "kanayama": [7, 7]})
-    per_seed = {"seeds": [0, 1, 2, 3], "delta": [1.0, 2.0, 3.0, 4.0], "delta_median": 2.5}
+    per_seed = {"seeds": [0, 1, 2, 3], "delta": [1.0, 2.0, 3.0, 4.0], "delta_median": 2.5, "delta_ci95": [1, 4]}
     score = summarise({"td3_1_s0": [10, None], "td3_1_s1": [20, 40]}, [10, 10], 100)
     draw = replicate_fn({"s": settling, "p": per_seed, "v": score})
     a, b = draw(seed_set("A")), draw(seed_set("B"))
     assert a["s"]["runs"] == ["td3_1_s0", "td3_1_s0", "kanayama", "kanayama"] and a["s"]["settled_fraction"] == 0.75
     assert b["s"]["settling_steps"] == [300, 310, 7, 7] and b["s"]["settling_step_median"] == 153.5
     assert a["p"]["delta"] == [1.0, 2.0] and b["p"]["delta_median"] == 3.5
+    assert b["p"]["delta_ci95"] == bootstrap_ci([3.0, 4.0])  # the interval the stage computes on those seeds
     assert a["v"]["settled_fraction"] == 0.5 and list(a["v"]["per_run"]) == ["td3_1_s0"]
     assert b["v"]["settled_fraction"] == 1.0 and b["v"]["speed_iqm"] == pytest.approx(0.375)  # 10/20, 10/40
     assert score["settled_fraction"] == 0.75  # the run itself is not changed

@@ -32,7 +32,7 @@ from typing import Any, TypeVar
 
 import numpy as np
 
-from gptd3.evaluation.metrics import median_or_none, settled_fraction
+from gptd3.evaluation.metrics import bootstrap_ci, median_or_none, settled_fraction
 from gptd3.evaluation.scores import summarise
 
 T = TypeVar("T")
@@ -125,7 +125,8 @@ def _redrawn_seeds(node: dict, pick: Pick) -> dict:
     if n < 2 or not keys:
         return node
     idx = pick([str(x) for x in node["seeds"]])
-    rng = pick.rng if isinstance(pick, bootstrap) else np.random.default_rng(0)
+    # a seed set's interval is the one the stage computes on those seeds (a redraw's, a cheaper one)
+    ci = (lambda v: _ci95(v, pick.rng)) if isinstance(pick, bootstrap) else bootstrap_ci
     out = {**node, "seeds": [node["seeds"][i] for i in idx]}
     for k in keys:
         vals = [float(node[k][i]) for i in idx]
@@ -133,7 +134,7 @@ def _redrawn_seeds(node: dict, pick: Pick) -> dict:
         if f"{k}_median" in node:
             out[f"{k}_median"] = float(np.median(vals))
         if f"{k}_ci95" in node:
-            out[f"{k}_ci95"] = _ci95(vals, rng)
+            out[f"{k}_ci95"] = ci(vals)
     return out
 
 
