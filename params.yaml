@@ -62,7 +62,7 @@ scenario:
     untrained: [2.2, 0.1, 0.0]
 
 stage1:
-  seeds: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9]   # so that a finding about TD3_1 rests on more than the spread of a few seeds
+  seeds: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19]   # two seed sets of 10 (0-9, 10-19): every verdict is judged on each
   total_steps: 40000         # = 267 episodes
   checkpoint_every: 6000
   workers: auto
@@ -103,7 +103,7 @@ stage1:
     train_freq: 1
     gradient_steps: 1
   train_dynamics: select
-  variant_seeds: [0, 1, 2]
+  variant_seeds: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9]
   validation:
     seed: 20000
     scenarios: 48            # 6 per path kind and start distance
@@ -143,8 +143,8 @@ formation:                   # the V slots are ours
   neighbour_scale_m: 0.5
 
 stage2:
-  seeds: [0, 1, 2, 3, 4, 5]
-  baseline_seeds: [0, 1, 2]
+  seeds: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11]
+  baseline_seeds: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9]
   total_steps: 30000         # = 200 episodes
   checkpoint_every: 3000
   workers: auto

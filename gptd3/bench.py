@@ -286,8 +286,12 @@ def bench_adaptation(cfg: Config, paths: Paths, models: dict, model, quick: bool
     t0 = time.perf_counter()
     refits = adapt.refit_candidates(cfg, models[robot], old, new)
     predictor = FastGPPredictor({robot: refits["windowed"]})
-    env = parts.tracking_env(cfg, parts.dynamics("gp", cfg, [robot], predictor), [robot])
-    adapt.finetune(model, env, m, cfg, seed=0)
+
+    def make_env():
+        return parts.tracking_env(cfg, parts.dynamics("gp", cfg, [robot], predictor), [robot])
+
+    for _ in adapt.finetune([model], make_env, [m], cfg, [0]):
+        pass
     return time.perf_counter() - t0
 
 

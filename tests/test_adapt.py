@@ -70,14 +70,21 @@ def test_refit_needs_samples(acfg, all_gps):
 
 def test_finetune_starts_from_the_trained_policy(acfg, all_gps):
     robot = acfg.stage1.eval_robot
-    env = parts.tracking_env(acfg, parts.dynamics("gp", acfg, [robot], FastGPPredictor(all_gps)), [robot])
+
+    def make_env():
+        return parts.tracking_env(acfg, parts.dynamics("gp", acfg, [robot], FastGPPredictor(all_gps)), [robot])
+
+    env = make_env()
     model = TD3(DualPathTD3Policy, env, policy_kwargs={"net_arch": {"pi": [16, 16], "qf": [16, 16]}}, seed=0)
     obs = np.random.default_rng(0).uniform(-1, 1, (20, 6)).astype(np.float32)
     before = NumpyActor(model)(obs)
-    same = adapt.finetune(model, env, 0, acfg, seed=0)
-    assert np.array_equal(NumpyActor(same)(obs), before)
-    tuned = adapt.finetune(model, env, 300, acfg, seed=0)
-    assert not np.array_equal(NumpyActor(tuned)(obs), before)
+    runs = adapt.finetune([model, model], make_env, [0, 300], acfg, [0, 1])
+    m, (same, _) = next(runs)
+    assert m == 0 and np.array_equal(NumpyActor(same)(obs), before)
+    m, tuned = next(runs)
+    assert m == 300 and tuned[0].num_timesteps == 300
+    assert not np.array_equal(NumpyActor(tuned[0])(obs), before)
+    assert not np.array_equal(NumpyActor(tuned[0])(obs), NumpyActor(tuned[1])(obs))  # each seed its own run
     assert np.array_equal(NumpyActor(model)(obs), before)  # the original is left alone
 
 

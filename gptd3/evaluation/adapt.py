@@ -19,15 +19,18 @@ on the true plant; :func:`recovery` reads its metrics for the claim and the find
 from __future__ import annotations
 
 import copy
+from collections.abc import Callable, Iterator, Sequence
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import torch
-from stable_baselines3.common.noise import NormalActionNoise
 
 from gptd3.agents.parts import rig
 from gptd3.core.config import Config, PlantChange
 from gptd3.models import gp as gp_mod
+from gptd3.rl.batched import SeedBatch
+from gptd3.rl.train import TrainJob
 from gptd3.robot import data
 from gptd3.robot.scenario import STARTS
 
@@ -106,22 +109,41 @@ def choose(candidates: dict[str, gp_mod.FittedGP], test: pd.DataFrame) -> tuple[
     return min(errors, key=lambda n: errors[n]["score"]), errors
 
 
-def finetune(model, env, steps: int, cfg: Config, seed: int):
-    """A copy of the SB3 ``model`` trained ``steps`` more learning steps in ``env``: its replay buffer starts
-    empty and it acts with its trained policy and stage 03's exploration noise from the first step (no
-    random warm-up, which would throw the trained behaviour away), updating as in stage 03 from the
-    first transition on. ``steps == 0`` returns the copy untouched."""
-    tuned = copy.deepcopy(model)
-    if steps == 0:
-        return tuned
-    hp = cfg.stage1.td3
-    n_act = env.action_space.shape[0]
-    tuned.set_env(env)
-    tuned.set_random_seed(seed)
-    tuned.action_noise = NormalActionNoise(np.zeros(n_act), hp.action_noise_std * np.ones(n_act))
-    tuned.learning_starts = 0
-    tuned.learn(steps, reset_num_timesteps=True, progress_bar=False)
-    return tuned
+def finetune(
+    models: Sequence, make_env: Callable, budgets: Sequence[int], cfg: Config, seeds: Sequence[int]
+) -> Iterator:
+    """Copies of the SB3 ``models`` (one per seed) trained on in ``make_env()``'s environment, all in one seed
+    batch (:mod:`gptd3.rl.batched`); yields ``(M, tuned models)`` at every budget M of ``budgets`` (increasing,
+    learning steps; each list is valid until the next one is asked for, the originals are left alone).
+
+    One run per seed goes through every budget. Its replay buffer starts empty and it acts with its trained
+    policy and stage 03's exploration noise from the first step (no random warm-up, which would throw the
+    trained behaviour away), updating from the first transition on with the models' own Adam moments;
+    ``seeds`` seed each run's random stream.
+    """
+    hp = cfg.stage1.td3.model_copy(update={"learning_starts": 0})
+    jobs = [
+        TrainJob(
+            name=f"finetune_s{seed}",
+            algo="td3",
+            seed=seed,
+            total_steps=max(budgets),
+            checkpoint_every=max(max(budgets), 1),
+            env_factory=make_env,
+            policy=type(models[0].policy),
+            hp=hp,
+            out_dir=Path("."),
+            ckpt_dir=Path("."),
+        )
+        for seed in seeds
+    ]
+    batch = SeedBatch(jobs, [copy.deepcopy(m) for m in models])
+    batch._start(seeded=True)
+    for m in budgets:
+        while batch.num_timesteps < m:
+            batch.step()
+            batch.update()
+        yield m, [batch.model(i, moments=True) for i in range(batch.S)]
 
 
 MAX_N, MAX_M, SETTLED, RATIO = 100, 5000, 0.95, 1.2

@@ -133,7 +133,9 @@ class _Buffers:
 class SeedBatch:
     """S seeds of one recipe in lockstep (module docstring). ``jobs`` differ only in name and seed."""
 
-    def __init__(self, jobs: Sequence[TrainJob]) -> None:
+    def __init__(self, jobs: Sequence[TrainJob], models: Sequence[Any] | None = None) -> None:
+        """``models``: trained SB3 models to go on training (one per job: their weights and Adam moments; the
+        jobs' ``hp`` decides the rest, e.g. ``learning_starts = 0`` to act with the trained policy at once)."""
         keys = {batch_key(j) for j in jobs}
         if len(keys) != 1:
             raise ValueError(f"a seed batch needs jobs of one recipe, got {[j.name for j in jobs]}")
@@ -147,17 +149,19 @@ class SeedBatch:
         self.S = len(jobs)
         self.venvs = [_as_vec(j.env_factory()) for j in jobs]
         # SB3's own model of each seed: its initial weights, and the model it is validated and saved as
-        self.models = [
-            build_model(dataclasses.replace(j, backend="sb3"), v) for j, v in zip(jobs, self.venvs, strict=True)
-        ]
+        self.models = (
+            list(models)
+            if models is not None
+            else [build_model(dataclasses.replace(j, backend="sb3"), v) for j, v in zip(jobs, self.venvs, strict=True)]
+        )
         m = self.models[0]
         self.n_envs = self.venvs[0].num_envs
         self.space = m.action_space
         self.low = self.space.low.astype(np.float32)
         self.high = self.space.high.astype(np.float32)
         self.hp = hp
-        self.gamma, self.tau, self.batch_size = m.gamma, m.tau, m.batch_size
-        self.learning_starts = m.learning_starts
+        self.gamma, self.tau, self.batch_size = hp.gamma, hp.tau, hp.batch_size
+        self.learning_starts = hp.learning_starts
         self.policy_delay = m.policy_delay
         self.target_noise, self.target_clip = m.target_policy_noise, m.target_noise_clip
         pol = [mm.policy for mm in self.models]
@@ -167,6 +171,8 @@ class SeedBatch:
         self.critic_t = Stack([p.critic_target for p in pol])
         self.opt_actor = torch.optim.Adam([self.actor.flat], lr=hp.learning_rate, fused=True)
         self.opt_critic = torch.optim.Adam([self.critic.flat], lr=hp.learning_rate, fused=True)
+        if models is not None:
+            self._load_moments(pol)
         obs_dim = self.venvs[0].observation_space.shape[0]
         self.buf = _Buffers(self.S, hp.buffer_size, self.n_envs, obs_dim, self.low.shape[0])
         self.rngs = [np.random.default_rng([j.seed, 3]) for j in jobs]
@@ -176,6 +182,27 @@ class SeedBatch:
         self.selections: list[dict] = [{} for _ in jobs]
         self._returns = np.zeros(self.S)
         self.last_obs: np.ndarray | None = None
+
+    def _load_moments(self, policies: Sequence[Any]) -> None:
+        """Start the optimisers from the SB3 models' own Adam moments (all seeds have taken as many steps)."""
+        for stack, opt, nets in (
+            (self.actor, self.opt_actor, [p.actor for p in policies]),
+            (self.critic, self.opt_critic, [p.critic for p in policies]),
+        ):
+            module = [n.mu if stack is self.actor else n for n in nets]
+            states = [n.optimizer.state for n in nets]
+            if not all(states):
+                continue  # a model that never trained: fresh moments
+            avg, sq = torch.zeros_like(stack.flat), torch.zeros_like(stack.flat)
+            steps = set()
+            for s, (mod, st) in enumerate(zip(module, states, strict=True)):
+                for _, layer, kind, path, param in stack._pairs(mod):
+                    steps.add(float(st[param]["step"]))
+                    for dst, key in ((avg, "exp_avg"), (sq, "exp_avg_sq")):
+                        stack.put(dst, s, layer, kind, path, st[param][key])
+            if len(steps) != 1:
+                raise ValueError(f"seed batch: the models have taken different numbers of Adam steps ({sorted(steps)})")
+            opt.state[stack.flat] = {"step": torch.tensor(steps.pop()), "exp_avg": avg, "exp_avg_sq": sq}
 
     # ------------------------------------------------------------------ acting
     def _start(self, seeded: bool) -> None:

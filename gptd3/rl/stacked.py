@@ -150,13 +150,17 @@ class Stack:
         """This stack's entries with the matching parameter of ``module`` (another seed's network) appended."""
         return [(*e, m[0]) for e, m in zip(self.entries, _entries(module)[0], strict=True)]
 
+    def put(self, t: torch.Tensor, s: int, layer: int, kind: str, path: int | None, value: torch.Tensor) -> None:
+        """Write an SB3 parameter's value (or Adam moment) of seed ``s`` into ``t``, a tensor of ``flat``'s layout."""
+        part = self._part(t, s, layer, kind, path)
+        value = value.detach()
+        part.copy_(value if path is None else (value.T if kind == "w" else value.reshape(part.shape)))
+
     def load(self, s: int, module: nn.Module) -> None:
         """Set seed ``s``'s weights from its SB3 network."""
         with torch.no_grad():
             for _, layer, kind, path, param in self._pairs(module):
-                value = param.detach()
-                part = self._part(self.flat, s, layer, kind, path)
-                part.copy_(value if path is None else (value.T if kind == "w" else value.reshape(part.shape)))
+                self.put(self.flat, s, layer, kind, path, param)
         self.changed()
 
     def store(self, s: int, module: nn.Module, moments: dict | None = None, optimizer=None) -> None:

@@ -19,6 +19,7 @@ Writes ``models/adapt/<change>/`` (the refitted GPs and fine-tuned models) and r
 
 from __future__ import annotations
 
+import functools
 import time
 
 from gptd3.agents import parts
@@ -58,25 +59,35 @@ def prepare(cfg: Config, root: str, label: str, change: PlantChange) -> dict:
     return out
 
 
-def finetune_task(cfg: Config, root: str, label: str, n: int, seed: int) -> dict:
-    """Fine-tune TD3_1 of ``seed`` in the GP after N samples, saving it at every M; returns the wall times."""
+def finetune_task(cfg: Config, root: str, label: str, n: int, seeds: list[int]) -> list[dict]:
+    """Fine-tune the TD3_1 of ``seeds`` (one seed batch) in the GP after N samples, saving each at every M;
+    returns each seed's wall times."""
     one_thread()
     paths = Paths(root)
     robot = cfg.stage1.eval_robot
     backend = DYNAMICS_BACKENDS.get(selected_dynamics(cfg, paths), "gp")
-    env = parts.make_env(cfg, str(paths.adapt_gp(label, n)), backend, (robot,))
-    job = next(j for j in tracking_jobs(cfg, paths) if j.seed == seed)
-    model = load_model(job.model_path)
-    done, seconds = 0, {}
+    make_env = functools.partial(parts.make_env, cfg, str(paths.adapt_gp(label, n)), backend, (robot,))
+    trained = {j.seed: j for j in tracking_jobs(cfg, paths)}
+    models = [load_model(trained[s].model_path) for s in seeds]
+    budgets = [m for m in cfg.adapt.finetune_steps if m > 0]
+    seconds: dict[str, float] = {}
     t0 = time.perf_counter()
-    for m in cfg.adapt.finetune_steps:
-        if m == 0:
-            continue
-        model = adapt.finetune(model, env, m - done, cfg, seed=seed + 1000 * m)
-        done = m
+    for m, tuned in adapt.finetune(models, make_env, budgets, cfg, [s + 1000 for s in seeds]):
         seconds[str(m)] = round(time.perf_counter() - t0, 1)
-        model.save(paths.adapt_model(label, n, m, seed))
-    return {"label": label, "n": n, "seed": seed, "seconds": seconds}
+        for s, model in zip(seeds, tuned, strict=True):
+            model.save(paths.adapt_model(label, n, m, s))
+    return [{"label": label, "n": n, "seed": s, "seconds": seconds, "batch": len(seeds)} for s in seeds]
+
+
+def seed_chunks(seeds: list[int], most: int) -> list[list[int]]:
+    """``seeds`` in the fewest consecutive batches of at most ``most`` (``rl.batch_seeds``), as even as it goes."""
+    n = -(-len(seeds) // most)
+    size, extra = divmod(len(seeds), n)
+    out, start = [], 0
+    for i in range(n):
+        out.append(list(seeds[start : start + size + (i < extra)]))
+        start += size + (i < extra)
+    return out
 
 
 @shared_pools()  # its sweeps share one set of worker processes
@@ -91,8 +102,9 @@ def run(cfg: Config, paths: Paths) -> StageResult:
         paths.adapt_dir(label).mkdir(parents=True, exist_ok=True)
     root = str(paths.root)
     gps = pmap(prepare, [(cfg, root, lb, ch) for lb, ch in ad.changes.items()], ad.workers, desc="refit GPs")
-    tasks = [(cfg, root, lb, n, s) for lb, ns in ad.finetune_at.items() for n in ns for s in cfg.stage1.seeds]
-    tuned = pmap(finetune_task, tasks, ad.workers, desc="fine-tune TD3_1")
+    sets = seed_chunks(cfg.stage1.seeds, cfg.rl.batch_seeds)
+    tasks = [(cfg, root, lb, n, ss) for lb, ns in ad.finetune_at.items() for n in ns for ss in sets]
+    tuned = [r for chunk in pmap(finetune_task, tasks, ad.workers, desc="fine-tune TD3_1") for r in chunk]
     ev = [(cfg, root, lb, ch, n) for lb, ch in ad.changes.items() for n in ad.new_samples]
     rows = [
         r
