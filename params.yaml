@@ -15,7 +15,7 @@ plant:
   physics:                   # why these values: docs/method.md
     timestep_s: 0.002        # implicitfast integrator, Newton solver, pyramidal friction cone
     body_height_m: 0.03
-    body_mass_kg: 0.058      # + 2 wheels of 5 g + 2 casters of 1 g = 70 g
+    body_mass_kg: 0.058      # + 2 wheels of 5 g + 2 casters of 1 g = 70 g (the webots chassis: 60 g body, no casters)
     wheel_mass_kg: 0.005
     wheel_width_m: 0.001     # an O-ring tyre
     motor_kv_nm_s: 1.0e-3    # torque = kv * (strength * command - wheel speed); stiff, like Webots' motors
@@ -23,6 +23,7 @@ plant:
     armature_kg_m2: 1.0e-6
     tyre_friction: [1.0, 0.0, 0.0]
   motors: webots
+  chassis: webots            # Webots' Khepera1.proto: the body hangs below its axle, no casters (docs/method.md)
   robots:                    # friction 1e-3 N m = a dead zone of 1 rad/s; traction needs ~3.7e-3 N m
     leader:     {motor_strength: [0.98, 1.00], torque_limit_nm: [5.0e-3, 5.0e-3], wheel_friction_nm: [0.6e-3, 0.8e-3], tyre_radius_scale: [1.00, 1.00], payload_kg: 0.0}
     follower_1: {motor_strength: [0.93, 0.99], torque_limit_nm: [5.0e-3, 4.5e-3], wheel_friction_nm: [1.2e-3, 0.9e-3], tyre_radius_scale: [0.99, 1.00], payload_kg: 0.005}

@@ -122,6 +122,8 @@ def test_out_of_range(raw):
         raw, lambda d: d["plant"]["physics"].update(motor_kv_nm_s=-1e-3)
     )
     assert "plant.motors: expected one of" in _err(raw, lambda d: d["plant"].update(motors="fast"))
+    msg = _err(raw, lambda d: d["plant"].update(chassis="skid"))
+    assert msg.endswith('plant.chassis: expected one of webots, casters, got "skid"')
     msg = _err(raw, lambda d: d["evaluate"]["robustness"]["changes"]["tyre_-5%"].update(tyre_radius=[0.95, -1]))
     assert "evaluate.robustness.changes.tyre_-5%.tyre_radius: expected factors > 0" in msg
 

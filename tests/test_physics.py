@@ -12,6 +12,9 @@ from gptd3.robot.mjcf import RobotBuild, SimSettings, default_settings, nominal_
 from gptd3.robot.physics import PhysicsTeam, hold_measurement, step_response
 
 SIM = default_settings()
+CASTERS = dataclasses.replace(SIM, chassis="casters")
+"""The earlier runs' chassis, whose body does not rock about its axle: the tests of the tyres' and the motors'
+steady behaviour use it (tests/test_chassis.py measures the rocking of the default Webots body)."""
 NOM = nominal_robot()
 R = SIM.wheel_radius_m
 DT = 0.01
@@ -100,7 +103,7 @@ def test_straight_drive_of_one_metre_has_no_sideways_drift():
 
 def test_turning_has_no_crab_walk():
     """Soft tyre contacts (MuJoCo's default time constant) or wide tyres let a turning robot creep outward."""
-    team = PhysicsTeam([NOM], SIM)
+    team = PhysicsTeam([NOM], CASTERS)
     poses = team.step(np.array([[20.0, 40.0]]), 200, DT)[0]
     v, omega = forward_speeds(poses)[-50:].mean(), team.twist()[0, 1]
     assert np.abs(sideways_speeds(poses)[-50:]).max() < 0.01 * v
@@ -156,7 +159,7 @@ def test_actuator_noise_is_drawn_afresh_every_step():
     """Noise drawn once per call would give a constant (biased) speed within a hold instead of a jittery one."""
 
     def speeds(**kw) -> np.ndarray:
-        poses = PhysicsTeam([NOM], SIM).step(np.array([[30.0, 30.0]]), 100, DT, **kw)[0]
+        poses = PhysicsTeam([NOM], CASTERS).step(np.array([[30.0, 30.0]]), 100, DT, **kw)[0]
         return forward_speeds(poses)[-50:]
 
     assert speeds().std() < 1e-6
@@ -229,8 +232,13 @@ def test_webots_motors_reach_the_command_within_the_paper_s_bounds():
     fast, slow = step_response(NOM, SIM), step_response(SLOW, SLOW_SIM)
     assert fast.rise_s <= 0.05 and fast.reversal_s <= 0.1
     assert slow.rise_s >= 0.1 and slow.reversal_s >= 0.2  # torque, not traction, limits these
-    assert fast.steady_m_s == pytest.approx(slow.steady_m_s, rel=0.001)
     assert fast.steady_m_s == pytest.approx(R * steady_wheel_speed(40.0), rel=0.01)
+    # The same steady speed, on the chassis that does not rock (the Webots body's instantaneous speed wobbles).
+    still, still_slow = (
+        step_response(NOM, CASTERS),
+        step_response(SLOW, dataclasses.replace(SLOW_SIM, chassis="casters")),
+    )
+    assert still.steady_m_s == pytest.approx(still_slow.steady_m_s, rel=0.001)
 
 
 def test_weaker_motor_gives_a_proportionally_lower_speed():

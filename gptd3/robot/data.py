@@ -18,13 +18,14 @@ error is the previous command's transient, which no map of the current command a
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import pandas as pd
 
 from gptd3.core.config import DataConfig, PlantChange, PlantConfig, RobotConfig
 from gptd3.robot import physics
+from gptd3.robot.mjcf import CHASSIS_BUILDS
 from gptd3.robot.plant import NO_CHANGE, PhysicsPlant, TruePlant, builds, robot_names, sim_settings
 
 SAMPLE_COLUMNS = (
@@ -229,8 +230,13 @@ def motor_response(
     * ``hold_bias_v`` / ``hold_bias_omega``: mean square of the one-hold sample (driven one after the other
       over the test grid, noise-free) minus the command's steady response, over the mean sensor-noise
       variance: above 1, the previous command's transient is larger than the noise a GP must filter.
-    * ``rise_s``, ``reversal_s``, ``peak_accel_m_s2``, ``min_tyre_load_frac``, ``unloaded_s``: the step
-      response of :func:`gptd3.robot.physics.step_response` at :data:`STEP_COMMAND_RAD_S`.
+    * ``rise_s``, ``reversal_s``, ``peak_accel_m_s2``, ``min_tyre_load_frac``, ``min_tyre_load_static``,
+      ``unloaded_s``, ``peak_pitch_deg``: the step response of :func:`gptd3.robot.physics.step_response` at
+      :data:`STEP_COMMAND_RAD_S`.
+    * ``unloaded_share_random``, ``min_tyre_load_random``, ``peak_pitch_random_deg``: the tyres' loads under
+      the data protocol's random commands (``data.n_samples`` commands uniform in the command square, each
+      held ``data.hold_s``, from a generator of its own seeded from ``data.seed``), see
+      :func:`gptd3.robot.physics.command_loads`.
     * ``steady_vs_kinematic_v`` / ``_omega``: rms of the steady response minus the kinematic map, over the
       rms of the map (the kinematic plant is the physics' steady state).
 
@@ -248,7 +254,11 @@ def motor_response(
     v_kin, om_kin = rig.kinematic(name, change).twist(u)
     frac2 = rig.plant.speed_noise_frac**2
     sim = sim_settings(rig.robot, rig.plant, change)
-    step = physics.step_response(builds(rig.plant, [name], change)[0], sim, STEP_COMMAND_RAD_S)
+    build = builds(rig.plant, [name], change)[0]
+    step = physics.step_response(build, sim, STEP_COMMAND_RAD_S)
+    lim = rig.data.command_limit_rad_s
+    commands = np.random.default_rng([rig.data.seed, 2]).uniform(-lim, lim, size=(rig.data.n_samples, 2))
+    loads = physics.command_loads(build, sim, commands, rig.data.hold_s)
     rms = lambda x: float(np.sqrt(np.mean(np.square(x))))  # noqa: E731
     return {
         "hold_bias_v": float(np.mean((v - v_st) ** 2) / np.mean(frac2 * v_st**2)),
@@ -257,22 +267,35 @@ def motor_response(
         "reversal_s": step.reversal_s,
         "peak_accel_m_s2": step.peak_accel_m_s2,
         "min_tyre_load_frac": step.min_tyre_load_frac,
+        "min_tyre_load_static": step.min_tyre_load_static,
         "unloaded_s": step.unloaded_s,
+        "peak_pitch_deg": step.peak_pitch_deg,
+        "unloaded_share_random": loads["unloaded_share"],
+        "min_tyre_load_random": loads["min_tyre_load_static"],
+        "peak_pitch_random_deg": loads["peak_pitch_deg"],
         "steady_vs_kinematic_v": rms(v_st - v_kin) / rms(v_kin),
         "steady_vs_kinematic_omega": rms(om_st - om_kin) / rms(om_kin),
     }
 
 
-def motor_metrics(rig: Rig, test: pd.DataFrame) -> dict[str, dict[str, dict[str, float]]]:
-    """:func:`motor_response` of every robot under each of :data:`MOTOR_CONDITIONS` (physics plant only;
-    empty on the kinematic plant, whose robots have no motors to measure); ``test`` is the run's test set,
-    driven on the run's own motors."""
+def motor_metrics(rig: Rig, test: pd.DataFrame) -> dict[str, dict[str, dict[str, dict[str, float]]]]:
+    """:func:`motor_response` of every robot on each of :data:`CHASSIS_BUILDS` under each of
+    :data:`MOTOR_CONDITIONS` (``{chassis: {motors: {robot: metrics}}}``; physics plant only, empty on the
+    kinematic plant, whose robots have no motors to measure); ``test`` is the run's test set, driven on the
+    run's own chassis and motors."""
     if rig.plant.backend != "mujoco":
         return {}
-    return {
-        label: {
-            name: motor_response(rig, name, change, test[test["robot"] == name] if label == rig.plant.motors else None)
-            for name in rig.robot_names
+    out = {}
+    for chassis in CHASSIS_BUILDS:
+        built = replace(rig, plant=rig.plant.model_copy(update={"chassis": chassis}))
+        own = chassis == rig.plant.chassis
+        out[chassis] = {
+            label: {
+                name: motor_response(
+                    built, name, change, test[test["robot"] == name] if own and label == rig.plant.motors else None
+                )
+                for name in rig.robot_names
+            }
+            for label, change in MOTOR_CONDITIONS.items()
         }
-        for label, change in MOTOR_CONDITIONS.items()
-    }
+    return out

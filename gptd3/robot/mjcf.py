@@ -1,9 +1,16 @@
 """The MuJoCo scene of a team of Khepera I robots: the robots' builds, the simulator settings and the MJCF.
 
 Each robot is a free-floating chassis (a primitive cylinder, frame origin on the floor midway between the two
-tyre contact lines, most of its mass in a low disc) with two hinge-jointed primitive-cylinder wheels and two
-frictionless caster spheres. Each wheel has a velocity servo (see :mod:`gptd3.robot.physics`). The contact
-parameters below decide how the tyres grip, how bodies collide and how stiff the wheel-joint friction is.
+tyre contact lines) with two hinge-jointed primitive-cylinder wheels. Two chassis builds (``SimSettings.chassis``):
+
+* ``webots`` (the default), as Webots' ``Khepera1.proto`` builds it: one cylinder (r 28.5 mm, h 20 mm, bottom
+  2 mm above the floor) whose centre of mass is 5 mm up, below the 7.5 mm wheel axle, so that the body hangs
+  from the axle like a pendulum; no caster; its own bottom rim is the only contact besides the tyres (after
+  about 4 degrees of pitch).
+* ``casters``: the earlier runs' robot, most of its mass in a low disc, on two frictionless caster spheres.
+
+Each wheel has a velocity servo (see :mod:`gptd3.robot.physics`). The contact parameters below decide how the
+tyres grip, how bodies collide and how stiff the wheel-joint friction is.
 
 Nothing here reads the repository's configuration; callers build :class:`RobotBuild` and :class:`SimSettings`.
 """
@@ -29,6 +36,8 @@ _FLOOR_BITS = 'contype="1" conaffinity="1"'
 _CHASSIS_BITS = 'contype="2" conaffinity="3"'
 _CASTER_BITS = 'contype="0" conaffinity="1"'
 _LEADER_BITS = 'contype="2" conaffinity="2"'
+_RIM_BITS = 'contype="2" conaffinity="2"'
+"""The Webots chassis: it touches other chassis and the leader; its floor contact is an explicit <pair>."""
 _NO_COLLISION = 'contype="0" conaffinity="0"'
 
 TYRE_SOLREF = (0.005, 1.0)
@@ -54,6 +63,27 @@ sub-threshold torque made the wheel creep at ~16 % of a command inside the dead 
 CASTER_SOLREF = (0.02, 1.0)
 """Caster-floor contacts: softer than the tyres, so that the two casters carry ~7 % of the weight and the tyres
 the rest (at the tyres' stiffness the casters would carry ~45 % and halve the traction)."""
+
+
+RIM_SOLREF = (0.02, 1.0)
+"""Webots chassis: its bottom rim on the floor, MuJoCo's default softness (Webots states only its contact's
+ERP and CFM, whose MuJoCo counterpart depends on the timestep). Measured on the nominal robot: at the tyres'
+0.005 s the rim's impacts, when a full-torque step swings the hanging body onto it, throw the tyres off the
+floor for 174 ms of the step test and 17 % of the time under random commands; at 0.02 s for 62 ms and 12 %
+(0.05 s and a damping ratio of 3 change little and let the body pitch further)."""
+RIM_FRICTION = 1.0
+"""Webots chassis: sliding friction of its rim on the nominal floor (Webots' default ``coulombFriction`` 1, the
+tyres' value); scaled by ``floor_friction_scale`` like the tyres'."""
+
+WEBOTS_BODY_RADIUS_M = 0.0285
+"""Webots' ``Khepera1.proto``: the bounding cylinder's radius (57 mm across; the controllers' spacing,
+``robot.body_radius_m``, stays 27.5 mm)."""
+WEBOTS_BODY_HEIGHT_M = 0.02
+"""Webots' bounding cylinder's height; its centre is 12 mm up, its bottom 2 mm above the floor."""
+WEBOTS_COM_Z_M = 0.005
+"""Webots' ``centerOfMass``: 5 mm above the floor, 2.5 mm below the wheel axle."""
+CHASSIS_BUILDS = ("webots", "casters")
+"""The values of ``SimSettings.chassis`` (``plant.chassis``)."""
 
 
 @dataclass(frozen=True)
@@ -96,6 +126,9 @@ class SimSettings:
         armature_kg_m2: Wheel-joint armature: the rotor inertia seen through the gearbox (kg m^2).
         tyre_friction: MuJoCo (slide, torsional, rolling) friction of the tyre on the nominal floor.
         floor_friction_scale: Multiplies the tyre-floor friction (1.0 nominal, 0.5 = slippery floor).
+        chassis: ``webots`` (Webots' geometry: a body hanging below its axle, no casters; it ignores
+            ``body_radius_m`` and ``body_height_m`` for the chassis and carries the casters' mass in the body)
+            or ``casters`` (the ballast disc on two casters).
     """
 
     timestep_s: float
@@ -112,6 +145,11 @@ class SimSettings:
     armature_kg_m2: float
     tyre_friction: tuple[float, float, float]
     floor_friction_scale: float
+    chassis: str = "webots"
+
+    def __post_init__(self) -> None:
+        if self.chassis not in CHASSIS_BUILDS:
+            raise ValueError(f"chassis: expected one of {', '.join(CHASSIS_BUILDS)}, got {self.chassis!r}")
 
 
 def default_settings() -> SimSettings:
@@ -119,7 +157,9 @@ def default_settings() -> SimSettings:
 
     * ``timestep_s`` 2 ms: 5 substeps per 0.01 s step with ``implicitfast``, Newton and a pyramidal cone; it
       leaves the stiff 5 ms contacts 2.5 timesteps. Speeds and yaw rates change < 1 % between 1 and 5 ms.
-    * Mass 70 g: chassis 58 g, wheels 5 g each, casters 1 g each.
+    * Mass 70 g: chassis 58 g, wheels 5 g each, casters 1 g each (the Webots chassis, without casters, weighs
+      60 g).
+    * ``chassis`` ``webots``: the paper's robot as Webots builds it.
     * ``wheel_width_m`` 1 mm, the contact width of the O-ring tyre. A cylinder touches the floor at its two
       rims, which scrub against each other when the robot turns: 3 mm slows a spin in place by ~9 %, 1 mm by
       ~5 %.
@@ -150,6 +190,7 @@ def default_settings() -> SimSettings:
         armature_kg_m2=1.0e-6,
         tyre_friction=(1.0, 0.0, 0.0),
         floor_friction_scale=1.0,
+        chassis="webots",
     )
 
 
@@ -190,20 +231,16 @@ def _f(x: float) -> str:
     return f"{x:.9g}"
 
 
-def _robot_xml(i: int, b: RobotBuild, sim: SimSettings) -> str:
-    """The MJCF body of robot ``r{i}`` (chassis, casters, payload, two wheels), at the origin."""
+def _caster_chassis_xml(i: int, b: RobotBuild, sim: SimSettings) -> list[str]:
+    """The ``casters`` chassis: a cylinder, a ballast disc, two casters and the payload at the centre."""
     h, rb = sim.body_height_m, sim.body_radius_m
     zc = CHASSIS_CLEARANCE_M + h / 2
     cx = CASTER_OFFSET_FRAC * rb
-    fric_ref = f"{_f(WHEEL_FRICTION_SOLREF[0])} {_f(WHEEL_FRICTION_SOLREF[1])}"
-    fric_imp = " ".join(_f(x) for x in WHEEL_FRICTION_SOLIMP)
     caster = (
         f'type="sphere" size="{_f(CASTER_RADIUS_M)}" mass="{_f(CASTER_MASS_KG)}" condim="1" friction="0 0 0" '
         f'priority="1" solref="{_f(CASTER_SOLREF[0])} {_f(CASTER_SOLREF[1])}" {_CASTER_BITS}'
     )
     parts = [
-        f'<body name="r{i}">',
-        f'<freejoint name="r{i}_root"/>',
         f'<geom name="r{i}_chassis" type="cylinder" size="{_f(rb)} {_f(h / 2)}" pos="0 0 {_f(zc)}" '
         f'mass="{_f(sim.body_mass_kg * (1 - BALLAST_FRAC))}" '
         f'solref="{_f(CHASSIS_SOLREF[0])} {_f(CHASSIS_SOLREF[1])}" {_CHASSIS_BITS} rgba=".3 .5 .8 1"/>',
@@ -219,6 +256,37 @@ def _robot_xml(i: int, b: RobotBuild, sim: SimSettings) -> str:
             f'<geom name="r{i}_payload" type="box" size=".005 .005 .005" pos="0 0 {_f(zc)}" '
             f'mass="{_f(b.payload_kg)}" {_NO_COLLISION} rgba=".8 .4 .2 1"/>'
         )
+    return parts
+
+
+def _webots_chassis_xml(i: int, b: RobotBuild, sim: SimSettings) -> list[str]:
+    """The ``webots`` chassis: one cylinder whose centre of mass hangs below the axle (an explicit inertial: the
+    uniform cylinder's inertia about Webots' centre of mass), the payload a point mass at that centre."""
+    r, h = WEBOTS_BODY_RADIUS_M, WEBOTS_BODY_HEIGHT_M
+    body = sim.body_mass_kg + 2 * CASTER_MASS_KG  # the casters' mass in the body: 70 g in all, as the casters build
+    ixx, izz = body * (3 * r**2 + h**2) / 12, body * r**2 / 2
+    parts = [
+        f'<inertial pos="0 0 {_f(WEBOTS_COM_Z_M)}" mass="{_f(body + b.payload_kg)}" '
+        f'diaginertia="{_f(ixx)} {_f(ixx)} {_f(izz)}"/>',
+        f'<geom name="r{i}_chassis" type="cylinder" size="{_f(r)} {_f(h / 2)}" '
+        f'pos="0 0 {_f(CHASSIS_CLEARANCE_M + h / 2)}" solref="{_f(CHASSIS_SOLREF[0])} {_f(CHASSIS_SOLREF[1])}" '
+        f'{_RIM_BITS} rgba=".3 .5 .8 1"/>',
+    ]
+    if b.payload_kg > 0:
+        # Only a marker: the inertial above carries the payload's mass.
+        parts.append(
+            f'<geom name="r{i}_payload" type="box" size=".005 .005 .005" pos="0 0 {_f(WEBOTS_COM_Z_M)}" '
+            f'{_NO_COLLISION} rgba=".8 .4 .2 1"/>'
+        )
+    return parts
+
+
+def _robot_xml(i: int, b: RobotBuild, sim: SimSettings) -> str:
+    """The MJCF body of robot ``r{i}`` (chassis, casters where built, payload, two wheels), at the origin."""
+    fric_ref = f"{_f(WHEEL_FRICTION_SOLREF[0])} {_f(WHEEL_FRICTION_SOLREF[1])}"
+    fric_imp = " ".join(_f(x) for x in WHEEL_FRICTION_SOLIMP)
+    chassis = _webots_chassis_xml if sim.chassis == "webots" else _caster_chassis_xml
+    parts = [f'<body name="r{i}">', f'<freejoint name="r{i}_root"/>', *chassis(i, b, sim)]
     for k, (side, sign) in enumerate(_WHEEL_SIDES):
         # Each axle is mounted at its own tyre's radius so that a worn tyre still touches the floor at rest;
         # the real robot would tilt by < 0.5 degree instead, which we neglect.
@@ -253,11 +321,19 @@ def _pairs_xml(i: int, sim: SimSettings) -> str:
     # Only pay for the friction dimensions in use: condim 3 (sliding), 4 (+ torsional) or 6 (+ rolling).
     condim = 6 if r > 0 else 4 if t > 0 else 3
     ref = f"{_f(TYRE_SOLREF[0])} {_f(TYRE_SOLREF[1])}"
-    return "\n".join(
+    pairs = [
         f'<pair geom1="floor" geom2="r{i}_t{side}" condim="{condim}" solref="{ref}" '
         f'friction="{_f(s)} {_f(s)} {_f(t)} {_f(r)} {_f(r)}"/>'
         for side, _ in _WHEEL_SIDES
-    )
+    ]
+    if sim.chassis == "webots":
+        # The hanging body's rim on the floor, with its own friction and softness (not a mix with the floor's).
+        rim = RIM_FRICTION * sim.floor_friction_scale
+        pairs.append(
+            f'<pair geom1="floor" geom2="r{i}_chassis" condim="3" solref="{_f(RIM_SOLREF[0])} {_f(RIM_SOLREF[1])}" '
+            f'friction="{_f(rim)} {_f(rim)} 0 0 0"/>'
+        )
+    return "\n".join(pairs)
 
 
 def mjcf(robots: Sequence[RobotBuild], sim: SimSettings, leader: bool = False) -> str:
@@ -270,7 +346,7 @@ def mjcf(robots: Sequence[RobotBuild], sim: SimSettings, leader: bool = False) -
 
     Returns:
         The MJCF text: a floor, robots ``r0..r{N-1}`` (free joint on the chassis, two hinge-jointed cylinder
-        wheels with motors, frictionless caster spheres) and optionally the leader.
+        wheels with motors, frictionless caster spheres on the ``casters`` chassis) and optionally the leader.
     """
     bodies = [_robot_xml(i, b, sim) for i, b in enumerate(robots)]
     if leader:

@@ -1,8 +1,8 @@
 """A MuJoCo physics plant for a team of Khepera I robots, driven by wheel-speed commands.
 
 Each robot is a free-floating chassis (a primitive cylinder, frame origin on the floor midway between the two
-tyre contact lines, most of its mass in a low disc) with two hinge-jointed primitive-cylinder wheels and two
-frictionless caster spheres. Each wheel has a velocity servo::
+tyre contact lines: Webots' body hanging below its axle, or the ballast disc on two casters, see
+:mod:`gptd3.robot.mjcf`) with two hinge-jointed primitive-cylinder wheels. Each wheel has a velocity servo::
 
     torque = clip(kv * strength * u - kv * w, -limit, +limit)
 
@@ -163,7 +163,8 @@ class PhysicsTeam:
 
         Returns:
             ``(N, n_steps, 3)`` true poses ``(x, y, theta)`` after each dt step (the frame origin: on the floor
-            midway between the wheels), theta unwrapped continuously across calls.
+            midway between the wheels, where Webots' Khepera has its origin too), theta unwrapped continuously
+            across calls.
         """
         u = np.clip(np.asarray(wheel_cmd, dtype=float), -self.sim.wheel_limit_rad_s, self.sim.wheel_limit_rad_s)
         if u.shape != (self.n, 2):
@@ -286,6 +287,47 @@ def step_cost_us(n_robots: int = 5, control_steps: int = 200, seed: int = 0) -> 
     return (time.perf_counter() - t0) / control_steps * 1e6
 
 
+UNLOADED_FRAC = 0.1
+"""A tyre counts as unloaded while it carries less than this share of its static load (at rest)."""
+
+
+class _TyreGauge:
+    """The normal load on each tyre of robot 0 of ``team`` and its chassis's pitch, one timestep at a time."""
+
+    def __init__(self, team: PhysicsTeam) -> None:
+        self.team, self.model, self.data = team, team.model, team.data
+        self.body = int(team._body[0])
+        name = lambda s: mujoco.mj_name2id(team.model, mujoco.mjtObj.mjOBJ_GEOM, f"r0_t{s}")  # noqa: E731
+        self.tyres = [name(s) for s, _ in _WHEEL_SIDES]
+        self._force = np.zeros(6)
+        team.step(np.zeros((1, 2)), round(0.2 / team.sim.timestep_s), team.sim.timestep_s)  # come to rest
+        self.static = self.loads()
+
+    def loads(self) -> np.ndarray:
+        """``(2,)`` normal force on the (left, right) tyre now (N)."""
+        d, out = self.data, np.zeros(2)
+        for c in range(d.ncon):
+            pair = (int(d.contact.geom1[c]), int(d.contact.geom2[c]))
+            for k, g in enumerate(self.tyres):
+                if g in pair:
+                    mujoco.mj_contactForce(self.model, d, c, self._force)
+                    out[k] += self._force[0]
+        return out
+
+    def pitch_deg(self) -> float:
+        """The chassis's pitch now: the angle of its x-axis out of the floor plane (degrees, unsigned)."""
+        return math.degrees(math.asin(min(1.0, abs(float(self.data.xmat[self.body, 6])))))
+
+    def drive(self, u: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """Hold ``u`` ``(2,)`` for ``n`` timesteps; ``(n, 2)`` tyre loads over their static loads and ``(n,)``
+        pitches (degrees), after each timestep."""
+        load, pitch, ts = np.empty((n, 2)), np.empty(n), self.team.sim.timestep_s
+        for k in range(n):
+            self.team.step(np.asarray(u, dtype=float).reshape(1, 2), 1, ts)
+            load[k], pitch[k] = self.loads() / self.static, self.pitch_deg()
+        return load, pitch
+
+
 @dataclass(frozen=True)
 class StepResponse:
     """How fast one robot's body follows a step of both wheel commands (see :func:`step_response`).
@@ -295,8 +337,10 @@ class StepResponse:
         reversal_s: Time from a ``+u -> -u`` step until the speed has covered 90 % of the change.
         peak_accel_m_s2: Largest acceleration of the robot's centre of mass over any 10 ms window of either
             step (what the tyre-floor friction must supply: at most ``mu g``).
-        min_tyre_load_frac: Smallest share of the weight the tyres carry during either step (0 = a wheel hop).
-        unloaded_s: How long the tyres carry less than 5 % of the weight during the two steps (s).
+        min_tyre_load_frac: Smallest share of the weight the two tyres together carry during either step.
+        min_tyre_load_static: Smallest load of either tyre during either step, over its static load.
+        unloaded_s: How long either tyre carries less than :data:`UNLOADED_FRAC` of its static load (s).
+        peak_pitch_deg: Largest pitch of the chassis during either step (degrees).
         steady_m_s: The steady forward speed at ``+u`` (m/s).
     """
 
@@ -304,7 +348,9 @@ class StepResponse:
     reversal_s: float
     peak_accel_m_s2: float
     min_tyre_load_frac: float
+    min_tyre_load_static: float
     unloaded_s: float
+    peak_pitch_deg: float
     steady_m_s: float
 
 
@@ -317,35 +363,52 @@ def _t90(v: np.ndarray, v0: float, v1: float, ts: float) -> float:
 def step_response(build: RobotBuild, sim: SimSettings, u: float = 40.0, settle_s: float = 1.0) -> StepResponse:
     """Measure one robot's response to a step of both wheels, 0 -> ``u`` and then ``+u -> -u`` (rad/s).
 
-    The robot first comes to rest on its tyres (0.2 s at a zero command), then each step is held ``settle_s``
-    seconds, stepped one MuJoCo timestep at a time; the speed at the end of a step is its steady value.
+    The robot first comes to rest on its tyres (0.2 s at a zero command: the tyres' static loads), then each
+    step is held ``settle_s`` seconds, stepped one MuJoCo timestep at a time; the speed at the end of a step is
+    its steady value.
     """
     team = PhysicsTeam([build], sim)
-    model, data, ts = team.model, team.data, sim.timestep_s
-    body = int(team._body[0])
-    tyres = {mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, f"r0_t{s}") for s, _ in _WHEEL_SIDES}
+    gauge = _TyreGauge(team)
+    model, data, ts, body = team.model, team.data, sim.timestep_s, gauge.body
     weight = float(model.body_subtreemass[body] * -model.opt.gravity[2])
-    team.step(np.zeros((1, 2)), round(0.2 / ts), ts)
     n = round(settle_s / ts)
-    v, com, load = np.empty(2 * n), np.empty(2 * n), np.empty(2 * n)
-    force = np.zeros(6)
+    v, com, load, pitch = np.empty(2 * n), np.empty(2 * n), np.empty((2 * n, 2)), np.empty(2 * n)
     for k in range(2 * n):
         team.step(np.array([[u, u]] if k < n else [[-u, -u]]), 1, ts)
         v[k] = team.twist()[0, 0]
         mujoco.mj_subtreeVel(model, data)
         com[k] = data.subtree_linvel[body, 0]  # the robot heads along +x
-        total = 0.0
-        for c in range(data.ncon):
-            if {int(data.contact.geom1[c]), int(data.contact.geom2[c])} & tyres:
-                mujoco.mj_contactForce(model, data, c, force)
-                total += force[0]
-        load[k] = total / weight
+        load[k], pitch[k] = gauge.loads(), gauge.pitch_deg()
     window = max(1, round(0.01 / ts))
+    share = load / gauge.static
     return StepResponse(
         rise_s=_t90(v[:n], 0.0, v[n - 1], ts),
         reversal_s=_t90(v[n:], v[n - 1], v[-1], ts),
         peak_accel_m_s2=float(np.abs(com[window:] - com[:-window]).max() / (window * ts)),
-        min_tyre_load_frac=float(load.min()),
-        unloaded_s=float(np.sum(load < 0.05) * ts),
+        min_tyre_load_frac=float(load.sum(axis=1).min() / weight),
+        min_tyre_load_static=float(share.min()),
+        unloaded_s=float(np.sum(share.min(axis=1) < UNLOADED_FRAC) * ts),
+        peak_pitch_deg=float(pitch.max()),
         steady_m_s=float(v[n - 1]),
     )
+
+
+def command_loads(build: RobotBuild, sim: SimSettings, commands: np.ndarray, hold_s: float) -> dict[str, float]:
+    """The tyres' loads while one robot drives ``commands`` ``(n, 2)`` (rad/s) one after the other from rest,
+    each held ``hold_s`` seconds (the data protocol), stepped one MuJoCo timestep at a time.
+
+    Returns:
+        ``unloaded_share``: share of the timesteps in which either tyre carries less than
+        :data:`UNLOADED_FRAC` of its static load; ``min_tyre_load_static``: the smallest load of either tyre
+        over its static load; ``peak_pitch_deg``: the chassis's largest pitch (degrees).
+    """
+    gauge = _TyreGauge(PhysicsTeam([build], sim))
+    n = max(1, round(hold_s / sim.timestep_s))
+    runs = [gauge.drive(c, n) for c in np.asarray(commands, dtype=float)]
+    load = np.concatenate([r[0] for r in runs])
+    pitch = np.concatenate([r[1] for r in runs])
+    return {
+        "unloaded_share": float(np.mean(load.min(axis=1) < UNLOADED_FRAC)),
+        "min_tyre_load_static": float(load.min()),
+        "peak_pitch_deg": float(pitch.max()),
+    }

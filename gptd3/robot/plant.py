@@ -91,6 +91,7 @@ def sim_settings(robot: RobotConfig, plant: PlantConfig, change: PlantChange = N
         armature_kg_m2=ph.armature_kg_m2,
         tyre_friction=tuple(ph.tyre_friction),
         floor_friction_scale=change.floor_friction,
+        chassis=plant.chassis,
     )
 
 

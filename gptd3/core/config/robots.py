@@ -86,6 +86,10 @@ class PlantConfig(Section):
     """The robots' motors for the whole run: ``webots`` (the paper's Khepera motors: a stiff servo whose torque
     limit is above what tyre traction can use) or ``torque_limited`` (the slow motors of earlier runs: servo
     gain, back-EMF and Coulomb friction / 10, torque limits / 5; see :data:`gptd3.robot.plant.TORQUE_LIMITED`)."""
+    chassis: Literal["webots", "casters"]
+    """The robots' chassis (the mujoco backend): ``webots`` (Webots' ``Khepera1.proto``: one cylinder whose centre of
+    mass hangs below the wheel axle, no casters, its bottom rim the only other contact) or ``casters`` (the
+    earlier runs' robot: most of its mass in a low ballast disc, on two casters); see :mod:`gptd3.robot.mjcf`."""
     physics: PhysicsConfig
     """Simulator settings (the mujoco backend)."""
     robots: dict[str, RobotBuildConfig] = Field(min_length=2)
