@@ -348,3 +348,48 @@ def test_one_environment_built_in_one_place():
 def test_report_modules_stay_short():
     for path in sorted((Path(environment.__file__).parent).glob("*.py")):
         assert len(path.read_text().splitlines()) <= 450, f"{path.name}: split it"
+
+
+def _chassis_metrics(min_load: float) -> dict:
+    """A stage-01 ``motor_response`` of the chassis layout: two chassis, one motor model, two robots."""
+    m = {
+        "hold_bias_v": 0.04,
+        "hold_bias_omega": 0.06,
+        "rise_s": 0.05,
+        "reversal_s": 0.078,
+        "peak_accel_m_s2": 9.0,
+        "min_tyre_load_frac": 0.0,
+        "min_tyre_load_static": min_load,
+        "unloaded_s": 0.08,
+        "peak_pitch_deg": 7.0,
+        "unloaded_share_random": 0.13,
+        "min_tyre_load_random": min_load,
+        "peak_pitch_random_deg": 7.4,
+        "steady_vs_kinematic_v": 0.001,
+        "steady_vs_kinematic_omega": 0.002,
+    }
+    held = {**m, "min_tyre_load_static": 0.5, "min_tyre_load_random": 0.4, "unloaded_s": 0.0}
+    return {
+        "webots": {"webots": {"leader": m, "follower_1": {**m, "rise_s": 0.06}}},
+        "casters": {"webots": {"leader": held, "follower_1": held}},
+    }
+
+
+def test_the_motors_table_has_a_row_per_chassis_and_words_the_tyre_target(committed):
+    from gptd3.report import tables
+
+    run = committed["run"]
+    data = {**run.data, "chassis": "webots", "motor_response": _chassis_metrics(0.0)}
+    out = tables.motors(Run(**{**{n: getattr(run, n) for n in STAGE_METRICS}, "data": data}, cfg=run.cfg))
+    assert [(r["chassis"], r["robot"], r["this_run"]) for r in out["rows"]] == [
+        ("webots", "leader", run.cfg.plant.motors == "webots"),
+        ("webots", "follower_1", run.cfg.plant.motors == "webots"),
+        ("casters", "leader", False),
+        ("casters", "follower_1", False),
+    ]
+    webots, casters = out["worst"]
+    assert not webots["tyres_held"] and casters["tyres_held"]
+    assert webots["rise_s"] == 0.05 and webots["nominal"] == "leader"  # the leader, not the slowest robot
+    assert webots["step_unloaded_ms"] == 80.0 and webots["random_unloaded_pct"] == 13.0
+    # The committed run, from before the chassis dimension, was the casters robot.
+    assert {r["chassis"] for r in tables.motors(run)["rows"]} == {"casters"}

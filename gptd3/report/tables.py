@@ -18,6 +18,7 @@ from gptd3.evaluation.tracking_rollouts import STARTS
 from gptd3.report.claims import noise_ratios
 from gptd3.report.runs import Run
 from gptd3.report.tracking_findings import SELECTED
+from gptd3.robot.mjcf import CHASSIS_BUILDS
 
 BACKENDS = ("gp", "plant", "kinematic")
 """Backends of the tables, where present (``kinematic`` only beside the physics plant)."""
@@ -26,28 +27,82 @@ GRAVITY = 9.81
 """m/s², for the tyres' grip limit μg beside the motors' peak acceleration."""
 
 
+TYRE_TARGET = 0.1
+"""The tyres must keep more than this share of their static load (issue 40's target; the physics' unloaded
+threshold, :data:`gptd3.robot.physics.UNLOADED_FRAC`, is the same 10 %)."""
+MOTOR_KEYS = (
+    "min_tyre_load_static",
+    "peak_pitch_deg",
+    "unloaded_share_random",
+    "min_tyre_load_random",
+    "peak_pitch_random_deg",
+)
+"""Metrics of the chassis measurements that runs before them lack (shown as n/a)."""
+
+
+def _by_chassis(resp: dict) -> dict:
+    """``{chassis: {motors: {robot: metrics}}}``; a run before the chassis dimension measured only its casters."""
+    if set(resp) <= set(CHASSIS_BUILDS):
+        return resp
+    return {"casters": resp}
+
+
 def motors(run: Run) -> dict | None:
-    """The motor-response section (stage 01's ``motor_response``): its rows, the tyres' grip limit and per motor
-    model the largest hold-sample bias over the robots and outputs, against the noise."""
+    """The motor-response section (stage 01's ``motor_response``): its rows (per chassis, motor model and robot),
+    the tyres' grip limit and per chassis and motor model the largest hold-sample bias over the robots and
+    outputs against the noise, the tyres' smallest load in the step test and under random commands against
+    :data:`TYRE_TARGET` and the leader's rise and reversal."""
     resp = run.data.get("motor_response")
     if not resp:
         return None
+    resp = _by_chassis(resp)
+    run_chassis = run.data.get("chassis", "casters")
+    nan = float("nan")
     rows = [
         {
+            "chassis": chassis,
             "label": label,
-            "this_run": label == run.cfg.plant.motors,
+            "this_run": label == run.cfg.plant.motors and chassis == run_chassis,
             "robot": name,
-            "m": m,
+            "m": {**dict.fromkeys(MOTOR_KEYS, nan), **m},
             "unloaded_ms": m["unloaded_s"] * 1000,
+            "unloaded_random_pct": m.get("unloaded_share_random", nan) * 100,
         }
-        for label, per_robot in resp.items()
+        for chassis, per_motors in resp.items()
+        for label, per_robot in per_motors.items()
         for name, m in per_robot.items()
     ]
     worst = []
-    for label, per_robot in resp.items():
-        bias = max([m["hold_bias_v"] for m in per_robot.values()] + [m["hold_bias_omega"] for m in per_robot.values()])
-        worst.append({"label": label, "bias": bias, "below_noise": bias < 1})
-    return {"mu_g": GRAVITY * run.cfg.plant.physics.tyre_friction[0], "rows": rows, "worst": worst}
+    for chassis, per_motors in resp.items():
+        for label, per_robot in per_motors.items():
+            ms = list(per_robot.values())
+            bias = max([m["hold_bias_v"] for m in ms] + [m["hold_bias_omega"] for m in ms])
+            step = min(m.get("min_tyre_load_static", nan) for m in ms)
+            rand = min(m.get("min_tyre_load_random", nan) for m in ms)
+            nominal = per_robot[next(iter(per_robot))]
+            worst.append(
+                {
+                    "chassis": chassis,
+                    "label": label,
+                    "bias": bias,
+                    "below_noise": bias < 1,
+                    "step_load": step,
+                    "step_unloaded_ms": max(m["unloaded_s"] for m in ms) * 1000,
+                    "random_load": rand,
+                    "random_unloaded_pct": max(m.get("unloaded_share_random", nan) for m in ms) * 100,
+                    "tyres_held": bool(step > TYRE_TARGET and rand > TYRE_TARGET),
+                    "measured_random": "min_tyre_load_random" in nominal,
+                    "nominal": next(iter(per_robot)),
+                    "rise_s": nominal["rise_s"],
+                    "reversal_s": nominal["reversal_s"],
+                }
+            )
+    return {
+        "mu_g": GRAVITY * run.cfg.plant.physics.tyre_friction[0],
+        "rows": rows,
+        "worst": worst,
+        "target_pct": TYRE_TARGET * 100,
+    }
 
 
 OUTPUTS = (("v", "v"), ("omega", "ω"))

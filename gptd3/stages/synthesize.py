@@ -29,6 +29,7 @@ def run(cfg: Config, paths: Paths) -> StageResult:
         "n_samples_per_robot": cfg.data.n_samples,
         "n_test_per_robot": cfg.data.test_grid_n**2,
         "motors": cfg.plant.motors,
+        "chassis": cfg.plant.chassis,
         "mu_g_m_s2": round(9.81 * cfg.plant.physics.tyre_friction[0], 3),
         "motor_response": data_mod.motor_metrics(rig(cfg), test),
         "wall_seconds": round(time.perf_counter() - t0, 2),
