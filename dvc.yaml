@@ -44,7 +44,6 @@ stages:
       - gptd3/models/predictor.py
       - gptd3/rl/__init__.py
       - gptd3/rl/adapters.py
-      - gptd3/rl/fused.py
       - gptd3/rl/policies.py
       - gptd3/rl/saved.py
       - gptd3/robot/__init__.py
@@ -185,10 +184,11 @@ stages:
       - gptd3/models/predictor.py
       - gptd3/rl/__init__.py
       - gptd3/rl/adapters.py
-      - gptd3/rl/fused.py
+      - gptd3/rl/batched.py
       - gptd3/rl/policies.py
       - gptd3/rl/runner.py
       - gptd3/rl/saved.py
+      - gptd3/rl/stacked.py
       - gptd3/rl/train.py
       - gptd3/robot/__init__.py
       - gptd3/robot/data.py
@@ -280,10 +280,11 @@ stages:
       - gptd3/models/predictor.py
       - gptd3/rl/__init__.py
       - gptd3/rl/adapters.py
-      - gptd3/rl/fused.py
+      - gptd3/rl/batched.py
       - gptd3/rl/policies.py
       - gptd3/rl/runner.py
       - gptd3/rl/saved.py
+      - gptd3/rl/stacked.py
       - gptd3/rl/train.py
       - gptd3/robot/__init__.py
       - gptd3/robot/data.py
@@ -390,9 +391,10 @@ stages:
       - gptd3/models/predictor.py
       - gptd3/rl/__init__.py
       - gptd3/rl/adapters.py
-      - gptd3/rl/fused.py
+      - gptd3/rl/batched.py
       - gptd3/rl/policies.py
       - gptd3/rl/saved.py
+      - gptd3/rl/stacked.py
       - gptd3/rl/train.py
       - gptd3/robot/__init__.py
       - gptd3/robot/data.py
@@ -488,9 +490,10 @@ stages:
       - gptd3/models/predictor.py
       - gptd3/rl/__init__.py
       - gptd3/rl/adapters.py
-      - gptd3/rl/fused.py
+      - gptd3/rl/batched.py
       - gptd3/rl/policies.py
       - gptd3/rl/saved.py
+      - gptd3/rl/stacked.py
       - gptd3/rl/train.py
       - gptd3/robot/__init__.py
       - gptd3/robot/data.py
@@ -584,10 +587,11 @@ stages:
       - gptd3/models/predictor.py
       - gptd3/rl/__init__.py
       - gptd3/rl/adapters.py
-      - gptd3/rl/fused.py
+      - gptd3/rl/batched.py
       - gptd3/rl/policies.py
       - gptd3/rl/runner.py
       - gptd3/rl/saved.py
+      - gptd3/rl/stacked.py
       - gptd3/rl/train.py
       - gptd3/robot/__init__.py
       - gptd3/robot/data.py
@@ -654,6 +658,7 @@ stages:
       - gptd3/control/laws.py
       - gptd3/control/mppi.py
       - gptd3/core/__init__.py
+      - gptd3/core/codebase.py
       - gptd3/core/config/__init__.py
       - gptd3/core/config/base.py
       - gptd3/core/config/baselines.py
@@ -699,9 +704,11 @@ stages:
       - gptd3/report/tracking_findings.py
       - gptd3/rl/__init__.py
       - gptd3/rl/adapters.py
-      - gptd3/rl/fused.py
+      - gptd3/rl/batched.py
       - gptd3/rl/policies.py
       - gptd3/rl/saved.py
+      - gptd3/rl/stacked.py
+      - gptd3/rl/train.py
       - gptd3/robot/__init__.py
       - gptd3/robot/data.py
       - gptd3/robot/kinematics.py
