@@ -1,10 +1,8 @@
 """The seed-batched learner (``rl.backend: batched``): S independent TD3 (or DDPG) learners in lockstep.
 
-A TD3 update on 64 x 64 networks and batches of 128 is about 17 MFLOP, and a single learner spends most
-of its time on the fixed cost of each torch call, not on arithmetic. :func:`train_batch` trains the jobs
-of one recipe that differ only in their seed together: every network of every seed is one stack of
-weights (:mod:`gptd3.rl.stacked`), so one batched product per layer serves all seeds, and one Adam step
-(torch's public ``Adam(fused=True)``) updates all of them.
+A lone learner spends most of its time on the fixed cost of each torch call. :func:`train_batch` trains
+the jobs of one recipe that differ only in their seed together: every network of every seed is one stack
+of weights (:mod:`gptd3.rl.stacked`), so one batched product per layer and one Adam step serve all seeds.
 
 Each seed keeps everything of its own: its environment, networks, target networks, Adam moments (Adam is
 element-wise), replay buffer, exploration noise, episodes and random stream. Only the computation is
@@ -15,11 +13,9 @@ the critics' summed mean squared errors, a delayed actor update on the first cri
 both targets); time-outs are not terminal. DDPG is TD3 with one critic, no delay and no target noise,
 as SB3 defines it.
 
-Random streams. SB3 draws its buffer indices and noise from NumPy's and torch's global states, which
-seeds in one process cannot share; here each seed draws them from its own ``numpy.random.Generator``
-(seeded with the seed), so a seed's run is another, equally valid draw than SB3's (their equivalence over
-seeds is measured in ``reports/sweeps/learner``). The networks start from the weights SB3 initialises for
-the seed, and every seed is saved as an SB3 model zip that ``TD3.load`` reads.
+Random streams. SB3 draws indices and noise from global states, which seeds in one process cannot share;
+each seed here has its own ``numpy.random.Generator``, so its run is another, equally valid draw than SB3's.
+It starts from the weights SB3 initialises for the seed and is saved as an SB3 zip that ``TD3.load`` reads.
 
 Independent of its batch: a seed's model is the same whether it trains alone or with others (a test
 trains seeds alone, in pairs and all together and compares every weight). Checkpoints hold the whole

@@ -116,7 +116,7 @@ def _run_local(jobs: Sequence[TrainJob], workers: int, bar: Progress) -> list[di
         with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
             futures = {pool.submit(train_unit, u, q): u for u in todo}
             done = 0
-            while done < len(futures):
+            while done < len(jobs):
                 _drain(q, bar, timeout=1.0)
                 now = sum(len(u) for f, u in futures.items() if f.done())
                 if now != done:
