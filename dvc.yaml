@@ -752,16 +752,17 @@ plots:
       x_label: learning step
       y_label: episode return
       y:
-        reports/plots/stage1_curves.csv: [td3_1_s0, td3_1_s1, td3_1_s2, td3_1_s3, td3_1_s4, td3_1_s5,
-                                          td3_1_s6, td3_1_s7, td3_1_s8, td3_1_s9]
+        reports/plots/stage1_curves.csv: [td3_1_s0, td3_1_s1, td3_1_s2, td3_1_s3, td3_1_s4, td3_1_s5, td3_1_s6, td3_1_s7, td3_1_s8, td3_1_s9,
+                                          td3_1_s10, td3_1_s11, td3_1_s12, td3_1_s13, td3_1_s14, td3_1_s15, td3_1_s16, td3_1_s17, td3_1_s18, td3_1_s19]
   - Formation learning curves (episode total reward):
       template: linear
       x: step
       x_label: learning step (transitions of the four followers)
       y_label: episode total reward
       y:
-        reports/plots/stage2_curves.csv: [td3_2_s0, td3_2_s1, td3_2_s2, td3_2_s3, td3_2_s4, td3_2_s5,
-                                          ddpg_s0, ddpg_s1, ddpg_s2, td3_s0, td3_s1, td3_s2]
+        reports/plots/stage2_curves.csv: [td3_2_s0, td3_2_s1, td3_2_s2, td3_2_s3, td3_2_s4, td3_2_s5, td3_2_s6, td3_2_s7, td3_2_s8, td3_2_s9, td3_2_s10, td3_2_s11,
+                                          ddpg_s0, ddpg_s1, ddpg_s2, ddpg_s3, ddpg_s4, ddpg_s5, ddpg_s6, ddpg_s7, ddpg_s8, ddpg_s9,
+                                          td3_s0, td3_s1, td3_s2, td3_s3, td3_s4, td3_s5, td3_s6, td3_s7, td3_s8, td3_s9]
   - reports/figures/stage1_fig7.png
   - reports/figures/stage2_fig8.png
   - reports/figures/evaluate_generalisation.png

@@ -76,7 +76,8 @@ def local_run(smoke_cfg, gp_root, tmp_path_factory):
 
 
 def _timeless(summary):
-    return {k: v for k, v in summary.items() if k not in ("wall_seconds", "steps_per_s")}
+    # what scheduling decides: the times, and how many seeds shared a batch (a seed's result does not depend on it)
+    return {k: v for k, v in summary.items() if k not in ("wall_seconds", "steps_per_s", "batch")}
 
 
 def test_ray_runner_matches_local(ray_instance, local_run, smoke_cfg, gp_root, tmp_path):

@@ -14,9 +14,9 @@ from gptd3.agents.jobs import tracking_jobs
 from gptd3.core.config import with_overrides
 from gptd3.core.paths import Paths
 from gptd3.rl.policies import DualPathTD3Policy
-from gptd3.rl.runner import run_jobs
+from gptd3.rl.runner import run_jobs, train_one
 from gptd3.rl.saved import load_model
-from gptd3.rl.train import TrainJob, train_job
+from gptd3.rl.train import TrainJob
 
 
 def _job(cfg, tmp, gp_path, name="t", validate=False, backend="batched"):
@@ -60,15 +60,15 @@ def test_resume_reproduces_uninterrupted_run(cfg, all_gps, tmp_path, backend, va
     gp_path = tmp_path / "gp.pt"
     save_models(all_gps, gp_path)
     a = _job(cfg, tmp_path / "a", gp_path, validate=validate, backend=backend)
-    summary = train_job(a)
+    summary = train_one(a)
     assert summary["resumed_from"] == 0 and a.model_path.is_file()
     assert type(load_model(a.model_path)).__name__ == "TD3"  # either learner saves a stable-baselines3 TD3
 
     b = _job(cfg, tmp_path / "b", gp_path, validate=validate, backend=backend)
-    part = train_job(b, stop_after=300)  # "interrupted" after the first checkpoint
+    part = train_one(b, stop_after=300)  # "interrupted" after the first checkpoint
     assert part == {"name": "t", "interrupted_at": 300}
     assert not b.model_path.exists()  # no final model from an interrupted run
-    resumed = train_job(b)
+    resumed = train_one(b)
     assert resumed["resumed_from"] == 300
     torch.testing.assert_close(_weights(a.model_path), _weights(b.model_path), rtol=0, atol=0)
     ca, cb = (json.loads(j.curve_path.read_text()) for j in (a, b))
@@ -78,7 +78,7 @@ def test_resume_reproduces_uninterrupted_run(cfg, all_gps, tmp_path, backend, va
         steps = [s for s, _ in ca["validation"]["scores"]]
         assert steps == [300, 600] and ca["validation"]["best_step"] in steps
 
-    again = train_job(b)  # finished: reused, not retrained
+    again = train_one(b)  # finished: reused, not retrained
     assert again["reused"] is True
 
 
@@ -127,7 +127,9 @@ def test_stage1_fingerprints_cover_every_training_setting(cfg, all_gps, tmp_path
         ("stage1.validation.scenarios", 16),
     ]:
         assert fp(with_overrides(cfg, {key: value})) == base, key
-    more = fp(with_overrides(cfg, {"stage1.variant_seeds": [*cfg.stage1.variant_seeds, 5]}))
+    more = fp(
+        with_overrides(cfg, {"stage1.variant_seeds": [*cfg.stage1.variant_seeds, max(cfg.stage1.variant_seeds) + 1]})
+    )
     assert more[: len(base)] == base and more[-1] not in base  # adding a seed leaves the others' jobs alone
     # the variants differ in what they train in, so none shares a fingerprint with another
     every = [

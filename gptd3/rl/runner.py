@@ -97,6 +97,14 @@ def units(jobs: Sequence[TrainJob], workers: int) -> list[list[TrainJob]]:
     return out + [[j] for j in jobs if j.backend != "batched"]
 
 
+def train_one(job: TrainJob, progress=None, stop_after: int | None = None) -> dict:
+    """Train one job on its backend (the batched learner as a batch of one seed); ``stop_after`` as in
+    :func:`~gptd3.rl.train.train_job`."""
+    if job.backend == "batched":
+        return train_batch([job], progress, stop_after)[0]
+    return train_job(job, progress, stop_after)
+
+
 def train_unit(unit: list[TrainJob], progress=None) -> list[dict]:
     """Train one :func:`units` entry; its jobs' summaries."""
     return train_batch(unit, progress) if unit[0].backend == "batched" else [train_job(unit[0], progress)]

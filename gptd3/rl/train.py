@@ -349,10 +349,10 @@ def train_job(job: TrainJob, progress: Any = None, stop_after: int | None = None
         progress: Optional queue receiving ``(name, steps)`` increments.
         stop_after: Stop (as if interrupted) once this many steps are done; for tests of resuming.
     """
-    if job.backend == "batched":  # a batch of one seed
-        from gptd3.rl.batched import train_batch  # lazy: it builds on this module
-
-        return train_batch([job], progress, stop_after)[0]
+    if job.backend != "sb3":
+        raise ValueError(
+            f"train_job trains rl.backend sb3 jobs; {job.name} is {job.backend!r} (gptd3.rl.runner.train_one)"
+        )
     torch.set_num_threads(1)
     t0 = time.perf_counter()
     state = _load_state(job)
