@@ -185,6 +185,7 @@ stages:
       - gptd3/rl/__init__.py
       - gptd3/rl/adapters.py
       - gptd3/rl/batched.py
+      - gptd3/rl/buffers.py
       - gptd3/rl/policies.py
       - gptd3/rl/runner.py
       - gptd3/rl/saved.py
@@ -281,6 +282,7 @@ stages:
       - gptd3/rl/__init__.py
       - gptd3/rl/adapters.py
       - gptd3/rl/batched.py
+      - gptd3/rl/buffers.py
       - gptd3/rl/policies.py
       - gptd3/rl/runner.py
       - gptd3/rl/saved.py
@@ -489,6 +491,7 @@ stages:
       - gptd3/rl/__init__.py
       - gptd3/rl/adapters.py
       - gptd3/rl/batched.py
+      - gptd3/rl/buffers.py
       - gptd3/rl/policies.py
       - gptd3/rl/saved.py
       - gptd3/rl/stacked.py
@@ -586,6 +589,7 @@ stages:
       - gptd3/rl/__init__.py
       - gptd3/rl/adapters.py
       - gptd3/rl/batched.py
+      - gptd3/rl/buffers.py
       - gptd3/rl/policies.py
       - gptd3/rl/runner.py
       - gptd3/rl/saved.py
@@ -703,6 +707,7 @@ stages:
       - gptd3/rl/__init__.py
       - gptd3/rl/adapters.py
       - gptd3/rl/batched.py
+      - gptd3/rl/buffers.py
       - gptd3/rl/policies.py
       - gptd3/rl/saved.py
       - gptd3/rl/stacked.py

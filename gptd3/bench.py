@@ -215,11 +215,9 @@ def bench_learners(job: TrainJob, make_env: Callable[[], TrackingEnv], quick: bo
     learners: dict[str, SeedBatch] = {}
     for S in sizes:
         b = SeedBatch([dataclasses.replace(job, name=f"bench_s{s}", seed=s) for s in range(S)])
-        b._start(seeded=True)
+        b.start(seeded=True)
         for _ in range(job.hp.learning_starts + 200):
-            b.step()
-            if b.num_timesteps > b.learning_starts:
-                b.update()
+            b.learn_step()
         learners[f"S{S}"] = b
     rates: dict[str, list[float]] = {"sb3": [], **{k: [] for k in learners}}
     for _ in range(rounds):
@@ -229,8 +227,7 @@ def bench_learners(job: TrainJob, make_env: Callable[[], TrackingEnv], quick: bo
         for k, b in learners.items():
             t0 = time.perf_counter()
             for _ in range(steps):
-                b.step()
-                b.update()
+                b.learn_step()
             rates[k].append(steps * b.S / (time.perf_counter() - t0))
     med = {k: float(np.median(v)) for k, v in rates.items()}
     flops = td3_update_flops(next(iter(learners.values())))

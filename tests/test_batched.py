@@ -120,7 +120,7 @@ def test_one_update_is_td3s_update(cfg, gp_path, tmp_path):
     the critics' (on the weights before the update) and the actor's (on the updated critic)."""
     jobs = [_td3_1(cfg, gp_path, tmp_path, s) for s in (0, 1)]
     b = SeedBatch(jobs)
-    b._start(seeded=True)
+    b.start(seeded=True)
     for _ in range(200):
         b.step()
     b.target_clip = 0.0  # no target-policy noise: the reference draws none

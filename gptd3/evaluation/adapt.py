@@ -138,11 +138,10 @@ def finetune(
         for seed in seeds
     ]
     batch = SeedBatch(jobs, [copy.deepcopy(m) for m in models])
-    batch._start(seeded=True)
+    batch.start(seeded=True)
     for m in budgets:
         while batch.num_timesteps < m:
-            batch.step()
-            batch.update()
+            batch.learn_step()
         yield m, [batch.model(i, moments=True) for i in range(batch.S)]
 
 

@@ -39,6 +39,7 @@ import numpy as np
 import torch
 
 from gptd3.core.io import atomic_path, write_json
+from gptd3.rl.buffers import SeedBuffers
 from gptd3.rl.stacked import Stack, backward, forward
 from gptd3.rl.train import (
     TrainJob,
@@ -84,46 +85,18 @@ def batches(jobs: Sequence[TrainJob], max_seeds: int, workers: int) -> list[list
         if len(groups[k]) <= counts[k]:
             break
         counts[k] += 1
-    out = []
-    for k, g in groups.items():
-        n = counts[k]
-        size, extra = divmod(len(g), n)
-        start = 0
-        for i in range(n):
-            stop = start + size + (i < extra)
-            out.append(g[start:stop])
-            start = stop
+    return [part for k, g in groups.items() for part in even_parts(g, counts[k])]
+
+
+def even_parts(items: Sequence, n: int) -> list[list]:
+    """``items`` cut into ``n`` consecutive parts whose sizes differ by at most one, the larger ones first."""
+    size, extra = divmod(len(items), n)
+    out, start = [], 0
+    for i in range(n):
+        stop = start + size + (i < extra)
+        out.append(list(items[start:stop]))
+        start = stop
     return out
-
-
-class _Buffers:
-    """Every seed's replay buffer, stacked: ``(S, size, n_envs, ...)`` float32 arrays, filled in lockstep."""
-
-    def __init__(self, S: int, size: int, n_envs: int, obs_dim: int, act_dim: int) -> None:
-        self.size, self.n_envs, self.pos, self.full = size, n_envs, 0, False
-        self.obs = np.zeros((S, size, n_envs, obs_dim), np.float32)
-        self.next_obs = np.zeros_like(self.obs)
-        self.actions = np.zeros((S, size, n_envs, act_dim), np.float32)
-        self.rewards = np.zeros((S, size, n_envs), np.float32)
-        self.not_done = np.zeros((S, size, n_envs), np.float32)  # 1 - done * (1 - time-out)
-
-    def add(self, obs, next_obs, actions, rewards, not_done) -> None:
-        p = self.pos
-        self.obs[:, p], self.next_obs[:, p], self.actions[:, p] = obs, next_obs, actions
-        self.rewards[:, p], self.not_done[:, p] = rewards, not_done
-        self.pos = (p + 1) % self.size
-        self.full = self.full or self.pos == 0
-
-    def sample(self, rngs: Sequence[np.random.Generator], batch: int) -> tuple[torch.Tensor, ...]:
-        """``(S, batch, ...)`` tensors of each seed's uniform draw (rows, then sub-environments) from its buffer."""
-        upper = self.size if self.full else self.pos
-        idx = np.stack([np.stack([r.integers(0, upper, batch), r.integers(0, self.n_envs, batch)]) for r in rngs])
-        S = len(rngs)
-        flat = ((np.arange(S)[:, None] * self.size + idx[:, 0]) * self.n_envs + idx[:, 1]).ravel()
-        return tuple(
-            torch.from_numpy(np.take(a.reshape(S * self.size * self.n_envs, -1), flat, axis=0).reshape(S, batch, -1))
-            for a in (self.obs, self.actions, self.next_obs, self.rewards, self.not_done)
-        )
 
 
 class SeedBatch:
@@ -170,7 +143,7 @@ class SeedBatch:
         if models is not None:
             self._load_moments(pol)
         obs_dim = self.venvs[0].observation_space.shape[0]
-        self.buf = _Buffers(self.S, hp.buffer_size, self.n_envs, obs_dim, self.low.shape[0])
+        self.buf = SeedBuffers(self.S, hp.buffer_size, self.n_envs, obs_dim, self.low.shape[0])
         self.rngs = [np.random.default_rng([j.seed, 3]) for j in jobs]
         self.num_timesteps = 0
         self.n_updates = 0
@@ -201,7 +174,9 @@ class SeedBatch:
             opt.state[stack.flat] = {"step": torch.tensor(steps.pop()), "exp_avg": avg, "exp_avg_sq": sq}
 
     # ------------------------------------------------------------------ acting
-    def _start(self, seeded: bool) -> None:
+    def start(self, seeded: bool) -> None:
+        """Reset every environment: seeded with the jobs' seeds for a fresh run, from the restored states for a
+        resumed one."""
         for j, v in zip(self.jobs, self.venvs, strict=True):
             if seeded:
                 v.seed(j.seed)
@@ -222,6 +197,14 @@ class SeedBatch:
         scaled = a.outputs(forward(a.layers(), a.inputs(obs), a.tanh))[:, ::ACT_ROWS].numpy()
         noise = np.stack([r.normal(0.0, self.hp.action_noise_std, shape) for r in self.rngs])
         return np.clip(scaled + noise, -1.0, 1.0).astype(np.float32)
+
+    def learn_step(self) -> np.ndarray:
+        """One environment step of every seed and, past ``learning_starts``, one update (SB3's ``learn`` with
+        ``train_freq = gradient_steps = 1``); returns :meth:`step`'s episode ends."""
+        ended = self.step()
+        if self.num_timesteps > self.learning_starts:
+            self.update()
+        return ended
 
     def step(self) -> np.ndarray:
         """One environment step of every seed; returns which seeds ended an episode on every sub-environment."""
@@ -386,16 +369,14 @@ def _train(jobs: list[TrainJob], progress: Any, stop_after: int | None, t0: floa
         batch.restore(pickle.loads((d / "batch.pkl").read_bytes()))
         resumed_from = batch.num_timesteps
         log.info("%s: resuming %d seeds from step %d", jobs[0].name, len(jobs), resumed_from)
-        batch._start(seeded=False)
+        batch.start(seeded=False)
     else:
-        batch._start(seeded=True)
+        batch.start(seeded=True)
     _report(progress, jobs, resumed_from)
     reported = resumed_from
     target = total if stop_after is None else min(total, stop_after)
     while batch.num_timesteps < target:
-        ended = batch.step()
-        if batch.num_timesteps > batch.learning_starts:
-            batch.update()
+        ended = batch.learn_step()
         n = batch.num_timesteps
         if n - reported >= REPORT_EVERY:
             _report(progress, jobs, n - reported)

@@ -29,6 +29,7 @@ from gptd3.core.paths import Paths
 from gptd3.evaluation import adapt, adaptation
 from gptd3.evaluation.parallel import one_thread, pmap, shared_pools
 from gptd3.models import gp as gp_mod
+from gptd3.rl.batched import even_parts
 from gptd3.rl.saved import load_model
 from gptd3.robot.plant import NO_CHANGE
 from gptd3.robot.scenario import STARTS
@@ -79,17 +80,6 @@ def finetune_task(cfg: Config, root: str, label: str, n: int, seeds: list[int]) 
     return [{"label": label, "n": n, "seed": s, "seconds": seconds, "batch": len(seeds)} for s in seeds]
 
 
-def seed_chunks(seeds: list[int], most: int) -> list[list[int]]:
-    """``seeds`` in the fewest consecutive batches of at most ``most`` (``rl.batch_seeds``), as even as it goes."""
-    n = -(-len(seeds) // most)
-    size, extra = divmod(len(seeds), n)
-    out, start = [], 0
-    for i in range(n):
-        out.append(list(seeds[start : start + size + (i < extra)]))
-        start += size + (i < extra)
-    return out
-
-
 @shared_pools()  # its sweeps share one set of worker processes
 def run(cfg: Config, paths: Paths) -> StageResult:
     """The whole adaptation grid; writes ``reports/metrics/adapt.json`` and the data-efficiency figure."""
@@ -102,7 +92,7 @@ def run(cfg: Config, paths: Paths) -> StageResult:
         paths.adapt_dir(label).mkdir(parents=True, exist_ok=True)
     root = str(paths.root)
     gps = pmap(prepare, [(cfg, root, lb, ch) for lb, ch in ad.changes.items()], ad.workers, desc="refit GPs")
-    sets = seed_chunks(cfg.stage1.seeds, cfg.rl.batch_seeds)
+    sets = even_parts(cfg.stage1.seeds, -(-len(cfg.stage1.seeds) // cfg.rl.batch_seeds))  # fewest batches
     tasks = [(cfg, root, lb, n, ss) for lb, ns in ad.finetune_at.items() for n in ns for ss in sets]
     tuned = [r for chunk in pmap(finetune_task, tasks, ad.workers, desc="fine-tune TD3_1") for r in chunk]
     ev = [(cfg, root, lb, ch, n) for lb, ch in ad.changes.items() for n in ad.new_samples]
