@@ -234,22 +234,51 @@ def _test_start_lines(summary: dict) -> list[str]:
 
 
 def _validation_lines(summary: dict) -> list[str]:
-    """The table of the validation set's settled fraction per setting."""
+    """The table of the validation set's scores per setting (with the IQM where the summary has it)."""
     n = summary["settings"][0]["validation"]["episodes"]
+    iqm = all("speed_iqm" in s["validation"] for s in summary["settings"])
     lines = [
         "",
         f"On the {n} scenarios of stage 03's validation set (circles both ways, lines, sines, near and far starts, "
         "GP posterior functions, randomised wheel gains and delays; the profile's set for every setting): the "
-        "settled fraction over the feasible scenarios, its mean over seeds with a bootstrap 95 % interval.",
+        "settled fraction over the feasible scenarios, its mean over seeds with a bootstrap 95 % interval"
+        + (
+            " over seeds, and over seeds and scenarios (stage 03's interval); rliable's interquartile mean of the "
+            "speed score min(1, bound / settling step) (0 where a run never settles) with its stratified bootstrap "
+            "interval."
+            if iqm
+            else "."
+        ),
         "",
-        "| setting | validation: settled (mean over seeds) | 95 % CI | per seed |",
-        "|---|---|---|---|",
+        "| setting | validation: settled (mean over seeds) | 95 % CI | per seed |"
+        + (" 95 % CI, seeds x scenarios | speed IQM | 95 % CI |" if iqm else ""),
+        "|---|---|---|---|" + ("---|---|---|" if iqm else ""),
     ]
     for s in summary["settings"]:
         v = s["validation"]
         per = ", ".join(f"{e['validation_settled_fraction']:.0%}" for e in s["per_seed"])
         lo, hi = v["settled_fraction_ci95"]
-        lines.append(f"| {s['label']} | {v['settled_fraction_mean']:.0%} | [{lo:.0%}, {hi:.0%}] | {per} |")
+        row = f"| {s['label']} | {v['settled_fraction_mean']:.0%} | [{lo:.0%}, {hi:.0%}] | {per} |"
+        if iqm:
+            (a, b), (c, d) = v["settled_fraction_ci95_two_way"], v["speed_iqm_ci95"]
+            row += f" [{a:.0%}, {b:.0%}] | {v['speed_iqm']:.2f} | [{c:.2f}, {d:.2f}] |"
+        lines.append(row)
+    if all(s.get("grids") for s in summary["settings"]):
+        lines += [
+            "",
+            "On the start grid of each `evaluate.grid.plant_paths` path on the GP backend, over its feasible starts "
+            "(as the evaluate stage counts them): the settled fraction, its mean over seeds with a bootstrap 95 % "
+            "interval.",
+            "",
+            "| setting | path | settled (mean over seeds) | 95 % CI | per seed |",
+            "|---|---|---|---|---|",
+        ]
+        for s in summary["settings"]:
+            for path, g in s["grids"].items():
+                lo, hi = g["settled_fraction_ci95"]
+                per = ", ".join(f"{x:.0%}" for x in g["per_seed"])
+                mean = g["settled_fraction_mean"]
+                lines.append(f"| {s['label']} | {path} | {mean:.0%} | [{lo:.0%}, {hi:.0%}] | {per} |")
     return lines
 
 

@@ -20,6 +20,7 @@ from gptd3.agents.trackers import ResidualController  # noqa: E402
 from gptd3.core.config import with_overrides  # noqa: E402
 from gptd3.core.paths import Paths  # noqa: E402
 from gptd3.evaluation import tracking_rollouts as tracking  # noqa: E402
+from gptd3.evaluation.generalisation import grid_feasibility, grid_starts, grid_summary  # noqa: E402
 from gptd3.evaluation.metrics import settled_fraction  # noqa: E402
 from gptd3.evaluation.sweeps import plant_conditions  # noqa: E402
 from gptd3.models.gp import load_models, save_models  # noqa: E402
@@ -184,6 +185,11 @@ def test_sweep_cli(smoke_cfg, gp_root, capsys):
     assert val["episodes"] == smoke_cfg.stage1.validation.scenarios and all(0 <= f <= 1 for f in fractions)
     assert val["settled_fraction_mean"] == pytest.approx(sum(fractions) / len(fractions))
     assert val["settled_fraction_ci95"][0] <= val["settled_fraction_mean"] <= val["settled_fraction_ci95"][1]
+    # the seeds together, as stage 03 scores a family: the two-way interval and rliable's speed IQM
+    lo, hi = val["settled_fraction_ci95_two_way"]
+    assert 0 <= lo <= hi <= 1 and 0 <= val["speed_iqm"] <= 1
+    assert val["speed_iqm_ci95"][0] <= val["speed_iqm_ci95"][1]
+    assert "speed IQM" in (out / "summary.md").read_text()
     models = sorted(p.name for p in (gp_root / "models" / "sweeps" / "t" / label).glob("*.zip"))
     assert models == [f"td3_1_{label}_s0.zip", f"td3_1_{label}_s1.zip"]
     assert not (gp_root / "models" / "stage1").exists()  # never the pipeline's models
@@ -257,12 +263,21 @@ def test_sweep_trains_the_residual_family(smoke_cfg, gp_root, capsys):
     assert list(plant) == plant_conditions(cfg)
     assert all(len(v["per_seed"]) == 1 and 0 <= v["settled_fraction_mean"] <= 1 for v in plant.values())
     label = s["settings"][0]["label"]
-    assert f"| {label} | {cfg.evaluate.grid.plant_paths[0]} grid |" in md
+    path = cfg.evaluate.grid.plant_paths[0]
+    assert f"| {label} | {path} grid, feasible starts |" in md
     job = s["settings"][0]["per_seed"][0]["job"]
     model = Paths(gp_root).root / "models" / "sweeps" / "r" / label / f"{job}.zip"
     run_cfg = with_overrides(cfg, {"stage1.total_steps": 200})
     ctrl = ResidualController(load_model(model), job, run_cfg)
     predictor = FastGPPredictor(load_models(Paths(gp_root).gp_models))
+    # the GP grid as the evaluate stage summarises it: every start rolled out, the feasible ones counted
+    rows = tracking.evaluate(run_cfg, {"r": {job: ctrl}}, predictor, grid_starts(cfg), ("gp",), path, keep_traces=False)
+    for r in rows:
+        r["start"] = list(r["start"])
+    feasible = {st: f["feasible"] for st, f in grid_feasibility(cfg, predictor, path, "gp").items()}
+    grid = s["settings"][0]["grids"][path]
+    assert grid["per_seed"] == [grid_summary(cfg, rows, feasible)["r"]["settled_fraction"]]
+    assert f"| {label} | {path} |" in md
     rows = tracking.evaluate(run_cfg, {"r": {job: ctrl}}, predictor, backends=("plant",), keep_traces=False)
     for start in ("origin", "untrained"):
         steps = [r["settling_step"] for r in rows if r["start"] == start]

@@ -1,6 +1,8 @@
 """Scoring a sweep's settings (``make sweep``, :mod:`gptd3.sweep`): each trained policy from both test starts on
-the GP backend, as stage 03 scores them, on the validation scenarios stage 03 selects on, and, with
-``--plant``, on the true plant.
+the GP backend, as stage 03 scores them, on the validation scenarios stage 03 selects on (the settled share
+with the two-way interval stage 03 reports, and rliable's IQM of the speed score), on the start grid of every
+``evaluate.grid.plant_paths`` path on the GP backend (over its feasible starts, as the evaluate stage counts
+them), and, with ``--plant``, on the true plant.
 """
 
 from __future__ import annotations
@@ -16,7 +18,7 @@ from gptd3.agents.trackers import PolicyController, ResidualController
 from gptd3.core.config import Config
 from gptd3.core.paths import Paths
 from gptd3.evaluation import tracking_rollouts as tracking
-from gptd3.evaluation.generalisation import grid_starts
+from gptd3.evaluation.generalisation import grid_feasibility, grid_starts
 from gptd3.evaluation.metrics import bootstrap_ci, median_or_none, settled_fraction, settling_ci
 from gptd3.evaluation.parallel import one_thread, pmap
 from gptd3.evaluation.validation import ValidationSet
@@ -57,6 +59,9 @@ def evaluate_setting(
     vset = ValidationSet(val_cfg, predictor)
     rows = tracking.evaluate(setting.cfg, {family: policies}, predictor, backends=("gp",), keep_traces=False)
     by = {(r["controller"], r["start"]): r for r in rows}
+    grid_paths = setting.cfg.evaluate.grid.plant_paths
+    grids = {p: grid_fractions(setting.cfg, predictor, {family: policies}, p, "gp") for p in grid_paths}
+    val_steps: dict[str, list] = {}
     per_seed = []
     for j in jobs:
         entry: dict[str, Any] = {"seed": j.seed, "job": j.name}
@@ -64,8 +69,9 @@ def evaluate_setting(
             r = by[(j.name, start)]
             step = None if r["settling_step"] is None else int(r["settling_step"])
             entry[start] = {"settling_step": step, "settled": step is not None, "iae": float(r["iae"])}
-        val_steps = {j.name: vset.settling_steps(policies[j.name])}
-        entry["validation_settled_fraction"] = vset.score(val_steps)["settled_fraction"]
+        val_steps[j.name] = vset.settling_steps(policies[j.name])
+        entry["validation_settled_fraction"] = vset.score({j.name: val_steps[j.name]})["settled_fraction"]
+        entry["grids"] = {p: g[j.name] for p, g in grids.items()}
         per_seed.append(entry)
     starts = {}
     horizon = setting.cfg.scenario.episode_steps
@@ -80,6 +86,7 @@ def evaluate_setting(
             "iae_ci95": bootstrap_ci(iaes),
         }
     fractions = [e["validation_settled_fraction"] for e in per_seed]
+    pooled = vset.score(val_steps)
     return {
         "label": setting.label,
         "overrides": setting.overrides,
@@ -91,8 +98,44 @@ def evaluate_setting(
             "feasible": len(vset.feasible),
             "settled_fraction_mean": float(sum(fractions) / len(fractions)),
             "settled_fraction_ci95": bootstrap_ci(fractions, stat=np.mean),
+            # stage 03's scores of the seeds together: the settled share's interval redraws seeds and
+            # scenarios; rliable's IQM of the speed score with its stratified bootstrap
+            "settled_fraction_ci95_two_way": pooled["ci95"],
+            "speed_iqm": pooled["speed_iqm"],
+            "speed_iqm_ci95": pooled["speed_iqm_ci95"],
+            "settling_step_median": pooled["settling_step_median"],
         },
+        "grids": {p: _over_seeds([e["grids"][p] for e in per_seed]) for p in grids},
     }
+
+
+def _over_seeds(per_seed: list[float]) -> dict:
+    """A per-seed settled fraction's mean over seeds with a bootstrap 95 % interval, and the seeds' values."""
+    return {
+        "settled_fraction_mean": float(np.mean(per_seed)),
+        "settled_fraction_ci95": bootstrap_ci(per_seed, stat=np.mean),
+        "per_seed": per_seed,
+    }
+
+
+def grid_fractions(cfg: Config, predictor, controllers: dict, path: str, backend: str) -> dict[str, float]:
+    """Each controller's settled fraction on the start grid of ``path`` on ``backend``, over the grid's feasible
+    starts (:func:`~gptd3.evaluation.generalisation.grid_feasibility`, as the evaluate stage counts them), with
+    ``evaluate.grid.plant_noise_runs`` noise runs per start on the true plant: ``{run name: fraction}``."""
+    feasible = grid_feasibility(cfg, predictor, path, backend)
+    starts = [s for s in grid_starts(cfg) if feasible[tuple(s)]["feasible"]]
+    rows = tracking.evaluate(
+        cfg,
+        controllers,
+        predictor,
+        starts,
+        (backend,),
+        path,
+        keep_traces=False,
+        noise_runs=cfg.evaluate.grid.plant_noise_runs,
+    )
+    names = [n for per in controllers.values() for n in per]
+    return {n: settled_fraction([r["settling_step"] for r in rows if r["controller"] == n]) for n in names}
 
 
 def _controller(cfg: Config, family: str, model_path: Path, name: str):
@@ -101,17 +144,24 @@ def _controller(cfg: Config, family: str, model_path: Path, name: str):
     return PolicyController(load_model(model_path), name)
 
 
+GRID_CONDITION = "{} grid, feasible starts"
+"""The name of a path's start-grid condition on the true plant (summaries before the grids counted the feasible
+starts alone named it ``"<path> grid"``, over every start)."""
+
+
 def plant_conditions(cfg: Config) -> list[str]:
     """The true-plant conditions :func:`plant_scores` reports, in order: both test starts, the start grid
     of each ``evaluate.grid.plant_paths`` path, each change of ``evaluate.robustness.changes``."""
-    return [*STARTS, *(f"{p} grid" for p in cfg.evaluate.grid.plant_paths), *cfg.evaluate.robustness.changes]
+    grids = [GRID_CONDITION.format(p) for p in cfg.evaluate.grid.plant_paths]
+    return [*STARTS, *grids, *cfg.evaluate.robustness.changes]
 
 
 def plant_scores(cfg: Config, gp_path: str, family: str, model_path: str, name: str) -> dict[str, float]:
     """One policy's settled fraction on the true plant under every condition of :func:`plant_conditions`:
     each test start (``stage1.eval_plant_episodes`` noise runs), the evaluation's start grid of each
-    ``evaluate.grid.plant_paths`` path (``evaluate.grid.plant_noise_runs`` each) and each robustness change
-    (both starts). These are the evaluate stage's test conditions: reported, never used to choose."""
+    ``evaluate.grid.plant_paths`` path over its feasible starts on the plant (:func:`grid_fractions`) and each
+    robustness change (both starts). These are the evaluate stage's test conditions: reported, never used to
+    choose."""
     one_thread()
     predictor = FastGPPredictor(gp.load_models(gp_path))
     ctrl = {family: {name: _controller(cfg, family, Path(model_path), name)}}
@@ -121,12 +171,8 @@ def plant_scores(cfg: Config, gp_path: str, family: str, model_path: str, name: 
 
     rows = tracking.evaluate(cfg, ctrl, predictor, backends=("plant",), keep_traces=False)
     out = {s: frac([r for r in rows if r["start"] == s]) for s in STARTS}
-    g = cfg.evaluate.grid
-    for p in g.plant_paths:
-        rows = tracking.evaluate(
-            cfg, ctrl, predictor, grid_starts(cfg), ("plant",), p, keep_traces=False, noise_runs=g.plant_noise_runs
-        )
-        out[f"{p} grid"] = frac(rows)
+    for p in cfg.evaluate.grid.plant_paths:
+        out[GRID_CONDITION.format(p)] = grid_fractions(cfg, predictor, ctrl, p, "plant")[name]
     for label, change in cfg.evaluate.robustness.changes.items():
         out[label] = frac(
             tracking.evaluate(cfg, ctrl, predictor, backends=("plant",), change=change, keep_traces=False)
@@ -148,11 +194,4 @@ def add_plant_scores(
     scores = iter(pmap(plant_scores, tasks, workers, desc="true plant"))
     for s, entry in zip(settings, evaluated, strict=True):
         per_seed = [next(scores) for _ in jobs[s.label]]
-        entry["plant"] = {
-            c: {
-                "settled_fraction_mean": float(np.mean([p[c] for p in per_seed])),
-                "settled_fraction_ci95": bootstrap_ci([p[c] for p in per_seed], stat=np.mean),
-                "per_seed": [p[c] for p in per_seed],
-            }
-            for c in plant_conditions(s.cfg)
-        }
+        entry["plant"] = {c: _over_seeds([p[c] for p in per_seed]) for c in plant_conditions(s.cfg)}
