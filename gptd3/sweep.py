@@ -45,9 +45,11 @@ from gptd3.agents.jobs import tracking_jobs  # noqa: E402
 from gptd3.core.config import Config, ConfigError, load_config, with_overrides  # noqa: E402
 from gptd3.core.io import atomic_path, write_json  # noqa: E402
 from gptd3.core.paths import Paths, find_repo  # noqa: E402
+from gptd3.evaluation.ablations import ABLATIONS, ablate, ablation  # noqa: E402
 from gptd3.evaluation.sweeps import Setting, add_plant_scores, evaluate_setting  # noqa: E402
 from gptd3.models import gp  # noqa: E402
 from gptd3.models.predictor import FastGPPredictor  # noqa: E402
+from gptd3.report.sweep_summary import summary_markdown  # noqa: E402
 from gptd3.rl.runner import resolve_runner, run_jobs  # noqa: E402
 from gptd3.rl.train import TrainJob  # noqa: E402
 
@@ -109,17 +111,28 @@ def _split_top_level(values: str) -> list[str]:
     return [*parts, cur.strip()]
 
 
-def make_settings(cfg: Config, axes: Sequence[tuple[str, list[Any]]]) -> list[Setting]:
-    """Every combination of the axes' values applied to ``cfg`` (validated: ConfigError names a bad key or
-    value)."""
+def make_settings(
+    cfg: Config, axes: Sequence[tuple[str, list[Any]]], ablations: Sequence[str] = ("paper",)
+) -> list[Setting]:
+    """Every combination of the axes' values (and of ``ablations``, :data:`gptd3.evaluation.ablations.ABLATIONS`)
+    applied to ``cfg`` (validated: ConfigError names a bad key or value)."""
     keys = [k for k, _ in axes]
     if len(set(keys)) != len(keys):
         raise SweepError(f"--set: each key at most once, got {keys}")
     if "stage1.seeds" in keys:
         raise SweepError("--set stage1.seeds: use --seeds for the seeds")
+    for name in ablations:
+        try:
+            ablation(name)
+        except ValueError as exc:
+            raise SweepError(str(exc)) from None
+    if len(set(ablations)) != len(ablations):
+        raise SweepError(f"--ablation: each ablation at most once, got {list(ablations)}")
     combos = [dict(zip(keys, values, strict=True)) for values in itertools.product(*(v for _, v in axes))]
-    labels = _labels(combos)
-    return [Setting(lab, combo, with_overrides(cfg, combo)) for lab, combo in zip(labels, combos, strict=True)]
+    named = list(ablations) != ["paper"]
+    rows = [(ab, combo) for ab in ablations for combo in combos]
+    labels = _labels([({"ablation": ab} if named else {}) | combo for ab, combo in rows])
+    return [Setting(lab, combo, with_overrides(cfg, combo), ab) for lab, (ab, combo) in zip(labels, rows, strict=True)]
 
 
 def _labels(combos: list[dict[str, Any]]) -> list[str]:
@@ -166,6 +179,7 @@ def stage1_jobs(
     built = tracking_jobs(setting.cfg, paths, FAMILIES[family])
     if seeds is not None:
         built = [dataclasses.replace(built[0], seed=s) for s in seeds]
+    built = ablate(built, ablation(setting.ablation))
     dirs = sweep_dirs(paths, name)
     return [
         dataclasses.replace(
@@ -192,115 +206,6 @@ def track_with_dvc(paths: Paths, folder: Path) -> Path:
     return folder.with_name(folder.name + ".dvc")
 
 
-def _num(x: float | None, fmt: str = "{:.0f}") -> str:
-    return "never" if x is None else fmt.format(x)
-
-
-def _ci(pair: list, fmt: str = "{:.0f}") -> str:
-    return f"[{_num(pair[0], fmt)}, {_num(pair[1], fmt)}]"
-
-
-def summary_markdown(summary: dict) -> str:
-    """A table: one row per setting and start (settling median [CI], settled fraction, IAE median [CI])."""
-    lines = _test_start_lines(summary) + _validation_lines(summary)
-    if all("plant" in s for s in summary["settings"]):
-        lines += _plant_lines(summary)
-    return "\n".join(lines) + "\n"
-
-
-def _test_start_lines(summary: dict) -> list[str]:
-    """The title, what the numbers are, and the table of the test starts on the GP backend."""
-    lines = [
-        f"# Sweep `{summary['name']}` ({summary['stage']}, {summary['family']}, {summary['profile']} profile)",
-        "",
-        f"Seeds {summary['seeds']}; GP backend; medians over seeds with bootstrap 95 % intervals. Settling in "
-        f"physics steps (median over the seeds that settled; 'never': past the episode).",
-        "",
-        *(
-            [f"Models: `{summary['models_dvc'][: -len('.dvc')]}`, tracked by DVC (`{summary['models_dvc']}`).", ""]
-            if summary.get("models_dvc")
-            else []
-        ),
-        "| setting | start | settling step | 95 % CI | settled | IAE (m s) | 95 % CI |",
-        "|---|---|---|---|---|---|---|",
-    ]
-    for s in summary["settings"]:
-        for start, m in s["starts"].items():
-            lines.append(
-                f"| {s['label']} | {start} | {_num(m['settling_step_median'])} | {_ci(m['settling_step_ci95'])} | "
-                f"{m['settled_fraction']:.0%} | {m['iae_median']:.3f} | {_ci(m['iae_ci95'], '{:.3f}')} |"
-            )
-    return lines
-
-
-def _validation_lines(summary: dict) -> list[str]:
-    """The table of the validation set's scores per setting (with the IQM where the summary has it)."""
-    n = summary["settings"][0]["validation"]["episodes"]
-    iqm = all("speed_iqm" in s["validation"] for s in summary["settings"])
-    lines = [
-        "",
-        f"On the {n} scenarios of stage 03's validation set (circles both ways, lines, sines, near and far starts, "
-        "GP posterior functions, randomised wheel gains and delays; the profile's set for every setting): the "
-        "settled fraction over the feasible scenarios, its mean over seeds with a bootstrap 95 % interval"
-        + (
-            " over seeds, and over seeds and scenarios (stage 03's interval); rliable's interquartile mean of the "
-            "speed score min(1, bound / settling step) (0 where a run never settles) with its stratified bootstrap "
-            "interval."
-            if iqm
-            else "."
-        ),
-        "",
-        "| setting | validation: settled (mean over seeds) | 95 % CI | per seed |"
-        + (" 95 % CI, seeds x scenarios | speed IQM | 95 % CI |" if iqm else ""),
-        "|---|---|---|---|" + ("---|---|---|" if iqm else ""),
-    ]
-    for s in summary["settings"]:
-        v = s["validation"]
-        per = ", ".join(f"{e['validation_settled_fraction']:.0%}" for e in s["per_seed"])
-        lo, hi = v["settled_fraction_ci95"]
-        row = f"| {s['label']} | {v['settled_fraction_mean']:.0%} | [{lo:.0%}, {hi:.0%}] | {per} |"
-        if iqm:
-            (a, b), (c, d) = v["settled_fraction_ci95_two_way"], v["speed_iqm_ci95"]
-            row += f" [{a:.0%}, {b:.0%}] | {v['speed_iqm']:.2f} | [{c:.2f}, {d:.2f}] |"
-        lines.append(row)
-    if all(s.get("grids") for s in summary["settings"]):
-        lines += [
-            "",
-            "On the start grid of each `evaluate.grid.plant_paths` path on the GP backend, over its feasible starts "
-            "(as the evaluate stage counts them): the settled fraction, its mean over seeds with a bootstrap 95 % "
-            "interval.",
-            "",
-            "| setting | path | settled (mean over seeds) | 95 % CI | per seed |",
-            "|---|---|---|---|---|",
-        ]
-        for s in summary["settings"]:
-            for path, g in s["grids"].items():
-                lo, hi = g["settled_fraction_ci95"]
-                per = ", ".join(f"{x:.0%}" for x in g["per_seed"])
-                mean = g["settled_fraction_mean"]
-                lines.append(f"| {s['label']} | {path} | {mean:.0%} | [{lo:.0%}, {hi:.0%}] | {per} |")
-    return lines
-
-
-def _plant_lines(summary: dict) -> list[str]:
-    """The table of the true plant's test conditions per setting (``--plant``)."""
-    lines = [
-        "",
-        "On the true plant, the evaluate stage's test conditions (`--plant`): both test starts, the start grid "
-        "of each path of `evaluate.grid.plant_paths` and each robustness change (both starts). Reported to "
-        "show where each setting stands; never a score to choose by (that is the validation above).",
-        "",
-        "| setting | condition | settled (mean over seeds) | 95 % CI | per seed |",
-        "|---|---|---|---|---|",
-    ]
-    for s in summary["settings"]:
-        for cond, v in s["plant"].items():
-            per = ", ".join(f"{x:.0%}" for x in v["per_seed"])
-            lo, hi = v["settled_fraction_ci95"]
-            lines.append(f"| {s['label']} | {cond} | {v['settled_fraction_mean']:.0%} | [{lo:.0%}, {hi:.0%}] | {per} |")
-    return lines
-
-
 def run_sweep(
     cfg: Config,
     paths: Paths,
@@ -313,6 +218,7 @@ def run_sweep(
     dvc: bool = True,
     family: str = "td3_1",
     plant: bool = False,
+    ablations: Sequence[str] = ("paper",),
 ) -> dict:
     """Train every setting x seed in one :func:`~gptd3.rl.runner.run_jobs` call, evaluate, track the models
     with DVC (:func:`track_with_dvc`; when ``dvc`` and the root is a DVC repository), write the summary (JSON
@@ -327,7 +233,9 @@ def run_sweep(
         runner = resolve_runner(runner, cfg.runner)
     except ValueError as exc:
         raise SweepError(f"--{exc}") from None
-    settings = make_settings(cfg, axes)  # every setting validated before anything trains
+    if family != "td3_1" and list(ablations) != ["paper"]:
+        raise SweepError(f"--ablation: the ablations train TD3_1 (--family td3_1), not {family}")
+    settings = make_settings(cfg, axes, ablations)  # every setting validated before anything trains
     paths.require(paths.gp_models, "fit_gp", "GP models")
     t0 = time.perf_counter()
     jobs = {s.label: stage1_jobs(s, paths, name, seeds, family) for s in settings}
@@ -349,6 +257,7 @@ def run_sweep(
         "profile": cfg.profile,
         "runner": runner,
         "keys": [k for k, _ in axes],
+        "ablations": list(ablations),
         "seeds": sorted({j.seed for j in all_jobs}),
         "settings": evaluated,
         "models_dvc": None if pointer is None else str(pointer.relative_to(paths.root)),
@@ -385,6 +294,11 @@ def main(argv: list[str] | None = None) -> int:
         metavar="KEY=V1,V2",
         help="a dotted params.yaml key and the values to sweep; repeat for more axes (their product is swept)",
     )
+    ap.add_argument(
+        "--ablation",
+        default="paper",
+        help=f"comma-separated TD3_1 ablations, one more axis: {', '.join(ABLATIONS)} (default paper)",
+    )
     ap.add_argument("--profile", default="default", help="params.yaml profile (default, smoke, ...)")
     ap.add_argument("--name", default="sweep", help="names reports/sweeps/<name>/ and the models' folder")
     ap.add_argument(
@@ -416,6 +330,7 @@ def main(argv: list[str] | None = None) -> int:
             dvc=not args.no_dvc,
             family=args.family,
             plant=args.plant,
+            ablations=[a.strip() for a in args.ablation.split(",")],
         )
     except ConfigError as exc:
         print(f"ConfigError: {exc}", file=sys.stderr)

@@ -18,6 +18,7 @@ from gptd3.agents.trackers import PolicyController, ResidualController
 from gptd3.core.config import Config
 from gptd3.core.paths import Paths
 from gptd3.evaluation import tracking_rollouts as tracking
+from gptd3.evaluation.ablations import AblationController, ablation
 from gptd3.evaluation.generalisation import grid_feasibility, grid_starts
 from gptd3.evaluation.metrics import bootstrap_ci, median_or_none, settled_fraction, settling_ci
 from gptd3.evaluation.parallel import one_thread, pmap
@@ -36,6 +37,8 @@ class Setting:
     label: str
     overrides: dict[str, Any]
     cfg: Config
+    ablation: str = "paper"
+    """The TD3_1 ablation trained (:data:`gptd3.evaluation.ablations.ABLATIONS`)."""
 
 
 def validation_config(setting: Setting, base: Config) -> Config:
@@ -54,7 +57,7 @@ def evaluate_setting(
     """Each seed's policy from both test starts on the GP backend and on the validation scenarios (the
     training distribution stage 03 selects on: :func:`validation_config` of ``base``, default the setting's
     own config); per-seed metrics and medians with bootstrap 95 % intervals over seeds."""
-    policies = {j.name: _controller(setting.cfg, family, j.model_path, j.name) for j in jobs}
+    policies = {j.name: _controller(setting.cfg, family, j.model_path, j.name, setting.ablation) for j in jobs}
     val_cfg = setting.cfg if base is None else validation_config(setting, base)
     vset = ValidationSet(val_cfg, predictor)
     rows = tracking.evaluate(setting.cfg, {family: policies}, predictor, backends=("gp",), keep_traces=False)
@@ -90,6 +93,7 @@ def evaluate_setting(
     return {
         "label": setting.label,
         "overrides": setting.overrides,
+        "ablation": setting.ablation,
         "seeds": [j.seed for j in jobs],
         "per_seed": per_seed,
         "starts": starts,
@@ -138,9 +142,11 @@ def grid_fractions(cfg: Config, predictor, controllers: dict, path: str, backend
     return {n: settled_fraction([r["settling_step"] for r in rows if r["controller"] == n]) for n in names}
 
 
-def _controller(cfg: Config, family: str, model_path: Path, name: str):
+def _controller(cfg: Config, family: str, model_path: Path, name: str, ablation_name: str = "paper"):
     if family == "td3_residual":
         return ResidualController(load_model(model_path), name, cfg)
+    if ablation_name != "paper":
+        return AblationController(load_model(model_path), name, ablation(ablation_name))
     return PolicyController(load_model(model_path), name)
 
 
@@ -156,7 +162,9 @@ def plant_conditions(cfg: Config) -> list[str]:
     return [*STARTS, *grids, *cfg.evaluate.robustness.changes]
 
 
-def plant_scores(cfg: Config, gp_path: str, family: str, model_path: str, name: str) -> dict[str, float]:
+def plant_scores(
+    cfg: Config, gp_path: str, family: str, model_path: str, name: str, ablation_name: str = "paper"
+) -> dict[str, float]:
     """One policy's settled fraction on the true plant under every condition of :func:`plant_conditions`:
     each test start (``stage1.eval_plant_episodes`` noise runs), the evaluation's start grid of each
     ``evaluate.grid.plant_paths`` path over its feasible starts on the plant (:func:`grid_fractions`) and each
@@ -164,7 +172,7 @@ def plant_scores(cfg: Config, gp_path: str, family: str, model_path: str, name: 
     choose."""
     one_thread()
     predictor = FastGPPredictor(gp.load_models(gp_path))
-    ctrl = {family: {name: _controller(cfg, family, Path(model_path), name)}}
+    ctrl = {family: {name: _controller(cfg, family, Path(model_path), name, ablation_name)}}
 
     def frac(rows: list[dict]) -> float:
         return settled_fraction([r["settling_step"] for r in rows])
@@ -190,7 +198,11 @@ def add_plant_scores(
 ) -> None:
     """Score every trained policy with :func:`plant_scores` (in parallel over policies) and add, per setting,
     ``plant: {condition: {settled_fraction_mean, settled_fraction_ci95, per_seed}}``."""
-    tasks = [(s.cfg, str(paths.gp_models), family, str(j.model_path), j.name) for s in settings for j in jobs[s.label]]
+    tasks = [
+        (s.cfg, str(paths.gp_models), family, str(j.model_path), j.name, s.ablation)
+        for s in settings
+        for j in jobs[s.label]
+    ]
     scores = iter(pmap(plant_scores, tasks, workers, desc="true plant"))
     for s, entry in zip(settings, evaluated, strict=True):
         per_seed = [next(scores) for _ in jobs[s.label]]
