@@ -128,11 +128,18 @@ def make_settings(
             raise SweepError(str(exc)) from None
     if len(set(ablations)) != len(ablations):
         raise SweepError(f"--ablation: each ablation at most once, got {list(ablations)}")
+    for name in ablations:
+        both = sorted(set(keys) & {k for k, _ in ablation(name).overrides})
+        if both:
+            raise SweepError(f"--ablation {name} sets {', '.join(both)}; do not --set it too")
     combos = [dict(zip(keys, values, strict=True)) for values in itertools.product(*(v for _, v in axes))]
     named = list(ablations) != ["paper"]
     rows = [(ab, combo) for ab in ablations for combo in combos]
     labels = _labels([({"ablation": ab} if named else {}) | combo for ab, combo in rows])
-    return [Setting(lab, combo, with_overrides(cfg, combo), ab) for lab, (ab, combo) in zip(labels, rows, strict=True)]
+    return [
+        Setting(lab, combo, with_overrides(cfg, combo | dict(ablation(ab).overrides)), ab)
+        for lab, (ab, combo) in zip(labels, rows, strict=True)
+    ]
 
 
 def _labels(combos: list[dict[str, Any]]) -> list[str]:

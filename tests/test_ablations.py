@@ -21,8 +21,8 @@ from gptd3.models.predictor import FastGPPredictor
 from gptd3.rl.batched import train_batch
 from gptd3.rl.saved import load_model
 from gptd3.rl.wide import WideDualPathMLP
+from gptd3.sweep import SweepError, make_settings, stage1_jobs
 from gptd3.sweep import main as sweep_main
-from gptd3.sweep import make_settings, stage1_jobs
 
 
 @pytest.fixture(scope="module")
@@ -105,6 +105,18 @@ def test_ablate_leaves_the_paper_configuration_alone(smoke_cfg, root):
     (setting,) = make_settings(cfg, [])
     jobs = stage1_jobs(setting, Paths(root), "a", seeds=[0])
     assert ablate(jobs, ABLATIONS["paper"]) == jobs
+
+
+def test_the_config_ablations_override_the_paper_setting(smoke_cfg, root):
+    cfg = _mean(smoke_cfg)
+    paper, noise, dense = make_settings(cfg, [], ["paper", "noise_0.3", "dense_k_e_4"])
+    assert paper.cfg == cfg
+    assert noise.cfg.stage1.td3.action_noise_std == 0.3 and noise.cfg.stage1.reward == cfg.stage1.reward
+    assert dense.cfg.stage1.reward.k_e == 4.0 and dense.cfg.stage1.td3 == cfg.stage1.td3
+    prints = [stage1_jobs(s, Paths(root), "a", seeds=[0])[0].fingerprint for s in (paper, noise, dense)]
+    assert len(set(prints)) == 3
+    with pytest.raises(SweepError, match="noise_0.3 sets stage1.td3.action_noise_std"):
+        make_settings(cfg, [("stage1.td3.action_noise_std", [0.2])], ["noise_0.3"])
 
 
 def test_sweep_ablation_axis(smoke_cfg, root, capsys):

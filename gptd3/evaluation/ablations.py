@@ -5,12 +5,14 @@ what the actor sees and how it is built.
 * ``observation``: the dual-path actor, each path also seeing the robot's heading error to the reference, its
   measured twist and the reference's velocity (:mod:`gptd3.envs.observations`), the feedforward Kanayama uses;
 * ``mlp_actor``: one MLP of the same hidden sizes on the six errors, so u_x and u_y may depend on both axes;
-* ``mlp_actor_observation``: one MLP on the extended observation (everything Kanayama's law reads).
+* ``mlp_actor_observation``: one MLP on the extended observation (everything Kanayama's law reads);
+* ``noise_0.3``: exploration noise 0.3 instead of the paper's 0.1 (``stage1.td3.action_noise_std``);
+* ``dense_k_e_1`` / ``dense_k_e_4``: half and twice the dense reward term's weight (``stage1.reward.k_e``, 2).
 
-The exploration noise and the dense reward's weight need no code: they are ``--set stage1.td3.action_noise_std``
-and ``--set stage1.reward.k_e``. An ablation changes a job's environment factory, validation score and policy
-class, so its fingerprint (and checkpoint) differs from the paper configuration's; the pipeline's TD3_1 never
-uses this module.
+The last three are config overrides (what ``--set`` would do), listed here so that one sweep compares every
+candidate against one ``paper`` row. An ablation changes a job's environment factory, validation score, policy
+class or config, so its fingerprint (and checkpoint) differs from the paper configuration's; the pipeline's
+TD3_1 never uses this module.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 from stable_baselines3.td3.policies import TD3Policy
@@ -36,6 +39,8 @@ class Ablation:
     extended: bool
     actor: str  # "dual_path" or "mlp"
     description: str
+    overrides: tuple[tuple[str, Any], ...] = ()
+    """Config overrides (dotted ``params.yaml`` keys) the ablation trains with."""
 
 
 ABLATIONS = {
@@ -45,6 +50,9 @@ ABLATIONS = {
         Ablation("observation", True, "dual_path", "dual-path actor, each path also sees heading, twist, reference"),
         Ablation("mlp_actor", False, "mlp", "one MLP actor on the six errors"),
         Ablation("mlp_actor_observation", True, "mlp", "one MLP actor on the six errors, heading, twist, reference"),
+        Ablation("noise_0.3", False, "dual_path", "exploration noise 0.3", (("stage1.td3.action_noise_std", 0.3),)),
+        Ablation("dense_k_e_1", False, "dual_path", "dense reward weight k_e = 1", (("stage1.reward.k_e", 1.0),)),
+        Ablation("dense_k_e_4", False, "dual_path", "dense reward weight k_e = 4", (("stage1.reward.k_e", 4.0),)),
     )
 }
 """The ablations by name (module docstring)."""
@@ -60,7 +68,8 @@ def ablation(name: str) -> Ablation:
 def ablate(jobs: Sequence[TrainJob], ab: Ablation) -> list[TrainJob]:
     """TD3_1 jobs (as stage 03 builds them) with ``ab``'s observation and actor: the extended observation wraps
     the environment factory and the validation score with the same arguments, the actor is the policy class.
-    ``paper`` returns the jobs unchanged."""
+    ``paper`` returns the jobs unchanged; a config ablation's jobs (built from the config its
+    :attr:`Ablation.overrides` changed, which the sweep applies) keep their factories and policy."""
     if ab.name == "paper":
         return list(jobs)
     out = []
