@@ -5,7 +5,7 @@ STAMP := $(VENV)/.installed
 export PATH := $(abspath $(VENV))/bin:$(PATH)
 export DVC_NO_ANALYTICS := 1
 
-.PHONY: setup test lint reproduce check-repro sweep bench lab scratch lab-reset dvc-deps lock readme review-shots
+.PHONY: setup test lint reproduce check-repro sweep budget bench lab scratch lab-reset dvc-deps lock readme review-shots
 
 $(STAMP): environment/requirements.txt environment/requirements-nodeps.txt environment/constraints.txt pyproject.toml
 	test -x $(PY) || python3 -m venv $(VENV)
@@ -34,6 +34,13 @@ check-repro: setup  ## rerun the smoke stages synthesize, fit_gp, train_stage1 p
 
 sweep: setup  ## train + evaluate TD3_1 over settings x seeds, e.g. ARGS="--profile smoke --seeds 0,1 --set stage1.reward.k_e=2,3 --name ke" (docs/sweeps.md)
 	$(PY) -m gptd3.sweep $(ARGS)
+
+SEEDS10 := 0,1,2,3,4,5,6,7,8,9
+budget: setup  ## does TD3_1 need more training? TD3_1 at 40k/160k/640k and the residual at 40k/160k learning steps, then each candidate cause at 40k, 10 seeds each (hours; resumes): reports/sweeps/{budget,budget_residual,causes}/
+	$(PY) -m gptd3.sweep --name budget --seeds $(SEEDS10) --set stage1.total_steps=40000,160000,640000 --plant --no-robustness $(ARGS)
+	$(PY) -m gptd3.sweep --name budget_residual --family td3_residual --seeds $(SEEDS10) --set stage1.total_steps=40000,160000 --plant --no-robustness $(ARGS)
+	$(PY) -m gptd3.sweep --name causes --seeds $(SEEDS10) --ablation paper,observation,mlp_actor,mlp_actor_observation,noise_0.3,dense_k_e_1,dense_k_e_4 $(ARGS)
+	$(PY) -m gptd3.report.budget
 
 readme: setup  ## copy the generated results (reports/results.md) into README.md
 	$(PY) -m gptd3.report.render

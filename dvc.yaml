@@ -639,6 +639,7 @@ stages:
     cmd: python -m gptd3.run report
     deps:
       - notebooks/08_report.ipynb
+      - reports/templates/budget.md.j2
       - reports/templates/claims.md.j2
       - reports/templates/claims.yaml
       - reports/templates/findings.md.j2

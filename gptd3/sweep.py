@@ -226,6 +226,7 @@ def run_sweep(
     family: str = "td3_1",
     plant: bool = False,
     ablations: Sequence[str] = ("paper",),
+    robustness: bool = True,
 ) -> dict:
     """Train every setting x seed in one :func:`~gptd3.rl.runner.run_jobs` call, evaluate, track the models
     with DVC (:func:`track_with_dvc`; when ``dvc`` and the root is a DVC repository), write the summary (JSON
@@ -254,7 +255,7 @@ def run_sweep(
     predictor = FastGPPredictor(gp.load_models(paths.gp_models))
     evaluated = [evaluate_setting(s, jobs[s.label], predictor, family, base=cfg) for s in settings]
     if plant:
-        add_plant_scores(settings, jobs, evaluated, paths, family, workers or cfg.evaluate.workers)
+        add_plant_scores(settings, jobs, evaluated, paths, family, workers or cfg.evaluate.workers, robustness)
     models = sweep_dirs(paths, name)["models"]
     pointer = track_with_dvc(paths, models) if dvc and (paths.root / ".dvc").is_dir() else None
     summary = {
@@ -321,6 +322,9 @@ def main(argv: list[str] | None = None) -> int:
         help="also score every policy on the true plant under the evaluate stage's test conditions (reported, "
         "never for choosing)",
     )
+    ap.add_argument(
+        "--no-robustness", action="store_true", help="with --plant: the test starts and grids only, no plant changes"
+    )
     args = ap.parse_args(argv)
     try:
         root = Path(args.root).resolve() if args.root else find_repo()
@@ -338,6 +342,7 @@ def main(argv: list[str] | None = None) -> int:
             family=args.family,
             plant=args.plant,
             ablations=[a.strip() for a in args.ablation.split(",")],
+            robustness=not args.no_robustness,
         )
     except ConfigError as exc:
         print(f"ConfigError: {exc}", file=sys.stderr)

@@ -17,6 +17,7 @@ from gptd3.core.config import load_config
 from gptd3.report import environment
 from gptd3.report import findings as fd
 from gptd3.report import render as report
+from gptd3.report.budget import load_sweeps
 from gptd3.report.claims import CLAIMS, PAPER_CLAIMS, judge_all, judge_both
 from gptd3.report.evaluation_findings import residual_finding
 from gptd3.report.replication import replication
@@ -41,7 +42,10 @@ def committed(repo):
 def test_report_matches_metrics(repo, committed):
     run, claims, timings = committed["run"], committed["claims"]["claims"], committed["timings"]
     previous = previous_claims()
-    assert (repo / "reports" / "REPORT.md").read_text() == report.render_report(run, claims, timings, previous)
+    sweeps = load_sweeps(repo)
+    assert (repo / "reports" / "REPORT.md").read_text() == report.render_report(
+        run, claims, timings, previous, sweeps=sweeps
+    )
     assert (repo / "reports" / "results.md").read_text() == report.render_results(run, claims, timings)
     assert timings == report.stage_timings(run)
 
@@ -53,7 +57,7 @@ def contexts(repo, committed):
     return {
         "results.md.j2": (report.results_context(run, claims, timings), repo / "reports" / "results.md"),
         "report.md.j2": (
-            report.report_context(run, claims, timings, previous_claims()),
+            report.report_context(run, claims, timings, previous_claims(), sweeps=load_sweeps(repo)),
             repo / "reports" / "REPORT.md",
         ),
     }

@@ -94,6 +94,7 @@ def evaluate_setting(
         "label": setting.label,
         "overrides": setting.overrides,
         "ablation": setting.ablation,
+        "ablation_description": ablation(setting.ablation).description,
         "seeds": [j.seed for j in jobs],
         "per_seed": per_seed,
         "starts": starts,
@@ -155,21 +156,28 @@ GRID_CONDITION = "{} grid, feasible starts"
 starts alone named it ``"<path> grid"``, over every start)."""
 
 
-def plant_conditions(cfg: Config) -> list[str]:
+def plant_conditions(cfg: Config, robustness: bool = True) -> list[str]:
     """The true-plant conditions :func:`plant_scores` reports, in order: both test starts, the start grid
-    of each ``evaluate.grid.plant_paths`` path, each change of ``evaluate.robustness.changes``."""
+    of each ``evaluate.grid.plant_paths`` path and, with ``robustness``, each change of
+    ``evaluate.robustness.changes``."""
     grids = [GRID_CONDITION.format(p) for p in cfg.evaluate.grid.plant_paths]
-    return [*STARTS, *grids, *cfg.evaluate.robustness.changes]
+    return [*STARTS, *grids, *(cfg.evaluate.robustness.changes if robustness else ())]
 
 
 def plant_scores(
-    cfg: Config, gp_path: str, family: str, model_path: str, name: str, ablation_name: str = "paper"
+    cfg: Config,
+    gp_path: str,
+    family: str,
+    model_path: str,
+    name: str,
+    ablation_name: str = "paper",
+    robustness: bool = True,
 ) -> dict[str, float]:
     """One policy's settled fraction on the true plant under every condition of :func:`plant_conditions`:
     each test start (``stage1.eval_plant_episodes`` noise runs), the evaluation's start grid of each
-    ``evaluate.grid.plant_paths`` path over its feasible starts on the plant (:func:`grid_fractions`) and each
-    robustness change (both starts). These are the evaluate stage's test conditions: reported, never used to
-    choose."""
+    ``evaluate.grid.plant_paths`` path over its feasible starts on the plant (:func:`grid_fractions`) and, with
+    ``robustness``, each robustness change (both starts). These are the evaluate stage's test conditions:
+    reported, never used to choose."""
     one_thread()
     predictor = FastGPPredictor(gp.load_models(gp_path))
     ctrl = {family: {name: _controller(cfg, family, Path(model_path), name, ablation_name)}}
@@ -181,7 +189,7 @@ def plant_scores(
     out = {s: frac([r for r in rows if r["start"] == s]) for s in STARTS}
     for p in cfg.evaluate.grid.plant_paths:
         out[GRID_CONDITION.format(p)] = grid_fractions(cfg, predictor, ctrl, p, "plant")[name]
-    for label, change in cfg.evaluate.robustness.changes.items():
+    for label, change in cfg.evaluate.robustness.changes.items() if robustness else ():
         out[label] = frac(
             tracking.evaluate(cfg, ctrl, predictor, backends=("plant",), change=change, keep_traces=False)
         )
@@ -195,15 +203,16 @@ def add_plant_scores(
     paths: Paths,
     family: str,
     workers: int,
+    robustness: bool = True,
 ) -> None:
     """Score every trained policy with :func:`plant_scores` (in parallel over policies) and add, per setting,
     ``plant: {condition: {settled_fraction_mean, settled_fraction_ci95, per_seed}}``."""
     tasks = [
-        (s.cfg, str(paths.gp_models), family, str(j.model_path), j.name, s.ablation)
+        (s.cfg, str(paths.gp_models), family, str(j.model_path), j.name, s.ablation, robustness)
         for s in settings
         for j in jobs[s.label]
     ]
     scores = iter(pmap(plant_scores, tasks, workers, desc="true plant"))
     for s, entry in zip(settings, evaluated, strict=True):
         per_seed = [next(scores) for _ in jobs[s.label]]
-        entry["plant"] = {c: _over_seeds([p[c] for p in per_seed]) for c in plant_conditions(s.cfg)}
+        entry["plant"] = {c: _over_seeds([p[c] for p in per_seed]) for c in plant_conditions(s.cfg, robustness)}

@@ -21,6 +21,7 @@ from pathlib import Path
 from gptd3.core.paths import STAGES
 from gptd3.evaluation.tracking_rollouts import STARTS
 from gptd3.report import tables
+from gptd3.report.budget import budget_view, causes_view
 from gptd3.report.environment import ENVIRONMENT, TEMPLATES, macros, render
 from gptd3.report.evaluation_findings import state_gp_finding
 from gptd3.report.findings import bullet, readings
@@ -102,10 +103,12 @@ def report_context(
     previous: list[dict] | None = None,
     reps: list[Run] | None = None,
     sets: dict[str, Run] | None = None,
+    sweeps: dict | None = None,
 ) -> dict:
     """What ``report.md.j2`` shows: the results section's context, the rows of the run's tables and the numbers of
-    its sentences (:mod:`gptd3.report.tables`; None for a section the run has no metrics for), the findings and
-    what the seed sets show beside the bootstrap (:func:`gptd3.report.replication.replication`)."""
+    its sentences (:mod:`gptd3.report.tables`; None for a section the run has no metrics for), the findings,
+    what the seed sets show beside the bootstrap (:func:`gptd3.report.replication.replication`) and the committed
+    budget and candidate sweeps (``sweeps``: :func:`gptd3.report.budget.load_sweeps`; None: none committed)."""
     s1 = run.stage1
     read = readings(run, replicates(run) if reps is None else reps, seed_sets(run) if sets is None else sets)
     gen = run.evaluate["generalisation"]
@@ -133,6 +136,8 @@ def report_context(
         "findings": [r.text for r in read.values()],
         "replication": replication(claims, read, run),
         "not_held": [c for c in claims if c["held"] is False],
+        "budget": budget_view(sweeps) if sweeps else None,
+        "causes": causes_view(sweeps) if sweeps else None,
     }
 
 
@@ -143,9 +148,10 @@ def render_report(
     previous: list[dict] | None = None,
     reps: list[Run] | None = None,
     sets: dict[str, Run] | None = None,
+    sweeps: dict | None = None,
 ) -> str:
     """``reports/REPORT.md``."""
-    return render("report.md.j2", report_context(run, claims, timings, previous, reps, sets))
+    return render("report.md.j2", report_context(run, claims, timings, previous, reps, sets, sweeps))
 
 
 PREVIOUS = "previous run on the torque-limited plant"

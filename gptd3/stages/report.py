@@ -10,6 +10,7 @@ import pandas as pd
 from gptd3.core.config import Config
 from gptd3.core.io import atomic_path, write_json
 from gptd3.core.paths import Paths, find_repo
+from gptd3.report.budget import load_sweeps
 from gptd3.report.claims import judge_both, summary
 from gptd3.report.headline import headline
 from gptd3.report.render import render_report, render_results, stage_timings
@@ -47,7 +48,7 @@ def run(cfg: Config, paths: Paths) -> StageResult:
     write_json(paths.headline, headline({**{n: getattr(r, n) for n in STAGE_METRICS}, "claims": verdicts}))
     write_json(paths.metric("timings"), timings)
     for target, text in (
-        (paths.reports / "REPORT.md", render_report(r, claims, timings, previous_claims(), reps, sets)),
+        (paths.reports / "REPORT.md", render_report(r, claims, timings, previous_claims(), reps, sets, load_sweeps())),
         (paths.reports / "results.md", render_results(r, claims, timings)),
     ):
         with atomic_path(target) as tmp:
