@@ -444,3 +444,31 @@ def test_the_motors_table_has_a_row_per_chassis_and_words_the_tyre_target(commit
     assert webots["step_unloaded_ms"] == 80.0 and webots["random_unloaded_pct"] == 13.0
     # The committed run, from before the chassis dimension, was the casters robot.
     assert {r["chassis"] for r in tables.motors(run)["rows"]} == {"casters"}
+
+
+def test_seeds_to_decide_follows_its_normal_model():
+    """A reading whose statistic sits d from its threshold flips on a redraw of n seeds with probability
+    Phi(-d sqrt(n) / s); the factor seeds_to_decide gives brings that down to UNDECIDED_ABOVE exactly."""
+    from statistics import NormalDist
+
+    from gptd3.report.runs import SEED_FACTOR_CAP, UNDECIDED_ABOVE, seeds_to_decide
+
+    phi = NormalDist().cdf
+    d, s, n = 0.2, 1.0, 10
+    flip = phi(-d * n**0.5 / s)
+    k = seeds_to_decide(flip)
+    assert not k["beyond"] and k["factor"] > 1
+    assert phi(-d * (n * k["factor"]) ** 0.5 / s) == pytest.approx(UNDECIDED_ABOVE)
+    assert seeds_to_decide(UNDECIDED_ABOVE) is None and seeds_to_decide(None) is None
+    assert seeds_to_decide(0.5) == {"factor": SEED_FACTOR_CAP, "beyond": True}
+    assert seeds_to_decide(0.2)["factor"] < seeds_to_decide(0.3)["factor"]  # nearer a coin toss, more seeds
+
+
+def test_an_undecided_claim_says_how_many_seeds_would_decide_it():
+    from gptd3.report.environment import macros
+
+    row = {"held": True, "decided": False, "to_decide": {"factor": 2.3186, "beyond": False}}
+    text = str(macros("claims.md.j2").judged(row, "6 seeds"))
+    assert text == "undecided at 6 seeds (held on these; about 2.3× these seeds would decide it)"
+    row["to_decide"] = {"factor": 20.0, "beyond": True}
+    assert "more than 20× these seeds would be needed" in str(macros("claims.md.j2").judged(row, "6 seeds"))

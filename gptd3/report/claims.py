@@ -24,7 +24,7 @@ from gptd3.evaluation.adapt import MAX_M, MAX_N, RATIO, SETTLED, recovery
 from gptd3.evaluation.metrics import settling_ci
 from gptd3.evaluation.resample import flip_probability
 from gptd3.report.environment import TEMPLATES, macros
-from gptd3.report.runs import ALT_PLANT, Run, decided, on_plant, replicates, seed_sets
+from gptd3.report.runs import ALT_PLANT, Run, decided, on_plant, replicates, seed_sets, seeds_to_decide
 
 PAPER_CONFIGURATION = "td3_1_mean"
 """The paper's literal TD3_1 (trained in the GP posterior means): its numbers are shown beside every
@@ -126,6 +126,7 @@ def flips(run: Run, reps: list[Run]) -> dict[str, float | None]:
 def _stability(row: dict, flip: float | None) -> dict:
     row["flip_probability"] = flip
     row["decided"] = decided(flip)
+    row["to_decide"] = seeds_to_decide(flip)
     return row
 
 

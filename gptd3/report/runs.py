@@ -11,6 +11,7 @@ true plant (:func:`on_plant`).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from statistics import NormalDist
 from typing import Any
 
 import numpy as np
@@ -90,6 +91,28 @@ def set_seeds(seeds: list) -> dict[str, list]:
 def decided(flip: float | None) -> bool:
     """Whether a reading that changes on ``flip`` of the seed redraws is a conclusion (None: nothing to redraw)."""
     return flip is None or flip <= UNDECIDED_ABOVE
+
+
+SEED_FACTOR_CAP = 20.0
+"""Past this many times its seeds, :func:`seeds_to_decide` says only "more than" (the estimate sits on the
+threshold, and no practical number of seeds would decide it)."""
+
+
+def seeds_to_decide(flip: float | None) -> dict | None:
+    """How many times the seeds an undecided reading rests on would decide it (None for a decided one).
+
+    A normal approximation: a reading whose statistic sits ``d`` from its threshold, with a per-seed spread
+    ``s``, flips on a redraw of ``n`` seeds with probability ``Phi(-d sqrt(n) / s)``; so ``z = Phi^-1(1 - flip)``
+    grows as ``sqrt(n)``, and ``(z_target / z)^2`` times the seeds bring the flip probability down to
+    :data:`UNDECIDED_ABOVE`, if the estimate and its spread stay where they are. Returns ``{"factor": that
+    multiple, "beyond": whether it exceeds :data:`SEED_FACTOR_CAP` (or the flip is a coin toss)}``.
+    """
+    if decided(flip):
+        return None
+    z = NormalDist().inv_cdf(1.0 - flip) if flip < 0.5 else 0.0
+    target = NormalDist().inv_cdf(1.0 - UNDECIDED_ABOVE)
+    factor = (target / z) ** 2 if z > 0 else float("inf")
+    return {"factor": min(factor, SEED_FACTOR_CAP), "beyond": factor > SEED_FACTOR_CAP}
 
 
 ALT_PLANT = "kinematic"
