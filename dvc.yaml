@@ -695,6 +695,7 @@ stages:
       - gptd3/models/gp.py
       - gptd3/models/predictor.py
       - gptd3/report/__init__.py
+      - gptd3/report/budget.py
       - gptd3/report/claims.py
       - gptd3/report/environment.py
       - gptd3/report/evaluation_findings.py
