@@ -266,19 +266,58 @@ class PosteriorSample:
 
     def _prior(self, z: np.ndarray, idx: np.ndarray) -> np.ndarray:
         """Prior draw at standardised inputs ``z`` (B, O, Q, D) -> (B, O, Q)."""
-        arg = np.einsum("boqd,bofd->boqf", z, self._omega[idx]) + self._phase[idx][:, :, None, :]
-        return np.einsum("boqf,bof->boq", np.cos(arg), self._w[idx])
+        return _prior(z, self._omega[idx], self._phase[idx], self._w[idx])
 
     def mean(self, u: np.ndarray, idx: np.ndarray) -> np.ndarray:
         """The sampled (v, omega) at queries ``u`` ``(B, D)`` or ``(B, Q, D)`` (see
         :meth:`FastGPPredictor.mean`) of robots ``idx``."""
-        p = self.predictor
         idx = np.asarray(idx, dtype=int)
-        u = np.asarray(u, dtype=float)
-        u3 = u[:, None, :] if u.ndim == 2 else u
-        z = (u3 - p._xm[idx][:, None, :]) / p._xs[idx][:, None, :]  # (B, Q, D)
-        zb = np.broadcast_to(z[:, None], (len(idx), p._sf2.shape[1], *z.shape[1:]))
-        k = p._kernel(u3, idx)  # (B, O, Q, N), unit output scale
-        delta = self._prior(zb, idx) - np.einsum("boqn,bon->boq", k, self._beta_sf2[idx])  # (B, O, Q)
-        out = p.mean(u3, idx) + np.swapaxes(delta, 1, 2) * p._ys[idx][:, None, :]
-        return out[:, 0] if u.ndim == 2 else out
+        return _sample_mean(
+            self.predictor, (self._omega[idx], self._phase[idx], self._w[idx], self._beta_sf2[idx]), u, idx
+        )
+
+
+class SampleRows:
+    """The rows of a batch each from its own posterior sample and robot (the seeds of a seed batch, each in its
+    episode's draw): :meth:`mean` computes for every row what ``samples[i].mean(u[i:i+1], idx[i:i+1])`` gives,
+    with the same operations (the per-row arrays are gathered once), in one call.
+
+    Args:
+        samples: One :class:`PosteriorSample` per row, all of one predictor's fitted GPs.
+        idx: ``(B,)`` each row's robot (predictor index).
+    """
+
+    def __init__(self, samples: Sequence[PosteriorSample], idx: np.ndarray) -> None:
+        self.predictor = samples[0].predictor
+        self.idx = np.asarray(idx, dtype=int)
+        if len(samples) != len(self.idx):
+            raise ValueError(f"SampleRows: {len(samples)} samples for {len(self.idx)} rows")
+        rows = list(zip(samples, self.idx, strict=True))
+        self._rows = tuple(
+            np.stack([getattr(smp, name)[r] for smp, r in rows]) for name in ("_omega", "_phase", "_w", "_beta_sf2")
+        )
+
+    def mean(self, u: np.ndarray) -> np.ndarray:
+        """``(B, D)`` queries, one per row -> ``(B, 2)`` sampled (v, omega)."""
+        return _sample_mean(self.predictor, self._rows, u, self.idx)
+
+
+def _prior(z: np.ndarray, omega: np.ndarray, phase: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """A prior draw ``sqrt(2 s_f^2 / F) sum_j w_j cos(omega_j . z + b_j)`` at ``z`` (B, O, Q, D), from each row's
+    features ``omega`` (B, O, F, D), phases (B, O, F) and weights (B, O, F) -> (B, O, Q)."""
+    arg = np.einsum("boqd,bofd->boqf", z, omega) + phase[:, :, None, :]
+    return np.einsum("boqf,bof->boq", np.cos(arg), w)
+
+
+def _sample_mean(p: FastGPPredictor, rows: tuple, u: np.ndarray, idx: np.ndarray) -> np.ndarray:
+    """Pathwise-conditioned posterior samples (:class:`PosteriorSample`) at queries ``u`` of robots ``idx``, from
+    each row's ``(omega, phase, w, beta_sf2)``."""
+    omega, phase, w, beta = rows
+    u = np.asarray(u, dtype=float)
+    u3 = u[:, None, :] if u.ndim == 2 else u
+    z = (u3 - p._xm[idx][:, None, :]) / p._xs[idx][:, None, :]  # (B, Q, D)
+    zb = np.broadcast_to(z[:, None], (len(idx), p._sf2.shape[1], *z.shape[1:]))
+    k = p._kernel(u3, idx)  # (B, O, Q, N), unit output scale
+    delta = _prior(zb, omega, phase, w) - np.einsum("boqn,bon->boq", k, beta)  # (B, O, Q)
+    out = p.mean(u3, idx) + np.swapaxes(delta, 1, 2) * p._ys[idx][:, None, :]
+    return out[:, 0] if u.ndim == 2 else out

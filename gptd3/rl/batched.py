@@ -37,8 +37,10 @@ from typing import Any
 
 import numpy as np
 import torch
+from stable_baselines3.common.vec_env import DummyVecEnv
 
 from gptd3.core.io import atomic_path, write_json
+from gptd3.envs.seed_batch import SeedTrackingEnvs, supported
 from gptd3.rl.buffers import SeedBuffers
 from gptd3.rl.stacked import Stack, backward, forward
 from gptd3.rl.train import (
@@ -102,9 +104,11 @@ def even_parts(items: Sequence, n: int) -> list[list]:
 class SeedBatch:
     """S seeds of one recipe in lockstep (module docstring). ``jobs`` differ only in name and seed."""
 
-    def __init__(self, jobs: Sequence[TrainJob], models: Sequence[Any] | None = None) -> None:
+    def __init__(self, jobs: Sequence[TrainJob], models: Sequence[Any] | None = None, fast_envs: bool = True) -> None:
         """``models``: trained SB3 models to go on training (one per job: their weights and Adam moments; the
-        jobs' ``hp`` decides the rest, e.g. ``learning_starts = 0`` to act with the trained policy at once)."""
+        jobs' ``hp`` decides the rest, e.g. ``learning_starts = 0`` to act with the trained policy at once).
+        ``fast_envs``: step the seeds' environments as one batch where they allow it (the same transitions; a
+        test turns it off to compare)."""
         keys = {batch_key(j) for j in jobs}
         if len(keys) != 1:
             raise ValueError(f"a seed batch needs jobs of one recipe, got {[j.name for j in jobs]}")
@@ -117,6 +121,9 @@ class SeedBatch:
         self.jobs = list(jobs)
         self.S = len(jobs)
         self.venvs = [_as_vec(j.env_factory()) for j in jobs]
+        # one environment per seed, stepped as one batch where the backend allows (gptd3.envs.seed_batch)
+        singles = [v.envs[0] for v in self.venvs if isinstance(v, DummyVecEnv) and v.num_envs == 1]
+        self.envs = SeedTrackingEnvs(singles) if fast_envs and len(singles) == self.S and supported(singles) else None
         # SB3's own model of each seed: its initial weights, and the model it is validated and saved as
         self.models = (
             list(models)
@@ -177,6 +184,12 @@ class SeedBatch:
     def start(self, seeded: bool) -> None:
         """Reset every environment: seeded with the jobs' seeds for a fresh run, from the restored states for a
         resumed one."""
+        if self.envs is not None:  # as DummyVecEnv.reset: seeded for a fresh run, the restored generators else
+            self.envs.reset([j.seed for j in self.jobs] if seeded else None)
+            for v in self.venvs:
+                v._reset_seeds()
+            self.last_obs = self.envs.obs[:, None, :].astype(np.float32)
+            return
         for j, v in zip(self.jobs, self.venvs, strict=True):
             if seeded:
                 v.seed(j.seed)
@@ -210,6 +223,8 @@ class SeedBatch:
         """One environment step of every seed; returns which seeds ended an episode on every sub-environment."""
         scaled = self._actions()
         env_act = self.low + np.float32(0.5) * (scaled + np.float32(1.0)) * (self.high - self.low)
+        if self.envs is not None:
+            return self._record(scaled, *self._step_batched(env_act))
         new_obs, rewards, not_done, ended = [], [], [], []
         for s, v in enumerate(self.venvs):
             obs, rew, dones, infos = v.step(env_act[s])
@@ -223,13 +238,26 @@ class SeedBatch:
             rewards.append(rew)
             not_done.append(1.0 - dones.astype(np.float32) * (1.0 - timeout))
             ended.append(bool(np.all(dones)))
-        self.num_timesteps += self.n_envs
+        obs = np.stack([o for o, _ in new_obs]).astype(np.float32)
         next_obs = np.stack([n for _, n in new_obs])
-        rew = np.stack(rewards).astype(np.float32)
-        self.buf.add(self.last_obs, next_obs, scaled, rew, np.stack(not_done))
-        self.last_obs = np.stack([o for o, _ in new_obs]).astype(np.float32)
+        return self._record(scaled, obs, next_obs, np.stack(rewards), np.stack(not_done), np.array(ended))
+
+    def _step_batched(self, env_act: np.ndarray) -> tuple:
+        """:meth:`step`'s transitions from the seeds' environments stepped as one batch (one sub-environment per
+        seed): what each one's ``DummyVecEnv`` gives, a time-out stored as not terminal."""
+        obs, rew, ended, final = self.envs.step(env_act[:, 0])
+        obs = obs[:, None, :].astype(np.float32)
+        nxt = obs.copy() if final is None else final[:, None, :].astype(np.float32)
+        rew = rew.astype(np.float32)[:, None]
+        return obs, nxt, rew, np.ones((self.S, 1), np.float32), np.full(self.S, ended)
+
+    def _record(self, scaled, obs, next_obs, rewards, not_done, ended) -> np.ndarray:
+        """Store one step's transitions, advance the counters and the episode returns; which seeds ended."""
+        self.num_timesteps += self.n_envs
+        rew = rewards.astype(np.float32)
+        self.buf.add(self.last_obs, next_obs, scaled, rew, not_done)
+        self.last_obs = obs
         self._returns += rew.sum(axis=1)
-        ended = np.array(ended)
         for s in np.flatnonzero(ended):
             self.curves[s].append([int(self.num_timesteps), float(self._returns[s])])
             self._returns[s] = 0.0

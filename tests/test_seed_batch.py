@@ -1,0 +1,104 @@
+"""The seed batch's environments stepped as one batch give every seed the transitions its own environment gives,
+to the bit, on every training backend they run (and the learner trains the same models with and without)."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+import torch
+
+from gptd3.agents import parts
+from gptd3.envs.seed_batch import SeedTrackingEnvs, supported
+from gptd3.rl.batched import SeedBatch
+from gptd3.rl.policies import DualPathTD3Policy
+from gptd3.rl.train import TrainJob
+
+ROBOTS = ("follower_1", "follower_2", "follower_3")
+CASES = [("gp", False), ("gp_posterior", False), ("gp_randomised", False), ("gp_randomised", True), ("nominal", False)]
+
+
+@pytest.fixture(scope="module")
+def gp_path(all_gps, tmp_path_factory):
+    from gptd3.models.gp import save_models
+
+    path = tmp_path_factory.mktemp("gp") / "gp.pt"
+    save_models(all_gps, path)
+    return path
+
+
+def _factory(cfg, gp_path, backend, residual):
+    gp = None if backend == "nominal" else str(gp_path)
+    return parts.tracking_factories(cfg, gp, backend, ROBOTS, residual=residual)[0]
+
+
+@pytest.mark.parametrize(("backend", "residual"), CASES)
+def test_every_seed_steps_as_its_own_environment(cfg, gp_path, backend, residual):
+    factory = _factory(cfg, gp_path, backend, residual)
+    seeds = [3, 11, 4]
+    alone = [factory() for _ in seeds]
+    batch = SeedTrackingEnvs([factory() for _ in seeds])
+    assert supported(batch.envs)
+    first = np.stack([e.reset(seed=s)[0] for e, s in zip(alone, seeds, strict=True)])
+    np.testing.assert_array_equal(batch.reset(seeds), first)
+    rng = np.random.default_rng(0)
+    steps = alone[0].max_k // alone[0].n_sub
+    ends = 0
+    for k in range(2 * steps + 3):  # past two episode ends
+        act = rng.uniform(-1, 1, (len(seeds), 2)).astype(np.float32)
+        obs, rew, ended, final = batch.step(act)
+        for i, e in enumerate(alone):
+            o, r, term, trunc, _ = e.step(act[i])
+            assert not term and trunc == ended, k
+            assert r == rew[i], (k, i)
+            if trunc:
+                np.testing.assert_array_equal(final[i], o)
+                o, _ = e.reset()
+            np.testing.assert_array_equal(obs[i], o)
+        ends += ended
+    assert ends == 2
+
+
+def test_recording_or_mixed_environments_step_alone(cfg, gp_path):
+    factory = _factory(cfg, gp_path, "gp", False)
+    assert not supported([factory(), _factory(cfg, gp_path, "nominal", False)()])
+    rec = factory()
+    rec.record = True
+    assert not supported([factory(), rec])
+    with pytest.raises(ValueError, match="SeedTrackingEnvs"):
+        SeedTrackingEnvs([])
+
+
+@pytest.mark.parametrize(("backend", "residual"), [("gp_randomised", False), ("gp_posterior", True)])
+def test_the_learner_trains_the_same_models_with_and_without_batched_environments(
+    cfg, gp_path, tmp_path, backend, residual
+):
+    factory = _factory(cfg, gp_path, backend, residual)
+    job = TrainJob(
+        name="t",
+        algo="td3",
+        seed=0,
+        total_steps=450,
+        checkpoint_every=300,
+        env_factory=factory,
+        policy=DualPathTD3Policy,
+        hp=cfg.stage1.td3.model_copy(update={"learning_starts": 150}),
+        out_dir=tmp_path,
+        ckpt_dir=tmp_path,
+    )
+    jobs = [dataclasses.replace(job, name=f"t_s{s}", seed=s) for s in (0, 1)]
+    runs = []
+    for fast in (True, False):
+        b = SeedBatch(jobs, fast_envs=fast)
+        assert (b.envs is not None) == fast
+        b.start(seeded=True)
+        for _ in range(job.total_steps):
+            b.learn_step()
+        runs.append(b)
+    a, b = runs
+    for k in ("actor", "critic", "actor_t", "critic_t"):
+        torch.testing.assert_close(getattr(a, k).flat, getattr(b, k).flat, rtol=0, atol=0)
+    assert a.curves == b.curves and len(a.curves[0]) >= 2
+    for k in ("obs", "next_obs", "actions", "rewards", "not_done"):
+        np.testing.assert_array_equal(getattr(a.buf, k), getattr(b.buf, k))
