@@ -171,6 +171,7 @@ stages:
       - gptd3/envs/dynamics.py
       - gptd3/envs/formation.py
       - gptd3/envs/rewards.py
+      - gptd3/envs/seed_batch.py
       - gptd3/envs/tracking.py
       - gptd3/evaluation/__init__.py
       - gptd3/evaluation/metrics.py
@@ -184,6 +185,7 @@ stages:
       - gptd3/models/predictor.py
       - gptd3/rl/__init__.py
       - gptd3/rl/adapters.py
+      - gptd3/rl/batch_runs.py
       - gptd3/rl/batched.py
       - gptd3/rl/buffers.py
       - gptd3/rl/policies.py
@@ -272,6 +274,7 @@ stages:
       - gptd3/envs/dynamics.py
       - gptd3/envs/formation.py
       - gptd3/envs/rewards.py
+      - gptd3/envs/seed_batch.py
       - gptd3/envs/tracking.py
       - gptd3/evaluation/__init__.py
       - gptd3/evaluation/formation_rollouts.py
@@ -281,6 +284,7 @@ stages:
       - gptd3/models/predictor.py
       - gptd3/rl/__init__.py
       - gptd3/rl/adapters.py
+      - gptd3/rl/batch_runs.py
       - gptd3/rl/batched.py
       - gptd3/rl/buffers.py
       - gptd3/rl/policies.py
@@ -478,6 +482,7 @@ stages:
       - gptd3/envs/dynamics.py
       - gptd3/envs/formation.py
       - gptd3/envs/rewards.py
+      - gptd3/envs/seed_batch.py
       - gptd3/envs/tracking.py
       - gptd3/evaluation/__init__.py
       - gptd3/evaluation/adapt.py
@@ -573,6 +578,7 @@ stages:
       - gptd3/envs/dynamics.py
       - gptd3/envs/formation.py
       - gptd3/envs/rewards.py
+      - gptd3/envs/seed_batch.py
       - gptd3/envs/tracking.py
       - gptd3/evaluation/__init__.py
       - gptd3/evaluation/generalisation.py
@@ -588,6 +594,7 @@ stages:
       - gptd3/models/predictor.py
       - gptd3/rl/__init__.py
       - gptd3/rl/adapters.py
+      - gptd3/rl/batch_runs.py
       - gptd3/rl/batched.py
       - gptd3/rl/buffers.py
       - gptd3/rl/policies.py
@@ -684,6 +691,7 @@ stages:
       - gptd3/envs/dynamics.py
       - gptd3/envs/formation.py
       - gptd3/envs/rewards.py
+      - gptd3/envs/seed_batch.py
       - gptd3/envs/tracking.py
       - gptd3/evaluation/__init__.py
       - gptd3/evaluation/adapt.py

@@ -217,6 +217,7 @@ state_gp:
 rl:
   backend: batched           # a recipe's seeds train in lockstep, their networks stacked (gptd3/rl/batched.py)
   batch_seeds: 10
+  device: cpu                # the committed run and its bit-identity; cuda moves the batched learner's networks to a GPU
 
 runner: local
 

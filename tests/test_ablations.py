@@ -18,7 +18,7 @@ from gptd3.envs.observations import EXTENDED_LABELS, EXTRA_LABELS, EXTRA_SCALES,
 from gptd3.evaluation.ablations import ABLATIONS, AblationController, ablate
 from gptd3.models.gp import save_models
 from gptd3.models.predictor import FastGPPredictor
-from gptd3.rl.batched import train_batch
+from gptd3.rl.batch_runs import train_batch
 from gptd3.rl.saved import load_model
 from gptd3.rl.wide import WideDualPathMLP
 from gptd3.sweep import SweepError, make_settings, stage1_jobs

@@ -14,7 +14,8 @@ from torch.nn import functional as F  # noqa: N812
 
 from gptd3.agents import parts
 from gptd3.rl.adapters import make_formation_vec
-from gptd3.rl.batched import SeedBatch, batches, train_batch
+from gptd3.rl.batch_runs import train_batch
+from gptd3.rl.batched import SeedBatch, batches
 from gptd3.rl.policies import DualPathTD3Policy
 from gptd3.rl.saved import load_model
 from gptd3.rl.train import TrainJob

@@ -102,3 +102,31 @@ def test_the_learner_trains_the_same_models_with_and_without_batched_environment
     assert a.curves == b.curves and len(a.curves[0]) >= 2
     for k in ("obs", "next_obs", "actions", "rewards", "not_done"):
         np.testing.assert_array_equal(getattr(a.buf, k), getattr(b.buf, k))
+
+
+def test_a_device_torch_cannot_use_is_refused_in_one_line(cfg, gp_path, tmp_path, monkeypatch):
+    from gptd3.core.config import ConfigError, with_overrides
+    from gptd3.rl.batched import learner_device
+
+    assert learner_device("cpu") == torch.device("cpu")
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
+    with pytest.raises(ValueError, match="rl.device: cuda, but torch sees no CUDA device"):
+        learner_device("cuda")
+    with pytest.raises(ConfigError, match="rl.device"):
+        with_overrides(cfg, {"rl.device": "gpu"})
+    job = TrainJob(
+        name="t_s0",
+        algo="td3",
+        seed=0,
+        total_steps=10,
+        checkpoint_every=10,
+        env_factory=_factory(cfg, gp_path, "gp", False),
+        policy=DualPathTD3Policy,
+        hp=cfg.stage1.td3,
+        out_dir=tmp_path,
+        ckpt_dir=tmp_path,
+        device="cuda",
+    )
+    assert job.fingerprint != dataclasses.replace(job, device="cpu").fingerprint  # a GPU's results differ
+    with pytest.raises(ValueError, match="no CUDA device"):
+        SeedBatch([job])

@@ -138,6 +138,7 @@ def td3_1_jobs(
             validate=val if s1.validation_episodes > 0 else None,
             backend=cfg.rl.backend,
             batch_seeds=cfg.rl.batch_seeds,
+            device=cfg.rl.device,
         )
         for seed in seeds
     ]
@@ -195,6 +196,7 @@ def formation_jobs(cfg: Config, paths: Paths, method: str, seeds: Sequence[int] 
                 settings=settings | ({"td3_1": content_digest(t1)} if t1 else {}),
                 backend=cfg.rl.backend,
                 batch_seeds=cfg.rl.batch_seeds,
+                device=cfg.rl.device,
             )
         )
     return jobs

@@ -134,6 +134,7 @@ def finetune(
             hp=hp,
             out_dir=Path("."),
             ckpt_dir=Path("."),
+            device=cfg.rl.device,
         )
         for seed in seeds
     ]

@@ -1,8 +1,10 @@
 """The seed-batched learner (``rl.backend: batched``): S independent TD3 (or DDPG) learners in lockstep.
 
-A lone learner spends most of its time on the fixed cost of each torch call. :func:`train_batch` trains
-the jobs of one recipe that differ only in their seed together: every network of every seed is one stack
-of weights (:mod:`gptd3.rl.stacked`), so one batched product per layer and one Adam step serve all seeds.
+A lone learner spends most of its time on the fixed cost of each torch call. :class:`SeedBatch` trains the
+jobs of one recipe that differ only in their seed together: every network of every seed is one stack of
+weights (:mod:`gptd3.rl.stacked`), so one batched product per layer and one Adam step serve all seeds, and
+the seeds' tracking environments step as one batch (:mod:`gptd3.envs.seed_batch`). :mod:`gptd3.rl.batch_runs`
+trains, checkpoints and resumes batches of jobs.
 
 Each seed keeps everything of its own: its environment, networks, target networks, Adam moments (Adam is
 element-wise), replay buffer, exploration noise, episodes and random stream. Only the computation is
@@ -18,20 +20,13 @@ each seed here has its own ``numpy.random.Generator``, so its run is another, eq
 It starts from the weights SB3 initialises for the seed and is saved as an SB3 zip that ``TD3.load`` reads.
 
 Independent of its batch: a seed's model is the same whether it trains alone or with others (a test
-trains seeds alone, in pairs and all together and compares every weight). Checkpoints hold the whole
-batch (weights, Adam moments, replay buffers, random states, curves, selection) at an episode boundary;
-a resumed run reproduces the uninterrupted one. A finished seed leaves the final checkpoint of its own
-job (:attr:`gptd3.rl.train.TrainJob.checkpoint_path`), so a rerun reuses it in any batch.
+trains seeds alone, in pairs and all together and compares every weight).
 """
 
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import json
-import logging
-import pickle
-import time
 from collections.abc import Sequence
 from typing import Any
 
@@ -39,7 +34,6 @@ import numpy as np
 import torch
 from stable_baselines3.common.vec_env import DummyVecEnv
 
-from gptd3.core.io import atomic_path, write_json
 from gptd3.envs.seed_batch import SeedTrackingEnvs, supported
 from gptd3.rl.buffers import SeedBuffers
 from gptd3.rl.stacked import Stack, backward, forward
@@ -47,20 +41,22 @@ from gptd3.rl.train import (
     TrainJob,
     _as_vec,
     _env_rng_states,
-    _export,
-    _load_state,
-    _reuse_finished,
     _set_env_rng_states,
     build_model,
-    validate,
 )
 
-log = logging.getLogger(__name__)
-REPORT_EVERY = 500
-"""Learning steps between a seed's progress reports."""
 ACT_ROWS = 16
 """Rows each observation is repeated to when the actor chooses exploration actions (see ``SeedBatch._actions``)."""
 STACKS = ("actor", "actor_t", "critic", "critic_t")
+
+
+def learner_device(name: str) -> torch.device:
+    """``rl.device`` as a torch device; a one-line error where torch cannot use it."""
+    if name == "cuda" and not torch.cuda.is_available():
+        raise ValueError("rl.device: cuda, but torch sees no CUDA device (torch.cuda.is_available() is False); set cpu")
+    if name not in ("cpu", "cuda"):
+        raise ValueError(f"rl.device: expected cpu or cuda, got {name!r}")
+    return torch.device(name)
 
 
 def batch_key(job: TrainJob) -> str:
@@ -128,7 +124,10 @@ class SeedBatch:
         self.models = (
             list(models)
             if models is not None
-            else [build_model(dataclasses.replace(j, backend="sb3"), v) for j, v in zip(jobs, self.venvs, strict=True)]
+            else [
+                build_model(dataclasses.replace(j, backend="sb3", device="cpu"), v)
+                for j, v in zip(jobs, self.venvs, strict=True)
+            ]
         )
         m = self.models[0]
         self.n_envs = self.venvs[0].num_envs
@@ -141,10 +140,11 @@ class SeedBatch:
         self.policy_delay = m.policy_delay
         self.target_noise, self.target_clip = m.target_policy_noise, m.target_noise_clip
         pol = [mm.policy for mm in self.models]
-        self.actor = Stack([p.actor.mu for p in pol])
-        self.actor_t = Stack([p.actor_target.mu for p in pol])
-        self.critic = Stack([p.critic for p in pol])
-        self.critic_t = Stack([p.critic_target for p in pol])
+        self.device = learner_device(jobs[0].device)
+        self.actor = Stack([p.actor.mu for p in pol], self.device)
+        self.actor_t = Stack([p.actor_target.mu for p in pol], self.device)
+        self.critic = Stack([p.critic for p in pol], self.device)
+        self.critic_t = Stack([p.critic_target for p in pol], self.device)
         self.opt_actor = torch.optim.Adam([self.actor.flat], lr=hp.learning_rate, fused=True)
         self.opt_critic = torch.optim.Adam([self.critic.flat], lr=hp.learning_rate, fused=True)
         if models is not None:
@@ -178,7 +178,8 @@ class SeedBatch:
                         stack.put(dst, s, layer, kind, path, st[param][key])
             if len(steps) != 1:
                 raise ValueError(f"seed batch: the models have taken different numbers of Adam steps ({sorted(steps)})")
-            opt.state[stack.flat] = {"step": torch.tensor(steps.pop()), "exp_avg": avg, "exp_avg_sq": sq}
+            step = torch.tensor(steps.pop(), device=self.device)
+            opt.state[stack.flat] = {"step": step, "exp_avg": avg, "exp_avg_sq": sq}
 
     # ------------------------------------------------------------------ acting
     def start(self, seeded: bool) -> None:
@@ -206,8 +207,8 @@ class SeedBatch:
         a = self.actor
         # each observation repeated to ACT_ROWS rows: every tensor of the pass is then a whole number of vectors
         # long, and no element goes through a kernel's scalar tail (whose tanh differs from the vector one's)
-        obs = torch.from_numpy(np.repeat(self.last_obs, ACT_ROWS, axis=1))
-        scaled = a.outputs(forward(a.layers(), a.inputs(obs), a.tanh))[:, ::ACT_ROWS].numpy()
+        obs = torch.from_numpy(np.repeat(self.last_obs, ACT_ROWS, axis=1)).to(self.device)
+        scaled = a.outputs(forward(a.layers(), a.inputs(obs), a.tanh))[:, ::ACT_ROWS].cpu().numpy()
         noise = np.stack([r.normal(0.0, self.hp.action_noise_std, shape) for r in self.rngs])
         return np.clip(scaled + noise, -1.0, 1.0).astype(np.float32)
 
@@ -269,13 +270,13 @@ class SeedBatch:
         """One TD3 update of every seed (module docstring)."""
         self.n_updates += 1
         B = self.batch_size
-        obs, act, next_obs, rew, not_done = self.buf.sample(self.rngs, B)
+        obs, act, next_obs, rew, not_done = (t.to(self.device) for t in self.buf.sample(self.rngs, B))
         at, ct, c = self.actor_t, self.critic_t, self.critic
         next_act = at.outputs(forward(at.layers(), at.inputs(next_obs), at.tanh))
         if self.target_clip > 0:
             shape = (B, act.shape[-1])
             noise = np.stack([r.normal(0.0, self.target_noise, shape) for r in self.rngs]).astype(np.float32)
-            next_act = next_act + torch.from_numpy(noise).clamp_(-self.target_clip, self.target_clip)
+            next_act = next_act + torch.from_numpy(noise).to(self.device).clamp_(-self.target_clip, self.target_clip)
         next_q = ct.outputs(forward(ct.layers(), ct.inputs(torch.cat([next_obs, next_act.clamp(-1, 1)], 2)), False))
         target = rew + not_done * self.gamma * next_q.amin(1)  # (S, B, 1)
         kept: list = []
@@ -319,7 +320,7 @@ class SeedBatch:
         return m
 
     def state(self) -> dict:
-        stacks = {k: getattr(self, k).flat.detach().clone() for k in STACKS}
+        stacks = {k: getattr(self, k).flat.detach().cpu().clone() for k in STACKS}
         return {
             "stacks": stacks,
             "opt_actor": self.opt_actor.state_dict(),
@@ -349,111 +350,3 @@ class SeedBatch:
         self._returns = st["returns"]
         self.num_timesteps, self.n_updates = st["num_timesteps"], st["n_updates"]
         self.curves, self.selections = st["curves"], st["selections"]
-
-
-def batch_dir(jobs: Sequence[TrainJob]):
-    """The checkpoint folder of a batch: named after its members' fingerprints."""
-    h = hashlib.sha256(" ".join(j.fingerprint for j in jobs).encode()).hexdigest()[:12]
-    return jobs[0].ckpt_dir / f"batch-{jobs[0].name}-{len(jobs)}-{h}"
-
-
-def _save(batch: SeedBatch, jobs: Sequence[TrainJob]) -> None:
-    d = batch_dir(jobs)
-    d.mkdir(parents=True, exist_ok=True)
-    with atomic_path(d / "batch.pkl") as tmp:
-        tmp.write_bytes(pickle.dumps(batch.state(), protocol=pickle.HIGHEST_PROTOCOL))
-    write_json(d / "state.json", {"num_timesteps": batch.num_timesteps})  # last: the checkpoint is whole
-
-
-def train_batch(jobs: Sequence[TrainJob], progress: Any = None, stop_after: int | None = None) -> list[dict]:
-    """Train (or resume, or reuse) jobs of one recipe as one seed batch; their summaries in job order.
-
-    A job whose final checkpoint exists is reused as :func:`gptd3.rl.train.train_job` reuses it; the others
-    train together. ``stop_after`` stops (as if interrupted) once that many steps are done (tests).
-    """
-    torch.set_num_threads(1)
-    t0 = time.perf_counter()
-    summaries: dict[str, dict] = {}
-    todo = []
-    for j in jobs:
-        st = _load_state(j)
-        if st and st.get("final"):
-            summaries[j.name] = _reuse_finished(j, st, progress)
-        else:
-            todo.append(j)
-    if todo:
-        for s in _train(todo, progress, stop_after, t0):
-            summaries[s["name"]] = s
-    return [summaries[j.name] for j in jobs]
-
-
-def _train(jobs: list[TrainJob], progress: Any, stop_after: int | None, t0: float) -> list[dict]:
-    batch = SeedBatch(jobs)
-    total = jobs[0].total_steps
-    every = jobs[0].checkpoint_every
-    d = batch_dir(jobs)
-    resumed_from = 0
-    if (d / "state.json").is_file():
-        batch.restore(pickle.loads((d / "batch.pkl").read_bytes()))
-        resumed_from = batch.num_timesteps
-        log.info("%s: resuming %d seeds from step %d", jobs[0].name, len(jobs), resumed_from)
-        batch.start(seeded=False)
-    else:
-        batch.start(seeded=True)
-    _report(progress, jobs, resumed_from)
-    reported = resumed_from
-    target = total if stop_after is None else min(total, stop_after)
-    while batch.num_timesteps < target:
-        ended = batch.learn_step()
-        n = batch.num_timesteps
-        if n - reported >= REPORT_EVERY:
-            _report(progress, jobs, n - reported)
-            reported = n
-        if ended.all() and n % every == 0 and 0 < n < target:  # at target, the lines below validate and save
-            _validate_all(batch)
-            _save(batch, jobs)
-    _report(progress, jobs, batch.num_timesteps - reported)
-    if batch.num_timesteps < total:
-        if batch.num_timesteps % every == 0:
-            _validate_all(batch)
-        _save(batch, jobs)
-        return [{"name": j.name, "interrupted_at": int(batch.num_timesteps)} for j in jobs]
-    _validate_all(batch)
-    wall = time.perf_counter() - t0
-    out = []
-    for s, j in enumerate(jobs):
-        _finish(j, batch.model(s, moments=True), batch.curves[s], batch.selections[s])
-        out.append(
-            {
-                "name": j.name,
-                "seed": j.seed,
-                "resumed_from": int(resumed_from),
-                "reused": False,
-                "batch": len(jobs),
-                "wall_seconds": round(wall, 2),
-                "steps_per_s": round((total - resumed_from) * len(jobs) / wall, 1) if wall > 0 else None,
-            }
-        )
-    return out
-
-
-def _validate_all(batch: SeedBatch) -> None:
-    for s, j in enumerate(batch.jobs):
-        validate(j, batch.model(s), batch.selections[s])
-
-
-def _finish(job: TrainJob, model, curve: list, selection: dict) -> None:
-    """Seed ``job``'s final checkpoint (the model and, last, the state file that marks it final) and exports."""
-    d = job.checkpoint_path
-    d.mkdir(parents=True, exist_ok=True)
-    with atomic_path(d / "model.zip") as tmp:
-        model.save(tmp)
-    state = {"num_timesteps": int(model.num_timesteps), "final": True, "curve": curve, "selection": selection}
-    write_json(d / "state.json", state)
-    _export(job, curve, selection)
-
-
-def _report(progress: Any, jobs: Sequence[TrainJob], steps: int) -> None:
-    if progress is not None and steps > 0:
-        for j in jobs:
-            progress.put((j.name, steps))

@@ -30,7 +30,8 @@ from pathlib import Path
 from gptd3.core.io import atomic_path
 from gptd3.core.numerics import resolve_workers
 from gptd3.core.progress import Progress
-from gptd3.rl.batched import batches, train_batch
+from gptd3.rl.batch_runs import train_batch
+from gptd3.rl.batched import batches
 from gptd3.rl.train import TrainJob, train_job
 
 RUNNERS = ("local", "ray")

@@ -75,11 +75,13 @@ class Stack:
     Args:
         modules: The seed's SB3 network, one per seed, all of the same architecture; the stack starts
             from their weights.
+        device: Where the stacked weights (and so every product of the learner) live.
     """
 
-    def __init__(self, modules: Sequence[nn.Module]) -> None:
+    def __init__(self, modules: Sequence[nn.Module], device: torch.device | str = "cpu") -> None:
         self.S = len(modules)
         entries, self.P, self.tanh, self.route = _entries(modules[0])
+        self.route = None if self.route is None else self.route.to(device)
         self.entries = entries
         shapes: dict[tuple[int, str], tuple[int, ...]] = {}
         for param, layer, kind, path in entries:
@@ -92,8 +94,8 @@ class Stack:
                 shape = shapes[layer, kind]
                 self.slots[layer, kind] = (offset, shape)
                 offset += _padded(int(torch.Size(shape).numel()))
-        self.flat = torch.zeros(self.S, offset, requires_grad=True)
-        self.flat.grad = torch.zeros(self.S, offset)
+        self.flat = torch.zeros(self.S, offset, requires_grad=True, device=device)
+        self.flat.grad = torch.zeros(self.S, offset, device=device)
         self._cache: dict[bool, list] = {}
         for s, module in enumerate(modules):
             self.load(s, module)
@@ -169,11 +171,11 @@ class Stack:
         with torch.no_grad():
             for _, layer, kind, path, param in self._pairs(module):
                 param.copy_(self.to_module_layout(s, layer, kind, path, self.flat))
-                if moments:
+                if moments:  # SB3's optimiser lives beside its (CPU) parameters
                     optimizer.state[param] = {
-                        "step": moments["step"].clone(),
-                        "exp_avg": self.to_module_layout(s, layer, kind, path, moments["exp_avg"]),
-                        "exp_avg_sq": self.to_module_layout(s, layer, kind, path, moments["exp_avg_sq"]),
+                        "step": moments["step"].cpu().clone(),
+                        "exp_avg": self.to_module_layout(s, layer, kind, path, moments["exp_avg"]).cpu(),
+                        "exp_avg_sq": self.to_module_layout(s, layer, kind, path, moments["exp_avg_sq"]).cpu(),
                     }
 
     # ------------------------------------------------------------------ computation

@@ -77,6 +77,7 @@ class TrainJob:
         backend: ``rl.backend``: ``batched`` (:mod:`gptd3.rl.batched`) or ``sb3`` (:data:`LEARNERS`).
         batch_seeds: ``rl.batch_seeds``, the most seeds the batched learner trains in one process. Not part
             of the fingerprint: a seed's result does not depend on its batch.
+        device: ``rl.device``, where the networks train (part of the fingerprint: a GPU's results differ).
     """
 
     name: str
@@ -94,6 +95,7 @@ class TrainJob:
     validate: Callable[[BaseAlgorithm], float] | None = None
     backend: str = "batched"
     batch_seeds: int = 10
+    device: str = "cpu"
 
     @functools.cached_property
     def fingerprint(self) -> str:
@@ -113,6 +115,7 @@ class TrainJob:
             "name": self.name,
             "algo": self.algo,
             "backend": self.backend,
+            "device": self.device,
             "seed": self.seed,
             "total_steps": self.total_steps,
             "checkpoint_every": self.checkpoint_every,
@@ -130,7 +133,7 @@ class TrainJob:
         """The package modules whose code decides what this job produces (their imports follow)."""
         mods = {__name__, _module_of(self.env_factory)}
         if self.backend == "batched":
-            mods.add("gptd3.rl.batched")
+            mods.add("gptd3.rl.batch_runs")  # and the learner it imports
         if not isinstance(self.policy, str):
             mods.add(self.policy.__module__)
         if self.validate is not None:
@@ -331,7 +334,7 @@ def build_model(job: TrainJob, venv: VecEnv) -> BaseAlgorithm:
             **job.policy_kwargs,
         },
         seed=job.seed,
-        device="cpu",
+        device=job.device,
         verbose=0,
     )
     if job.algo == "td3":
@@ -406,7 +409,7 @@ def _reuse_finished(job: TrainJob, state: dict, progress: Any) -> dict:
 def _resume(job: TrainJob, state: dict, venv: Any, progress: Any) -> tuple[Any, list, dict, int]:
     """The model of an interrupted job's checkpoint with its replay buffer and random states restored, and
     its learning curve, selection record and step count."""
-    model = job.learner.load(job.checkpoint_path / "model.zip", env=venv, device="cpu")
+    model = job.learner.load(job.checkpoint_path / "model.zip", env=venv, device=job.device)
     model.load_replay_buffer(job.checkpoint_path / "replay_buffer.pkl")
     _restore_rng(pickle.loads((job.checkpoint_path / "rng.pkl").read_bytes()), model)
     curve = state["curve"]

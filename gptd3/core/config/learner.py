@@ -60,3 +60,7 @@ class RLConfig(Section):
     batch_seeds: Int(gt=0)
     """The most seeds of one recipe the batched learner trains in one process (a recipe's seeds are split into
     fewer batches than this allows only to keep every worker busy). A seed's result does not depend on it."""
+    device: Literal["cpu", "cuda"]
+    """Where the batched learner's networks, updates and Adam live: ``cpu`` (the committed run, bit-identical on
+    every x86-64 machine) or ``cuda`` (a GPU, for many seeds at once; its results differ from the CPU's in the
+    last bits, so a job's fingerprint holds it). The environments always step on the CPU."""
