@@ -16,6 +16,7 @@ for _module in ("torch", "numpy"):
 
 from pathlib import Path  # noqa: E402
 
+import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
 from gptd3.agents import parts  # noqa: E402
@@ -73,3 +74,37 @@ def pytest_collection_modifyitems(items):
     """The pipeline's smoke run (``test_pipeline.py``) first: it is the longest file, so under pytest-xdist
     (``make test`` spreads the files over the cores) the other files run beside it instead of after it."""
     items.sort(key=lambda item: item.path.name != "test_pipeline.py")
+
+
+def _steps_as_alone(factory, seeds) -> None:
+    """Step ``len(seeds)`` environments of ``factory`` as one :class:`~gptd3.envs.seed_batch.SeedTrackingEnvs`
+    and as many stepped alone, past two episode ends, with the same random actions: every observation,
+    reward and episode end is the same, to the bit."""
+    from gptd3.envs.seed_batch import SeedTrackingEnvs, supported
+
+    alone = [factory() for _ in seeds]
+    batch = SeedTrackingEnvs([factory() for _ in seeds])
+    assert supported(batch.envs)
+    first = np.stack([e.reset(seed=s)[0] for e, s in zip(alone, seeds, strict=True)])
+    np.testing.assert_array_equal(batch.reset(seeds), first)
+    rng = np.random.default_rng(0)
+    ends = 0
+    for k in range(2 * (alone[0].max_k // alone[0].n_sub) + 3):
+        act = rng.uniform(-1, 1, (len(seeds), 2)).astype(np.float32)
+        obs, rew, ended, final = batch.step(act)
+        for i, e in enumerate(alone):
+            o, r, term, trunc, _ = e.step(act[i])
+            assert not term and trunc == ended, k
+            assert r == rew[i], (k, i)
+            if trunc:
+                np.testing.assert_array_equal(final[i], o)
+                o, _ = e.reset()
+            np.testing.assert_array_equal(obs[i], o)
+        ends += ended
+    assert ends == 2
+
+
+@pytest.fixture
+def steps_as_alone():
+    """:func:`_steps_as_alone`, for the tests of the batched training environments."""
+    return _steps_as_alone

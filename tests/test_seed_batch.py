@@ -34,30 +34,8 @@ def _factory(cfg, gp_path, backend, residual):
 
 
 @pytest.mark.parametrize(("backend", "residual"), CASES)
-def test_every_seed_steps_as_its_own_environment(cfg, gp_path, backend, residual):
-    factory = _factory(cfg, gp_path, backend, residual)
-    seeds = [3, 11, 4]
-    alone = [factory() for _ in seeds]
-    batch = SeedTrackingEnvs([factory() for _ in seeds])
-    assert supported(batch.envs)
-    first = np.stack([e.reset(seed=s)[0] for e, s in zip(alone, seeds, strict=True)])
-    np.testing.assert_array_equal(batch.reset(seeds), first)
-    rng = np.random.default_rng(0)
-    steps = alone[0].max_k // alone[0].n_sub
-    ends = 0
-    for k in range(2 * steps + 3):  # past two episode ends
-        act = rng.uniform(-1, 1, (len(seeds), 2)).astype(np.float32)
-        obs, rew, ended, final = batch.step(act)
-        for i, e in enumerate(alone):
-            o, r, term, trunc, _ = e.step(act[i])
-            assert not term and trunc == ended, k
-            assert r == rew[i], (k, i)
-            if trunc:
-                np.testing.assert_array_equal(final[i], o)
-                o, _ = e.reset()
-            np.testing.assert_array_equal(obs[i], o)
-        ends += ended
-    assert ends == 2
+def test_every_seed_steps_as_its_own_environment(cfg, gp_path, backend, residual, steps_as_alone):
+    steps_as_alone(_factory(cfg, gp_path, backend, residual), [3, 11, 4])
 
 
 def test_recording_or_mixed_environments_step_alone(cfg, gp_path):

@@ -199,3 +199,14 @@ def test_adapt_refits_a_state_aware_gp_on_its_own_inputs(cfg, lagged):
 def test_state_gp_td3_motors_must_be_compared_motors(cfg):
     with pytest.raises(ConfigError, match="state_gp.td3_motors: expected motor models of state_gp.motors"):
         with_overrides(cfg, {"state_gp.motors": ["webots"], "state_gp.td3_motors": ["torque_limited"]})
+
+
+@pytest.mark.parametrize("backend", ["gp", "gp_posterior"])
+def test_seed_batched_environments_carry_the_state_aware_twist(cfg, lagged, tmp_path, backend, steps_as_alone):
+    """Stage 07 trains TD3_1 in the state-aware GP: stepped as one batch, each seed's environment feeds its own
+    previous twist to its GP query, as alone."""
+    path = tmp_path / "gp.pt"
+    gp_mod.save_models(lagged[0]["command_and_twist"], path)
+    factory = parts.tracking_factories(cfg, str(path), backend, ("follower_1",))[0]
+    assert factory().dyn.twist_input
+    steps_as_alone(factory, [5, 2])
