@@ -147,7 +147,11 @@ def bench_foundation(cfg: Config, paths: Paths, quick: bool = False) -> dict[str
     u_team = rng.uniform(-lim, lim, (len(team), 2))
     ce, dt = cfg.scenario.control_every, cfg.scenario.dt_s
     out["plant_step_us_kinematic"] = median_us(lambda: plant.step(pose, u_team, ce, dt, rng), n, rep)
-    out["plant_step_us_mujoco"] = physics.step_cost_us(n_robots=len(team), control_steps=20 if quick else 200)
+    # the median of several short runs: one long run is at the mercy of the machine's moment (the same
+    # command has measured 3.4 to 6.1 ms on this machine within an hour)
+    steps, runs = (20, 1) if quick else (40, 7)
+    costs = [physics.step_cost_us(n_robots=len(team), control_steps=steps, seed=k) for k in range(runs)]
+    out["plant_step_us_mujoco"] = float(np.median(costs))
     return out
 
 
