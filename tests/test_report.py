@@ -219,8 +219,17 @@ def test_residual_finding_pairs_seeds_and_only_concludes_on_agreement():
         residual_finding(with_action, none)
 
 
+def _without_speed_scores(run: Run) -> Run:
+    """``run`` as a run from before rliable's speed scores: no IQM per family, no probability of improvement."""
+    for d in run.evaluate["validation"]["families"].values():
+        d.pop("speed_iqm", None)
+        d.pop("speed_iqm_ci95", None)
+    run.evaluate["validation"].pop("improvement", None)
+    return run
+
+
 def test_validation_finding_is_worded_by_the_numbers(committed):
-    run = copy.deepcopy(committed["run"])
+    run = _without_speed_scores(copy.deepcopy(committed["run"]))
     fams = run.evaluate["validation"]["families"]
     assert _text(fd.validation, run).count("%") == len(fams)
     fams["kanayama"]["settled_fraction"], fams["td3_residual"]["settled_fraction"] = 0.25, 0.75
@@ -389,7 +398,7 @@ def test_the_seed_sets_split_each_familys_seeds_in_halves(committed):
 
 
 def test_the_validation_finding_states_rliables_scores_where_the_run_has_them(committed):
-    run = copy.deepcopy(committed["run"])
+    run = _without_speed_scores(copy.deepcopy(committed["run"]))
     assert "Speed score" not in _text(fd.validation, run)  # a run from before the speed score
     fams = run.evaluate["validation"]["families"]
     for i, d in enumerate(fams.values()):
@@ -442,8 +451,9 @@ def test_the_motors_table_has_a_row_per_chassis_and_words_the_tyre_target(commit
     assert not webots["tyres_held"] and casters["tyres_held"]
     assert webots["rise_s"] == 0.05 and webots["nominal"] == "leader"  # the leader, not the slowest robot
     assert webots["step_unloaded_ms"] == 80.0 and webots["random_unloaded_pct"] == 13.0
-    # The committed run, from before the chassis dimension, was the casters robot.
-    assert {r["chassis"] for r in tables.motors(run)["rows"]} == {"casters"}
+    # The committed run measured both chassis (a run from before the chassis dimension: the casters robot alone).
+    both = "chassis" in run.data
+    assert {r["chassis"] for r in tables.motors(run)["rows"]} == ({"webots", "casters"} if both else {"casters"})
 
 
 def test_seeds_to_decide_follows_its_normal_model():
