@@ -108,3 +108,14 @@ def _steps_as_alone(factory, seeds) -> None:
 def steps_as_alone():
     """:func:`_steps_as_alone`, for the tests of the batched training environments."""
     return _steps_as_alone
+
+
+@pytest.fixture(scope="module")
+def gp_root(all_gps, tmp_path_factory):
+    """A run root holding only fitted GPs (``models/gp/gp_models.pt``), one per test module."""
+    from gptd3.core.paths import Paths
+    from gptd3.models.gp import save_models
+
+    root = tmp_path_factory.mktemp("root")
+    save_models(all_gps, Paths(root).gp_models)
+    return root

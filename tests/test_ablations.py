@@ -16,20 +16,12 @@ from gptd3.core.config import with_overrides
 from gptd3.core.paths import Paths
 from gptd3.envs.observations import EXTENDED_LABELS, EXTRA_LABELS, EXTRA_SCALES, ExtendedObservation, extend
 from gptd3.evaluation.ablations import ABLATIONS, AblationController, ablate
-from gptd3.models.gp import save_models
 from gptd3.models.predictor import FastGPPredictor
 from gptd3.rl.batch_runs import train_batch
 from gptd3.rl.saved import load_model
 from gptd3.rl.wide import WideDualPathMLP
 from gptd3.sweep import SweepError, make_settings, stage1_jobs
 from gptd3.sweep import main as sweep_main
-
-
-@pytest.fixture(scope="module")
-def root(all_gps, tmp_path_factory):
-    r = tmp_path_factory.mktemp("ablations")
-    save_models(all_gps, Paths(r).gp_models)
-    return r
 
 
 def _mean(cfg):
@@ -76,14 +68,14 @@ def test_the_wide_dual_path_actor_keeps_its_paths_apart():
 
 
 @pytest.mark.parametrize("name", ["observation", "mlp_actor", "mlp_actor_observation"])
-def test_an_ablation_trains_on_the_batched_learner_and_acts_as_sb3_predicts(smoke_cfg, root, tmp_path, name):
+def test_an_ablation_trains_on_the_batched_learner_and_acts_as_sb3_predicts(smoke_cfg, gp_root, tmp_path, name):
     cfg = _mean(with_overrides(smoke_cfg, {"stage1.total_steps": 300}))
     (setting,) = make_settings(cfg, [], [name])
     jobs = [
         dataclasses.replace(j, out_dir=tmp_path / "m", ckpt_dir=tmp_path / "c")
-        for j in stage1_jobs(setting, Paths(root), "a", seeds=[0, 1])
+        for j in stage1_jobs(setting, Paths(gp_root), "a", seeds=[0, 1])
     ]
-    paper = stage1_jobs(make_settings(cfg, [])[0], Paths(root), "a", seeds=[0, 1])
+    paper = stage1_jobs(make_settings(cfg, [])[0], Paths(gp_root), "a", seeds=[0, 1])
     assert {j.fingerprint for j in jobs}.isdisjoint(j.fingerprint for j in paper)
     assert all(j.settings["ablation"] == name for j in jobs)
     train_batch(jobs)
@@ -100,27 +92,27 @@ def test_an_ablation_trains_on_the_batched_learner_and_acts_as_sb3_predicts(smok
         np.testing.assert_array_equal(ctrl.actor(obs[i : i + 1])[0], ctrl.actor(obs)[i])
 
 
-def test_ablate_leaves_the_paper_configuration_alone(smoke_cfg, root):
+def test_ablate_leaves_the_paper_configuration_alone(smoke_cfg, gp_root):
     cfg = _mean(smoke_cfg)
     (setting,) = make_settings(cfg, [])
-    jobs = stage1_jobs(setting, Paths(root), "a", seeds=[0])
+    jobs = stage1_jobs(setting, Paths(gp_root), "a", seeds=[0])
     assert ablate(jobs, ABLATIONS["paper"]) == jobs
 
 
-def test_the_config_ablations_override_the_paper_setting(smoke_cfg, root):
+def test_the_config_ablations_override_the_paper_setting(smoke_cfg, gp_root):
     cfg = _mean(smoke_cfg)
     paper, noise, dense = make_settings(cfg, [], ["paper", "noise_0.3", "dense_k_e_4"])
     assert paper.cfg == cfg
     assert noise.cfg.stage1.td3.action_noise_std == 0.3 and noise.cfg.stage1.reward == cfg.stage1.reward
     assert dense.cfg.stage1.reward.k_e == 4.0 and dense.cfg.stage1.td3 == cfg.stage1.td3
-    prints = [stage1_jobs(s, Paths(root), "a", seeds=[0])[0].fingerprint for s in (paper, noise, dense)]
+    prints = [stage1_jobs(s, Paths(gp_root), "a", seeds=[0])[0].fingerprint for s in (paper, noise, dense)]
     assert len(set(prints)) == 3
     with pytest.raises(SweepError, match="noise_0.3 sets stage1.td3.action_noise_std"):
         make_settings(cfg, [("stage1.td3.action_noise_std", [0.2])], ["noise_0.3"])
 
 
-def test_sweep_ablation_axis(smoke_cfg, root, capsys):
-    args = ["--profile", "smoke", "--root", str(root), "--runner", "local", "--workers", "1", "--no-dvc"]
+def test_sweep_ablation_axis(smoke_cfg, gp_root, capsys):
+    args = ["--profile", "smoke", "--root", str(gp_root), "--runner", "local", "--workers", "1", "--no-dvc"]
     fixed = ["--set", "stage1.train_dynamics=mean"]
     rc = sweep_main(
         [
@@ -137,7 +129,7 @@ def test_sweep_ablation_axis(smoke_cfg, root, capsys):
         ]
     )
     assert rc == 0, capsys.readouterr().err
-    out = Paths(root).reports / "sweeps" / "ab"
+    out = Paths(gp_root).reports / "sweeps" / "ab"
     s = json.loads((out / "summary.json").read_text())
     assert [x["ablation"] for x in s["settings"]] == ["paper", "mlp_actor"]
     assert [x["label"].split("_total")[0].split("_train")[0] for x in s["settings"]] == [

@@ -23,7 +23,7 @@ from gptd3.evaluation import tracking_rollouts as tracking  # noqa: E402
 from gptd3.evaluation.generalisation import grid_feasibility, grid_starts, grid_summary  # noqa: E402
 from gptd3.evaluation.metrics import settled_fraction  # noqa: E402
 from gptd3.evaluation.sweeps import plant_conditions  # noqa: E402
-from gptd3.models.gp import load_models, save_models  # noqa: E402
+from gptd3.models.gp import load_models  # noqa: E402
 from gptd3.models.predictor import FastGPPredictor  # noqa: E402
 from gptd3.rl.runner import resolve_runner, run_jobs  # noqa: E402
 from gptd3.rl.saved import content_digest, load_model  # noqa: E402
@@ -39,13 +39,6 @@ def ray_instance():
     ray.init(num_cpus=2, include_dashboard=False, logging_level="WARNING")
     yield
     ray.shutdown()
-
-
-@pytest.fixture(scope="module")
-def gp_root(all_gps, tmp_path_factory):
-    root = tmp_path_factory.mktemp("root")
-    save_models(all_gps, Paths(root).gp_models)
-    return root
 
 
 def _fixed_dynamics(cfg):

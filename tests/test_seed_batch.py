@@ -33,6 +33,12 @@ def _factory(cfg, gp_path, backend, residual):
     return parts.tracking_factories(cfg, gp, backend, ROBOTS, residual=residual)[0]
 
 
+def _job(cfg, factory, tmp_path, **kw) -> TrainJob:
+    """A TD3_1 job of seed 0 in ``factory``'s environment with stage 1's hyperparameters (``kw`` overrides)."""
+    base = dict(name="t_s0", algo="td3", seed=0, env_factory=factory, policy=DualPathTD3Policy, hp=cfg.stage1.td3)
+    return TrainJob(**(base | {"out_dir": tmp_path, "ckpt_dir": tmp_path} | kw))
+
+
 @pytest.mark.parametrize(("backend", "residual"), CASES)
 def test_every_seed_steps_as_its_own_environment(cfg, gp_path, backend, residual, steps_as_alone):
     steps_as_alone(_factory(cfg, gp_path, backend, residual), [3, 11, 4])
@@ -52,19 +58,8 @@ def test_recording_or_mixed_environments_step_alone(cfg, gp_path):
 def test_the_learner_trains_the_same_models_with_and_without_batched_environments(
     cfg, gp_path, tmp_path, backend, residual
 ):
-    factory = _factory(cfg, gp_path, backend, residual)
-    job = TrainJob(
-        name="t",
-        algo="td3",
-        seed=0,
-        total_steps=450,
-        checkpoint_every=300,
-        env_factory=factory,
-        policy=DualPathTD3Policy,
-        hp=cfg.stage1.td3.model_copy(update={"learning_starts": 150}),
-        out_dir=tmp_path,
-        ckpt_dir=tmp_path,
-    )
+    job = _job(cfg, _factory(cfg, gp_path, backend, residual), tmp_path, total_steps=450, checkpoint_every=300)
+    job = dataclasses.replace(job, hp=cfg.stage1.td3.model_copy(update={"learning_starts": 150}))
     jobs = [dataclasses.replace(job, name=f"t_s{s}", seed=s) for s in (0, 1)]
     runs = []
     for fast in (True, False):
@@ -92,19 +87,7 @@ def test_a_device_torch_cannot_use_is_refused_in_one_line(cfg, gp_path, tmp_path
         learner_device("cuda")
     with pytest.raises(ConfigError, match="rl.device"):
         with_overrides(cfg, {"rl.device": "gpu"})
-    job = TrainJob(
-        name="t_s0",
-        algo="td3",
-        seed=0,
-        total_steps=10,
-        checkpoint_every=10,
-        env_factory=_factory(cfg, gp_path, "gp", False),
-        policy=DualPathTD3Policy,
-        hp=cfg.stage1.td3,
-        out_dir=tmp_path,
-        ckpt_dir=tmp_path,
-        device="cuda",
-    )
+    job = _job(cfg, _factory(cfg, gp_path, "gp", False), tmp_path, total_steps=10, checkpoint_every=10, device="cuda")
     assert job.fingerprint != dataclasses.replace(job, device="cpu").fingerprint  # a GPU's results differ
     with pytest.raises(ValueError, match="no CUDA device"):
         SeedBatch([job])
